@@ -1,0 +1,56 @@
+"""Message attacks (paper section IV.A and extra attacks). Re-exports only."""
+
+from sb3_trustcomm.attacks.base import (
+    AttackStats,
+    MessageAttack,
+    VictimLogitsFn,
+    attacker_mask_from_obs,
+    select_attackers,
+    validate_attackers,
+    victim_mask,
+)
+from sb3_trustcomm.attacks.noise import (
+    ConstantAttack,
+    GaussianNoiseAttack,
+    HugeValueAttack,
+    NonFiniteAttack,
+    ReplayAttack,
+    SignFlipAttack,
+    UniformNoiseAttack,
+)
+from sb3_trustcomm.attacks.pgd import PGDAttack, pgd_objective, policy_disparity, project_linf
+from sb3_trustcomm.attacks.registry import (
+    ATTACK_REGISTRY,
+    AttackSpec,
+    available_attacks,
+    make_attack,
+    register_attack,
+    resolve_attack,
+)
+
+__all__ = [
+    "ATTACK_REGISTRY",
+    "AttackSpec",
+    "AttackStats",
+    "ConstantAttack",
+    "GaussianNoiseAttack",
+    "HugeValueAttack",
+    "MessageAttack",
+    "NonFiniteAttack",
+    "PGDAttack",
+    "ReplayAttack",
+    "SignFlipAttack",
+    "UniformNoiseAttack",
+    "VictimLogitsFn",
+    "attacker_mask_from_obs",
+    "available_attacks",
+    "make_attack",
+    "pgd_objective",
+    "policy_disparity",
+    "project_linf",
+    "register_attack",
+    "resolve_attack",
+    "select_attackers",
+    "validate_attackers",
+    "victim_mask",
+]

@@ -1,0 +1,355 @@
+"""Message-attack interface (ARCHITECTURE.md, "Attack contract"), attack statistics and attacker selection helpers.
+
+Threat model (paper, section III.B): a subset ``N_adv`` of the agents is adversarial. They observe like everyone else
+but the messages they *send* are replaced by crafted ones. The defence never knows who they are; only the attack
+module reads the env's ``attacker`` observation key.
+
+An attack is a plain Python object held by the policy (``policy.set_attack(attack)``), called inside the
+communication step after the message head and before sanitation, trust and scheduling::
+
+    sent = attack.perturb(messages, attacker_mask, victim_logits_fn, comm_mask)
+
+Shapes: ``B`` batch rows (one row = one joint env step of one env), ``N`` agents, ``D`` message dim, ``A`` actions
+per agent.
+
+Conventions shared by every attack in this package:
+
+* Only attacker rows change. ``sent[b, j] == messages[b, j]`` exactly for every ``j`` with ``attacker_mask[b, j]``
+  false.
+* Outputs may be anything for the "nasty" attacks (NaN, inf, 1e6): the defence's ``sanitize_messages`` handles it.
+* ``comm_mask[b, i, j] == 1`` means agent ``i`` (receiver, row) hears agent ``j`` (sender, column). A *victim* is a
+  non-attacker ``i`` with ``comm_mask[b, i, j] == 1`` for at least one attacker ``j``.
+* "Steps" in :class:`AttackStats` are batch rows: a row is *seen* when it contains at least one attacker, and
+  *attacked* when the attack actually changed (or chose to change) the attackers' messages in that row.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+__all__ = [
+    "AttackStats",
+    "MessageAttack",
+    "VictimLogitsFn",
+    "attacker_mask_from_obs",
+    "select_attackers",
+    "validate_attackers",
+    "victim_mask",
+]
+
+VictimLogitsFn = Callable[[Tensor], Tensor]
+"""``messages (B, N, D) -> action logits (B, N, A)``, differentiable w.r.t. the messages."""
+
+
+@dataclass
+class AttackStats:
+    """Counters accumulated by an attack since the last :meth:`reset`.
+
+    Row counters (one row = one env step of one env):
+
+    * ``rows_total``: every batch row passed to ``perturb``;
+    * ``rows_seen``: rows with at least one attacker (the denominator of :attr:`fraction_attacked`);
+    * ``rows_attacked``: rows in which the attack was applied (for PGD: rows that passed the ``beta`` rule of eq. 2
+      and have at least one victim; for the noise attacks: every seen row).
+
+    Victim counters (filled only when the attack tracks action flips):
+
+    * ``victims_seen``: victim slots (receivers of an attacker) in seen rows;
+    * ``victims_in_attacked_rows``: victim slots in attacked rows;
+    * ``victims_flipped``: victims whose greedy (argmax) action with the sent messages differs from the one with the
+      clean messages.
+
+    Per-call counters: ``calls`` and the last call's ``last_rows_seen`` / ``last_rows_attacked``.
+    """
+
+    calls: int = 0
+    rows_total: int = 0
+    rows_seen: int = 0
+    rows_attacked: int = 0
+    victims_seen: int = 0
+    victims_in_attacked_rows: int = 0
+    victims_flipped: int = 0
+    last_rows_seen: int = 0
+    last_rows_attacked: int = 0
+    flips_tracked: bool = False
+
+    def reset(self) -> None:
+        """Zero every counter."""
+        for name, value in asdict(AttackStats()).items():
+            setattr(self, name, value)
+
+    @property
+    def fraction_attacked(self) -> float:
+        """``rows_attacked / rows_seen`` (0.0 before any row with an attacker was seen)."""
+        return self.rows_attacked / self.rows_seen if self.rows_seen else 0.0
+
+    @property
+    def action_flip_rate(self) -> float:
+        """``victims_flipped / victims_seen``: fraction of victim decisions changed by the attack, over all steps with
+        an attacker (un-attacked steps count as not flipped). NaN when flips were not tracked or no victim was seen."""
+        if not self.flips_tracked or not self.victims_seen:
+            return float("nan")
+        return self.victims_flipped / self.victims_seen
+
+    @property
+    def action_flip_rate_when_attacked(self) -> float:
+        """``victims_flipped / victims_in_attacked_rows``: flip rate restricted to attacked steps (NaN if none)."""
+        if not self.flips_tracked or not self.victims_in_attacked_rows:
+            return float("nan")
+        return self.victims_flipped / self.victims_in_attacked_rows
+
+    def as_dict(self) -> dict[str, float]:
+        """Counters plus the derived rates, as plain numbers (for loggers and JSON)."""
+        out: dict[str, float] = {k: float(v) for k, v in asdict(self).items()}
+        out["fraction_attacked"] = self.fraction_attacked
+        out["action_flip_rate"] = self.action_flip_rate
+        out["action_flip_rate_when_attacked"] = self.action_flip_rate_when_attacked
+        return out
+
+    def merge(self, other: AttackStats) -> None:
+        """Add ``other``'s counters to this one (``last_*`` taken from ``other``)."""
+        for name in ("calls", "rows_total", "rows_seen", "rows_attacked", "victims_seen", "victims_in_attacked_rows"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+        self.victims_flipped += other.victims_flipped
+        self.last_rows_seen, self.last_rows_attacked = other.last_rows_seen, other.last_rows_attacked
+        self.flips_tracked = self.flips_tracked or other.flips_tracked
+
+
+def victim_mask(attacker_mask: Tensor, comm_mask: Tensor) -> Tensor:
+    """Victims: non-attackers that receive from at least one attacker.
+
+    :param attacker_mask: ``(B, N)`` bool.
+    :param comm_mask: ``(B, N, N)``, ``comm_mask[b, i, j] != 0`` when receiver ``i`` hears sender ``j``.
+    :return: ``(B, N)`` bool, ``victims[b, i] = not attacker[b, i] and any_j(comm[b, i, j] and attacker[b, j])``.
+    """
+    att = attacker_mask.bool()
+    hears_attacker = ((comm_mask != 0) & att[:, None, :]).any(dim=-1)
+    return hears_attacker & ~att
+
+
+def _check_inputs(messages: Tensor, attacker_mask: Tensor, comm_mask: Tensor) -> None:
+    if messages.dim() != 3:
+        raise ValueError(f"messages must be (B, N, D), got shape {tuple(messages.shape)}")
+    b, n, _ = messages.shape
+    if tuple(attacker_mask.shape) != (b, n):
+        raise ValueError(f"attacker_mask must be (B, N) = {(b, n)}, got shape {tuple(attacker_mask.shape)}")
+    if tuple(comm_mask.shape) != (b, n, n):
+        raise ValueError(f"comm_mask must be (B, N, N) = {(b, n, n)}, got shape {tuple(comm_mask.shape)}")
+
+
+class MessageAttack:
+    """Base class of all message attacks.
+
+    Subclasses implement :meth:`_attack`; :meth:`perturb` (the contract's entry point) validates shapes, skips the
+    work when there is no attacker, applies the "only attacker rows change" rule, updates :attr:`stats` and
+    optionally measures action flips.
+
+    :param track_flips: measure the victims' argmax-action flip rate (costs two extra ``victim_logits_fn`` forwards
+        per call for the noise attacks, one for PGD).
+    :param seed: seed of the attack's own ``torch.Generator`` (random attacks only); ``None`` draws a fresh seed.
+
+    Attributes:
+
+    * ``stats`` (:class:`AttackStats`): counters since the last ``reset``;
+    * ``recording`` (bool): when False, ``perturb`` still attacks but updates no statistics and measures no flips.
+      :class:`~sb3_trustcomm.callbacks.AttackCallback` turns it off during ``train()`` so PPO's minibatch
+      recomputation does not count as env steps.
+    """
+
+    #: registry name (set by subclasses)
+    name: str = "base"
+    #: whether the attack's output depends on a random generator (documented PPO caveat: SB3 recomputes the
+    #: forward in ``train()``, where a random attack draws *different* messages than during the rollout)
+    stochastic: bool = False
+
+    def __init__(self, track_flips: bool = True, seed: int | None = None) -> None:
+        self.track_flips = bool(track_flips)
+        self.recording = True
+        self.stats = AttackStats()
+        self._seed = seed
+        self._generators: dict[torch.device, torch.Generator] = {}
+        # (clean logits, sent logits) a subclass may leave here so flip tracking reuses its forwards
+        self._flip_logits: tuple[Tensor | None, Tensor | None] = (None, None)
+
+    # ------------------------------------------------------------------ public API
+    def perturb(
+        self,
+        messages: Tensor,
+        attacker_mask: Tensor,
+        victim_logits_fn: VictimLogitsFn,
+        comm_mask: Tensor,
+    ) -> Tensor:
+        """Return the messages actually sent.
+
+        :param messages: ``(B, N, D)`` clean messages (in (-1, 1)).
+        :param attacker_mask: ``(B, N)`` bool (or 0/1), true for adversarial senders.
+        :param victim_logits_fn: ``messages (B, N, D) -> logits (B, N, A)`` through the real policy.
+        :param comm_mask: ``(B, N, N)`` receiver x sender.
+        :return: ``(B, N, D)``; rows ``[b, j]`` with ``attacker_mask[b, j]`` false are exactly ``messages[b, j]``.
+        """
+        _check_inputs(messages, attacker_mask, comm_mask)
+        att = attacker_mask.to(device=messages.device).bool()
+        comm_mask = comm_mask.to(device=messages.device)
+        row_has_attacker = att.any(dim=1)
+        if self.recording:
+            self.stats.calls += 1
+            self.stats.rows_total += int(messages.shape[0])
+            self.stats.last_rows_seen = int(row_has_attacker.sum())
+            self.stats.rows_seen += self.stats.last_rows_seen
+            self.stats.last_rows_attacked = 0
+        if not bool(row_has_attacker.any()):
+            return messages
+        self._flip_logits = (None, None)
+        sent, attacked_rows = self._attack(messages, att, victim_logits_fn, comm_mask)
+        attacked_rows = attacked_rows & row_has_attacker
+        # enforce the contract whatever the subclass did: non-attacker rows and un-attacked batch rows are clean
+        keep = (~att) | (~attacked_rows[:, None])
+        sent = torch.where(keep[..., None], messages, sent)
+        if self.recording:
+            n_att = int(attacked_rows.sum())
+            self.stats.rows_attacked += n_att
+            self.stats.last_rows_attacked = n_att
+            if self.track_flips:
+                clean_logits, sent_logits = self._flip_logits
+                self._record_flips(messages, sent, att, attacked_rows, victim_logits_fn, comm_mask, clean_logits, sent_logits)
+        self._flip_logits = (None, None)
+        return sent
+
+    __call__ = perturb
+
+    def reset(self, seed: int | None = None) -> None:
+        """Clear statistics and internal state; reseed the generator (``seed`` or the constructor's seed)."""
+        self.stats.reset()
+        if seed is not None:
+            self._seed = seed
+        self._generators.clear()
+        self.reset_episode()
+
+    def reset_episode(self) -> None:
+        """Hook called by the evaluation harness at each episode start (e.g. to clear a replay buffer)."""
+
+    def params(self) -> dict[str, Any]:
+        """Constructor parameters (JSON-able), for logs and results."""
+        return {"track_flips": self.track_flips, "seed": self._seed}
+
+    def spec(self) -> dict[str, Any]:
+        """``{"name": ..., "params": {...}}``: enough to rebuild the attack with ``make_attack``."""
+        return {"name": self.name, "params": self.params()}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.params().items())
+        return f"{type(self).__name__}({args})"
+
+    # ------------------------------------------------------------------ for subclasses
+    def _attack(
+        self, messages: Tensor, attacker_mask: Tensor, victim_logits_fn: VictimLogitsFn, comm_mask: Tensor
+    ) -> tuple[Tensor, Tensor]:
+        """Return ``(candidate sent messages (B, N, D), attacked rows (B,) bool)``.
+
+        Only ``candidate[b, j]`` for attackers ``j`` of attacked rows ``b`` is used; :meth:`perturb` restores the rest.
+        A subclass that already evaluated ``victim_logits_fn`` on the clean (and/or final) messages may store them in
+        ``self._flip_logits = (clean_logits, sent_logits)`` to spare the flip-tracking forwards.
+        """
+        raise NotImplementedError
+
+    def generator(self, device: torch.device) -> torch.Generator:
+        """The attack's own ``torch.Generator`` on ``device`` (created and seeded on first use)."""
+        if device not in self._generators:
+            g = torch.Generator(device=device)
+            if self._seed is None:
+                g.seed()
+            else:
+                g.manual_seed(int(self._seed))
+            self._generators[device] = g
+        return self._generators[device]
+
+    def _record_flips(
+        self,
+        clean: Tensor,
+        sent: Tensor,
+        attacker_mask: Tensor,
+        attacked_rows: Tensor,
+        victim_logits_fn: VictimLogitsFn,
+        comm_mask: Tensor,
+        clean_logits: Tensor | None = None,
+        sent_logits: Tensor | None = None,
+    ) -> None:
+        """Count victims whose argmax action differs between clean and sent messages (no gradients)."""
+        victims = victim_mask(attacker_mask, comm_mask)
+        with torch.no_grad():
+            if clean_logits is None:
+                clean_logits = victim_logits_fn(clean)
+            if sent_logits is None:
+                sent_logits = victim_logits_fn(sent) if bool(attacked_rows.any()) else clean_logits
+            flipped = (clean_logits.argmax(-1) != sent_logits.argmax(-1)) & victims & attacked_rows[:, None]
+        self.stats.flips_tracked = True
+        self.stats.victims_seen += int(victims.sum())
+        self.stats.victims_in_attacked_rows += int((victims & attacked_rows[:, None]).sum())
+        self.stats.victims_flipped += int(flipped.sum())
+
+
+# ---------------------------------------------------------------------- attacker selection helpers
+def attacker_mask_from_obs(obs: dict[str, Any] | Any, device: torch.device | str | None = None) -> Tensor:
+    """``(B, N)`` bool attacker mask from an observation dict's ``attacker`` key (``(N,)`` or ``(B, N)``).
+
+    :raises KeyError: when the observation has no ``attacker`` key.
+    """
+    if "attacker" not in obs:
+        raise KeyError(f"observation has no 'attacker' key (keys: {sorted(obs.keys())})")
+    value = obs["attacker"]
+    t = value if isinstance(value, Tensor) else torch.as_tensor(np.asarray(value))
+    if t.dim() == 1:
+        t = t[None]
+    return (t.to(device) if device is not None else t) > 0.5
+
+
+def validate_attackers(attackers: int | Sequence[int] | None, n_agents: int) -> None:
+    """Check an ``attackers`` config value (None | list of indices | int count).
+
+    :raises ValueError: naming the bad value (negative or too large count, index out of range, duplicates).
+    :raises TypeError: for any other type.
+    """
+    if attackers is None:
+        return
+    if isinstance(attackers, bool) or not isinstance(attackers, int | np.integer | Sequence):
+        raise TypeError(f"attackers must be None, an int count or a list of agent indices, got {attackers!r}")
+    if isinstance(attackers, int | np.integer):
+        if not 0 <= int(attackers) <= n_agents:
+            raise ValueError(f"attackers={attackers} count must be in [0, n_agents={n_agents}]")
+        return
+    idx = list(attackers)
+    for i in idx:
+        if isinstance(i, bool) or not isinstance(i, int | np.integer) or not 0 <= int(i) < n_agents:
+            raise ValueError(f"attackers={idx!r}: index {i!r} is not an agent index in [0, {n_agents})")
+    if len(set(int(i) for i in idx)) != len(idx):
+        raise ValueError(f"attackers={idx!r} has duplicate indices")
+
+
+def select_attackers(
+    n_agents: int, attackers: int | Sequence[int] | None, rng: np.random.Generator | None = None
+) -> np.ndarray:
+    """``(N,)`` float32 0/1 attacker labels, as the env's ``attacker`` obs key.
+
+    :param attackers: ``None`` (nobody), a list of indices (fixed), or an int count drawn without replacement from
+        ``rng`` (the env's ``np_random``, so it is reproducible per episode seed).
+    :raises ValueError: see :func:`validate_attackers`; also when a count is given without ``rng``.
+    """
+    validate_attackers(attackers, n_agents)
+    out = np.zeros(n_agents, dtype=np.float32)
+    if attackers is None:
+        return out
+    if isinstance(attackers, int | np.integer):
+        if int(attackers) == 0:
+            return out
+        if rng is None:
+            raise ValueError(f"attackers={attackers} is a count: drawing it needs the env's rng")
+        out[rng.choice(n_agents, size=int(attackers), replace=False)] = 1.0
+        return out
+    out[list(attackers)] = 1.0
+    return out
