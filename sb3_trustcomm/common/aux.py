@@ -1,0 +1,178 @@
+"""AuxLossMixin: what TrustCommPPO and TrustCommA2C share on top of SB3's PPO and A2C.
+
+SB3 builds the actor-critic loss inline in ``train()`` with no hook for extra terms, so (as sb3-contrib does for
+MaskablePPO and RecurrentPPO) each algorithm carries a copy of its parent's ``train()`` with the auxiliary terms
+added. This mixin holds everything else:
+
+* the coefficients ``tom_coef``, ``trust_coef``, ``recon_coef`` of the policy's auxiliary losses
+  (``"tom_kl"``: eq. 4, ``"trust_bce"``: TrustNet's self-supervised detection loss, ``"recon_mse"``: the
+  reconstruction loss of eq. 3), validated and stored as plain attributes so ``save``/``load`` keep them;
+* :meth:`AuxLossMixin._evaluate_actions`: asks the policy only for the terms whose coefficient is ``> 0``. With all
+  coefficients at 0 it calls the policy's plain ``evaluate_actions`` and adds nothing to the loss, so the run is
+  bit-identical to vanilla PPO/A2C with the same seed (a ``0 * aux`` term would not be: it changes the graph);
+* logging: ``train/aux_<name>`` (unweighted term, mean over minibatches) and, during rollouts, the policy's
+  ``last_stats`` as ``comm/<name>`` (e.g. ``comm/trust_mean``, the mean trust of received messages);
+* a ``load`` guard: the algorithm's family name is saved with the model and checked on load.
+
+Loading with plain SB3. ``PPO.load(trustcomm_zip)`` succeeds (SB3 cannot be told otherwise) and gives a model
+with identical predictions, but a ``PPO`` trains without the auxiliary losses. Load with ``TrustCommPPO.load`` to
+continue training. Likewise ``PPO(TrustCommPolicy, env)`` runs, as the no-auxiliary-loss ablation.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
+from stable_baselines3.common.save_util import load_from_zip_file
+from stable_baselines3.common.type_aliases import MaybeCallback
+
+__all__ = ["AUX_TERMS", "AuxLossMixin", "CommStatsCallback"]
+
+AUX_TERMS: dict[str, str] = {"tom_kl": "tom_coef", "trust_bce": "trust_coef", "recon_mse": "recon_coef"}
+"""Auxiliary-loss name (as returned by the policy) -> coefficient attribute of the algorithm."""
+
+
+class CommStatsCallback(BaseCallback):
+    """Internal callback: logs the policy's ``last_stats`` (detached floats from the last forward) as
+    ``comm/<name>``, averaged over the rollout steps until the next log dump. Added by :class:`AuxLossMixin`."""
+
+    def _on_step(self) -> bool:
+        stats = getattr(self.model.policy, "last_stats", None)
+        if isinstance(stats, Mapping):
+            for name, value in stats.items():
+                if isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(float(value)):
+                    self.logger.record_mean(f"comm/{name}", float(value))
+        return True
+
+
+class AuxLossMixin:
+    """Mixin for on-policy algorithms whose policy exposes auxiliary losses.
+
+    Use as ``class TrustCommPPO(AuxLossMixin, PPO)``; call :meth:`_init_aux` before ``super().__init__()``.
+    The policy must implement ``evaluate_actions_with_aux(obs, actions, aux_terms: set[str]) ->
+    (values, log_prob, entropy, aux: dict[str, Tensor])`` whenever a coefficient is ``> 0``.
+    """
+
+    algorithm_family: ClassVar[str] = ""
+    """Name saved with the model (``trustcomm_algorithm``) and checked by ``load``; set by each algorithm."""
+
+    tom_coef: float
+    trust_coef: float
+    recon_coef: float
+    trustcomm_algorithm: str
+
+    def _init_aux(self, tom_coef: float, trust_coef: float, recon_coef: float) -> None:
+        """Validate and store the coefficients (floats ``>= 0``)."""
+        for attr, value in (("tom_coef", tom_coef), ("trust_coef", trust_coef), ("recon_coef", recon_coef)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise TypeError(f"{attr} must be a float >= 0, got {value!r} of type {type(value).__name__}")
+            if not (math.isfinite(float(value)) and float(value) >= 0.0):
+                raise ValueError(f"{attr} must be a finite float >= 0, got {value!r}")
+            setattr(self, attr, float(value))
+        self.trustcomm_algorithm = self.algorithm_family
+
+    @property
+    def aux_coefs(self) -> dict[str, float]:
+        """Coefficient of every auxiliary term, keyed by the term's name."""
+        return {name: float(getattr(self, attr)) for name, attr in AUX_TERMS.items()}
+
+    @property
+    def active_aux_terms(self) -> frozenset[str]:
+        """Names of the auxiliary terms whose coefficient is ``> 0`` (the only ones the policy is asked for)."""
+        return frozenset(name for name, coef in self.aux_coefs.items() if coef > 0.0)
+
+    def _check_policy_supports_aux(self) -> None:
+        """Raise early (at model creation) if a coefficient is ``> 0`` and the policy cannot provide the terms."""
+        active = self.active_aux_terms
+        policy = self.policy  # type: ignore[attr-defined]
+        if active and not callable(getattr(policy, "evaluate_actions_with_aux", None)):
+            coefs = ", ".join(f"{AUX_TERMS[name]}={self.aux_coefs[name]}" for name in sorted(active))
+            raise TypeError(
+                f"{type(self).__name__} got {coefs} but the policy {type(policy).__name__} has no "
+                "evaluate_actions_with_aux(obs, actions, aux_terms); use a CommActorCriticPolicy "
+                "(TrustCommPolicy, MagicPolicy, IC3NetPolicy, NoCommPolicy) or set tom_coef=trust_coef=recon_coef=0"
+            )
+
+    def _evaluate_actions(
+        self, observations: Any, actions: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None, th.Tensor | None, dict[str, float]]:
+        """Evaluate actions and the active auxiliary losses in one forward pass.
+
+        :return: ``values (B, 1)``, ``log_prob (B,)``, ``entropy (B,)`` or None, the weighted auxiliary loss
+            (None when no term is active or returned: then nothing is added to the loss) and the unweighted
+            values of the returned terms (for logging)
+        """
+        policy = self.policy  # type: ignore[attr-defined]
+        active = self.active_aux_terms
+        if not active:
+            values, log_prob, entropy = policy.evaluate_actions(observations, actions)
+            return values, log_prob, entropy, None, {}
+        values, log_prob, entropy, aux = policy.evaluate_actions_with_aux(observations, actions, set(active))
+        unknown = set(aux) - set(AUX_TERMS)
+        if unknown:
+            raise KeyError(f"policy returned unknown auxiliary term(s) {sorted(unknown)}; known: {sorted(AUX_TERMS)}")
+        missing = active - set(aux)
+        if missing and not getattr(self, "_warned_missing_aux", False):
+            # e.g. MagicPolicy has no ToM/TrustNet: a coefficient for a module the policy lacks is a no-op
+            warnings.warn(
+                f"{type(policy).__name__} does not provide auxiliary term(s) {sorted(missing)}; their "
+                f"coefficients ({', '.join(AUX_TERMS[m] for m in sorted(missing))}) have no effect",
+                stacklevel=2,
+            )
+            self._warned_missing_aux = True
+        aux_loss: th.Tensor | None = None
+        for name in sorted(active & set(aux)):
+            term = self.aux_coefs[name] * aux[name]
+            aux_loss = term if aux_loss is None else aux_loss + term
+        return values, log_prob, entropy, aux_loss, {name: float(value.detach()) for name, value in aux.items()}
+
+    def _record_aux(self, aux_logs: dict[str, list[float]]) -> None:
+        """Log the mean of every auxiliary term over the minibatches as ``train/aux_<name>``."""
+        for name, values in aux_logs.items():
+            if values:
+                self.logger.record(f"train/aux_{name}", float(np.mean(values)))  # type: ignore[attr-defined]
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        """Append :class:`CommStatsCallback` to the user's callback(s)."""
+        if callback is None:
+            callbacks: list[BaseCallback] = []
+        elif isinstance(callback, list):
+            callbacks = list(callback)
+        elif isinstance(callback, BaseCallback):
+            callbacks = [callback]
+        else:
+            callbacks = [ConvertCallback(callback)]
+        return super()._init_callback([*callbacks, CommStatsCallback()], progress_bar)  # type: ignore[misc]
+
+    @classmethod
+    def _check_saved_algorithm(cls, path: Any, custom_objects: dict[str, Any] | None) -> None:
+        """Raise if ``path`` was not saved by an algorithm of this family (e.g. a plain PPO or a TrustCommA2C)."""
+        position = path.tell() if hasattr(path, "tell") else None
+        try:
+            data, _, _ = load_from_zip_file(path, load_data=True, custom_objects=custom_objects, device="cpu")
+        finally:
+            if position is not None:
+                path.seek(position)
+        saved = (data or {}).get("trustcomm_algorithm")
+        if saved != cls.algorithm_family:
+            what = f"by {saved}" if saved else "by a plain SB3 algorithm (no trustcomm_algorithm entry)"
+            raise ValueError(
+                f"{path!r} was saved {what}, not by {cls.algorithm_family}; load it with "
+                f"{saved + '.load' if saved else 'the SB3 class that saved it (e.g. PPO.load)'}"
+            )
+
+    @classmethod
+    def load(cls, path: Any, env: Any = None, device: th.device | str = "auto", **kwargs: Any) -> Any:
+        """Load a model saved by this algorithm family (checked); otherwise SB3's ``load``.
+
+        Raises ``ValueError`` if the zip was saved by another algorithm (e.g. plain PPO, or TrustCommA2C into
+        TrustCommPPO), because the auxiliary losses and their coefficients would silently be wrong.
+        """
+        cls._check_saved_algorithm(path, kwargs.get("custom_objects"))
+        return super().load(path, env=env, device=device, **kwargs)  # type: ignore[misc]
