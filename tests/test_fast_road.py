@@ -1,0 +1,209 @@
+"""``accelerate_road`` must not change the simulation: same lanes, same rules, same trajectories as stock highway-env.
+
+Road networks come from stock env ids (``intersection-v0``, ``highway-fast-v0``, ``merge-v0``) so that these tests do not
+depend on the project's scenario classes.
+"""
+
+from __future__ import annotations
+
+import copy
+import warnings
+
+import gymnasium as gym
+import highway_env  # noqa: F401  (registers the stock ids)
+import numpy as np
+import pytest
+from highway_env.road.lane import StraightLane
+from highway_env.road.regulation import RegulatedRoad
+from highway_env.road.road import Road, RoadNetwork
+
+from sb3_trustcomm.envs.fast_road import accelerate_road, is_accelerated
+
+STOCK_IDS = ["intersection-v0", "highway-fast-v0", "merge-v0"]
+
+MULTI_AGENT_CONFIG = {
+    "controlled_vehicles": 4,
+    "observation": {"type": "MultiAgentObservation", "observation_config": {"type": "Kinematics"}},
+    "action": {
+        "type": "MultiAgentAction",
+        "action_config": {"type": "DiscreteMetaAction", "lateral": False, "longitudinal": True},
+    },
+}
+
+
+def _stock_env(env_id: str, config: dict | None = None, fast: bool = False):
+    """An unwrapped stock env; with ``fast`` its road is accelerated right after creation, on every reset."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make(env_id, config=config or {}).unwrapped
+    if fast:
+        name = "_make_road" if hasattr(env, "_make_road") else "_create_road"
+        build = getattr(env, name)
+
+        def build_fast(*args, **kwargs):
+            build(*args, **kwargs)
+            accelerate_road(env.road)
+
+        setattr(env, name, build_fast)  # instance attribute: this env only
+    return env
+
+
+def _queries(network: RoadNetwork, rng: np.random.Generator, n: int) -> list[tuple[np.ndarray, float | None]]:
+    """Random positions near lanes, uniform over the map, and exactly on lane ends (ties), with random headings."""
+    lanes = network.lanes_list()
+    ends = np.array([p for lane in lanes for p in (lane.position(0, 0), lane.position(lane.length, 0))])
+    lo, hi = ends.min(0) - 20, ends.max(0) + 20
+    hi[0] = min(hi[0], lo[0] + 800)  # highway lanes are 10 km long; vehicles stay near the start
+    queries: list[tuple[np.ndarray, float | None]] = []
+    for k in range(n):
+        lane = lanes[rng.integers(len(lanes))]
+        heading = float(rng.uniform(-7, 7)) if k % 4 else lane.heading_at(0.0) + float(rng.normal(0, 0.3))
+        if k % 3 == 0:
+            position = rng.uniform(lo, hi)
+        else:
+            s = float(rng.uniform(-10, min(lane.length, 800) + 10))
+            position = lane.position(s, float(rng.normal(0, 3)))
+        queries.append((np.asarray(position, dtype=float), None if k % 17 == 0 else heading))
+    for lane in lanes:  # lane junctions: several lanes at (nearly) equal distance
+        for s in (0.0, min(lane.length, 800)):
+            queries.append((lane.position(s, 0.0), lane.heading_at(s)))
+            queries.append((lane.position(s, 0.0), None))
+    return queries
+
+
+@pytest.mark.parametrize("env_id", STOCK_IDS)
+def test_lane_lookup_matches_stock(env_id: str) -> None:
+    env = _stock_env(env_id)
+    env.reset(seed=0)
+    network = env.road.network
+    queries = _queries(network, np.random.default_rng(1), 6000)
+    expected = [RoadNetwork.get_closest_lane_index(network, p, h) for p, h in queries]
+    accelerate_road(env.road)
+    assert type(network) is not RoadNetwork and isinstance(network, RoadNetwork)
+    got = [network.get_closest_lane_index(p, h) for p, h in queries]
+    mismatches = [(q, e, g) for q, e, g in zip(queries, expected, got, strict=True) if e != g]
+    assert not mismatches, mismatches[:5]
+    # a second pass hits the cached grid cells and must give the same answers
+    assert [network.get_closest_lane_index(p, h) for p, h in queries[:500]] == expected[:500]
+
+
+def test_lane_lookup_non_finite_follows_stock() -> None:
+    env = _stock_env("intersection-v0")
+    env.reset(seed=0)
+    network = env.road.network
+    accelerate_road(env.road)
+    for position, heading in [(np.array([np.nan, 0.0]), 0.0), (np.array([1.0, np.inf]), 0.0), (np.array([1.0, 2.0]), np.nan)]:
+        with np.errstate(invalid="ignore"):
+            expected = RoadNetwork.get_closest_lane_index(network, position, heading)
+            assert network.get_closest_lane_index(position, heading) == expected
+
+
+def test_add_lane_keeps_lookup_exact() -> None:
+    env = _stock_env("highway-fast-v0")
+    env.reset(seed=0)
+    network = env.road.network
+    accelerate_road(env.road)
+    network.add_lane("x", "y", StraightLane([0.0, 50.0], [100.0, 50.0]))
+    for position in ([50.0, 49.0], [50.0, 8.0], [-30.0, 30.0]):
+        p = np.array(position)
+        assert network.get_closest_lane_index(p, 0.0) == RoadNetwork.get_closest_lane_index(network, p, 0.0)
+    assert network.get_closest_lane_index(np.array([50.0, 49.0]), 0.0) == ("x", "y", 0)
+
+
+def _vehicle_states(env) -> list[tuple]:
+    return [
+        (tuple(v.position), v.heading, v.speed, v.lane_index, v.crashed, getattr(v, "target_speed", None))
+        for v in env.road.vehicles
+    ]
+
+
+def _rollout(env_id: str, config: dict | None, fast: bool, steps: int, seed: int = 0) -> tuple[list, int]:
+    env = _stock_env(env_id, config, fast=fast)
+    env.reset(seed=seed)
+    assert is_accelerated(env.road) == fast
+    rng = np.random.default_rng(seed)
+    states, crashes = [], 0
+    for k in range(steps):
+        space = env.action_space
+        if hasattr(space, "spaces"):
+            action = tuple(int(rng.integers(s.n)) for s in space.spaces)
+        else:
+            action = int(rng.integers(space.n))
+        _, reward, terminated, truncated, _ = env.step(action)
+        states.append((_vehicle_states(env), float(reward)))
+        crashes += sum(v.crashed for v in env.road.vehicles)
+        if terminated or truncated:
+            env.reset(seed=seed + k + 1)
+    return states, crashes
+
+
+@pytest.mark.parametrize(
+    ("env_id", "config", "steps"),
+    [
+        ("intersection-multi-agent-v0", MULTI_AGENT_CONFIG, 30),
+        ("intersection-v0", {}, 20),
+        ("highway-fast-v0", {}, 20),
+        ("merge-v0", {}, 20),
+    ],
+)
+def test_same_trajectories_as_stock(env_id: str, config: dict, steps: int) -> None:
+    """Whole episodes (fixed seed, random actions, resets included): identical vehicle states and rewards each step."""
+    stock, stock_crashes = _rollout(env_id, config, fast=False, steps=steps)
+    fast, _ = _rollout(env_id, config, fast=True, steps=steps)
+    assert fast == stock
+    if env_id.startswith("intersection-multi"):
+        assert stock_crashes > 0  # the collision path was exercised
+
+
+def test_enforce_road_rules_identical() -> None:
+    """Stock and fast ``enforce_road_rules`` on deep copies of many intersection states give the same yielding."""
+    env = _stock_env("intersection-multi-agent-v0", MULTI_AGENT_CONFIG)
+    rng = np.random.default_rng(3)
+    yields = 0
+    for seed in range(6):
+        env.reset(seed=seed)
+        for _ in range(6):
+            stock_road = copy.deepcopy(env.road)
+            fast_road = copy.deepcopy(env.road)
+            accelerate_road(fast_road)
+            RegulatedRoad.enforce_road_rules(stock_road)
+            fast_road.enforce_road_rules()
+            keys = ("target_speed", "is_yielding", "yield_timer", "color")
+            stock_state = [tuple(getattr(v, k, None) for k in keys) for v in stock_road.vehicles]
+            fast_state = [tuple(getattr(v, k, None) for k in keys) for v in fast_road.vehicles]
+            assert fast_state == stock_state
+            yields += sum(bool(getattr(v, "is_yielding", False)) for v in stock_road.vehicles)
+            _, _, terminated, truncated, _ = env.step(tuple(int(a) for a in rng.integers(3, size=4)))
+            if terminated or truncated:
+                break
+    assert yields > 0  # conflicts were actually found and resolved
+
+
+def test_stock_envs_stay_stock() -> None:
+    """Per-instance class swaps only: a stock env built afterwards in the same process is untouched."""
+    fast_env = _stock_env("intersection-v0", fast=True)
+    fast_env.reset(seed=0)
+    assert is_accelerated(fast_env.road)
+    stock_env = _stock_env("intersection-v0")
+    stock_env.reset(seed=0)
+    assert type(stock_env.road) is RegulatedRoad
+    assert type(stock_env.road.network) is RoadNetwork
+    assert not is_accelerated(stock_env.road)
+    assert RoadNetwork.get_closest_lane_index.__module__ == "highway_env.road.road"
+    assert RegulatedRoad.enforce_road_rules.__module__ == "highway_env.road.regulation"
+    assert Road.step.__module__ == "highway_env.road.road"
+
+
+def test_idempotent_and_keeps_subclass_overrides() -> None:
+    class CustomRoad(Road):
+        def neighbour_vehicles(self, vehicle, lane_index=None):  # a user override must survive acceleration
+            return "custom", None
+
+    road = CustomRoad(network=RoadNetwork.straight_road_network(2))
+    accelerate_road(road)
+    first = type(road)
+    accelerate_road(road)
+    assert type(road) is first
+    assert isinstance(road, CustomRoad)
+    assert road.neighbour_vehicles(None) == ("custom", None)
+    assert road.network.get_closest_lane_index(np.array([10.0, 4.1]), 0.0) == ("0", "1", 1)
