@@ -1,0 +1,439 @@
+"""Communication networks: the pipeline of Fig. 2, top to bottom, shared by the four policies.
+
+::
+
+    encode        h_i = Enc(o_i, phi_i),  m_i = tanh(W h_i)            [+ m_ToM_j = f_ToM(pose history of j)]
+    send          attacker rows of m replaced by attack.perturb(...)   (only when an attack is attached)
+    sanitize      NaN / inf / out-of-range -> clamped, flagged invalid
+    verify        TrustComm only: eta_j = f_Trust(m_j, m_ToM_j); eq. 3 blocks eta_j < eta_trust (and invalid)
+                  and rebuilds the message per receiver with f_Rec(m_ToM_j, h_i)
+    schedule      G = hard Gumbel-softmax(pair MLP) * comm_mask
+    process       2 rounds of GAT over G (MAGIC)         | IC3Net: gated mean of received messages
+    heads         per-agent actor latent (B, N, L); centralised critic latent (B, Lv) (mean over alive agents)
+
+Composition: :class:`MagicNetwork` = encoder + scheduler + GAT; :class:`TrustCommNetwork` = MAGIC + ToM + TrustNet
++ reconstruction (it only adds ``encode``'s ToM prediction and the ``verify`` step); :class:`IC3NetNetwork` =
+encoder + gated mean communication; :class:`NoCommNetwork` = encoder only.
+
+The attack hook (``docs/ARCHITECTURE.md``, attack contract) is called as
+``attack.perturb(m, attacker_mask, victim_logits_fn, comm_mask)`` with ``m`` the clean messages ``(B, N, D)``,
+``attacker_mask = obs["attacker"] > 0.5`` ``(B, N)``, ``comm_mask`` ``(B, N, N)`` and ``victim_logits_fn(m')``
+re-running everything downstream of the message head with messages ``m'`` and returning the per-agent action
+logits ``(B, N, A)`` (differentiable w.r.t. ``m'``; the encoding is reused, not recomputed). Only the attacker rows
+of what the attack returns are used. Hyper-parameters are JSON-able (ints, floats, strings): see
+``config_defaults`` of each class.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from sb3_trustcomm.comm.corruption import MessageCorruption
+from sb3_trustcomm.comm.encoder import MessageHead, ObservationEncoder, make_activation
+from sb3_trustcomm.comm.gat import GraphAttention
+from sb3_trustcomm.comm.ic3net import GatedMeanComm
+from sb3_trustcomm.comm.losses import recon_mse, tom_kl, trust_bce
+from sb3_trustcomm.comm.reconstruction import Reconstructor, apply_trust_gate
+from sb3_trustcomm.comm.sanitize import sanitize_messages
+from sb3_trustcomm.comm.scheduler import HardAttentionScheduler, observation_key
+from sb3_trustcomm.comm.tom import ToMPredictor
+from sb3_trustcomm.comm.trust import TrustNet
+
+__all__ = [
+    "AUX_TERMS",
+    "CommNetwork",
+    "CommObs",
+    "CommOutput",
+    "Encoded",
+    "IC3NetNetwork",
+    "MagicNetwork",
+    "NoCommNetwork",
+    "TrustCommNetwork",
+]
+
+AUX_TERMS = frozenset({"tom_kl", "trust_bce", "recon_mse"})
+"""Names of the auxiliary losses a network may provide."""
+
+LogitsFn = Callable[[Tensor], Tensor]
+
+
+class CommObs(NamedTuple):
+    """The Dict observation as float tensors (``docs/ARCHITECTURE.md``, observation contract)."""
+
+    obs: Tensor  # (B, N, obs_dim)
+    pose: Tensor  # (B, N, P)
+    pose_history: Tensor  # (B, N, Hist, P)
+    comm_mask: Tensor  # (B, N, N), 0 on the diagonal and for dead agents (enforced)
+    alive: Tensor  # (B, N)
+    attacker: Tensor  # (B, N); read by the attack hook only
+
+    @classmethod
+    def from_dict(cls, obs: dict[str, Tensor]) -> CommObs:
+        """Build from SB3's preprocessed dict; re-imposes ``comm_mask <= alive_i alive_j (1 - I)``."""
+        alive = obs["alive"].float()
+        n = alive.shape[1]
+        eye = torch.eye(n, dtype=alive.dtype, device=alive.device)
+        comm = (obs["comm_mask"].float() > 0.5).float() * (1.0 - eye) * alive.unsqueeze(2) * alive.unsqueeze(1)
+        attacker = obs["attacker"].float() if "attacker" in obs else torch.zeros_like(alive)
+        return cls(obs["obs"].float(), obs["pose"].float(), obs["pose_history"].float(), comm, alive, attacker)
+
+
+class Encoded(NamedTuple):
+    """What each agent computes before communicating."""
+
+    h: Tensor  # (B, N, H) encoded observations
+    messages: Tensor | None  # (B, N, D) clean messages in (-1, 1); None without communication
+    predicted: Tensor | None  # (B, N, D) ToM-predicted messages m_ToM; TrustComm only
+    key: Tensor | None  # (B,) observation hash for the scheduler's Gumbel noise
+
+
+@dataclass
+class CommOutput:
+    """Latents for the heads plus the aux-loss ingredients and masks of one forward pass."""
+
+    latent_pi: Tensor  # (B, N, L) per-agent actor latent
+    latent_vf: Tensor  # (B, Lv) centralised critic latent
+    h: Tensor  # (B, N, H)
+    alive: Tensor  # (B, N)
+    comm_mask: Tensor  # (B, N, N)
+    messages: Tensor | None = None  # (B, N, D) clean messages
+    sent: Tensor | None = None  # (B, N, D) after the attack hook (may be non-finite)
+    received: Tensor | None = None  # (B, N, D) sanitised sent messages
+    valid: Tensor | None = None  # (B, N) bool, message was finite and in range
+    adjacency: Tensor | None = None  # (B, N, N) scheduled / gated graph, <= comm_mask
+    predicted: Tensor | None = None  # (B, N, D) m_ToM
+    trust: Tensor | None = None  # (B, N) eta_j (0 for invalid messages)
+    blocked: Tensor | None = None  # (B, N) bool, eta_j < eta_trust or invalid
+    reconstructed: Tensor | None = None  # (B, N, N, D) f_Rec output [receiver, sender]
+
+
+def _masked_mean(x: Tensor, weight: Tensor) -> Tensor:
+    """Mean of ``x`` ``(B, N, F)`` over agents with ``weight`` ``(B, N)``; zeros where the weight sums to 0."""
+    w = weight.unsqueeze(-1)
+    return (x * w).sum(dim=1) / w.sum(dim=1).clamp_min(1.0)
+
+
+class CommNetwork(nn.Module):
+    """Base: encoder, (optional) message head, attack hook, actor/critic latents. Subclasses define ``communicate``.
+
+    :param n_agents: ``N``
+    :param obs_dim: local observation size
+    :param pose_dim: pose size ``P`` (4)
+    :param config: hyper-parameters, keys of :attr:`config_defaults` (unknown keys raise ``ValueError``)
+    """
+
+    uses_messages: ClassVar[bool] = True
+    config_defaults: ClassVar[dict[str, Any]] = {
+        "hidden_dim": 64,  # H, encoder output
+        "msg_dim": 16,  # D, message size
+        "latent_dim": 64,  # L, per-agent actor latent
+        "critic_dim": 64,  # Lv, critic latent
+        "activation": "relu",
+    }
+
+    def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
+        super().__init__()
+        self.config = self.resolve_config(config)
+        cfg = self.config
+        self.n_agents = n_agents
+        self.hidden_dim, self.msg_dim = int(cfg["hidden_dim"]), int(cfg.get("msg_dim", 0))
+        self.latent_dim_pi, self.latent_dim_vf = int(cfg["latent_dim"]), int(cfg["critic_dim"])
+        self.encoder = ObservationEncoder(obs_dim, pose_dim, self.hidden_dim, cfg["activation"])
+        self.message_head = MessageHead(self.hidden_dim, self.msg_dim) if self.uses_messages else None
+        self.set_attack(None)
+
+    @classmethod
+    def resolve_config(cls, config: dict[str, Any]) -> dict[str, Any]:
+        """Defaults merged with ``config``; unknown keys and wrongly typed values raise ``ValueError``."""
+        unknown = sorted(set(config) - set(cls.config_defaults))
+        if unknown:
+            raise ValueError(f"{cls.__name__}: unknown option(s) {unknown}; valid options: {sorted(cls.config_defaults)}")
+        out = dict(cls.config_defaults)
+        for key, value in config.items():
+            default = cls.config_defaults[key]
+            if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if type(value) is not type(default):
+                raise ValueError(f"{cls.__name__}: option {key!r} must be {type(default).__name__}, got {value!r}")
+            if isinstance(value, int) and not isinstance(value, bool) and value <= 0:
+                raise ValueError(f"{cls.__name__}: option {key!r} must be > 0, got {value!r}")
+            out[key] = value
+        return out
+
+    # -- attack hook (plain attribute: never in the state_dict) -------------------------------------------------
+    @property
+    def attack(self) -> Any:
+        """The attached message attack or None."""
+        return self.__dict__["_attack"]
+
+    def set_attack(self, attack: Any) -> None:
+        """Attach (or with None detach) an attack implementing ``perturb``; stored outside the module tree."""
+        if attack is not None and not callable(getattr(attack, "perturb", None)):
+            raise TypeError(f"an attack must have a callable perturb(...) method, got {type(attack).__name__}")
+        object.__setattr__(self, "_attack", attack)
+
+    # -- pipeline --------------------------------------------------------------------------------------------------
+    def forward(self, obs: CommObs, action_logits: LogitsFn | None = None) -> CommOutput:
+        """Full pipeline. ``action_logits`` maps an actor latent ``(B, N, L)`` to logits ``(B, N, A)`` (the
+        policy's action head); it is only needed when an attack is attached."""
+        enc = self.encode(obs)
+        sent = self.send(obs, enc, action_logits)
+        return self.communicate(obs, enc, sent)
+
+    def encode(self, obs: CommObs) -> Encoded:
+        """``h_i`` and the clean messages ``m_i``."""
+        h = self.encoder(obs.obs, obs.pose)
+        messages = self.message_head(h) if self.message_head is not None else None
+        return Encoded(h, messages, None, None)
+
+    def send(self, obs: CommObs, enc: Encoded, action_logits: LogitsFn | None) -> Tensor | None:
+        """Broadcast step: the attack (if any) replaces the attacker rows of the clean messages."""
+        clean = enc.messages
+        if clean is None or self.attack is None:
+            return clean
+        if action_logits is None:
+            raise ValueError("an attached attack needs the policy's action_logits callable")
+
+        def victim_logits_fn(messages: Tensor) -> Tensor:
+            return action_logits(self.communicate(obs, enc, messages).latent_pi)
+
+        attacker_mask = obs.attacker > 0.5
+        sent = self.attack.perturb(clean, attacker_mask, victim_logits_fn, obs.comm_mask)
+        if not isinstance(sent, Tensor) or sent.shape != clean.shape:
+            shape = tuple(sent.shape) if isinstance(sent, Tensor) else type(sent).__name__
+            raise ValueError(
+                f"attack {type(self.attack).__name__}.perturb returned messages of shape {shape}, "
+                f"expected (B, N, D) = {tuple(clean.shape)}"
+            )
+        return torch.where(attacker_mask.unsqueeze(-1), sent.to(clean.dtype), clean)
+
+    def communicate(self, obs: CommObs, enc: Encoded, sent: Tensor | None) -> CommOutput:
+        """Everything after the broadcast; differentiable w.r.t. ``sent``."""
+        raise NotImplementedError
+
+    # -- heads -----------------------------------------------------------------------------------------------------
+    def _build_heads(self, feature_dim: int) -> None:
+        act = self.config["activation"]
+        self.actor = nn.Sequential(nn.Linear(feature_dim, self.latent_dim_pi), make_activation(act))
+        self.critic = nn.Sequential(
+            nn.Linear(feature_dim + 1, self.latent_dim_vf),
+            make_activation(act),
+            nn.Linear(self.latent_dim_vf, self.latent_dim_vf),
+            make_activation(act),
+        )
+
+    def heads(self, features: Tensor, alive: Tensor) -> tuple[Tensor, Tensor]:
+        """:param features: ``(B, N, F)``; :param alive: ``(B, N)``;
+        :return: actor latent ``(B, N, L)``, centralised critic latent ``(B, Lv)`` (mean over alive agents and the
+        alive fraction: CTDE)"""
+        pooled = torch.cat([_masked_mean(features, alive), alive.mean(dim=1, keepdim=True)], dim=-1)
+        return self.actor(features), self.critic(pooled)
+
+    def reset_special_parameters(self) -> None:
+        """Re-apply initialisations that a generic (orthogonal) re-initialisation overwrote."""
+
+    # -- aux losses ------------------------------------------------------------------------------------------------
+    @property
+    def supported_aux_terms(self) -> frozenset[str]:
+        """Aux-loss names this network can compute."""
+        return frozenset()
+
+    def aux_losses(self, out: CommOutput, terms: frozenset[str]) -> dict[str, Tensor]:
+        """Aux losses among ``terms`` that this network supports (others are skipped)."""
+        return {}
+
+
+class MagicNetwork(CommNetwork):
+    """MAGIC: encoder + hard-attention scheduler + 2 rounds of GAT (Niu et al., AAMAS 2021)."""
+
+    config_defaults: ClassVar[dict[str, Any]] = {
+        **CommNetwork.config_defaults,
+        "sched_hidden": 32,
+        "gat_hidden": 32,  # per head, round 1
+        "gat_heads": 4,  # round 1 heads (concatenated); round 2 has 1 head
+        "gumbel_tau": 1.0,
+        "gumbel_noise": "obs_hash",  # or "none"
+    }
+
+    def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
+        super().__init__(n_agents, obs_dim, pose_dim, **config)
+        cfg, hid, d = self.config, self.hidden_dim, self.msg_dim
+        self.scheduler = HardAttentionScheduler(
+            hid, d, cfg["sched_hidden"], cfg["gumbel_tau"], cfg["gumbel_noise"], cfg["activation"]
+        )
+        # round 1: receivers query with h_i, senders are the (received) messages, self-loop = own message
+        self.gat1 = GraphAttention(hid, cfg["gat_hidden"], cfg["gat_heads"], concat=True, self_loop=True, sender_dim=d)
+        # round 2: the round-1 outputs propagate once more over the graph
+        self.gat2 = GraphAttention(self.gat1.output_dim, hid, 1, concat=False, self_loop=True)
+        self._build_heads(2 * hid)
+
+    def encode(self, obs: CommObs) -> Encoded:
+        enc = super().encode(obs)
+        if self.scheduler.gumbel_noise == "obs_hash":
+            enc = enc._replace(key=observation_key([obs.obs, obs.pose]))
+        return enc
+
+    def verify(
+        self, obs: CommObs, enc: Encoded, received: Tensor, valid: Tensor
+    ) -> tuple[Tensor, Tensor | None, Tensor | None, Tensor | None]:
+        """Trust step; MAGIC trusts everything. :return: (messages used, trust, blocked, reconstructed)."""
+        return received, None, None, None
+
+    def communicate(self, obs: CommObs, enc: Encoded, sent: Tensor | None) -> CommOutput:
+        assert sent is not None and enc.messages is not None
+        received, valid = sanitize_messages(sent)
+        used, trust, blocked, reconstructed = self.verify(obs, enc, received, valid)
+        adjacency = self.scheduler(enc.h, used, obs.comm_mask, enc.key)
+        c = F.elu(self.gat1(enc.h, adjacency, senders=used, self_sender=enc.messages))
+        # a blocked sender is not heard in round 2 either (its round-1 output is not reconstructed)
+        adjacency2 = adjacency if blocked is None else adjacency * (~blocked).unsqueeze(1).to(adjacency.dtype)
+        c = self.gat2(c, adjacency2)
+        latent_pi, latent_vf = self.heads(torch.cat([enc.h, c], dim=-1), obs.alive)
+        return CommOutput(
+            latent_pi, latent_vf, enc.h, obs.alive, obs.comm_mask, enc.messages, sent, received, valid, adjacency,
+            enc.predicted, trust, blocked, reconstructed,
+        )  # fmt: skip
+
+
+class TrustCommNetwork(MagicNetwork):
+    """TrustCommNet: MAGIC + ToM predictor + TrustNet + blocking/reconstruction (eq. 3)."""
+
+    config_defaults: ClassVar[dict[str, Any]] = {
+        **MagicNetwork.config_defaults,
+        "tom_hidden": 32,  # LSTM hidden size of f_ToM
+        "trust_hidden": 32,
+        "rec_hidden": 64,
+        "eta_trust": 0.5,  # trust threshold of eq. 3
+        "init_trust": 0.9,  # TrustNet's initial output
+        "p_corrupt": 0.3,  # share of messages corrupted in TrustNet's self-supervised side pass
+    }
+
+    def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
+        super().__init__(n_agents, obs_dim, pose_dim, **config)
+        cfg = self.config
+        self.eta_trust = cfg["eta_trust"]  # validated by the setter
+        self.tom = ToMPredictor(pose_dim, self.msg_dim, cfg["tom_hidden"])
+        self.trust_net = TrustNet(self.msg_dim, cfg["trust_hidden"], cfg["activation"], cfg["init_trust"])
+        self.reconstructor = Reconstructor(self.msg_dim, self.hidden_dim, cfg["rec_hidden"], cfg["activation"])
+        self.corruption = MessageCorruption(p_corrupt=cfg["p_corrupt"])
+
+    @property
+    def eta_trust(self) -> float:
+        """Trust threshold ``eta_trust`` in ``[0, 1]`` (eq. 3)."""
+        return self.config["eta_trust"]
+
+    @eta_trust.setter
+    def eta_trust(self, value: float) -> None:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= float(value) <= 1.0:
+            raise ValueError(f"eta_trust must be a float in [0, 1], got {value!r}")
+        self.config["eta_trust"] = float(value)
+
+    def encode(self, obs: CommObs) -> Encoded:
+        """Adds the ToM prediction (it depends on poses only, so an attack's re-runs reuse it)."""
+        return super().encode(obs)._replace(predicted=self.tom(obs.pose_history))
+
+    def verify(
+        self, obs: CommObs, enc: Encoded, received: Tensor, valid: Tensor
+    ) -> tuple[Tensor, Tensor | None, Tensor | None, Tensor | None]:
+        """TrustNet, then eq. 3: per receiver, blocked senders' messages are replaced by ``f_Rec``."""
+        assert enc.predicted is not None
+        trust = torch.where(valid, self.trust_net(received, enc.predicted), torch.zeros_like(valid, dtype=received.dtype))
+        reconstructed = self.reconstructor(enc.predicted, enc.h)
+        used, blocked = apply_trust_gate(received, trust, reconstructed, self.eta_trust, valid)
+        return used, trust, blocked, reconstructed
+
+    def reset_special_parameters(self) -> None:
+        self.trust_net.reset_output_bias()
+
+    @property
+    def supported_aux_terms(self) -> frozenset[str]:
+        return AUX_TERMS
+
+    def aux_losses(self, out: CommOutput, terms: frozenset[str]) -> dict[str, Tensor]:
+        """``tom_kl`` (eq. 4, clean messages as target), ``trust_bce`` (TrustNet on randomly corrupted clean
+        messages in a side pass, inputs detached, so only TrustNet learns from it), ``recon_mse`` (``f_Rec``
+        against the clean message, over in-range pairs)."""
+        assert out.messages is not None and out.predicted is not None and out.reconstructed is not None
+        aux: dict[str, Tensor] = {}
+        if "tom_kl" in terms:
+            aux["tom_kl"] = tom_kl(out.messages, out.predicted, out.alive)
+        if "trust_bce" in terms:
+            corrupted, is_corrupted = self.corruption(out.messages.detach())
+            trust = self.trust_net(corrupted, out.predicted.detach())
+            aux["trust_bce"] = trust_bce(trust, is_corrupted, out.alive)
+        if "recon_mse" in terms:
+            aux["recon_mse"] = recon_mse(out.reconstructed, out.messages.detach(), out.comm_mask)
+        return aux
+
+
+class IC3NetNetwork(CommNetwork):
+    """IC3Net: encoder + gated mean communication, one pass (Singh et al., ICLR 2019)."""
+
+    def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
+        super().__init__(n_agents, obs_dim, pose_dim, **config)
+        self.comm = GatedMeanComm(self.hidden_dim, self.msg_dim)
+        self.comm_act = make_activation(self.config["activation"])
+        self._build_heads(2 * self.hidden_dim)
+
+    def communicate(self, obs: CommObs, enc: Encoded, sent: Tensor | None) -> CommOutput:
+        assert sent is not None
+        received, valid = sanitize_messages(sent)
+        h_comm, adjacency = self.comm(enc.h, received, obs.comm_mask)
+        latent_pi, latent_vf = self.heads(torch.cat([enc.h, self.comm_act(h_comm)], dim=-1), obs.alive)
+        return CommOutput(
+            latent_pi, latent_vf, enc.h, obs.alive, obs.comm_mask, enc.messages, sent, received, valid, adjacency
+        )
+
+
+class NoCommNetwork(CommNetwork):
+    """No communication: each agent acts from its own encoding (the critic is still centralised)."""
+
+    uses_messages: ClassVar[bool] = False
+    config_defaults: ClassVar[dict[str, Any]] = {k: v for k, v in CommNetwork.config_defaults.items() if k != "msg_dim"}
+
+    def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
+        super().__init__(n_agents, obs_dim, pose_dim, **config)
+        self._build_heads(self.hidden_dim)
+
+    def communicate(self, obs: CommObs, enc: Encoded, sent: Tensor | None) -> CommOutput:
+        latent_pi, latent_vf = self.heads(enc.h, obs.alive)
+        return CommOutput(latent_pi, latent_vf, enc.h, obs.alive, obs.comm_mask)
+
+
+def comm_stats(out: CommOutput) -> dict[str, float]:
+    """Detached summary floats of one forward pass (``policy.last_stats``).
+
+    ``attacked_frac``: share of alive agents whose sent message differs from the clean one; ``invalid_frac``:
+    share of alive agents whose message failed sanitation; ``adjacency_density``: scheduled (or gated) pairs over
+    in-range pairs; ``trust_mean`` / ``blocked_frac``: mean trust / blocked share over received messages (in-range
+    pairs), TrustComm only. Keys a network has no notion of are absent.
+    """
+    with torch.no_grad():
+        alive = out.alive
+        n_alive = alive.sum().clamp_min(1.0)
+        comm = out.comm_mask
+        n_pairs = comm.sum().clamp_min(1.0)
+        names: list[str] = []
+        values: list[Tensor] = []
+        if out.messages is not None and out.sent is not None and out.valid is not None:
+            changed = (out.sent != out.messages).any(dim=-1).to(alive.dtype)
+            names += ["attacked_frac", "invalid_frac"]
+            values += [(changed * alive).sum() / n_alive, ((~out.valid).to(alive.dtype) * alive).sum() / n_alive]
+        if out.adjacency is not None:
+            names.append("adjacency_density")
+            values.append(out.adjacency.sum() / n_pairs)
+        if out.trust is not None and out.blocked is not None:
+            names += ["trust_mean", "blocked_frac"]
+            values += [
+                (out.trust.unsqueeze(1) * comm).sum() / n_pairs,
+                (out.blocked.unsqueeze(1).to(comm.dtype) * comm).sum() / n_pairs,
+            ]
+        if not values:
+            return {}
+        return dict(zip(names, torch.stack(values).tolist(), strict=True))

@@ -1,0 +1,307 @@
+"""SB3 actor-critic policies over the communication networks: TrustComm, MAGIC, IC3Net, no-comm.
+
+:class:`CommActorCriticPolicy` is an ``ActorCriticPolicy`` on the wrapper's Dict observation and
+``MultiDiscrete([A] * N)`` joint action (agent-major). The whole communication pipeline
+(:mod:`sb3_trustcomm.policies.networks`) sits in SB3's ``mlp_extractor`` slot, so it is built before the optimizer
+and initialised with SB3's orthogonal scheme. A per-agent action head shared by all agents maps the actor latent
+``(B, N, L)`` to logits ``(B, N, A)``, flattened to ``(B, N * A)`` for SB3's ``MultiCategoricalDistribution``; the
+value head reads the centralised critic latent ``(B, Lv)``. ``forward``, ``evaluate_actions``,
+``get_distribution`` and ``predict_values`` run the pipeline once per call.
+
+Determinism: nothing outside the action distribution is random in the forward pass (the scheduler's Gumbel noise
+is a hash of the observation, see :mod:`sb3_trustcomm.comm.scheduler`), so SB3's rollout pass (eval mode,
+``no_grad``) and ``train()`` agree and the first PPO ratio is 1.
+
+Hyper-parameters are JSON-able keyword arguments (``policy_kwargs``), validated against the network's
+``config_defaults``. An attack is attached with :meth:`CommActorCriticPolicy.set_attack`; it is a plain attribute,
+not part of the state_dict, so a saved model always reloads clean.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.distributions import Distribution
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.preprocessing import preprocess_obs
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import Tensor, nn
+
+from sb3_trustcomm.policies.networks import (
+    AUX_TERMS,
+    CommNetwork,
+    CommObs,
+    CommOutput,
+    IC3NetNetwork,
+    MagicNetwork,
+    NoCommNetwork,
+    TrustCommNetwork,
+    comm_stats,
+)
+
+__all__ = [
+    "REQUIRED_OBS_KEYS",
+    "CommActorCriticPolicy",
+    "IC3NetPolicy",
+    "MagicPolicy",
+    "NoCommPolicy",
+    "PerAgentActionHead",
+    "TrustCommPolicy",
+]
+
+REQUIRED_OBS_KEYS = ("obs", "pose", "pose_history", "comm_mask", "alive", "attacker")
+
+
+class DictObsPassthrough(BaseFeaturesExtractor):
+    """Placeholder features extractor: returns the preprocessed Dict unchanged (the network parses it)."""
+
+    def __init__(self, observation_space: spaces.Dict) -> None:
+        super().__init__(observation_space, features_dim=1)
+
+    def forward(self, observations: dict[str, Tensor]) -> dict[str, Tensor]:  # type: ignore[override]
+        return observations
+
+
+class PerAgentActionHead(nn.Module):
+    """Shared action head: ``(B, N, L) -> (B, N, A)``, flattened to ``(B, N * A)`` (agent-major) in ``forward``."""
+
+    def __init__(self, latent_dim: int, n_actions: int) -> None:
+        super().__init__()
+        self.linear = nn.Linear(latent_dim, n_actions)
+
+    def per_agent(self, latent: Tensor) -> Tensor:
+        """:param latent: ``(B, N, L)``; :return: logits ``(B, N, A)``"""
+        return self.linear(latent)
+
+    def forward(self, latent: Tensor) -> Tensor:
+        """:param latent: ``(B, N, L)``; :return: logits ``(B, N * A)``"""
+        return self.linear(latent).flatten(start_dim=1)
+
+
+def _check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -> tuple[int, int, int, int, int]:
+    """Validate the Dict observation / MultiDiscrete action contract. :return: (N, obs_dim, P, Hist, A)."""
+    if not isinstance(observation_space, spaces.Dict):
+        raise ValueError(f"communication policies need a Dict observation space, got {observation_space}")
+    missing = [k for k in REQUIRED_OBS_KEYS if k not in observation_space.spaces]
+    if missing:
+        raise ValueError(
+            f"observation space is missing key(s) {missing}; required keys: {list(REQUIRED_OBS_KEYS)} "
+            "(see docs/ARCHITECTURE.md, observation contract)"
+        )
+    shapes = {k: tuple(observation_space[k].shape or ()) for k in REQUIRED_OBS_KEYS}
+    if len(shapes["obs"]) != 2:
+        raise ValueError(f"observation 'obs' must have shape (N, obs_dim), got {shapes['obs']}")
+    n, obs_dim = shapes["obs"]
+    pose_dim = shapes["pose"][-1] if len(shapes["pose"]) == 2 else -1
+    hist = shapes["pose_history"][1] if len(shapes["pose_history"]) == 3 else -1
+    expected = {
+        "pose": (n, pose_dim),
+        "pose_history": (n, hist, pose_dim),
+        "comm_mask": (n, n),
+        "alive": (n,),
+        "attacker": (n,),
+    }
+    for key, shape in expected.items():
+        if shapes[key] != shape or min(shape) <= 0:
+            raise ValueError(f"observation {key!r} has shape {shapes[key]}, expected {shape} for N={n}")
+    if not isinstance(action_space, spaces.MultiDiscrete) or action_space.nvec.ndim != 1:
+        raise ValueError(f"communication policies need a 1-D MultiDiscrete([A] * N) action space, got {action_space}")
+    nvec = action_space.nvec
+    if len(nvec) != n or not np.all(nvec == nvec[0]):
+        raise ValueError(f"action space must be MultiDiscrete([A] * {n}) (one slot per agent), got nvec={nvec.tolist()}")
+    return n, obs_dim, pose_dim, hist, int(nvec[0])
+
+
+class CommActorCriticPolicy(ActorCriticPolicy):
+    """Actor-critic policy whose feature pipeline is a :class:`CommNetwork` (chosen by ``network_class``).
+
+    :param observation_space: Dict space of the observation contract
+    :param action_space: ``MultiDiscrete([A] * N)``
+    :param lr_schedule: learning-rate schedule
+    :param ortho_init: SB3's orthogonal initialisation (gains sqrt(2) / 0.01 actor / 1 critic)
+    :param use_sde: must be False (passed by SB3's on-policy algorithms)
+    :param optimizer_class: optimizer class
+    :param optimizer_kwargs: optimizer keyword arguments
+    :param normalize_images: unused (no images), kept for SB3 compatibility
+    :param comm_config: network hyper-parameters, the keys of ``network_class.config_defaults`` (JSON-able)
+    """
+
+    network_class: ClassVar[type[CommNetwork]] = CommNetwork
+    mlp_extractor: CommNetwork
+    action_net: PerAgentActionHead
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.MultiDiscrete,
+        lr_schedule: Schedule,
+        ortho_init: bool = True,
+        use_sde: bool = False,
+        optimizer_class: type[torch.optim.Optimizer] = torch.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        **comm_config: Any,
+    ) -> None:
+        if self.network_class is CommNetwork:
+            raise TypeError(
+                "CommActorCriticPolicy is abstract: use TrustCommPolicy, MagicPolicy, IC3NetPolicy or NoCommPolicy"
+            )
+        if use_sde:
+            raise ValueError(f"{type(self).__name__} has a discrete action space: use_sde must be False")
+        self.n_agents, self.obs_dim, self.pose_dim, self.history, self.n_actions = _check_spaces(
+            observation_space, action_space
+        )
+        self.comm_config = self.network_class.resolve_config(comm_config)  # needed by _build (called by super)
+        self.last_stats: dict[str, float] = {}
+        self.last_comm: dict[str, Tensor] = {}
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            ortho_init=ortho_init,
+            features_extractor_class=DictObsPassthrough,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            normalize_images=normalize_images,
+        )
+
+    # -- construction ---------------------------------------------------------------------------------------------
+    def _build(self, lr_schedule: Schedule) -> None:
+        """Build network and heads, initialise, then the optimizer (so it sees every parameter)."""
+        self.mlp_extractor = self.network_class(self.n_agents, self.obs_dim, self.pose_dim, **self.comm_config)
+        self.comm_config = self.mlp_extractor.config  # the very dict the network reads (eta_trust updates)
+        self.action_net = PerAgentActionHead(self.mlp_extractor.latent_dim_pi, self.n_actions)
+        self.value_net = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)
+        if self.ortho_init:
+            for module, gain in ((self.mlp_extractor, np.sqrt(2)), (self.action_net, 0.01), (self.value_net, 1.0)):
+                module.apply(lambda m, g=gain: self.init_weights(m, gain=g))
+            self.mlp_extractor.reset_special_parameters()
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        for key in (
+            "net_arch",
+            "activation_fn",
+            "log_std_init",
+            "squash_output",
+            "full_std",
+            "use_expln",
+            "features_extractor_class",
+            "features_extractor_kwargs",
+        ):
+            data.pop(key, None)
+        data.update(self.comm_config)
+        return data
+
+    # -- attack ---------------------------------------------------------------------------------------------------
+    @property
+    def attack(self) -> Any:
+        """The attached message attack, or None."""
+        return self.mlp_extractor.attack
+
+    def set_attack(self, attack: Any) -> None:
+        """Attach an attack (``perturb(messages, attacker_mask, victim_logits_fn, comm_mask)``) or detach with None.
+        Not saved with the model. A policy without messages (NoComm) ignores it."""
+        self.mlp_extractor.set_attack(attack)
+
+    # -- the single pass ------------------------------------------------------------------------------------------
+    def comm_obs(self, obs: PyTorchObs) -> CommObs:
+        """Preprocess SB3's observation dict into :class:`CommObs`."""
+        if not isinstance(obs, dict):
+            raise ValueError(f"{type(self).__name__} expects a dict observation, got {type(obs).__name__}")
+        return CommObs.from_dict(preprocess_obs(obs, self.observation_space))  # type: ignore[arg-type]
+
+    def comm_forward(self, obs: PyTorchObs) -> CommOutput:
+        """Run the communication pipeline once; refreshes :attr:`last_stats` and :attr:`last_comm`."""
+        out = self.mlp_extractor(self.comm_obs(obs), self.action_net.per_agent)
+        self.last_stats = comm_stats(out)
+        self.last_comm = {
+            name: value.detach()
+            for name in ("trust", "blocked", "valid", "adjacency", "comm_mask", "alive")
+            if (value := getattr(out, name)) is not None
+        }
+        return out
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[Tensor, Tensor, Tensor]:
+        out = self.comm_forward(obs)
+        distribution = self._get_action_dist_from_latent(out.latent_pi)
+        actions = distribution.get_actions(deterministic=deterministic)
+        log_prob = distribution.log_prob(actions)
+        return actions.reshape((-1, *self.action_space.shape)), self.value_net(out.latent_vf), log_prob  # type: ignore[misc]
+
+    def evaluate_actions(self, obs: PyTorchObs, actions: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
+        values, log_prob, entropy, _ = self.evaluate_actions_with_aux(obs, actions, ())
+        return values, log_prob, entropy
+
+    def evaluate_actions_with_aux(
+        self, obs: PyTorchObs, actions: Tensor, aux_terms: Iterable[str]
+    ) -> tuple[Tensor, Tensor, Tensor, dict[str, Tensor]]:
+        """SB3's ``evaluate_actions`` plus the requested auxiliary losses from the same forward pass.
+
+        :param aux_terms: subset of ``{"tom_kl", "trust_bce", "recon_mse"}``; terms the network does not support
+            (see :attr:`supported_aux_terms`) are absent from the result, unknown names raise ``ValueError``
+        :return: values ``(B, 1)``, log_prob ``(B,)``, entropy ``(B,)``, ``{name: scalar loss}``
+        """
+        terms = frozenset(aux_terms)
+        if terms - AUX_TERMS:
+            raise ValueError(f"unknown aux term(s) {sorted(terms - AUX_TERMS)}; valid: {sorted(AUX_TERMS)}")
+        out = self.comm_forward(obs)
+        distribution = self._get_action_dist_from_latent(out.latent_pi)
+        aux = self.mlp_extractor.aux_losses(out, terms) if terms else {}
+        return self.value_net(out.latent_vf), distribution.log_prob(actions), distribution.entropy(), aux
+
+    def get_distribution(self, obs: PyTorchObs) -> Distribution:
+        return self._get_action_dist_from_latent(self.comm_forward(obs).latent_pi)
+
+    def predict_values(self, obs: PyTorchObs) -> Tensor:
+        return self.value_net(self.comm_forward(obs).latent_vf)
+
+    # -- introspection --------------------------------------------------------------------------------------------
+    @property
+    def supported_aux_terms(self) -> frozenset[str]:
+        """Aux losses this policy can compute."""
+        return self.mlp_extractor.supported_aux_terms
+
+    def action_logits(self, obs: PyTorchObs) -> Tensor:
+        """Per-agent action logits ``(B, N, A)`` (for attacks and analysis)."""
+        return self.action_net.per_agent(self.comm_forward(obs).latent_pi)
+
+
+class TrustCommPolicy(CommActorCriticPolicy):
+    """TrustCommNet (ToM + TrustNet + reconstruction + scheduler + GAT). Extra option: ``eta_trust``."""
+
+    network_class = TrustCommNetwork
+    mlp_extractor: TrustCommNetwork
+
+    @property
+    def eta_trust(self) -> float:
+        """Trust threshold of eq. 3, in ``[0, 1]``; settable (e.g. for a threshold sweep at evaluation)."""
+        return self.mlp_extractor.eta_trust
+
+    @eta_trust.setter
+    def eta_trust(self, value: float) -> None:
+        self.mlp_extractor.eta_trust = value
+
+
+class MagicPolicy(CommActorCriticPolicy):
+    """MAGIC: scheduler + 2-round GAT, no trust."""
+
+    network_class = MagicNetwork
+
+
+class IC3NetPolicy(CommActorCriticPolicy):
+    """IC3Net: gated mean communication."""
+
+    network_class = IC3NetNetwork
+
+
+class NoCommPolicy(CommActorCriticPolicy):
+    """No communication (independent actors sharing weights, centralised critic)."""
+
+    network_class = NoCommNetwork
