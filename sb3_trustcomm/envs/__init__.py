@@ -1,0 +1,75 @@
+"""TrustComm multi-agent driving environments on highway-env; importing this module registers the gymnasium ids.
+
+================================  ==========================================================
+id                                env
+================================  ==========================================================
+``TrustComm/Highway-v0``          :class:`CentralisedEnv` over :class:`HighwayScenario`
+``TrustComm/Intersection-v0``     :class:`CentralisedEnv` over :class:`IntersectionScenario` (4 agents)
+``TrustComm/Intersection8-v0``    same, 8 agents (scaling study)
+``TrustComm/LaneMerge-v0``        :class:`CentralisedEnv` over :class:`LaneMergeScenario`
+================================  ==========================================================
+
+``gym.make(id, config={...})`` passes wrapper and scenario overrides. The entry points are strings, so SubprocVecEnv
+workers that import :mod:`sb3_trustcomm.envs` resolve them.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+from sb3_trustcomm.envs.actions import ACTIONS, N_ACTIONS, DiscreteMetaAction7, MDPVehicle7, MultiAgentAction7
+from sb3_trustcomm.envs.centralised import WRAPPER_DEFAULTS, CentralisedEnv
+from sb3_trustcomm.envs.config import ConfigError
+from sb3_trustcomm.envs.observations import EgoLidarObservation, MultiAgentLidarObservation, lidar_scan
+from sb3_trustcomm.envs.pettingzoo_env import ParallelView
+from sb3_trustcomm.envs.scenarios import (
+    SCENARIOS,
+    HighwayScenario,
+    IntersectionScenario,
+    LaneMergeScenario,
+    MultiAgentScenarioMixin,
+    get_scenario_class,
+    make_scenario,
+)
+
+__all__ = [
+    "ACTIONS",
+    "ENV_IDS",
+    "N_ACTIONS",
+    "SCENARIOS",
+    "WRAPPER_DEFAULTS",
+    "CentralisedEnv",
+    "ConfigError",
+    "DiscreteMetaAction7",
+    "EgoLidarObservation",
+    "HighwayScenario",
+    "IntersectionScenario",
+    "LaneMergeScenario",
+    "MDPVehicle7",
+    "MultiAgentAction7",
+    "MultiAgentLidarObservation",
+    "MultiAgentScenarioMixin",
+    "ParallelView",
+    "get_scenario_class",
+    "lidar_scan",
+    "make_scenario",
+    "register_envs",
+]
+
+ENV_IDS: dict[str, dict] = {
+    "TrustComm/Highway-v0": {"scenario": "highway"},
+    "TrustComm/Intersection-v0": {"scenario": "intersection"},
+    "TrustComm/Intersection8-v0": {"scenario": "intersection", "base_config": {"n_agents": 8}},
+    "TrustComm/LaneMerge-v0": {"scenario": "merge"},
+}
+"""Registered id -> CentralisedEnv kwargs."""
+
+
+def register_envs() -> None:
+    """Register the TrustComm ids with gymnasium (idempotent)."""
+    for env_id, kwargs in ENV_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="sb3_trustcomm.envs.centralised:CentralisedEnv", kwargs=dict(kwargs))
+
+
+register_envs()

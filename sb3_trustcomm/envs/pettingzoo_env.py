@@ -1,0 +1,134 @@
+"""ParallelView: a PettingZoo ``ParallelEnv`` over the same scenarios and dynamics as :class:`CentralisedEnv`.
+
+Agents ``agent_0 .. agent_{N-1}`` (same order as the centralised env). Per-agent observation, either a Dict
+
+* ``obs`` ``(D,)``: the agent's row of the centralised ``obs`` (lidar + ego features),
+* ``pose`` ``(4,)``: its normalised ``[x, y, heading, speed]``,
+* ``neighbours`` ``(N,)``: its row of ``comm_mask`` (who is within communication range),
+
+or with ``flat=True`` one ``Box`` of the three concatenated (``D + 4 + N``; what SuperSuit wrappers need). Action:
+``Discrete(7)`` meta-actions. Reward: the team reward to every live agent (``shared_reward=True``) or each agent's own
+share (``info["agents_rewards"]``). An agent leaves ``agents`` when it crashes or arrives (``terminations`` True);
+everybody leaves when the episode terminates or is truncated. ``state()`` is the flattened global
+``[obs, pose, alive]`` for centralised critics.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from sb3_trustcomm.envs.actions import ACTION_INDEX, N_ACTIONS
+from sb3_trustcomm.envs.centralised import CentralisedEnv
+
+__all__ = ["ParallelView"]
+
+
+class ParallelView(ParallelEnv):
+    """PettingZoo parallel view of a TrustComm scenario.
+
+    :param scenario: scenario name, class or instance (as for :class:`CentralisedEnv`)
+    :param config: wrapper + scenario config overrides
+    :param render_mode: None or ``"rgb_array"`` / ``"human"``
+    :param flat: per-agent ``Box`` observation instead of a ``Dict``
+    :param shared_reward: give every live agent the team reward (True) or its own share (False)
+    :param base_config: defaults under ``config``
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "name": "trustcomm_parallel_v0", "is_parallelizable": True}
+
+    def __init__(
+        self,
+        scenario: Any = "intersection",
+        config: dict[str, Any] | None = None,
+        render_mode: str | None = None,
+        flat: bool = False,
+        shared_reward: bool = True,
+        base_config: dict[str, Any] | None = None,
+    ) -> None:
+        self.env = CentralisedEnv(scenario, config=config, render_mode=render_mode, base_config=base_config)
+        self.render_mode = render_mode
+        self.flat = bool(flat)
+        self.shared_reward = bool(shared_reward)
+        n, d = self.env.n_agents, self.env.obs_dim
+        self.n_agents = n
+        self.possible_agents = [f"agent_{i}" for i in range(n)]
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        if self.flat:
+            low = np.concatenate([-np.ones(d), -2 * np.ones(4), np.zeros(n)]).astype(np.float32)
+            high = np.concatenate([np.ones(d), 2 * np.ones(4), np.ones(n)]).astype(np.float32)
+            make_obs = lambda: spaces.Box(low, high, dtype=np.float32)  # noqa: E731
+        else:
+            make_obs = lambda: spaces.Dict(  # noqa: E731
+                {
+                    "obs": spaces.Box(-1.0, 1.0, (d,), np.float32),
+                    "pose": spaces.Box(-2.0, 2.0, (4,), np.float32),
+                    "neighbours": spaces.Box(0.0, 1.0, (n,), np.float32),
+                }
+            )
+        self.observation_spaces = {a: make_obs() for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
+        self.state_space = spaces.Box(-2.0, 2.0, (n * (d + 4 + 1),), np.float32)
+        self._last: dict[str, np.ndarray] | None = None
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self.action_spaces[agent]
+
+    def _agent_obs(self, d: dict[str, np.ndarray], i: int) -> Any:
+        if self.flat:
+            return np.concatenate([d["obs"][i], d["pose"][i], d["comm_mask"][i]]).astype(np.float32)
+        return {"obs": d["obs"][i].copy(), "pose": d["pose"][i].copy(), "neighbours": d["comm_mask"][i].copy()}
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict[str, Any], dict[str, dict]]:
+        d, info = self.env.reset(seed=seed, options=options)
+        self._last = d
+        self.agents = list(self.possible_agents)
+        obs = {a: self._agent_obs(d, i) for a, i in self._index.items()}
+        infos = {a: {"attacker": bool(d["attacker"][i])} for a, i in self._index.items()}
+        return obs, infos
+
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict]]:
+        """Step the live agents; agents missing from ``actions`` keep their set-point (IDLE)."""
+        if not self.agents:
+            raise RuntimeError("ParallelView.step() called with no live agents: call reset() first")
+        joint = np.full(self.n_agents, ACTION_INDEX["IDLE"], dtype=np.int64)
+        for agent, action in actions.items():
+            if agent in self._index and agent in self.agents:
+                joint[self._index[agent]] = int(action)
+        d, reward, terminated, truncated, info = self.env.step(joint)
+        self._last = d
+        live = self.agents
+        obs, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
+        for agent in live:
+            i = self._index[agent]
+            obs[agent] = self._agent_obs(d, i)
+            rewards[agent] = float(reward) if self.shared_reward else float(info["agents_rewards"][i])
+            terms[agent] = bool(terminated or info["arrived"][i] or info["crashed"][i])
+            truncs[agent] = bool(truncated and not terms[agent])
+            infos[agent] = {"arrived": bool(info["arrived"][i]), "crashed": bool(info["crashed"][i])}
+            if "is_success" in info:
+                infos[agent]["is_success"] = bool(info["is_success"])
+        self.agents = [a for a in live if not (terms[a] or truncs[a])]
+        return obs, rewards, terms, truncs, infos
+
+    def state(self) -> np.ndarray:
+        """Global state ``(N * (D + 4 + 1),)``: all agents' obs, poses and alive flags."""
+        if self._last is None:
+            raise RuntimeError("ParallelView.state() called before reset()")
+        d = self._last
+        return np.concatenate([d["obs"].ravel(), d["pose"].ravel(), d["alive"]]).astype(np.float32)
+
+    def render(self) -> np.ndarray | None:
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()
