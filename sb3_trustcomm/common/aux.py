@@ -99,35 +99,42 @@ class AuxLossMixin:
                 "(TrustCommPolicy, MagicPolicy, IC3NetPolicy, NoCommPolicy) or set tom_coef=trust_coef=recon_coef=0"
             )
 
+    def _requested_aux_terms(self) -> frozenset[str]:
+        """Active terms the policy can provide: all active ones, restricted to ``policy.supported_aux_terms`` when
+        the policy declares it (MAGIC has no ToM: its ``tom_coef`` is then a no-op, by design of the baseline)."""
+        active = self.active_aux_terms
+        supported = getattr(self.policy, "supported_aux_terms", None)  # type: ignore[attr-defined]
+        return active if supported is None else active & frozenset(supported)
+
     def _evaluate_actions(
         self, observations: Any, actions: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None, th.Tensor | None, dict[str, float]]:
-        """Evaluate actions and the active auxiliary losses in one forward pass.
+        """Evaluate actions and the requested auxiliary losses in one forward pass.
 
         :return: ``values (B, 1)``, ``log_prob (B,)``, ``entropy (B,)`` or None, the weighted auxiliary loss
-            (None when no term is active or returned: then nothing is added to the loss) and the unweighted
+            (None when no term is requested or returned: then nothing is added to the loss) and the unweighted
             values of the returned terms (for logging)
         """
         policy = self.policy  # type: ignore[attr-defined]
-        active = self.active_aux_terms
-        if not active:
+        requested = self._requested_aux_terms()
+        if not requested:
             values, log_prob, entropy = policy.evaluate_actions(observations, actions)
             return values, log_prob, entropy, None, {}
-        values, log_prob, entropy, aux = policy.evaluate_actions_with_aux(observations, actions, set(active))
+        values, log_prob, entropy, aux = policy.evaluate_actions_with_aux(observations, actions, set(requested))
         unknown = set(aux) - set(AUX_TERMS)
         if unknown:
             raise KeyError(f"policy returned unknown auxiliary term(s) {sorted(unknown)}; known: {sorted(AUX_TERMS)}")
-        missing = active - set(aux)
+        missing = requested - set(aux)
         if missing and not getattr(self, "_warned_missing_aux", False):
-            # e.g. MagicPolicy has no ToM/TrustNet: a coefficient for a module the policy lacks is a no-op
+            # the policy does not declare supported_aux_terms and silently skipped a requested term
             warnings.warn(
-                f"{type(policy).__name__} does not provide auxiliary term(s) {sorted(missing)}; their "
+                f"{type(policy).__name__} did not return auxiliary term(s) {sorted(missing)}; their "
                 f"coefficients ({', '.join(AUX_TERMS[m] for m in sorted(missing))}) have no effect",
                 stacklevel=2,
             )
             self._warned_missing_aux = True
         aux_loss: th.Tensor | None = None
-        for name in sorted(active & set(aux)):
+        for name in sorted(requested & set(aux)):
             term = self.aux_coefs[name] * aux[name]
             aux_loss = term if aux_loss is None else aux_loss + term
         return values, log_prob, entropy, aux_loss, {name: float(value.detach()) for name, value in aux.items()}
