@@ -1,0 +1,269 @@
+"""Joint env steps per second: stock highway-env vs ours, side by side in one process.
+
+Variants per scenario (same random joint actions, resets counted in the time):
+
+* ``stock``        stock highway-env on the scenario's stock config, at its default frequencies (intersection 15 Hz);
+* ``stock@ours``   the same stock env at our simulation / policy frequencies (what the frequency choice alone buys);
+* ``stock+fast``   that env with :func:`sb3_trustcomm.envs.fast_road.accelerate_road` on its road: *identical*
+                   trajectories to ``stock@ours`` (tested), so the ratio between the two is the code speed-up alone;
+* ``ours``         the project's ``TrustComm/...`` gym id (scenario + fast road + vectorised ego lidar + centralised
+                   wrapper), when :mod:`sb3_trustcomm.envs` imports; otherwise the row says why it is missing.
+
+Stock envs observe with ``MultiAgentObservation(LidarObservation(cells=16, maximum_range=80))`` (the research note's
+benchmark, the stock sensor closest to ours) and act with ``MultiAgentAction(DiscreteMetaAction)``. Variants run in
+interleaved rounds so that load from other processes hits them alike; on a shared machine compare the ratios, not the
+absolute numbers.
+
+Usage::
+
+    python benchmarks/env_throughput.py                     # all scenarios, ~4 s per variant (well under 2 min)
+    python benchmarks/env_throughput.py --seconds 10 --scenarios intersection4 highway
+    python benchmarks/env_throughput.py --profile ours --scenarios intersection4   # cProfile top entries of one variant
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import pstats
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import highway_env  # noqa: F401  (registers the stock ids)
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from sb3_trustcomm.envs.fast_road import accelerate_road
+
+LIDAR = {"type": "MultiAgentObservation", "observation_config": {"type": "LidarObservation", "cells": 16, "maximum_range": 80}}
+
+
+def _action(longitudinal_only: bool) -> dict:
+    return {
+        "type": "MultiAgentAction",
+        "action_config": {"type": "DiscreteMetaAction", "lateral": not longitudinal_only, "longitudinal": True},
+    }
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A paper scenario: its closest stock env/config and the project's gym id."""
+
+    name: str
+    stock_id: str
+    stock_config: dict
+    ours_id: str
+    notes: str
+
+
+SCENARIOS: dict[str, Scenario] = {
+    "intersection4": Scenario(
+        "intersection4",
+        "intersection-multi-agent-v1",
+        {"controlled_vehicles": 4, "observation": LIDAR, "action": _action(True)},
+        "TrustComm/Intersection-v0",
+        "4 agents + IDM traffic",
+    ),
+    "intersection8": Scenario(
+        "intersection8",
+        "intersection-multi-agent-v1",
+        {"controlled_vehicles": 8, "observation": LIDAR, "action": _action(True)},
+        "TrustComm/Intersection8-v0",
+        "8 agents (stock spawn overlaps: short episodes)",
+    ),
+    "highway": Scenario(
+        "highway",
+        "highway-fast-v0",
+        {"controlled_vehicles": 4, "observation": LIDAR, "action": _action(False)},
+        "TrustComm/Highway-v0",
+        "4 agents, 20 cars, 3 lanes",
+    ),
+    "merge": Scenario(
+        "merge",
+        "merge-v0",
+        {"observation": {"type": "LidarObservation", "cells": 16, "maximum_range": 80}},
+        "TrustComm/LaneMerge-v0",
+        "stock merge has 1 ego only",
+    ),
+}
+
+VARIANTS = ("stock", "stock@ours", "stock+fast", "ours")
+
+
+@dataclass
+class Runner:
+    """One env variant, stepped with seeded random joint actions; accumulates steps and seconds over rounds."""
+
+    name: str
+    env: Any
+    sample: Callable[[], Any]
+    steps: int = 0
+    seconds: float = 0.0
+    episodes: int = 0
+    frequencies: str = ""
+    _needs_reset: bool = field(default=True, repr=False)
+
+    def run(self, n_steps: int, max_seconds: float) -> None:
+        start = time.perf_counter()
+        done = 0
+        while done < n_steps and time.perf_counter() - start < max_seconds:
+            if self._needs_reset:
+                self.env.reset(seed=self.episodes)
+                self.episodes += 1
+                self._needs_reset = False
+            _, _, terminated, truncated, _ = self.env.step(self.sample())
+            if isinstance(terminated, tuple):  # stock -v1 MultiAgentWrapper semantics are bypassed (unwrapped)
+                terminated = all(terminated)
+            self._needs_reset = bool(terminated or truncated)
+            done += 1
+        self.seconds += time.perf_counter() - start
+        self.steps += done
+
+    @property
+    def rate(self) -> float:
+        return self.steps / self.seconds if self.seconds > 0 else float("nan")
+
+
+def _stock_env(scenario: Scenario, frequencies: tuple[int, int] | None, fast: bool) -> tuple[Any, str]:
+    config = dict(scenario.stock_config)
+    if frequencies is not None:
+        config["simulation_frequency"], config["policy_frequency"] = frequencies
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make(scenario.stock_id, config=config).unwrapped
+    if fast:
+        name = "_make_road" if hasattr(env, "_make_road") else "_create_road"
+        build = getattr(env, name)
+
+        def build_fast(*args: Any, **kwargs: Any) -> None:
+            build(*args, **kwargs)
+            accelerate_road(env.road)
+
+        setattr(env, name, build_fast)  # this env instance only
+    return env, f"{env.config['simulation_frequency']}/{env.config['policy_frequency']} Hz"
+
+
+def _tuple_sampler(env: Any, rng: np.random.Generator) -> Callable[[], Any]:
+    def sample() -> Any:
+        space = env.action_space  # re-read: highway-env rebuilds the spaces on every reset
+        if hasattr(space, "spaces"):
+            return tuple(int(rng.integers(s.n)) for s in space.spaces)
+        return int(rng.integers(space.n))
+
+    return sample
+
+
+def _ours_env(scenario: Scenario) -> tuple[Any, tuple[int, int], str]:
+    import sb3_trustcomm.envs  # noqa: F401  (registers the TrustComm ids)
+
+    env = gym.make(scenario.ours_id)
+    base = env.unwrapped
+    cfg = base.scenario.config if hasattr(base, "scenario") else base.config
+    freqs = (int(cfg["simulation_frequency"]), int(cfg["policy_frequency"]))
+    return env, freqs, f"{freqs[0]}/{freqs[1]} Hz"
+
+
+def build_runners(scenario: Scenario, variants: list[str], seed: int = 0) -> tuple[dict[str, Runner], dict[str, str]]:
+    """Create the requested variants; a variant that cannot be built is reported in the second dict."""
+    runners: dict[str, Runner] = {}
+    missing: dict[str, str] = {}
+    our_freqs = (5, 1)  # the project's defaults, used when the TrustComm envs are not importable
+    if "ours" in variants:
+        try:
+            env, our_freqs, label = _ours_env(scenario)
+            env.action_space.seed(seed)
+            runners["ours"] = Runner("ours", env, env.action_space.sample, frequencies=label)
+        except Exception as exc:  # report, keep benchmarking the stock variants
+            missing["ours"] = f"{type(exc).__name__}: {exc}"
+    for variant, freqs, fast in (("stock", None, False), ("stock@ours", our_freqs, False), ("stock+fast", our_freqs, True)):
+        if variant in variants:
+            env, label = _stock_env(scenario, freqs, fast)
+            runners[variant] = Runner(variant, env, _tuple_sampler(env, np.random.default_rng(seed)), frequencies=label)
+    return runners, missing
+
+
+def benchmark(scenario: Scenario, variants: list[str], seconds: float, rounds: int, chunk: int) -> tuple[dict, dict]:
+    runners, missing = build_runners(scenario, variants)
+    for runner in runners.values():  # warm-up: first reset, lane-grid cells, imports
+        runner.run(3, seconds)
+        runner.steps, runner.seconds = 0, 0.0
+    for _ in range(rounds):
+        for runner in runners.values():
+            runner.run(chunk, seconds / rounds)
+    return runners, missing
+
+
+def _fmt(x: float) -> str:
+    return f"{x:8.1f}" if np.isfinite(x) else "       -"
+
+
+def print_table(results: list[tuple[Scenario, dict[str, Runner], dict[str, str]]]) -> None:
+    header = (
+        f"{'scenario':<14} {'variant':<11} {'sim/pol':>9} {'steps':>6} {'eps':>4} {'steps/s':>8} "
+        f"{'x stock':>8} {'x stock@ours':>12}"
+    )
+    print(header)
+    print("-" * len(header))
+    for scenario, runners, missing in results:
+        base = runners["stock"].rate if "stock" in runners else float("nan")
+        same = runners["stock@ours"].rate if "stock@ours" in runners else float("nan")
+        for variant in VARIANTS:
+            if variant in runners:
+                r = runners[variant]
+                print(
+                    f"{scenario.name:<14} {variant:<11} {r.frequencies:>9} {r.steps:>6} {r.episodes:>4} {_fmt(r.rate)} "
+                    f"{_fmt(r.rate / base)} {_fmt(r.rate / same):>12}"
+                )
+            elif variant in missing:
+                print(f"{scenario.name:<14} {variant:<11} unavailable ({missing[variant][:80]})")
+        print()
+    print("x stock = steps/s / stock highway-env at its default frequencies; x stock@ours = same env at our frequencies.")
+    print("stock+fast has trajectories identical to stock@ours (tests/test_fast_road.py); resets are included in the time.")
+
+
+def profile_variant(scenario: Scenario, variant: str, seconds: float, top: int) -> None:
+    runners, missing = build_runners(scenario, [variant])
+    if variant not in runners:
+        raise SystemExit(f"{variant} unavailable: {missing.get(variant)}")
+    runner = runners[variant]
+    runner.run(3, seconds)
+    profiler = cProfile.Profile()
+    profiler.enable()
+    runner.run(10**9, seconds)
+    profiler.disable()
+    print(f"{scenario.name} / {variant}: {runner.rate:.1f} steps/s under cProfile ({runner.steps} steps)")
+    pstats.Stats(profiler).sort_stats("tottime").print_stats(top)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenarios", nargs="+", choices=list(SCENARIOS), default=list(SCENARIOS))
+    parser.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
+    parser.add_argument("--seconds", type=float, default=4.0, help="time budget per variant and scenario [s]")
+    parser.add_argument("--rounds", type=int, default=4, help="interleaved rounds per variant")
+    parser.add_argument("--chunk", type=int, default=10**6, help="max steps per variant per round")
+    parser.add_argument("--profile", choices=VARIANTS, help="cProfile one variant instead of the table")
+    parser.add_argument("--top", type=int, default=25, help="profile entries to print")
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore", category=DeprecationWarning)
+    if args.profile:
+        for name in args.scenarios:
+            profile_variant(SCENARIOS[name], args.profile, args.seconds, args.top)
+        return
+    results = []
+    for name in args.scenarios:
+        scenario = SCENARIOS[name]
+        runners, missing = benchmark(scenario, args.variants, args.seconds, args.rounds, args.chunk)
+        results.append((scenario, runners, missing))
+    print_table(results)
+
+
+if __name__ == "__main__":
+    main()
