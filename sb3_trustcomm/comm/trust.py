@@ -24,8 +24,8 @@ class TrustNet(nn.Module):
     :param msg_dim: message size ``D``
     :param hidden_dim: hidden width
     :param activation: activation name
-    :param init_trust: initial trust of every message (sets the output bias, see :meth:`reset_output_bias`),
-        so that an untrained TrustNet does not block half the messages at ``eta_trust = 0.5``
+    :param init_trust: initial trust of every message (see :meth:`reset_output_layer`), so that an untrained
+        TrustNet does not block half the messages at ``eta_trust = 0.5``
     """
 
     def __init__(self, msg_dim: int, hidden_dim: int = 32, activation: str = "relu", init_trust: float = 0.9) -> None:
@@ -40,11 +40,13 @@ class TrustNet(nn.Module):
             make_activation(activation),
         )
         self.out = nn.Linear(hidden_dim, 1)
-        self.reset_output_bias()
+        self.reset_output_layer()
 
-    def reset_output_bias(self) -> None:
-        """Set the output bias to ``logit(init_trust)`` (call again after an external re-initialisation)."""
+    def reset_output_layer(self) -> None:
+        """Small output weights (orthogonal, gain 0.01) and bias ``logit(init_trust)``: every message starts with
+        trust close to ``init_trust``. Call again after an external re-initialisation."""
         with torch.no_grad():
+            nn.init.orthogonal_(self.out.weight, gain=0.01)
             self.out.bias.fill_(float(torch.logit(torch.tensor(self.init_trust))))
 
     def logits(self, messages: Tensor, predicted: Tensor) -> Tensor:

@@ -349,7 +349,7 @@ class TrustCommNetwork(MagicNetwork):
         return used, trust, blocked, reconstructed
 
     def reset_special_parameters(self) -> None:
-        self.trust_net.reset_output_bias()
+        self.trust_net.reset_output_layer()
 
     @property
     def supported_aux_terms(self) -> frozenset[str]:

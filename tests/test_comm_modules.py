@@ -1,0 +1,278 @@
+"""Properties of the communication modules (sb3_trustcomm.comm), one block per box of Fig. 2/3."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from sb3_trustcomm.comm import (
+    GatedMeanComm,
+    GraphAttention,
+    HardAttentionScheduler,
+    MessageHead,
+    ObservationEncoder,
+    Reconstructor,
+    ToMPredictor,
+    TrustNet,
+    apply_trust_gate,
+    hashed_gumbel,
+    observation_key,
+    sanitize_messages,
+    straight_through_gumbel,
+)
+
+B, N, D, H, OBS, P, HIST = 5, 4, 6, 16, 40, 4, 8
+
+
+def comm_mask(b: int = B, n: int = N, p: float = 0.6, seed: int = 0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    mask = (torch.rand(b, n, n, generator=g) < p).float()
+    return mask * (1.0 - torch.eye(n))
+
+
+# -- encoder / message head ------------------------------------------------------------------------------------------
+def test_encoder_and_message_head_shapes_and_range() -> None:
+    enc, head = ObservationEncoder(OBS, P, H), MessageHead(H, D)
+    h = enc(torch.randn(B, N, OBS), torch.randn(B, N, P))
+    m = head(h)
+    assert h.shape == (B, N, H) and m.shape == (B, N, D)
+    assert (m.abs() < 1).all()
+
+
+def test_unknown_activation_is_rejected() -> None:
+    with pytest.raises(ValueError, match="unknown activation 'swish'"):
+        ObservationEncoder(OBS, P, H, activation="swish")
+
+
+# -- sanitation ------------------------------------------------------------------------------------------------------
+def test_sanitize_nan_inf_huge() -> None:
+    m = torch.zeros(1, 5, 3)
+    m[0, 0] = torch.tensor([0.5, -0.25, 1.0])  # valid, boundary included
+    m[0, 1, 1] = float("nan")
+    m[0, 2, 0] = float("inf")
+    m[0, 3, 2] = float("-inf")
+    m[0, 4] = torch.tensor([1e6, -3.0, 0.1])
+    clean, valid = sanitize_messages(m)
+    assert valid.tolist() == [[True, False, False, False, False]]
+    assert torch.isfinite(clean).all() and (clean.abs() <= 1).all()
+    assert torch.equal(clean[0, 0], m[0, 0])
+    assert clean[0, 1].tolist() == [0.0, 0.0, 0.0]  # NaN -> 0
+    assert clean[0, 2, 0] == 1.0 and clean[0, 3, 2] == -1.0
+    assert clean[0, 4].tolist() == pytest.approx([1.0, -1.0, 0.1])
+
+
+# -- ToM -------------------------------------------------------------------------------------------------------------
+def test_tom_shape_range_and_weight_sharing() -> None:
+    tom = ToMPredictor(P, D, hidden_dim=12)
+    hist = torch.rand(B, N, HIST, P) * 2 - 1
+    pred = tom(hist)
+    assert pred.shape == (B, N, D) and (pred.abs() < 1).all()
+    # shared across partners: permuting agents permutes predictions
+    perm = torch.tensor([2, 0, 3, 1])
+    assert torch.allclose(tom(hist[:, perm]), pred[:, perm], atol=1e-6)
+
+
+# -- TrustNet --------------------------------------------------------------------------------------------------------
+def test_trustnet_range_and_initial_trust() -> None:
+    net = TrustNet(D, 16, init_trust=0.9)
+    eta = net(torch.rand(B, N, D) * 2 - 1, torch.rand(B, N, D) * 2 - 1)
+    assert eta.shape == (B, N)
+    assert torch.allclose(eta, torch.full_like(eta, 0.9), atol=0.01)  # untrained: about init_trust
+    net2 = TrustNet(D, 16)
+    eta2 = net2(torch.randn(B, N, D) * 10, torch.randn(B, N, D))
+    assert ((eta2 >= 0) & (eta2 <= 1)).all()
+    with pytest.raises(ValueError, match="init_trust"):
+        TrustNet(D, init_trust=1.0)
+
+
+# -- reconstruction and eq. 3 ----------------------------------------------------------------------------------------
+def test_reconstructor_shape_and_receiver_dependence() -> None:
+    rec = Reconstructor(D, H, 20)
+    pred, h = torch.rand(B, N, D), torch.randn(B, N, H)
+    out = rec(pred, h)
+    assert out.shape == (B, N, N, D) and (out.abs() < 1).all()
+    assert not torch.allclose(out[:, 0], out[:, 1])  # conditioned on the receiver
+
+
+def test_trust_gate_replaces_exactly_low_trust_and_invalid() -> None:
+    messages = torch.rand(2, N, D) * 0.5  # in [0, 0.5)
+    reconstructed = -torch.rand(2, N, N, D) - 0.5  # in (-1.5, -0.5]: distinguishable
+    trust = torch.tensor([[0.9, 0.2, 0.5, 0.49], [0.1, 0.95, 0.8, 0.7]])
+    valid = torch.tensor([[True, True, True, True], [True, True, False, True]])
+    received, blocked = apply_trust_gate(messages, trust, reconstructed, eta_trust=0.5, valid=valid)
+    expected_blocked = torch.tensor([[False, True, False, True], [True, False, True, False]])
+    assert torch.equal(blocked, expected_blocked)
+    assert received.shape == (2, N, N, D)
+    for b in range(2):
+        for i in range(N):
+            for j in range(N):
+                want = reconstructed[b, i, j] if expected_blocked[b, j] else messages[b, j]
+                assert torch.equal(received[b, i, j], want)
+
+
+def test_trust_gate_thresholds_zero_and_one() -> None:
+    messages, trust = torch.rand(2, N, D), torch.rand(2, N) * 0.98 + 0.01
+    rec = torch.rand(2, N, N, D)
+    assert not apply_trust_gate(messages, trust, rec, 0.0)[1].any()
+    assert apply_trust_gate(messages, trust, rec, 1.0)[1].all()
+
+
+# -- scheduler -------------------------------------------------------------------------------------------------------
+def _sched_inputs(seed: int = 0) -> tuple[torch.Tensor, ...]:
+    g = torch.Generator().manual_seed(seed)
+    obs = torch.randn(B, N, OBS, generator=g)
+    return torch.randn(B, N, H, generator=g), torch.rand(B, N, D, generator=g) * 2 - 1, comm_mask(seed=seed), obs
+
+
+@pytest.mark.parametrize("noise", ["obs_hash", "none"])
+def test_scheduler_adjacency_subset_of_comm_mask(noise: str) -> None:
+    sched = HardAttentionScheduler(H, D, 16, gumbel_noise=noise)
+    h, m, mask, obs = _sched_inputs()
+    adj = sched(h, m, mask, observation_key([obs]))
+    assert adj.shape == (B, N, N)
+    assert set(adj.detach().unique().tolist()) <= {0.0, 1.0}
+    assert (adj <= mask).all()
+    # pair-level (per-receiver) messages are accepted too
+    adj_pairs = sched(h, m.unsqueeze(1).expand(B, N, N, D), mask, observation_key([obs]))
+    assert torch.equal(adj_pairs, adj)
+
+
+def test_scheduler_deterministic_and_mode_independent() -> None:
+    sched = HardAttentionScheduler(H, D, 16, tau=0.7)
+    h, m, mask, obs = _sched_inputs()
+    key = observation_key([obs])
+    sched.eval()
+    with torch.no_grad():
+        a1, a2 = sched(h, m, mask, key), sched(h, m, mask, observation_key([obs.clone()]))
+    sched.train()
+    a3 = sched(h, m, mask, key)
+    assert torch.equal(a1, a2) and torch.equal(a1, a3.detach())
+    with pytest.raises(ValueError, match="observation key"):
+        sched(h, m, mask, None)
+
+
+def test_observation_key_is_per_sample_and_batch_invariant() -> None:
+    obs = torch.randn(8, N, OBS)
+    key = observation_key([obs])
+    rows = torch.cat([observation_key([obs[i : i + 1]]) for i in range(8)])
+    assert torch.equal(key, rows)  # minibatch composition does not change a sample's noise
+    assert len(set(key.tolist())) == 8
+    obs2 = obs.clone()
+    obs2[3, 1, 7] += 1e-6
+    assert (observation_key([obs2]) != key).tolist() == [i == 3 for i in range(8)]
+
+
+def test_hashed_gumbel_statistics() -> None:
+    noise = hashed_gumbel(observation_key([torch.randn(512, 10)]), (N, N, 2))
+    assert noise.shape == (512, N, N, 2) and torch.isfinite(noise).all()
+    assert noise.mean().item() == pytest.approx(0.5772, abs=0.03)  # Euler-Mascheroni
+    assert noise.var().item() == pytest.approx(math.pi**2 / 6, rel=0.1)
+    assert not torch.equal(noise, hashed_gumbel(observation_key([torch.randn(512, 10)]), (N, N, 2)))
+
+
+def test_straight_through_gradient_reaches_scheduler() -> None:
+    logits = torch.randn(3, 2, requires_grad=True)
+    y = straight_through_gumbel(logits, tau=0.5)
+    assert torch.equal(y.detach().sum(-1), torch.ones(3))
+    (y[:, 1] * torch.tensor([1.0, 2.0, 3.0])).sum().backward()
+    assert logits.grad is not None and logits.grad.abs().sum() > 0
+
+    sched = HardAttentionScheduler(H, D, 16)
+    h, m, mask, obs = _sched_inputs()
+    m.requires_grad_(True)
+    sched(h, m, mask, observation_key([obs])).sum().backward()
+    grads = [p.grad for p in sched.parameters()]
+    assert all(g is not None and torch.isfinite(g).all() for g in grads)
+    assert sum(g.abs().sum() for g in grads) > 0 and m.grad is not None and m.grad.abs().sum() > 0
+
+
+def test_scheduler_validates_options() -> None:
+    with pytest.raises(ValueError, match="gumbel_noise"):
+        HardAttentionScheduler(H, D, gumbel_noise="random")
+    with pytest.raises(ValueError, match="tau"):
+        HardAttentionScheduler(H, D, tau=0.0)
+
+
+# -- GAT -------------------------------------------------------------------------------------------------------------
+def test_gat_empty_rows_are_zero_and_masked_neighbours_get_no_attention() -> None:
+    gat = GraphAttention(H, 8, n_heads=3, concat=True)
+    x = torch.randn(B, N, H, requires_grad=True)
+    adj = comm_mask()
+    adj[:, 0] = 0.0  # agent 0 hears nobody
+    out, att = gat(x, adj, return_attention=True)
+    assert out.shape == (B, N, 24) and att.shape == (B, N, N, 3)
+    assert torch.isfinite(out).all()
+    assert torch.equal(out[:, 0], torch.zeros(B, 24))
+    assert torch.equal(att[adj == 0], torch.zeros_like(att[adj == 0]))
+    has_edge = adj.sum(-1) > 0
+    assert torch.allclose(att.sum(2)[has_edge], torch.ones_like(att.sum(2)[has_edge]))
+    out.sum().backward()
+    assert x.grad is not None and torch.isfinite(x.grad).all()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in gat.parameters())
+
+
+def test_gat_masked_neighbour_features_do_not_matter() -> None:
+    gat = GraphAttention(H, 8, n_heads=2, concat=False, self_loop=True)
+    x, adj = torch.randn(B, N, H), comm_mask()
+    out = gat(x, adj)
+    assert out.shape == (B, N, 8)
+    # changing agent 3's features only changes rows that hear 3 (and 3 itself through its self-loop)
+    x2 = x.clone()
+    x2[:, 3] += 5.0
+    changed = (gat(x2, adj) - out).abs().amax(-1) > 1e-6
+    expected = adj[:, :, 3] > 0
+    expected[:, 3] = True
+    assert torch.equal(changed, expected)
+
+
+def test_gat_self_loop_isolated_row_and_pair_level_senders() -> None:
+    gat = GraphAttention(H, 8, n_heads=2, concat=True, self_loop=True, sender_dim=D)
+    x, senders, own = torch.randn(B, N, H), torch.rand(B, N, D), torch.rand(B, N, D)
+    adj = torch.zeros(B, N, N)
+    out = gat(x, adj, senders=senders, self_sender=own)
+    # isolated with a self-loop: attention 1 on itself -> own projected message + bias
+    expected = gat.w_send(own) + gat.bias
+    assert torch.allclose(out, expected, atol=1e-6)
+    # pair-level senders equal to a broadcast of node-level ones give the same result
+    adj = comm_mask()
+    node = gat(x, adj, senders=senders, self_sender=own)
+    pair = gat(x, adj, senders=senders.unsqueeze(1).expand(B, N, N, D), self_sender=own)
+    assert torch.allclose(node, pair, atol=1e-6)
+
+
+def test_gat_passes_straight_through_gradient_to_adjacency() -> None:
+    gat = GraphAttention(H, 8)
+    logits = torch.randn(B, N, N, 2, requires_grad=True)
+    adj = straight_through_gumbel(logits)[..., 1] * comm_mask(p=1.0)
+    gat(torch.randn(B, N, H), adj).pow(2).sum().backward()
+    assert logits.grad is not None and logits.grad.abs().sum() > 0
+
+
+# -- IC3Net ----------------------------------------------------------------------------------------------------------
+def test_ic3net_gated_mean() -> None:
+    comm = GatedMeanComm(H, D)
+    h, m, mask = torch.randn(B, N, H), torch.rand(B, N, D), comm_mask()
+    with torch.no_grad():
+        comm.gate.weight.zero_()
+        comm.gate.bias.fill_(5.0)  # everyone talks
+    out, adj = comm(h, m, mask)
+    assert out.shape == (B, N, H) and torch.equal(adj.detach(), mask)
+    count = mask.sum(-1, keepdim=True).clamp_min(1)
+    assert torch.allclose(out, h + comm.merge(mask @ m / count), atol=1e-6)
+    with torch.no_grad():
+        comm.gate.bias.fill_(-5.0)  # everyone silent -> mean of nothing = 0
+    out, adj = comm(h, m, mask)
+    assert adj.sum() == 0 and torch.allclose(out, h + comm.merge.bias, atol=1e-6)
+
+
+def test_ic3net_gate_is_hard_with_gradient() -> None:
+    comm = GatedMeanComm(H, D)
+    h = torch.randn(B, N, H)
+    g = comm.gates(h)
+    assert set(g.detach().unique().tolist()) <= {0.0, 1.0}
+    out, adj = comm(h, torch.rand(B, N, D), comm_mask(p=1.0))
+    out.sum().backward()
+    assert comm.gate.weight.grad is not None and comm.gate.weight.grad.abs().sum() > 0
+    assert (adj <= comm_mask(p=1.0)).all()
