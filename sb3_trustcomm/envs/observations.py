@@ -189,7 +189,7 @@ class MultiAgentLidarObservation(ObservationType):
             scans = self.lidar([vehicles[i] for i in idx])
             out[idx, : 2 * self.cells] = scans.reshape(len(idx), -1)
             if self.obs_dim > 2 * self.cells:
-                for row, i in enumerate(idx):
+                for i in idx:
                     out[i, 2 * self.cells :] = self.env.ego_features(i, vehicles[i])
                 np.clip(out, -1.0, 1.0, out=out)
         return out

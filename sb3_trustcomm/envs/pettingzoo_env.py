@@ -87,7 +87,7 @@ class ParallelView(ParallelEnv):
         return {"obs": d["obs"][i].copy(), "pose": d["pose"][i].copy(), "neighbours": d["comm_mask"][i].copy()}
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict[str, Any], dict[str, dict]]:
-        d, info = self.env.reset(seed=seed, options=options)
+        d, _ = self.env.reset(seed=seed, options=options)
         self._last = d
         self.agents = list(self.possible_agents)
         obs = {a: self._agent_obs(d, i) for a, i in self._index.items()}
