@@ -142,7 +142,7 @@ class CommNetwork(nn.Module):
         self.config = self.resolve_config(config)
         cfg = self.config
         self.n_agents = n_agents
-        self.hidden_dim, self.msg_dim = int(cfg["hidden_dim"]), int(cfg.get("msg_dim", 0))
+        self.hidden_dim, self.msg_dim = int(cfg["hidden_dim"]), int(cfg["msg_dim"])
         self.latent_dim_pi, self.latent_dim_vf = int(cfg["latent_dim"]), int(cfg["critic_dim"])
         self.encoder = ObservationEncoder(obs_dim, pose_dim, self.hidden_dim, cfg["activation"])
         self.message_head = MessageHead(self.hidden_dim, self.msg_dim) if self.uses_messages else None
@@ -394,8 +394,7 @@ class IC3NetNetwork(CommNetwork):
 class NoCommNetwork(CommNetwork):
     """No communication: each agent acts from its own encoding (the critic is still centralised)."""
 
-    uses_messages: ClassVar[bool] = False
-    config_defaults: ClassVar[dict[str, Any]] = {k: v for k, v in CommNetwork.config_defaults.items() if k != "msg_dim"}
+    uses_messages: ClassVar[bool] = False  # msg_dim is accepted (shared base option) but unused
 
     def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
         super().__init__(n_agents, obs_dim, pose_dim, **config)
