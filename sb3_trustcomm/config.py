@@ -148,6 +148,8 @@ POLICY_KWARG_CHECKS: dict[str, _Check] = {
     "gat_heads": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
     "tom_hidden": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
     "gumbel_tau": (lambda v: _is_number(v) and v > 0, "a float > 0"),
+    "init_trust": (lambda v: _is_number(v) and 0.0 < v < 1.0, "a float in (0, 1)"),
+    "p_corrupt": (lambda v: _is_number(v) and 0.0 <= v <= 1.0, "a probability in [0, 1]"),
     "comm_passes": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
     "ortho_init": (lambda v: isinstance(v, bool), "a bool"),
 }
@@ -228,6 +230,26 @@ def policy_class(policy: str) -> type | None:
     return getattr(policies, policy, None)
 
 
+def _policy_params(pcls: type | None) -> tuple[set[str] | None, dict[str, Any]]:
+    """Accepted policy kwargs (constructor args + the comm network's ``config_defaults``) and those defaults."""
+    if pcls is None:
+        return None, {}
+    network = getattr(pcls, "network_class", None)
+    defaults = dict(getattr(network, "config_defaults", {}) or {})
+    names: set[str] = set(defaults)
+    for klass in pcls.__mro__:
+        if "__init__" in vars(klass):
+            sig = inspect.signature(klass.__init__)
+            names.update(p.name for p in sig.parameters.values() if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL))
+            if not any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values()):
+                break
+    if not defaults and any(
+        p.kind == p.VAR_KEYWORD for p in inspect.signature(pcls.__init__).parameters.values()
+    ):  # open-ended and not introspectable
+        return None, {}
+    return names - {"self", "observation_space", "action_space", "lr_schedule"}, defaults
+
+
 def _attack_registry() -> dict[str, set[str] | None]:
     """Attack name -> accepted parameter names (None = not introspectable)."""
     try:
@@ -244,8 +266,9 @@ def _attack_registry() -> dict[str, set[str] | None]:
         if callable(names):
             return dict.fromkeys(names(), None)
         return dict(_FALLBACK_ATTACKS)
-    out: dict[str, set[str] | None] = {}
-    for name, cls in table.items():
+    out: dict[str, set[str] | None] = {"none": set(), "clean": set()}
+    for name, value in table.items():
+        cls = value[0] if isinstance(value, tuple) else value
         out[name] = _init_params(cls) if isinstance(cls, type) else None
     return out
 
@@ -305,7 +328,9 @@ class AttackSpec:
     params: dict[str, Any] = field(default_factory=dict)
 
     def build(self) -> Any:
-        """Instantiate via :func:`sb3_trustcomm.attacks.make_attack`."""
+        """Instantiate via :func:`sb3_trustcomm.attacks.make_attack` (None for ``none``/``clean``)."""
+        if self.name in ("none", "clean"):
+            return None
         from sb3_trustcomm.attacks import make_attack
 
         return make_attack(self.name, **self.params)
@@ -386,6 +411,7 @@ class RunConfig:
         from stable_baselines3.common.env_util import make_vec_env
 
         env_kwargs = copy.deepcopy(self.env_kwargs)
+        env_kwargs.setdefault("render_mode", None)  # make_vec_env would ask for rgb_array, which costs (or is refused)
         if overrides:
             env_kwargs.setdefault("config", {}).update(overrides)
         return make_vec_env(
@@ -582,11 +608,18 @@ def _validate_policy(source: str, env_id: str, entry: Mapping[str, Any]) -> tupl
     policy_kwargs = entry.get("policy_kwargs", {}) or {}
     if not isinstance(policy_kwargs, Mapping):
         raise ConfigError(source, f"{env_id}.policy_kwargs", policy_kwargs, "expected a YAML mapping (not a string)")
-    accepted = _init_params(pcls) if pcls is not None else None
+    accepted, defaults = _policy_params(pcls)
     for k, v in policy_kwargs.items():
+        key = f"{env_id}.policy_kwargs.{k}"
         if accepted is not None and k not in accepted:
-            raise ConfigError(source, f"{env_id}.policy_kwargs.{k}", v, f"unknown argument of {short}{_hint(k, accepted)}")
+            raise ConfigError(source, key, v, f"unknown argument of {short}{_hint(k, accepted)}")
         _check(POLICY_KWARG_CHECKS, source, f"{env_id}.policy_kwargs.", k, v)
+        if k in defaults:
+            default = defaults[k]
+            ok = isinstance(v, type(default)) and isinstance(v, bool) == isinstance(default, bool)
+            ok = ok or (isinstance(default, float) and _is_number(v))
+            if not ok:
+                raise ConfigError(source, key, v, f"expected {type(default).__name__} (default {default!r})")
     return policy, POLICY_TO_METHOD[short], dict(policy_kwargs)
 
 

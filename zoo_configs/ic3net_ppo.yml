@@ -66,6 +66,7 @@ TrustComm/CommRelay-v0:
   batch_size: 128
   n_epochs: 4
   env_kwargs:
+    render_mode: null   # SB3 make_vec_env (used by rl-zoo) asks for rgb_array by default; the toy env has none
     config: {n_agents: 4, attackers: [0]}
   callback:
     - sb3_trustcomm.callbacks.AttackCallback:

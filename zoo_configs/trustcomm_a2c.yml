@@ -53,4 +53,5 @@ TrustComm/CommRelay-v0:
   n_timesteps: !!float 2e4
   n_envs: 4
   env_kwargs:
+    render_mode: null   # SB3 make_vec_env (used by rl-zoo) asks for rgb_array by default; the toy env has none
     config: {n_agents: 4, attackers: [0]}

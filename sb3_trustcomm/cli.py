@@ -1,0 +1,637 @@
+"""The ``trustcomm`` command line (also ``python -m sb3_trustcomm``).
+
+Subcommands::
+
+    trustcomm train    --env TrustComm/Intersection-v0 --method trustcomm [--config zoo_configs/trustcomm_ppo.yml]
+                       [--seed 0] [-n 20000] [--out runs/x] [--checkpoint-freq 4096] [--resume]
+    trustcomm evaluate runs/x/model.zip [--attack pgd:epsilon=0.5,beta=0.3 ...] [--n-episodes 100] [--seeds 0 1 2]
+    trustcomm tune     [--study tuning/trustcomm_intersection.yml] [--storage study.db|study.log|postgresql://...]
+    trustcomm report   runs/x results/eval.json ... --out report/
+    trustcomm render   runs/x/model.zip --env TrustComm/Intersection-v0 --attack pgd --out render/
+    trustcomm demo     [--out demo_output]
+
+A run folder (``train --out``) holds ``run.json`` (what was asked), ``config.yml`` (the zoo entry used, keyed by env id so
+rl-zoo can read it), ``progress.csv`` + TensorBoard events (SB3 logger), ``monitor/`` (episode CSVs),
+``checkpoints/ckpt_<steps>_steps.zip`` with ``checkpoints/latest.json`` (written atomically, temp file + ``os.replace``)
+and the final ``model.zip``. Checkpoints are taken at rollout boundaries (after a policy update, before the next
+rollout), so ``--resume`` continues from exactly that state with ``reset_num_timesteps=False`` and reaches the same
+total number of timesteps; only the environments' in-flight episodes are restarted.
+
+Bad input (unknown env id, bad attack spec, config errors) ends as an argparse error naming the value, exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import sys
+import time
+import zipfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from sb3_trustcomm.config import (
+    LEARNERS,
+    METHODS,
+    AttackSpec,
+    ConfigError,
+    RunConfig,
+    default_config_path,
+    load_config,
+    parse_attack_spec,
+)
+
+__all__ = [
+    "AtomicCheckpointCallback",
+    "evaluate_model",
+    "load_model",
+    "main",
+    "train",
+]
+
+DEFAULT_EVAL_ATTACKS = ("pgd", "gaussian", "nan")
+
+
+# --------------------------------------------------------------------------------------------------------- utilities
+def set_threads(n: int) -> None:
+    """``torch.set_num_threads(n)`` (1 by default: ~5x faster SB3 on 2 cores than torch's default)."""
+    import torch
+
+    if n > 0:
+        torch.set_num_threads(n)
+
+
+def env_slug(env_id: str) -> str:
+    """``TrustComm/Intersection-v0`` -> ``TrustComm-Intersection-v0`` (file-system friendly, like rl-zoo)."""
+    return env_id.replace("/", "-")
+
+
+def _registered_env(value: str) -> str:
+    """argparse type: a registered gymnasium env id."""
+    import difflib
+
+    import gymnasium as gym
+
+    from sb3_trustcomm.config import _ensure_envs_registered
+
+    _ensure_envs_registered()
+    if value not in gym.registry:
+        ours = [k for k in gym.registry if k.startswith("TrustComm/")]
+        close = difflib.get_close_matches(value, ours or list(gym.registry), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise argparse.ArgumentTypeError(f"unknown env id {value!r}{hint} (registered: {', '.join(sorted(ours))})")
+    return value
+
+
+def _attack_arg(value: str) -> AttackSpec:
+    """argparse type: ``name`` or ``name:key=value,key=value``."""
+    try:
+        return parse_attack_spec(value, "--attack", "attack")
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(f"bad attack {value!r}: {e.key}={e.value!r}: {e.reason}") from e
+
+
+def _positive_int(value: str) -> int:
+    try:
+        v = int(float(value))
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value!r}") from e
+    if v < 1 or float(value) != v:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value!r}")
+    return v
+
+
+def _nonneg_int(value: str) -> int:
+    try:
+        v = int(value)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value!r}") from e
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value!r}")
+    return v
+
+
+def _json_write(path: Path, obj: Any) -> None:
+    from sb3_trustcomm.io import atomic_write_json
+
+    atomic_write_json(path, obj)
+
+
+def _yaml_write(path: Path, obj: Any) -> None:
+    import yaml
+
+    from sb3_trustcomm.io import atomic_write_text, to_jsonable
+
+    atomic_write_text(path, yaml.safe_dump(to_jsonable(obj), sort_keys=False))
+
+
+def detect_learner(path: str | os.PathLike) -> str:
+    """``ppo`` or ``a2c`` for a saved model: from ``run.json`` next to it, else from the zip's saved attributes."""
+    run_json = Path(path).resolve().parent / "run.json"
+    if run_json.is_file():
+        learner = json.loads(run_json.read_text()).get("learner")
+        if learner in LEARNERS:
+            return learner
+    with zipfile.ZipFile(path) as archive:
+        data = json.loads(archive.read("data"))
+    return "ppo" if "clip_range" in data or "n_epochs" in data else "a2c"
+
+
+def load_model(path: str | os.PathLike, env: Any = None, learner: str | None = None, **kwargs: Any):
+    """Load a TrustCommPPO / TrustCommA2C zip (learner detected when not given). The attack is never reloaded."""
+    from sb3_trustcomm.config import algo_class
+
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"no model file {str(path)!r}")
+    return algo_class(learner or detect_learner(path)).load(path, env=env, **kwargs)
+
+
+# ------------------------------------------------------------------------------------------------------ checkpointing
+def _sb3_callback_base():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    return BaseCallback
+
+
+class AtomicCheckpointCallback(_sb3_callback_base()):  # type: ignore[misc]
+    """Save the model every ``save_freq`` timesteps, atomically, at a rollout boundary.
+
+    The save happens in ``on_rollout_start``, i.e. after the previous policy update and before any new env step, so a
+    checkpoint is a consistent state: parameters, optimiser, ``num_timesteps`` and schedules agree. Files:
+    ``<dir>/ckpt_<num_timesteps>_steps.zip`` and ``<dir>/latest.json`` (``{"num_timesteps", "path", "time"}``),
+    each written to a temporary file and ``os.replace``-d into place, the pointer after the zip. ``keep_last``
+    older zips are kept (0 = keep all).
+    """
+
+    def __init__(self, save_freq: int, save_dir: str | os.PathLike, keep_last: int = 2, verbose: int = 0):
+        super().__init__(verbose)
+        if save_freq < 1:
+            raise ValueError(f"save_freq must be >= 1, got {save_freq}")
+        self.save_freq = int(save_freq)
+        self.save_dir = Path(save_dir)
+        self.keep_last = int(keep_last)
+        self._last_saved: int | None = None
+
+    def _on_training_start(self) -> None:
+        latest = read_latest_checkpoint(self.save_dir)
+        self._last_saved = latest["num_timesteps"] if latest else None
+
+    def _on_rollout_start(self) -> None:
+        n = self.model.num_timesteps
+        last = self._last_saved if self._last_saved is not None else 0
+        if n > 0 and n - last >= self.save_freq and n != self._last_saved:
+            self.save_now()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def save_now(self) -> Path:
+        """Write a checkpoint for the model's current ``num_timesteps`` and update ``latest.json``."""
+        from sb3_trustcomm.io import atomic_save_model
+
+        n = int(self.model.num_timesteps)
+        path = self.save_dir / f"ckpt_{n}_steps.zip"
+        atomic_save_model(self.model, path)
+        _json_write(self.save_dir / "latest.json", {"num_timesteps": n, "path": path.name, "time": time.time()})
+        self._last_saved = n
+        if self.verbose:
+            print(f"checkpoint: {path} (num_timesteps={n})")
+        if self.keep_last > 0:
+            ckpts = sorted(self.save_dir.glob("ckpt_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
+            for old in ckpts[: -self.keep_last]:
+                old.unlink(missing_ok=True)
+        return path
+
+
+def read_latest_checkpoint(save_dir: str | os.PathLike) -> dict[str, Any] | None:
+    """The ``latest.json`` pointer of a checkpoint folder (None if absent or pointing at a missing file)."""
+    pointer = Path(save_dir) / "latest.json"
+    if not pointer.is_file():
+        return None
+    info = json.loads(pointer.read_text())
+    if not (Path(save_dir) / info["path"]).is_file():
+        return None
+    return info
+
+
+# -------------------------------------------------------------------------------------------------------------- train
+def _configure_logger(run_dir: Path, resume: bool, verbose: int):
+    from stable_baselines3.common.logger import configure
+
+    log_dir = run_dir
+    if resume and (log_dir / "progress.csv").is_file():
+        k = 1
+        while (log_dir / f"progress.{k}.csv").exists():
+            k += 1
+        os.replace(log_dir / "progress.csv", log_dir / f"progress.{k}.csv")  # SB3's CSV writer truncates
+    formats = ["csv", "tensorboard"] + (["stdout"] if verbose else [])
+    return configure(str(log_dir), formats)
+
+
+def train(
+    cfg: RunConfig,
+    out_dir: str | os.PathLike,
+    seed: int = 0,
+    total_timesteps: int | None = None,
+    checkpoint_freq: int | None = None,
+    progress_bar: bool = False,
+    resume: bool = False,
+    verbose: int = 0,
+    extra_callbacks: Sequence[Any] = (),
+):
+    """Train ``cfg`` into ``out_dir`` (see the module docstring for the layout); returns the model.
+
+    With ``resume=True`` the last checkpoint in ``out_dir/checkpoints`` is loaded and training continues to the same
+    total (``learn(total - num_timesteps, reset_num_timesteps=False)``).
+    """
+    run_dir = Path(out_dir)
+    ckpt_dir = run_dir / "checkpoints"
+    total = int(total_timesteps or cfg.n_timesteps)
+    if checkpoint_freq is None:
+        checkpoint_freq = max(1, total // 10)
+    latest = read_latest_checkpoint(ckpt_dir) if resume else None
+    if resume and latest is None:
+        raise FileNotFoundError(f"--resume: no checkpoint in {ckpt_dir}")
+    start = int(latest["num_timesteps"]) if latest else 0
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        _json_write(
+            run_dir / "run.json",
+            {
+                "env_id": cfg.env_id,
+                "method": cfg.method,
+                "learner": cfg.learner,
+                "config": cfg.source,
+                "seed": seed,
+                "n_timesteps": total,
+                "checkpoint_freq": checkpoint_freq,
+                "attack_start": cfg.attack_start,
+                "attack": cfg.attack.to_dict() if cfg.attack else None,
+            },
+        )
+        _yaml_write(run_dir / "config.yml", {cfg.env_id: {**cfg.to_entry(), "n_timesteps": float(total)}})
+
+    monitor_kwargs = {} if not resume else {"override_existing": False}
+    cfg = copy.deepcopy(cfg)
+    cfg.monitor_kwargs = {**cfg.monitor_kwargs, **monitor_kwargs}
+    # new env seeds after a resume, so the continued run does not replay the first episodes
+    env = cfg.make_env(seed=seed + start, monitor_dir=str(run_dir / "monitor"))
+    if latest:
+        model = load_model(ckpt_dir / latest["path"], env=env, learner=cfg.learner)
+        model.set_random_seed(seed + start)
+    else:
+        model = cfg.build_model(env, seed=seed, verbose=verbose)
+    model.set_logger(_configure_logger(run_dir, resume, verbose))
+    ckpt = AtomicCheckpointCallback(checkpoint_freq, ckpt_dir, verbose=verbose)
+    callbacks = [*cfg.build_callbacks(), ckpt, *extra_callbacks]
+    remaining = total - model.num_timesteps
+    if remaining > 0:
+        model.learn(
+            remaining,
+            callback=callbacks,
+            reset_num_timesteps=not latest,
+            progress_bar=progress_bar,
+            tb_log_name=cfg.method,
+        )
+    ckpt.save_now()
+    from sb3_trustcomm.io import atomic_save_model
+
+    atomic_save_model(model, run_dir / "model.zip")
+    env.close()
+    return model
+
+
+def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    if args.resume:
+        if args.out is None:
+            parser.error("--resume needs --out RUN_DIR (the folder of the interrupted run)")
+        run_json = Path(args.out) / "run.json"
+        if not run_json.is_file():
+            parser.error(f"--resume: {run_json} does not exist")
+        meta = json.loads(run_json.read_text())
+        cfg = load_config(Path(args.out) / "config.yml", meta["env_id"], meta["learner"])
+        cfg.source = meta["config"]
+        seed, total, freq = meta["seed"], meta["n_timesteps"], meta["checkpoint_freq"]
+    else:
+        if args.env is None:
+            parser.error("train needs --env (or --resume --out RUN_DIR)")
+        path = args.config or default_config_path(args.method or "trustcomm", args.algo)
+        cfg = load_config(path, args.env, args.algo)
+        if args.method is not None and cfg.method != args.method:
+            parser.error(f"--method {args.method!r} but {path} configures policy {cfg.policy!r} (method {cfg.method!r})")
+        seed, total, freq = args.seed, args.n_timesteps or cfg.n_timesteps, args.checkpoint_freq
+    out = Path(args.out or Path("runs") / f"{env_slug(cfg.env_id)}_{cfg.method}_{cfg.learner}_s{seed}")
+    t0 = time.perf_counter()
+    model = train(
+        cfg,
+        out,
+        seed=seed,
+        total_timesteps=total,
+        checkpoint_freq=freq,
+        progress_bar=args.progress_bar,
+        resume=args.resume,
+        verbose=args.verbose,
+    )
+    wall = time.perf_counter() - t0
+    print(f"trained {cfg.method}/{cfg.learner} on {cfg.env_id}: {model.num_timesteps} timesteps in {wall:.1f}s")
+    print(f"model: {out / 'model.zip'}  logs: {out}  (tensorboard --logdir {out})")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------------------------- evaluate
+def evaluate_model(
+    model: Any,
+    env_id: str,
+    attacks: Sequence[AttackSpec | None],
+    n_episodes: int = 100,
+    seeds: Sequence[int] = (0,),
+    env_kwargs: dict[str, Any] | None = None,
+) -> list[dict[str, Any]]:
+    """Run the evaluation harness clean (None) and under each attack (same seeds, so the same episodes).
+
+    Returns one ``EvaluationResult.to_dict()`` per condition, with ``attack_label`` added.
+    """
+    from sb3_trustcomm.evaluation import evaluate
+
+    results = []
+    for spec in attacks:
+        label = spec.label() if spec is not None else "clean"
+        result = evaluate(
+            model,
+            env_id,
+            attack=spec.to_dict() if spec is not None else None,
+            n_episodes=n_episodes,
+            seeds=list(seeds),
+            env_kwargs=env_kwargs,
+            label=label,
+        )
+        results.append({**result.to_dict(), "attack_label": label})
+    return results
+
+
+def _default_attacks(run_meta: dict[str, Any] | None) -> list[AttackSpec]:
+    if run_meta and run_meta.get("attack"):
+        return [parse_attack_spec(run_meta["attack"], "run.json", "attack")]
+    return [parse_attack_spec("pgd", "<default>", "attack")]
+
+
+def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    model_path = Path(args.model)
+    if model_path.is_dir():
+        model_path = model_path / "model.zip"
+    if not model_path.is_file():
+        parser.error(f"model {str(args.model)!r} not found (give a .zip or a run folder)")
+    run_json = model_path.parent / "run.json"
+    meta = json.loads(run_json.read_text()) if run_json.is_file() else None
+    env_id = args.env or (meta or {}).get("env_id")
+    if env_id is None:
+        parser.error("--env is required when the model has no run.json next to it")
+    env_kwargs = None
+    if args.config or meta:
+        cfg_path = args.config or (model_path.parent / "config.yml")
+        if Path(cfg_path).is_file():
+            env_kwargs = load_config(cfg_path, env_id, (meta or {}).get("learner")).env_kwargs
+    if args.attackers is not None:
+        env_kwargs = copy.deepcopy(env_kwargs or {})
+        env_kwargs.setdefault("config", {})["attackers"] = args.attackers
+    if args.all_attacks:
+        attacks: list[AttackSpec | None] = [None, *(parse_attack_spec(a) for a in DEFAULT_EVAL_ATTACKS)]
+    else:
+        attacks = [None, *(args.attack or _default_attacks(meta))]
+    model = load_model(model_path)
+    t0 = time.perf_counter()
+    results = evaluate_model(model, env_id, attacks, args.n_episodes, args.seeds, env_kwargs)
+    out = Path(args.out or model_path.parent / "eval.json")
+    payload = {
+        "model": str(model_path),
+        "env_id": env_id,
+        "method": (meta or {}).get("method"),
+        "n_episodes": args.n_episodes,
+        "seeds": list(args.seeds),
+        "env_kwargs": env_kwargs,
+        "results": results,
+        "wall_s": time.perf_counter() - t0,
+    }
+    _json_write(out, payload)
+    from sb3_trustcomm.evaluation import EvaluationResult, format_table
+
+    print(format_table([EvaluationResult.from_dict({k: v for k, v in r.items() if k != "attack_label"}) for r in results]))
+    print(f"results: {out}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------------------- report
+def _cmd_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_trustcomm.plotting import write_report
+
+    inputs = [Path(p) for p in args.inputs]
+    missing = [str(p) for p in inputs if not p.exists()]
+    if missing:
+        parser.error(f"report inputs not found: {', '.join(missing)}")
+    path = write_report(inputs, args.out, storage=args.storage, study_name=args.study_name)
+    print(f"report: {path}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------------------- render
+def _cmd_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_trustcomm.render import render_episode
+
+    model_path = Path(args.model)
+    if model_path.is_dir():
+        model_path = model_path / "model.zip"
+    if not model_path.is_file():
+        parser.error(f"model {str(args.model)!r} not found")
+    run_json = model_path.parent / "run.json"
+    meta = json.loads(run_json.read_text()) if run_json.is_file() else {}
+    env_id = args.env or meta.get("env_id")
+    if env_id is None:
+        parser.error("--env is required when the model has no run.json next to it")
+    config = {}
+    if (model_path.parent / "config.yml").is_file():
+        config = load_config(model_path.parent / "config.yml", env_id, meta.get("learner")).env_kwargs.get("config", {})
+    if args.attackers is not None:
+        config = {**config, "attackers": args.attackers}
+    model = load_model(model_path)
+    out = render_episode(
+        model,
+        env_id,
+        args.out,
+        attack=args.attack,
+        seed=args.seed,
+        env_config=config,
+        max_steps=args.max_steps,
+        gif=not args.png_only,
+        fps=args.fps,
+    )
+    print(f"render: {out}")
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------------------- tune
+def _cmd_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_trustcomm import tuning
+
+    try:
+        study_cfg = tuning.load_study_config(args.study) if args.study else tuning.StudyConfig()
+    except ConfigError:
+        raise
+    overrides = {
+        k: v
+        for k, v in {
+            "env_id": args.env,
+            "method": args.method,
+            "learner": args.algo,
+            "config": args.config,
+            "n_timesteps": args.n_timesteps,
+            "study_name": args.study_name,
+            "storage": args.storage,
+            "seed": args.seed,
+            "n_eval_episodes": args.n_eval_episodes,
+            "n_evaluations": args.n_evaluations,
+            "min_clean_success": args.min_clean_success,
+        }.items()
+        if v is not None
+    }
+    study_cfg = study_cfg.replace(**overrides)
+    if args.attack is not None:
+        study_cfg = study_cfg.replace(attack=args.attack.to_dict())
+    study = tuning.run_study(
+        study_cfg,
+        n_trials=args.n_trials,
+        worker_id=args.worker_id,
+        out_dir=args.out,
+        max_total_trials=args.max_total_trials,
+        timeout=args.timeout,
+    )
+    tuning.print_summary(study)
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_trustcomm.demo import run_demo
+
+    run_demo(
+        out_dir=args.out,
+        n_timesteps=args.n_timesteps,
+        n_episodes=args.n_episodes,
+        seed=args.seed,
+        env_id=args.env,
+        progress_bar=args.progress_bar,
+    )
+    return 0
+
+
+# ------------------------------------------------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    """The ``trustcomm`` argument parser."""
+    from sb3_trustcomm import __version__
+
+    parser = argparse.ArgumentParser(prog="trustcomm", description="TrustCommNet on Stable-Baselines3: train, evaluate, tune")
+    parser.add_argument("--version", action="version", version=f"sb3-trustcomm {__version__}")
+    parser.add_argument(
+        "--threads",
+        type=_nonneg_int,
+        default=1,
+        help="torch threads (default 1: fastest for SB3 on small CPUs; 0 = torch default)",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{train,evaluate,tune,report,render,demo}")
+
+    p = sub.add_parser("train", help="train a method on an env from a zoo config")
+    p.add_argument("--env", type=_registered_env, help="gymnasium env id, e.g. TrustComm/Intersection-v0")
+    p.add_argument("--method", choices=sorted(METHODS), help="communication method (default: the config's, else trustcomm)")
+    p.add_argument("--algo", choices=LEARNERS, default="ppo", help="learner (default ppo)")
+    p.add_argument("-c", "--config", help="zoo YAML (default zoo_configs/<method>_<algo>.yml)")
+    p.add_argument("--seed", type=_nonneg_int, default=0)
+    p.add_argument("-n", "--n-timesteps", type=_positive_int, help="override the config's n_timesteps")
+    p.add_argument("--out", help="run folder (default runs/<env>_<method>_<algo>_s<seed>)")
+    p.add_argument("--checkpoint-freq", type=_positive_int, help="timesteps between checkpoints (default total/10)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--progress-bar", action=argparse.BooleanOptionalAction, default=sys.stdout.isatty())
+    p.add_argument("-v", "--verbose", type=int, default=0, choices=[0, 1, 2])
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("evaluate", help="evaluate a model clean and under attacks (JSON + table)")
+    p.add_argument("model", help="model .zip or a run folder")
+    p.add_argument("--env", type=_registered_env, help="env id (default: from the run's run.json)")
+    p.add_argument("-c", "--config", help="zoo YAML whose env_kwargs to use (default: the run's config.yml)")
+    p.add_argument(
+        "--attack", type=_attack_arg, action="append", help="name[:k=v,...]; repeatable (default: the run's attack)"
+    )
+    p.add_argument("--all-attacks", action="store_true", help=f"evaluate under {', '.join(DEFAULT_EVAL_ATTACKS)}")
+    p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")
+    p.add_argument("--n-episodes", type=_positive_int, default=100, help="episodes per seed")
+    p.add_argument("--seeds", type=_nonneg_int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--out", help="JSON path (default <run>/eval.json)")
+    p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("tune", help="Optuna study over trust thresholds and learning hyper-parameters")
+    p.add_argument("--study", help="study config YAML (tuning/*.yml)")
+    p.add_argument("--env", type=_registered_env)
+    p.add_argument("--method", choices=sorted(METHODS))
+    p.add_argument("--algo", choices=LEARNERS)
+    p.add_argument("-c", "--config")
+    p.add_argument("-n", "--n-timesteps", type=_positive_int, help="training budget per trial")
+    p.add_argument("--n-trials", type=_positive_int, default=10, help="trials run by this worker")
+    p.add_argument("--max-total-trials", type=_positive_int, help="global budget over all workers")
+    p.add_argument("--timeout", type=float, help="seconds for this worker")
+    p.add_argument("--study-name")
+    p.add_argument("--storage", help="sqlite file/URL (default <out>/study.db), an RDB URL, or a .log journal file")
+    p.add_argument("--worker-id", type=_nonneg_int, help="sampler seed = seed + worker id (default: the process id)")
+    p.add_argument("--seed", type=_nonneg_int, help="base sampler seed")
+    p.add_argument("--attack", type=_attack_arg, help="attack of the objective (default: the study config's)")
+    p.add_argument("--n-eval-episodes", type=_positive_int)
+    p.add_argument("--n-evaluations", type=_positive_int, help="intermediate evaluations (pruning points) per trial")
+    p.add_argument("--min-clean-success", type=float, help="guard: trials below this clean success are penalised")
+    p.add_argument("--out", default="tuning_runs", help="folder for the study DB, trial logs, plots")
+    p.set_defaults(func=_cmd_tune)
+
+    p = sub.add_parser("report", help="markdown tables + plots from eval JSON, run folders, an Optuna study")
+    p.add_argument("inputs", nargs="+", help="eval JSON files and/or run folders")
+    p.add_argument("--out", default="report")
+    p.add_argument("--storage", help="Optuna storage to plot (history, importances)")
+    p.add_argument("--study-name")
+    p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("render", help="an episode as GIF/PNG frames with comm links and trust drawn")
+    p.add_argument("model", help="model .zip or a run folder")
+    p.add_argument("--env", type=_registered_env)
+    p.add_argument("--attack", type=_attack_arg)
+    p.add_argument("--attackers", type=_nonneg_int, nargs="+")
+    p.add_argument("--seed", type=_nonneg_int, default=0)
+    p.add_argument("--max-steps", type=_positive_int, default=200)
+    p.add_argument("--fps", type=_positive_int, default=5)
+    p.add_argument("--png-only", action="store_true", help="write PNG frames only, no GIF")
+    p.add_argument("--out", default="render")
+    p.set_defaults(func=_cmd_render)
+
+    p = sub.add_parser("demo", help="short TrustComm run on Intersection: attack at 4000, eval, plot, GIF")
+    p.add_argument("--out", default="demo_output")
+    p.add_argument("--env", type=_registered_env, default=None)
+    p.add_argument("-n", "--n-timesteps", type=_positive_int, default=None)
+    p.add_argument("--n-episodes", type=_positive_int, default=None)
+    p.add_argument("--seed", type=_nonneg_int, default=0)
+    p.add_argument("--progress-bar", action=argparse.BooleanOptionalAction, default=sys.stdout.isatty())
+    p.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``trustcomm`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    set_threads(args.threads)
+    try:
+        return int(args.func(args, parser) or 0)
+    except ConfigError as e:
+        parser.error(f"config error: {e}")
+    except FileNotFoundError as e:
+        parser.error(str(e))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
