@@ -176,9 +176,9 @@ def test_pgd_is_deterministic_by_default():
 
 
 def test_pgd_parameter_errors_name_the_value():
-    with pytest.raises(ValueError, match="epsilon=-0.1"):
+    with pytest.raises(ValueError, match=r"epsilon=-0\.1"):
         PGDAttack(epsilon=-0.1)
-    with pytest.raises(ValueError, match="beta=1.5"):
+    with pytest.raises(ValueError, match=r"beta=1\.5"):
         PGDAttack(beta=1.5)
     with pytest.raises(ValueError, match="steps=0"):
         PGDAttack(steps=0)
@@ -266,7 +266,7 @@ def test_recording_off_means_no_stats_but_still_attacks():
 
 
 def test_registry_errors_and_specs():
-    with pytest.raises(ValueError, match="valid names: .*pgd"):
+    with pytest.raises(ValueError, match=r"valid names: .*pgd"):
         make_attack("pgdd")
     with pytest.raises(ValueError, match=r"unknown parameter\(s\) \['eps'\].*epsilon"):
         make_attack("pgd", eps=0.1)
@@ -332,8 +332,9 @@ NASTY = [
 @pytest.mark.parametrize("policy_name", ["TrustCommPolicy", "MagicPolicy", "IC3NetPolicy"])
 def test_nasty_attackers_never_give_nan_actions_through_predict(policy_name):
     CommRelayEnv, policies = _real_policy_or_skip()
-    from sb3_trustcomm.evaluation import make_eval_env
     from stable_baselines3 import PPO
+
+    from sb3_trustcomm.evaluation import make_eval_env
 
     env = make_eval_env(CommRelayEnv, env_kwargs=None, n_attackers=1)
     policy_cls = getattr(policies, policy_name)
