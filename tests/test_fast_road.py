@@ -207,3 +207,27 @@ def test_idempotent_and_keeps_subclass_overrides() -> None:
     assert isinstance(road, CustomRoad)
     assert road.neighbour_vehicles(None) == ("custom", None)
     assert road.network.get_closest_lane_index(np.array([10.0, 4.1]), 0.0) == ("0", "1", 1)
+
+
+def test_batched_prediction_is_bit_identical() -> None:
+    """The once-per-call trajectory prediction equals ``predict_trajectory_constant_speed`` float for float."""
+    from sb3_trustcomm.envs.fast_road import _predict_constant_speed
+
+    env = _stock_env("intersection-multi-agent-v0", MULTI_AGENT_CONFIG)
+    times = np.arange(0.25, 3, 0.25)
+    rng = np.random.default_rng(5)
+    checked = 0
+    for seed in range(4):
+        env.reset(seed=seed)
+        for _ in range(8):
+            for v in env.road.vehicles:
+                positions, headings = v.predict_trajectory_constant_speed(times)
+                got_positions, got_headings, array = _predict_constant_speed(v, times)
+                assert all(np.array_equal(a, b) for a, b in zip(positions, got_positions, strict=True))
+                assert np.array_equal(np.array(positions), array)
+                assert [float(h) for h in headings] == [float(h) for h in got_headings]
+                checked += 1
+            _, _, terminated, truncated, _ = env.step(tuple(int(a) for a in rng.integers(3, size=4)))
+            if terminated or truncated:
+                break
+    assert checked > 50

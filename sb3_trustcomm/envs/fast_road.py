@@ -406,6 +406,63 @@ def _can_yield(vehicle: Any) -> bool:
     return isinstance(vehicle, ControlledVehicle) and not isinstance(vehicle, MDPVehicle)
 
 
+_Prediction = tuple[list[np.ndarray], list[float], np.ndarray]
+
+
+def _predict_constant_speed(vehicle: Any, times: np.ndarray) -> _Prediction:
+    """``vehicle.predict_trajectory_constant_speed(times)`` as (positions, headings, (T, 2) array), same floats as stock.
+
+    For a vehicle using the stock ``ControlledVehicle`` prediction on a stock network this replays
+    ``RoadNetwork.position_heading_along_route`` for all times at once: the route-walk (``longitudinal -= length`` while
+    beyond the lane end) is the same sequence of float operations per time, and on a ``StraightLane`` the position
+    ``start + longitudinal * direction + 0 * direction_lateral`` is evaluated with the same element-wise IEEE operations
+    in the same order, vectorised over time (no transcendental functions involved). Other lane classes get the stock
+    per-time ``position`` / ``heading_at`` calls. Any other vehicle class gets its own stock prediction.
+    """
+    network = vehicle.road.network if vehicle.road is not None else None
+    if (
+        type(vehicle).predict_trajectory_constant_speed is not ControlledVehicle.predict_trajectory_constant_speed
+        or network is None
+        or type(network).position_heading_along_route is not RoadNetwork.position_heading_along_route
+    ):
+        positions, headings = vehicle.predict_trajectory_constant_speed(times)
+        return list(positions), list(headings), np.asarray(positions, dtype=float).reshape(-1, 2)
+    current = vehicle.lane_index
+    route = vehicle.route or [current]
+    heads = []  # _get_route_head_with_id(route[k:]) only depends on route[k] and the current lane index
+    for lane_index in route:
+        if lane_index[2] is None:
+            id_ = current[2] if current[2] < len(network.graph[current[0]][current[1]]) else 0
+            lane_index = (lane_index[0], lane_index[1], id_)
+        heads.append(network.get_lane(lane_index))
+    s0 = vehicle.lane.local_coordinates(vehicle.position)[0]
+    longitudinals = (s0 + vehicle.speed * times).tolist()
+    last = len(heads) - 1
+    lane_of_time = []
+    for t, longitudinal in enumerate(longitudinals):
+        k = 0
+        while k < last and longitudinal > heads[k].length:
+            longitudinal -= heads[k].length
+            k += 1
+        longitudinals[t] = longitudinal
+        lane_of_time.append(k)
+    array = np.empty((len(longitudinals), 2), dtype=float)
+    headings: list[float] = [0.0] * len(longitudinals)
+    for k in set(lane_of_time):
+        lane = heads[k]
+        rows = [t for t, kk in enumerate(lane_of_time) if kk == k]
+        if type(lane) is StraightLane:
+            long = np.array([longitudinals[t] for t in rows])
+            array[rows] = lane.start + long[:, None] * lane.direction + 0 * lane.direction_lateral
+            for t in rows:
+                headings[t] = lane.heading
+        else:
+            for t in rows:
+                array[t] = lane.position(longitudinals[t], 0)
+                headings[t] = lane.heading_at(longitudinals[t])
+    return list(array), headings, array
+
+
 class FastRegulatedRoadMixin:
     """``RegulatedRoad.enforce_road_rules`` with the stock effects, minus the provably useless work.
 
@@ -414,9 +471,11 @@ class FastRegulatedRoadMixin:
       conflict test is skipped for the other pairs (e.g. every MDPVehicle-MDPVehicle pair).
     * ``is_conflict_possible`` re-predicts both trajectories for every pair. The predictions depend only on position,
       speed, lane, route and steering, none of which the loop changes (it only sets ``target_speed``, ``color``,
-      ``is_yielding``, ``yield_timer``), so each trajectory is predicted once per call.
-    * The stock per-time test is ``norm(p2 - p1) > v1.LENGTH -> continue``, else the rectangle test. Times whose
-      vectorised distance exceeds ``v1.LENGTH`` (+ tolerance) are skipped; the others get the stock scalar tests.
+      ``is_yielding``, ``yield_timer``), so each trajectory is predicted once per call (:func:`_predict_constant_speed`).
+    * The stock per-time test is ``norm(p2 - p1) > v1.LENGTH -> continue``, else the rectangle test. All pairs' distances
+      are computed in one vectorised operation; times farther than ``v1.LENGTH`` (+ tolerance) are skipped, the others
+      get the stock scalar tests. Conflict results do not depend on the yielding assignments, so they are all computed
+      before the assignments, which then run in the stock pair order.
     """
 
     vehicles: list[Any]
@@ -436,64 +495,62 @@ class FastRegulatedRoadMixin:
                     v.is_yielding = False
                 else:
                     v.yield_timer += 1
-        can_yield = [_can_yield(v) for v in vehicles]
-        pairs = []
-        for i in range(len(vehicles) - 1):
-            for j in range(i + 1, len(vehicles)):
-                if can_yield[i] or can_yield[j]:
-                    yielding = RegulatedRoad.respect_priorities(vehicles[i], vehicles[j])
-                    if (can_yield[i] and yielding is vehicles[i]) or (can_yield[j] and yielding is vehicles[j]):
-                        pairs.append((i, j, yielding))
+        pairs = _yieldable_pairs(vehicles)
         if not pairs:
             return
-        times = np.arange(0.25, 3, 0.25)  # stock defaults of is_conflict_possible (horizon=3, step=0.25)
-        predictions: dict[int, tuple[Sequence[np.ndarray], Sequence[float], np.ndarray]] = {}
-        for i, j, yielding in pairs:
-            if self._tc_conflict(vehicles, i, j, times, predictions):
-                yielding.color = self.YIELDING_COLOR
-                yielding.target_speed = 0
-                yielding.is_yielding = True
-                yielding.yield_timer = 0
+        for _, _, yielding in _conflicting(vehicles, pairs):
+            yielding.color = self.YIELDING_COLOR
+            yielding.target_speed = 0
+            yielding.is_yielding = True
+            yielding.yield_timer = 0
 
-    @staticmethod
-    def _tc_prediction(
-        vehicles: list[Any],
-        k: int,
-        times: np.ndarray,
-        cache: dict[int, tuple[Sequence[np.ndarray], Sequence[float], np.ndarray]],
-    ) -> tuple[Sequence[np.ndarray], Sequence[float], np.ndarray]:
-        if k not in cache:
-            positions, headings = vehicles[k].predict_trajectory_constant_speed(times)
-            cache[k] = (positions, headings, np.asarray(positions, dtype=float).reshape(-1, 2))
-        return cache[k]
 
-    def _tc_conflict(
-        self,
-        vehicles: list[Any],
-        i: int,
-        j: int,
-        times: np.ndarray,
-        cache: dict[int, tuple[Sequence[np.ndarray], Sequence[float], np.ndarray]],
-    ) -> bool:
-        """``RegulatedRoad.is_conflict_possible(vehicles[i], vehicles[j])`` on cached predictions."""
-        from highway_env import utils
+def _yieldable_pairs(vehicles: list[Any]) -> list[tuple[int, int, Any]]:
+    """Pairs (i < j, stock order) whose ``respect_priorities`` loser can yield, with that loser."""
+    can_yield = [_can_yield(v) for v in vehicles]
+    pairs = []
+    for i in range(len(vehicles) - 1):
+        for j in range(i + 1, len(vehicles)):
+            if can_yield[i] or can_yield[j]:
+                yielding = RegulatedRoad.respect_priorities(vehicles[i], vehicles[j])
+                if (can_yield[i] and yielding is vehicles[i]) or (can_yield[j] and yielding is vehicles[j]):
+                    pairs.append((i, j, yielding))
+    return pairs
 
+
+def _conflicting(vehicles: list[Any], pairs: list[tuple[int, int, Any]]) -> list[tuple[int, int, Any]]:
+    """The pairs for which stock ``RegulatedRoad.is_conflict_possible(vehicles[i], vehicles[j])`` is truthy."""
+    from highway_env import utils
+
+    times = np.arange(0.25, 3, 0.25)  # stock defaults of is_conflict_possible (horizon=3, step=0.25)
+    needed = sorted({k for i, j, _ in pairs for k in (i, j)})
+    predictions = {k: _predict_constant_speed(vehicles[k], times) for k in needed}
+    lengths = {len(predictions[k][2]) for k in needed}
+    if len(lengths) == 1 and lengths.pop() > 0:
+        row = {k: r for r, k in enumerate(needed)}
+        stacked = np.stack([predictions[k][2] for k in needed])
+        first = stacked[[row[i] for i, _, _ in pairs]]
+        second = stacked[[row[j] for _, j, _ in pairs]]
+        limit = np.array([vehicles[i].LENGTH for i, _, _ in pairs], dtype=float) + BOUND_TOLERANCE
+        close = np.sqrt(((second - first) ** 2).sum(-1)) <= limit[:, None]
+        close_times = [np.flatnonzero(c).tolist() if c.any() else [] for c in close]
+    else:  # ragged predictions (custom vehicle classes): stock zip(strict=False) length, no vectorised pre-filter
+        close_times = [list(range(min(len(predictions[i][2]), len(predictions[j][2])))) for i, j, _ in pairs]
+    out = []
+    for (i, j, yielding), candidate_times in zip(pairs, close_times, strict=True):
         v1, v2 = vehicles[i], vehicles[j]
-        pos1, head1, arr1 = self._tc_prediction(vehicles, i, times, cache)
-        pos2, head2, arr2 = self._tc_prediction(vehicles, j, times, cache)
-        m = min(len(arr1), len(arr2))  # stock zip(strict=False)
-        if m == 0:
-            return False
-        gaps = np.sqrt(((arr2[:m] - arr1[:m]) ** 2).sum(-1))
-        for t in np.flatnonzero(gaps <= v1.LENGTH + BOUND_TOLERANCE).tolist():
+        pos1, head1, _ = predictions[i]
+        pos2, head2, _ = predictions[j]
+        for t in candidate_times:
             if np.linalg.norm(pos2[t] - pos1[t]) > v1.LENGTH:
                 continue
             if utils.rotated_rectangles_intersect(
                 (pos1[t], 1.5 * v1.LENGTH, 0.9 * v1.WIDTH, head1[t]),
                 (pos2[t], 1.5 * v2.LENGTH, 0.9 * v2.WIDTH, head2[t]),
             ):
-                return True
-        return False
+                out.append((i, j, yielding))
+                break
+    return out
 
 
 # --------------------------------------------------------------------------------------------------------------------
