@@ -29,7 +29,7 @@ from highway_env.road.lane import AbstractLane, CircularLane, SineLane, Straight
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import LaneIndex, Road, RoadNetwork
 from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
-from highway_env.vehicle.objects import Landmark
+from highway_env.vehicle.objects import Landmark, RoadObject
 
 __all__ = [
     "BOUND_TOLERANCE",
@@ -358,10 +358,8 @@ class FastRoadMixin:
         for v in self.vehicles + self.objects:
             if v is vehicle or isinstance(v, Landmark):
                 continue
-            if prune:
-                px, py = float(v.position[0]), float(v.position[1])
-                if not any(b[0] <= px <= b[2] and b[1] <= py <= b[3] for b in boxes):  # type: ignore[index]
-                    continue
+            if prune and not _in_any_box(v.position.tolist(), boxes):  # type: ignore[arg-type]
+                continue
             for search_lane, offset in lanes_offsets:
                 s_v, lat_v = search_lane.local_coordinates(v.position)
                 if not search_lane.on_lane(v.position, s_v, lat_v, margin=1):
@@ -375,6 +373,14 @@ class FastRoadMixin:
                     v_rear = v
                 break
         return v_front, v_rear
+
+
+def _in_any_box(xy: list[float], boxes: list[tuple[float, float, float, float]]) -> bool:
+    x, y = xy[0], xy[1]
+    for x0, y0, x1, y1 in boxes:
+        if x0 <= x <= x1 and y0 <= y <= y1:
+            return True
+    return False
 
 
 def _connected_lane_offsets(
@@ -508,14 +514,47 @@ class FastRegulatedRoadMixin:
 def _yieldable_pairs(vehicles: list[Any]) -> list[tuple[int, int, Any]]:
     """Pairs (i < j, stock order) whose ``respect_priorities`` loser can yield, with that loser."""
     can_yield = [_can_yield(v) for v in vehicles]
+    if not all(
+        type(v).front_distance_to is RoadObject.front_distance_to and type(v).direction is RoadObject.direction
+        for v in vehicles
+    ):  # custom geometry: use the stock function itself
+        respect = RegulatedRoad.respect_priorities
+    else:
+        respect = _respect_priorities_cached({})
     pairs = []
     for i in range(len(vehicles) - 1):
         for j in range(i + 1, len(vehicles)):
-            if can_yield[i] or can_yield[j]:
-                yielding = RegulatedRoad.respect_priorities(vehicles[i], vehicles[j])
-                if (can_yield[i] and yielding is vehicles[i]) or (can_yield[j] and yielding is vehicles[j]):
-                    pairs.append((i, j, yielding))
+            if not (can_yield[i] or can_yield[j]):
+                continue
+            v1, v2 = vehicles[i], vehicles[j]
+            yielding = respect(v1, v2)
+            if (can_yield[i] and yielding is v1) or (can_yield[j] and yielding is v2):
+                pairs.append((i, j, yielding))
     return pairs
+
+
+def _respect_priorities_cached(directions: dict[int, np.ndarray]) -> Any:
+    """``RegulatedRoad.respect_priorities`` with each vehicle's ``direction`` computed once (same numpy calls, same floats).
+
+    Stock: higher lane priority wins; on equal priority the vehicle behind yields, comparing
+    ``front_distance_to = direction.dot(other.position - position)`` both ways. Valid when ``direction`` and
+    ``front_distance_to`` are the stock ``RoadObject`` ones (checked by the caller).
+    """
+
+    def direction(v: Any) -> np.ndarray:
+        d = directions.get(id(v))
+        if d is None:
+            d = directions[id(v)] = v.direction
+        return d
+
+    def respect(v1: Any, v2: Any) -> Any:
+        if v1.lane.priority > v2.lane.priority:
+            return v2
+        if v1.lane.priority < v2.lane.priority:
+            return v1
+        return v1 if direction(v1).dot(v2.position - v1.position) > direction(v2).dot(v1.position - v2.position) else v2
+
+    return respect
 
 
 def _conflicting(vehicles: list[Any], pairs: list[tuple[int, int, Any]]) -> list[tuple[int, int, Any]]:
