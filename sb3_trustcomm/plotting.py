@@ -218,6 +218,8 @@ def draw_comm_graph(
 ) -> None:
     """Draw agents at ``positions (N, 2)``, links ``adjacency[i, j]`` (receiver i hears sender j) on ``ax``.
 
+    ``trust`` / ``blocked`` are per sender ``(N,)`` (the policy's ``last_comm``) or receiver x sender ``(N, N)``.
+
     Links are coloured by the receiver's trust in the sender (green trusted, red distrusted); blocked links are
     dashed. Attackers are drawn as red squares.
     """
@@ -229,8 +231,8 @@ def draw_comm_graph(
         for j in range(n):
             if i == j or not adjacency[i, j] or (alive is not None and not (alive[i] and alive[j])):
                 continue
-            t = float(trust[i, j]) if trust is not None and np.ndim(trust) == 2 else 1.0
-            is_blocked = bool(blocked[i, j]) if blocked is not None else False
+            t = 1.0 if trust is None else float(trust[i, j] if np.ndim(trust) == 2 else trust[j])
+            is_blocked = False if blocked is None else bool(blocked[i, j] if np.ndim(blocked) == 2 else blocked[j])
             (xj, yj), (xi, yi) = positions[j], positions[i]
             ax.annotate(
                 "",
