@@ -2,9 +2,10 @@
 
 Fixes over stock ``highway-v0`` (research/highway_env.md section 1.1): reward and termination look at *every* agent
 (stock: agent 0 only); 'arrival' = driving ``arrival_distance`` metres from the agent's own start; agents spawn as a
-cluster (``agent_gap`` apart, so they are within communication range of their neighbours) instead of being scattered
-between the traffic; few traffic cars (``vehicles_count``), traffic-traffic collisions off like highway-fast; traffic uses
-the private :class:`HighwayIDMVehicle` class (immune to the stock intersection's class-attribute mutation).
+cluster (``agent_gap`` apart on round-robin lanes, so they are within communication range of their neighbours)
+instead of being scattered between the traffic; few traffic cars (``vehicles_count``), traffic-traffic collisions
+off like highway-fast; traffic uses the private :class:`HighwayIDMVehicle` class (immune to the stock intersection's
+class-attribute mutation).
 """
 
 from __future__ import annotations
@@ -62,13 +63,13 @@ class HighwayScenario(MultiAgentScenarioMixin, HighwayEnv):
                 "vehicles_count": 10,  # traffic cars (highway-fast-v0: 20 for one ego)
                 "vehicles_density": 1.0,
                 "target_speeds": [15.0, 17.5, 20.0, 22.5, 25.0, 27.5, 30.0, 32.5, 35.0],
-                "initial_speed_range": [20.0, 26.0],
-                "traffic_speed_range": [18.0, 24.0],
+                "initial_speed_range": [20.0, 25.0],
+                "traffic_speed_range": [20.0, 24.0],
                 "reward_speed_range": [20.0, 30.0],
                 "arrival_distance": 400.0,  # [m] from the agent's own start
-                "agent_gap": 20.0,  # [m] between consecutive agents of the cluster
+                "agent_gap": 25.0,  # [m] between consecutive agents of the cluster (consecutive agents on different lanes)
                 "spawn_jitter": 2.0,  # [m]
-                "traffic_gap": 30.0,  # [m] from the cluster front to the first traffic car
+                "traffic_gap": 40.0,  # [m] from the cluster front to the first traffic car
                 "traffic_collisions": False,  # collisions among traffic cars (highway-fast: off)
                 "other_vehicles_type": "sb3_trustcomm.envs.scenarios.highway.HighwayIDMVehicle",
             }
@@ -108,8 +109,9 @@ class HighwayScenario(MultiAgentScenarioMixin, HighwayEnv):
         x = 50.0
         self.controlled_vehicles = []
         starts = []
+        first_lane = int(self.np_random.integers(lanes))
         for i in range(c["n_agents"]):
-            lane = self.road.network.get_lane(("0", "1", int(self.np_random.integers(lanes))))
+            lane = self.road.network.get_lane(("0", "1", (first_lane + i) % lanes))  # round-robin: no same-lane neighbour
             s = x + i * c["agent_gap"] + self.np_random.uniform(-1, 1) * c["spawn_jitter"]
             speed = self._initial_speed()
             ego = self.action_type.vehicle_class(self.road, lane.position(s, 0.0), lane.heading_at(s), speed)

@@ -55,15 +55,15 @@ class LaneMergeScenario(MultiAgentScenarioMixin, MergeEnv):
                 "duration": 20.0,  # [s]
                 "vehicles_count": 3,  # IDM cars on the main road
                 "target_speeds": [10.0, 12.5, 15.0, 17.5, 20.0, 22.5, 25.0, 27.5, 30.0],
-                "initial_speed_range": [22.0, 28.0],  # main-road agents
-                "ramp_speed_range": [16.0, 22.0],  # ramp agents
-                "traffic_speed_range": [22.0, 28.0],
+                "initial_speed_range": [22.0, 26.0],  # main-road agents
+                "ramp_speed_range": [17.0, 21.0],  # ramp agents
+                "traffic_speed_range": [22.0, 26.0],
                 "reward_speed_range": [20.0, 30.0],
                 "merge_reward": 0.5,
                 "arrival_x": 370.0,  # [m]
-                "main_gap": 22.0,  # [m] between consecutive main-road cars (agents and traffic) at spawn
+                "main_gap": 30.0,  # [m] between consecutive main-road cars (agents and traffic) at spawn
                 "ramp_start": 110.0,  # [m] along the ramp of the front ramp agent
-                "ramp_gap": 25.0,  # [m] between ramp agents
+                "ramp_gap": 30.0,  # [m] between ramp agents
                 "spawn_jitter": 2.0,  # [m]
                 "other_vehicles_type": "sb3_trustcomm.envs.scenarios.merge.MergeIDMVehicle",
             }
