@@ -1,0 +1,169 @@
+"""`trustcomm` end to end on the toy env: train -> evaluate -> report, argparse errors, resume after an interruption."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from sb3_trustcomm.cli import main, read_latest_checkpoint, train
+from sb3_trustcomm.config import load_config
+from sb3_trustcomm.plotting import read_progress
+
+ROOT = Path(__file__).resolve().parent.parent
+TOY = "TrustComm/CommRelay-v0"
+
+# 2 envs x 64 steps = 128 timesteps per rollout; the attack switches at 256
+TINY = """
+TrustComm/CommRelay-v0:
+  policy: TrustCommPolicy
+  n_timesteps: !!float 512
+  n_envs: 2
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 1
+  tom_coef: 0.1
+  trust_coef: 0.1
+  recon_coef: 0.1
+  policy_kwargs: {msg_dim: 4, hidden_dim: 16, latent_dim: 16, critic_dim: 16}
+  env_kwargs:
+    render_mode: null
+    config: {n_agents: 3, horizon: 8, attackers: [0]}
+  callback:
+    - sb3_trustcomm.callbacks.AttackCallback:
+        start_timestep: 256
+        attack: {name: pgd, epsilon: 0.5, alpha: 0.2, steps: 2, beta: 0.0}
+"""
+
+
+@pytest.fixture
+def tiny_config(tmp_path: Path) -> Path:
+    path = tmp_path / "trustcomm_ppo.yml"
+    path.write_text(textwrap.dedent(TINY))
+    return path
+
+
+def test_train_evaluate_report(tmp_path: Path, tiny_config: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run = tmp_path / "run"
+    args = ["train", "--env", TOY, "-c", str(tiny_config), "-n", "384", "--out", str(run), "--checkpoint-freq", "128"]
+    assert main([*args, "--no-progress-bar"]) == 0
+    assert (run / "model.zip").is_file() and (run / "progress.csv").is_file()
+    assert list(run.glob("events.out.tfevents.*")), "TensorBoard events expected"
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["env_id"] == TOY and meta["method"] == "trustcomm" and meta["attack_start"] == 256
+    assert read_latest_checkpoint(run / "checkpoints")["num_timesteps"] == 384
+    cols = read_progress(run)
+    assert cols["attack/enabled"][-1] == 1.0 and cols["attack/enabled"][0] == 0.0
+
+    out = tmp_path / "eval.json"
+    assert (
+        main(["evaluate", str(run), "--n-episodes", "2", "--seeds", "0", "--attack", "gaussian:sigma=0.3", "--out", str(out)])
+        == 0
+    )
+    payload = json.loads(out.read_text())
+    labels = [r["attack_label"] for r in payload["results"]]
+    assert labels == ["clean", "gaussian(sigma=0.3)"]
+    assert all(0.0 <= r["success_rate_mean"] <= 1.0 for r in payload["results"])
+    assert "clean" in capsys.readouterr().out
+
+    report = tmp_path / "report"
+    assert main(["report", str(run), str(out), "--out", str(report)]) == 0
+    text = (report / "report.md").read_text()
+    assert "gaussian(sigma=0.3)" in text and "learning_curves_success.png" in text
+    assert (report / "learning_curves_success.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["train", "--env", "TrustComm/Nowhere-v0"], "TrustComm/Nowhere-v0"),
+        (["train", "--env", TOY, "-n", "-5"], "-5"),
+        (["train", "--env", TOY, "--method", "magicc"], "magicc"),
+        (["evaluate", "nope.zip", "--attack", "pgd:epsilon=-1"], "epsilon"),
+        (["evaluate", "nope.zip", "--attack", "laser"], "laser"),
+        (["evaluate", "nope.zip"], "nope.zip"),
+        (["report", "does_not_exist.json"], "does_not_exist.json"),
+    ],
+)
+def test_bad_input_is_an_argparse_error(argv: list[str], needle: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+
+
+def test_config_error_is_an_argparse_error(tmp_path: Path, tiny_config: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad_ppo.yml"
+    bad.write_text(tiny_config.read_text().replace("eta", "eta").replace("msg_dim: 4", "msg_dim: 4, eta_trust: 2.0"))
+    with pytest.raises(SystemExit):
+        main(["train", "--env", TOY, "-c", str(bad), "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert str(bad) in err and "policy_kwargs.eta_trust" in err and "2.0" in err
+
+
+class Interrupt(RuntimeError):
+    """Simulated crash."""
+
+
+def _interrupter(at: int):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Crash(BaseCallback):
+        def _on_rollout_start(self) -> None:  # runs after the checkpoint callback in the same hook
+            if self.model.num_timesteps >= at:
+                raise Interrupt(f"crash at {self.model.num_timesteps}")
+
+        def _on_step(self) -> bool:
+            return True
+
+    return Crash()
+
+
+def test_resume_after_interruption_reaches_the_same_total(tmp_path: Path, tiny_config: Path) -> None:
+    cfg = load_config(tiny_config, TOY)
+    run = tmp_path / "run"
+    with pytest.raises(Interrupt):
+        train(cfg, run, seed=0, total_timesteps=384, checkpoint_freq=128, extra_callbacks=[_interrupter(256)])
+    latest = read_latest_checkpoint(run / "checkpoints")
+    assert latest["num_timesteps"] == 256  # saved at the rollout boundary, before the crash
+    assert not (run / "model.zip").exists()
+
+    assert main(["train", "--resume", "--out", str(run), "--no-progress-bar"]) == 0
+    from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
+
+    model = TrustCommPPO.load(run / "model.zip")
+    assert model.num_timesteps == 384
+    assert read_latest_checkpoint(run / "checkpoints")["num_timesteps"] == 384
+    steps = read_progress(run)["time/total_timesteps"]
+    assert list(steps) == [128, 256, 384]  # first segment + resumed segment, nothing lost or repeated
+    assert (run / "progress.1.csv").is_file()
+    assert read_progress(run)["attack/enabled"][-1] == 1.0  # the attack is re-attached after the reload
+
+
+@pytest.mark.slow
+def test_resume_after_killing_the_process(tmp_path: Path, tiny_config: Path) -> None:
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "sb3_trustcomm", "train", "--env", TOY, "-c", str(tiny_config), "-n", "2048"]
+    cmd += ["--out", str(run), "--checkpoint-freq", "128", "--no-progress-bar"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while read_latest_checkpoint(run / "checkpoints") is None and time.time() < deadline:
+            time.sleep(0.2)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    first = read_latest_checkpoint(run / "checkpoints")["num_timesteps"]
+    assert 0 < first < 2048
+    subprocess.run([*cmd[:3], "train", "--resume", "--out", str(run), "--no-progress-bar"], cwd=ROOT, check=True)
+    from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
+
+    assert TrustCommPPO.load(run / "model.zip").num_timesteps == 2048
