@@ -1,6 +1,6 @@
 """Fast, exact replacements for highway-env's hot simulation paths.
 
-Stock highway-env spends most of a multi-agent step in three places (profile in ``docs``/research notes):
+Stock highway-env spends most of a multi-agent step in a few places (cProfile: ``benchmarks/env_throughput.py --profile``):
 
 * ``RoadNetwork.get_closest_lane_index``: every vehicle scans *every* lane at every simulation frame;
 * ``RegulatedRoad.enforce_road_rules``: O(N^2) pairs, each re-predicting *both* trajectories;
