@@ -34,7 +34,7 @@ class GatedMeanComm(nn.Module):
         """:param h: ``(B, N, H)``; :return: ``g`` ``(B, N)`` in ``{0, 1}`` with straight-through gradients"""
         soft = torch.sigmoid(self.gate(h).squeeze(-1))
         hard = (soft > 0.5).to(soft.dtype)
-        return hard - soft.detach() + soft
+        return hard + (soft - soft.detach())  # exactly `hard` forward, d soft backward
 
     def forward(self, h: Tensor, messages: Tensor, comm_mask: Tensor) -> tuple[Tensor, Tensor]:
         """:param h: ``(B, N, H)``; :param messages: ``(B, N, D)`` sanitised; :param comm_mask: ``(B, N, N)``;

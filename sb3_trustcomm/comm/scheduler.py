@@ -17,6 +17,7 @@ noise (plain straight-through argmax).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import torch
 import torch.nn.functional as F
@@ -42,6 +43,13 @@ def _mix32(x: Tensor) -> Tensor:
     return x ^ (x >> 16)
 
 
+@lru_cache(maxsize=64)
+def _mixed_counter(start: int, count: int, device: torch.device) -> Tensor:
+    """``mix32((start + arange(count)) * golden)``: constant per shape, so computed once (fewer ops per forward)."""
+    counter = torch.arange(start, start + count, device=device, dtype=torch.int64)
+    return _mix32(counter * _GOLDEN)
+
+
 def observation_key(tensors: Sequence[Tensor]) -> Tensor:
     """A 32-bit hash per sample of the exact float32 bits of the given tensors.
 
@@ -51,8 +59,7 @@ def observation_key(tensors: Sequence[Tensor]) -> Tensor:
     flat = torch.cat([t.detach().reshape(t.shape[0], -1).to(torch.float32) for t in tensors], dim=1)
     flat = flat + 0.0  # -0.0 -> +0.0
     bits = flat.contiguous().view(torch.int32).to(torch.int64) & _MASK32
-    position = torch.arange(1, bits.shape[1] + 1, device=bits.device, dtype=torch.int64)
-    mixed = _mix32(bits ^ _mix32(position * _GOLDEN))
+    mixed = _mix32(bits ^ _mixed_counter(1, bits.shape[1], bits.device))
     return _mix32(mixed.sum(dim=1))
 
 
@@ -67,8 +74,7 @@ def hashed_gumbel(key: Tensor, shape: Sequence[int], salt: int = 0) -> Tensor:
     count = 1
     for size in shape:
         count *= int(size)
-    counter = torch.arange(count, device=key.device, dtype=torch.int64) + (salt + 1) * count
-    x = _mix32(key.unsqueeze(1) ^ _mix32(counter * _GOLDEN).unsqueeze(0))
+    x = _mix32(key.unsqueeze(1) ^ _mixed_counter((salt + 1) * count, count, key.device).unsqueeze(0))
     x = _mix32(x + key.unsqueeze(1))
     uniform = ((x.to(torch.float64) + 0.5) / 2.0**32).clamp(1e-12, 1.0 - 1e-12)
     return (-torch.log(-torch.log(uniform))).to(torch.float32).reshape(key.shape[0], *shape)
@@ -85,7 +91,7 @@ def straight_through_gumbel(logits: Tensor, tau: float = 1.0, noise: Tensor | No
     scores = logits if noise is None else logits + noise
     soft = F.softmax(scores / tau, dim=-1)
     hard = F.one_hot(scores.argmax(dim=-1), logits.shape[-1]).to(soft.dtype)
-    return hard - soft.detach() + soft
+    return hard + (soft - soft.detach())  # exactly `hard` forward, d soft backward
 
 
 class HardAttentionScheduler(nn.Module):
