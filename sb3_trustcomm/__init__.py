@@ -1,6 +1,41 @@
-"""sb3-trustcomm: TrustCommNet as a Stable-Baselines3 extension."""
+"""sb3-trustcomm: TrustCommNet (trust-based defence of multi-agent RL communication) as a Stable-Baselines3 extension.
+
+Importing the package registers the gymnasium ids ``TrustComm/Highway-v0``, ``TrustComm/Intersection-v0``,
+``TrustComm/Intersection8-v0``, ``TrustComm/LaneMerge-v0`` and the toy ``TrustComm/CommRelay-v0``.
+"""
 
 import os
 
+from sb3_trustcomm import envs  # noqa: F401  (registers the TrustComm/* ids)
+from sb3_trustcomm.a2c_trustcomm import TrustCommA2C
+from sb3_trustcomm.attacks import MessageAttack, PGDAttack, make_attack
+from sb3_trustcomm.callbacks import AttackCallback
+from sb3_trustcomm.envs import CentralisedEnv, ConfigError, ParallelView
+from sb3_trustcomm.envs.toy import CommRelayEnv, register_toy
+from sb3_trustcomm.evaluation import evaluate
+from sb3_trustcomm.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
+from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
+
+register_toy()
+
 with open(os.path.join(os.path.dirname(__file__), "version.txt")) as _f:
     __version__ = _f.read().strip()
+
+__all__ = [
+    "AttackCallback",
+    "CentralisedEnv",
+    "CommRelayEnv",
+    "ConfigError",
+    "IC3NetPolicy",
+    "MagicPolicy",
+    "MessageAttack",
+    "NoCommPolicy",
+    "PGDAttack",
+    "ParallelView",
+    "TrustCommA2C",
+    "TrustCommPPO",
+    "TrustCommPolicy",
+    "__version__",
+    "evaluate",
+    "make_attack",
+]
