@@ -319,3 +319,18 @@ def test_attack_module_is_not_registered_as_submodule() -> None:
     policy.set_attack(ModuleAttack())
     assert set(policy.state_dict()) == keys
     assert all(p is not policy.attack.scale for p in policy.parameters())
+
+
+def test_eta_trust_one_makes_the_policy_immune_to_any_message() -> None:
+    """eq. 3 wiring end to end: with every sender blocked, receivers use f_Rec(m_ToM, h) only, so what the attacker
+    sends cannot change any logit; at eta_trust = 0 (nothing blocked) it does."""
+    obs = random_obs()
+    policy = make_policy(TrustCommPolicy, eta_trust=1.0)
+    clean = policy.action_logits(obs)
+    policy.set_attack(ConstantAttack(-0.9))
+    assert torch.equal(policy.action_logits(obs), clean)
+    policy.eta_trust = 0.0
+    policy.set_attack(None)
+    clean = policy.action_logits(obs)
+    policy.set_attack(ConstantAttack(-0.9))
+    assert not torch.allclose(policy.action_logits(obs), clean)
