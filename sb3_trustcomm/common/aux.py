@@ -157,6 +157,9 @@ class AuxLossMixin:
             callbacks = [ConvertCallback(callback)]
         return super()._init_callback([*callbacks, CommStatsCallback()], progress_bar)  # type: ignore[misc]
 
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_warned_missing_aux"]  # type: ignore[misc]
+
     @classmethod
     def _check_saved_algorithm(cls, path: Any, custom_objects: dict[str, Any] | None) -> None:
         """Raise if ``path`` was not saved by an algorithm of this family (e.g. a plain PPO or a TrustCommA2C)."""
