@@ -43,6 +43,7 @@ from sb3_trustcomm.config import (
     load_config,
     parse_attack_spec,
 )
+from sb3_trustcomm.envs.config import ConfigError as EnvConfigError
 
 __all__ = [
     "AtomicCheckpointCallback",
@@ -427,6 +428,8 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
 def _cmd_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_trustcomm.plotting import write_report
 
+    if not args.inputs and not args.storage:
+        parser.error("report needs eval JSON files / run folders and/or --storage")
     inputs = [Path(p) for p in args.inputs]
     missing = [str(p) for p in inputs if not p.exists()]
     if missing:
@@ -590,7 +593,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser("report", help="markdown tables + plots from eval JSON, run folders, an Optuna study")
-    p.add_argument("inputs", nargs="+", help="eval JSON files and/or run folders")
+    p.add_argument("inputs", nargs="*", help="eval JSON files and/or run folders")
     p.add_argument("--out", default="report")
     p.add_argument("--storage", help="Optuna storage to plot (history, importances)")
     p.add_argument("--study-name")
@@ -626,7 +629,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     set_threads(args.threads)
     try:
         return int(args.func(args, parser) or 0)
-    except ConfigError as e:
+    except EnvConfigError as e:  # our YAML ConfigError is a subclass
         parser.error(f"config error: {e}")
     except FileNotFoundError as e:
         parser.error(str(e))

@@ -35,6 +35,8 @@ from typing import Any
 
 import yaml
 
+from sb3_trustcomm.envs.config import ConfigError as _EnvConfigError
+
 __all__ = [
     "ATTACK_CALLBACK_NAMES",
     "METHODS",
@@ -82,8 +84,12 @@ _FALLBACK_ATTACKS: dict[str, set[str]] = {
 }
 
 
-class ConfigError(ValueError):
-    """A config problem: names the file, the key path and the value."""
+class ConfigError(_EnvConfigError):
+    """A config problem: names the file, the key path and the value.
+
+    A subclass of the envs' ``ConfigError`` (what ``sb3_trustcomm.ConfigError`` exports), so one ``except`` catches
+    both bad YAML entries and bad env configs.
+    """
 
     def __init__(self, source: str | os.PathLike | None, key: str, value: Any, reason: str):
         self.source = str(source) if source is not None else "<config>"

@@ -34,6 +34,7 @@ import os
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -191,6 +192,7 @@ def load_study_config(path: str | os.PathLike) -> StudyConfig:
 # ------------------------------------------------------------------------------------------------------------ storage
 def make_storage(storage: str | None, default_dir: str | os.PathLike = ".") -> Any:
     """Optuna storage from a CLI string (see the module docstring); None -> ``<default_dir>/study.db``."""
+    import optuna
     from optuna.storages import JournalStorage, RDBStorage, RetryFailedTrialCallback
     from optuna.storages.journal import JournalFileBackend
 
@@ -208,13 +210,15 @@ def make_storage(storage: str | None, default_dir: str | os.PathLike = ".") -> A
     kwargs: dict[str, Any] = {"engine_kwargs": {"connect_args": {"timeout": 60}}} if storage.startswith("sqlite") else {}
     for attempt in range(5):  # two workers creating the schema of a fresh SQLite file at once may collide
         try:
-            return RDBStorage(
-                storage,
-                heartbeat_interval=60,
-                grace_period=180,
-                failed_trial_callback=RetryFailedTrialCallback(max_retry=1),
-                **kwargs,
-            )
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                return RDBStorage(
+                    storage,
+                    heartbeat_interval=60,
+                    grace_period=180,
+                    heartbeat_stale_trial_callback=RetryFailedTrialCallback(max_retry=1),
+                    **kwargs,
+                )
         except Exception:  # sqlalchemy OperationalError / IntegrityError during concurrent schema creation
             if attempt == 4:
                 raise
