@@ -43,6 +43,7 @@ class AttackCallback(BaseCallback):
     * ``attack/enabled``: 1 if the rollout was collected under attack, else 0;
     * ``attack/rate``: fraction of steps with an attacker on which the attack acted (``AttackStats``; PGD's
       ``beta`` rule of eq. 2 makes it < 1); 0 while off;
+    * ``attack/rate_with_victims``: the same over steps where someone hears an attacker (isolates the ``beta`` rule);
     * ``attack/action_flip_rate``: fraction of victim decisions whose greedy action under the sent messages differs
       from the one under the clean messages (the attack's own clean-vs-attacked forward; needs ``track_flips``);
     * ``attack/success_rate``: share of episodes finished in this rollout with ``info["is_success"]`` (absent if none
@@ -135,6 +136,7 @@ class AttackCallback(BaseCallback):
         if self.enabled:
             stats = self.rollout_stats
             self.logger.record("attack/rate", stats.fraction_attacked)
+            self.logger.record("attack/rate_with_victims", stats.fraction_attacked_with_victims)
             flip = stats.action_flip_rate
             if not math.isnan(flip):
                 self.logger.record("attack/action_flip_rate", flip)

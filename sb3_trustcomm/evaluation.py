@@ -29,7 +29,8 @@ Metrics per block:
 * ``return``: undiscounted sum of the (team) reward; ``episode_length``: steps;
 * ``collision_rate``: share of episodes in which any agent had ``info["crashed"]`` true;
 * ``attacked_fraction``: ``attack.stats.fraction_attacked`` (steps with an attacker on which the attack acted; PGD's
-  ``beta`` rule makes it < 1); ``action_flip_rate``: share of victim decisions (receivers of an attacker, on steps with
+  ``beta`` rule makes it < 1; so do steps where no one hears the attacker, which ``attacked_fraction_with_victims`` in
+  ``per_seed`` leaves out); ``action_flip_rate``: share of victim decisions (receivers of an attacker, on steps with
   an attacker) whose greedy action under the sent messages differs from the clean one (``AttackStats``);
 * detection (only for policies exposing per-sender trust ``eta_j``, see :func:`policy_trust_scores`): every step,
   every alive sender that at least one agent hears (``comm_mask``) is one sample with label = true attacker and
@@ -395,6 +396,7 @@ def _run_block(
     if attack is not None:
         stats = attack.stats
         block["attacked_fraction"] = stats.fraction_attacked
+        block["attacked_fraction_with_victims"] = stats.fraction_attacked_with_victims
         block["action_flip_rate"] = stats.action_flip_rate
         block["attack_stats"] = stats.as_dict()
     return block

@@ -165,6 +165,7 @@ def test_pgd_rows_without_victims_or_attackers_are_untouched_and_not_counted():
     assert torch.equal(sent[1:], messages[1:])
     assert not torch.equal(sent[0], messages[0])
     assert attack.stats.rows_seen == 2 and attack.stats.rows_attacked == 1 and attack.stats.rows_total == 3
+    assert attack.stats.rows_with_victims == 1 and attack.stats.fraction_attacked_with_victims == 1.0
 
 
 def test_pgd_is_deterministic_by_default():

@@ -55,6 +55,8 @@ class AttackStats:
 
     * ``rows_total``: every batch row passed to ``perturb``;
     * ``rows_seen``: rows with at least one attacker (the denominator of :attr:`fraction_attacked`);
+    * ``rows_with_victims``: seen rows in which some non-attacker hears an attacker (``comm_mask``), i.e. rows where an
+      attack can matter at all (the denominator of :attr:`fraction_attacked_with_victims`);
     * ``rows_attacked``: rows in which the attack was applied (for PGD: rows that passed the ``beta`` rule of eq. 2
       and have at least one victim; for the noise attacks: every seen row).
 
@@ -71,6 +73,7 @@ class AttackStats:
     calls: int = 0
     rows_total: int = 0
     rows_seen: int = 0
+    rows_with_victims: int = 0
     rows_attacked: int = 0
     victims_seen: int = 0
     victims_in_attacked_rows: int = 0
@@ -88,6 +91,12 @@ class AttackStats:
     def fraction_attacked(self) -> float:
         """``rows_attacked / rows_seen`` (0.0 before any row with an attacker was seen)."""
         return self.rows_attacked / self.rows_seen if self.rows_seen else 0.0
+
+    @property
+    def fraction_attacked_with_victims(self) -> float:
+        """``rows_attacked / rows_with_victims``: for PGD, the pure effect of the ``beta`` rule (eq. 2), without the
+        steps where no one hears the attacker (0.0 before any such row)."""
+        return self.rows_attacked / self.rows_with_victims if self.rows_with_victims else 0.0
 
     @property
     def action_flip_rate(self) -> float:
@@ -108,13 +117,17 @@ class AttackStats:
         """Counters plus the derived rates, as plain numbers (for loggers and JSON)."""
         out: dict[str, float] = {k: float(v) for k, v in asdict(self).items()}
         out["fraction_attacked"] = self.fraction_attacked
+        out["fraction_attacked_with_victims"] = self.fraction_attacked_with_victims
         out["action_flip_rate"] = self.action_flip_rate
         out["action_flip_rate_when_attacked"] = self.action_flip_rate_when_attacked
         return out
 
     def merge(self, other: AttackStats) -> None:
         """Add ``other``'s counters to this one (``last_*`` taken from ``other``)."""
-        for name in ("calls", "rows_total", "rows_seen", "rows_attacked", "victims_seen", "victims_in_attacked_rows"):
+        for name in (
+            "calls", "rows_total", "rows_seen", "rows_with_victims", "rows_attacked", "victims_seen",
+            "victims_in_attacked_rows",
+        ):  # fmt: skip
             setattr(self, name, getattr(self, name) + getattr(other, name))
         self.victims_flipped += other.victims_flipped
         self.last_rows_seen, self.last_rows_attacked = other.last_rows_seen, other.last_rows_attacked
@@ -206,6 +219,8 @@ class MessageAttack:
         if not bool(row_has_attacker.any()):
             return messages
         self._flip_logits = (None, None)
+        if self.recording:
+            self.stats.rows_with_victims += int(victim_mask(att, comm_mask).any(dim=1).sum())
         sent, attacked_rows = self._attack(messages, att, victim_logits_fn, comm_mask)
         attacked_rows = attacked_rows & row_has_attacker
         # enforce the contract whatever the subclass did: non-attacker rows and un-attacked batch rows are clean
