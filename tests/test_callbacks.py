@@ -183,3 +183,20 @@ def test_pgd_training_under_attack_keeps_first_ratio_exactly_one(tmp_path):
     assert "comm/attacked_frac" in row and float(row["comm/attacked_frac"]) > 0
     # deterministic PGD: the recomputed attacked forward in train() is bit-identical to the rollout's
     assert model.first_ratio_max_dev == 0.0
+
+
+def test_real_policy_saved_under_attack_reloads_clean(tmp_path):
+    from sb3_trustcomm.envs.toy import CommRelayEnv
+    from sb3_trustcomm.ppo_trustcomm import MagicPolicy, TrustCommPPO
+
+    env = CommRelayEnv({"n_agents": 3, "horizon": 8, "attackers": (1,)})
+    model = TrustCommPPO(MagicPolicy, env, n_steps=16, batch_size=16, n_epochs=1, seed=0, device="cpu")
+    attack = make_attack("pgd", steps=2)
+    model.learn(32, callback=AttackCallback(attack, start_timestep=16))
+    assert model.policy.attack is attack
+    model.save(tmp_path / "m.zip")
+    loaded = TrustCommPPO.load(tmp_path / "m.zip", device="cpu")
+    assert loaded.policy.attack is None
+    obs, _ = env.reset(seed=0)
+    model.policy.set_attack(None)
+    assert np.array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
