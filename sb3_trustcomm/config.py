@@ -420,13 +420,14 @@ class RunConfig:
         env_kwargs.setdefault("render_mode", None)  # make_vec_env would ask for rgb_array, which costs (or is refused)
         if overrides:
             env_kwargs.setdefault("config", {}).update(overrides)
+        monitor_kwargs = {"info_keywords": ("is_success",), **self.monitor_kwargs}  # success per episode in the CSV
         return make_vec_env(
             self.env_id,
             n_envs=n_envs or self.n_envs,
             seed=seed,
             env_kwargs=env_kwargs,
             monitor_dir=monitor_dir,
-            monitor_kwargs=dict(self.monitor_kwargs) or None,
+            monitor_kwargs=monitor_kwargs,
         )
 
     def algo_kwargs_resolved(self) -> dict[str, Any]:

@@ -63,6 +63,8 @@ def _read_csv(path: Path) -> list[dict[str, str]]:
 
 
 def _float(v: Any) -> float:
+    if isinstance(v, str) and v in ("True", "False"):
+        return float(v == "True")
     try:
         return float(v)
     except (TypeError, ValueError):
