@@ -25,7 +25,13 @@ SEED = 0
 PPO_KWARGS = {"n_steps": 256, "batch_size": 256, "n_epochs": 5, "learning_rate": 5e-4, "gamma": 0.99, "ent_coef": 0.01}
 AUX_COEFS = {"tom_coef": 0.1, "trust_coef": 0.1, "recon_coef": 0.1}  # ToM KL (eq. 4), TrustNet BCE, f_Rec MSE
 POLICY_KWARGS = {"msg_dim": 16, "eta_trust": 0.5}  # messages in (-1, 1)^16; block when trust < eta_trust (eq. 3)
-ATTACK = {"name": "pgd", "epsilon": 0.5, "alpha": 0.1, "steps": 5, "beta": 0.05}  # eq. 1-2
+ATTACK = {
+    "name": "pgd",
+    "epsilon": 0.5,
+    "alpha": 0.1,
+    "steps": 5,
+    "beta": 0.0,
+}  # eq. 1-2 (beta 0: short runs are never decisive)
 ATTACK_START = 4000  # timestep of the switch (at a rollout boundary: 4 envs x 256 steps -> step 4096)
 EVAL_EPISODES = 10
 MODEL_PATH = "runs/quickstart_trustcomm.zip"

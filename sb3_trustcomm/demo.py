@@ -25,9 +25,9 @@ __all__ = ["DEMO_ENTRY", "DEMO_ENV", "run_demo"]
 DEMO_ENV = "TrustComm/Intersection-v0"
 DEMO_TIMESTEPS = 6144
 DEMO_EPISODES = 10
-# beta (eq. 2) is lower than the zoo configs' 0.3: a policy trained for a few thousand steps is rarely "decisive"
-# (max pi - min pi stays small), so with beta = 0.3 PGD would almost never fire in the demo.
-DEMO_ATTACK: dict[str, Any] = {"name": "pgd", "epsilon": 0.5, "alpha": 0.1, "steps": 5, "beta": 0.05}
+# beta (eq. 2) is 0 here, not the zoo configs' 0.3: a policy trained for a few thousand steps is never "decisive"
+# (measured: c = max pi - min pi stays below 0.05), so with any beta >= 0.05 PGD would never fire in the demo.
+DEMO_ATTACK: dict[str, Any] = {"name": "pgd", "epsilon": 0.5, "alpha": 0.1, "steps": 5, "beta": 0.0}
 
 #: the zoo entry the demo trains (same keys as zoo_configs/trustcomm_ppo.yml)
 DEMO_ENTRY: dict[str, Any] = {
