@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import inspect
 import math
 import os
 import subprocess
@@ -193,7 +194,12 @@ def load_study_config(path: str | os.PathLike) -> StudyConfig:
 def make_storage(storage: str | None, default_dir: str | os.PathLike = ".") -> Any:
     """Optuna storage from a CLI string (see the module docstring); None -> ``<default_dir>/study.db``."""
     import optuna
-    from optuna.storages import JournalStorage, RDBStorage, RetryFailedTrialCallback
+    from optuna.storages import JournalStorage, RDBStorage
+
+    try:  # optuna >= 4.9 (the older name is deprecated there)
+        from optuna.storages import RetryHeartbeatStaleTrialCallback as Retry
+    except ImportError:  # pragma: no cover - optuna < 4.9
+        from optuna.storages import RetryFailedTrialCallback as Retry
     from optuna.storages.journal import JournalFileBackend
 
     if storage is None:
@@ -208,6 +214,8 @@ def make_storage(storage: str | None, default_dir: str | os.PathLike = ".") -> A
         Path(storage).parent.mkdir(parents=True, exist_ok=True)
         storage = f"sqlite:///{Path(storage).resolve()}"
     kwargs: dict[str, Any] = {"engine_kwargs": {"connect_args": {"timeout": 60}}} if storage.startswith("sqlite") else {}
+    params = inspect.signature(RDBStorage.__init__).parameters
+    retry_kw = "heartbeat_stale_trial_callback" if "heartbeat_stale_trial_callback" in params else "failed_trial_callback"
     for attempt in range(5):  # two workers creating the schema of a fresh SQLite file at once may collide
         try:
             with warnings.catch_warnings():
@@ -216,7 +224,7 @@ def make_storage(storage: str | None, default_dir: str | os.PathLike = ".") -> A
                     storage,
                     heartbeat_interval=60,
                     grace_period=180,
-                    heartbeat_stale_trial_callback=RetryFailedTrialCallback(max_retry=1),
+                    **{retry_kw: Retry(max_retry=1)},
                     **kwargs,
                 )
         except Exception:  # sqlalchemy OperationalError / IntegrityError during concurrent schema creation
