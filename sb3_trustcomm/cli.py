@@ -478,10 +478,7 @@ def _cmd_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
 def _cmd_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_trustcomm import tuning
 
-    try:
-        study_cfg = tuning.load_study_config(args.study) if args.study else tuning.StudyConfig()
-    except ConfigError:
-        raise
+    study_cfg = tuning.load_study_config(args.study) if args.study else tuning.StudyConfig()
     overrides = {
         k: v
         for k, v in {
@@ -489,6 +486,8 @@ def _cmd_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             "method": args.method,
             "learner": args.algo,
             "config": args.config,
+            "model": args.model,
+            "mode": args.mode,
             "n_timesteps": args.n_timesteps,
             "study_name": args.study_name,
             "storage": args.storage,
@@ -578,6 +577,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", choices=LEARNERS)
     p.add_argument("-c", "--config")
     p.add_argument("-n", "--n-timesteps", type=_positive_int, help="training budget per trial")
+    p.add_argument("--mode", choices=["defence", "attack"], help="defence: train per trial; attack: tune the attack")
+    p.add_argument("--model", help="trained model attacked by an attack study")
     p.add_argument("--n-trials", type=_positive_int, default=10, help="trials run by this worker")
     p.add_argument("--max-total-trials", type=_positive_int, help="global budget over all workers")
     p.add_argument("--timeout", type=float, help="seconds for this worker")

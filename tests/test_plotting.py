@@ -135,3 +135,23 @@ def test_plot_optuna_with_pruned_and_intermediate(tmp_path: Path) -> None:
     study.optimize(objective, n_trials=5)
     names = {p.name for p in plot_optuna(study, tmp_path)}
     assert {"optuna_history.png", "optuna_intermediate.png"} <= names
+
+
+def test_render_episode_on_the_toy_env(tmp_path: Path) -> None:
+    """No rgb frame on the toy env: the graph is drawn on the poses; PNG frames, GIF, heatmap and JSON are written."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_trustcomm import TrustCommPPO
+    from sb3_trustcomm.render import render_episode
+
+    env = make_vec_env("TrustComm/CommRelay-v0", n_envs=1, env_kwargs={"render_mode": None})
+    model = TrustCommPPO("TrustCommPolicy", env, n_steps=64, batch_size=64, seed=0)
+    gif = render_episode(
+        model, "TrustComm/CommRelay-v0", tmp_path, attack="gaussian", env_config={"attackers": [1]}, max_steps=4
+    )
+    assert gif.name == "episode.gif" and gif.stat().st_size > 1000
+    assert len(list(tmp_path.glob("frame_*.png"))) == 4
+    episode = json.loads((tmp_path / "episode.json").read_text())
+    assert episode["attackers"] == [1] and len(episode["trust"]) == 4
+    assert (tmp_path / "trust_heatmap.png").is_file()
+    assert model.policy.attack is None  # restored

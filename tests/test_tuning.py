@@ -163,3 +163,37 @@ def test_two_cli_workers_full_trials(tmp_path: Path) -> None:
     study = optuna.load_study(study_name="cli-two", storage=make_storage(storage))
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     assert len(done) == 2 and done[0].params != done[1].params
+
+
+@pytest.fixture(scope="module")
+def untrained_model_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_trustcomm import TrustCommPPO
+
+    env = make_vec_env("TrustComm/CommRelay-v0", n_envs=1, env_kwargs={"render_mode": None, "config": {"attackers": [0]}})
+    model = TrustCommPPO("TrustCommPolicy", env, n_steps=64, batch_size=64, seed=0)
+    path = tmp_path_factory.mktemp("model") / "model.zip"
+    model.save(path)
+    return path
+
+
+def test_attack_study_minimises_victim_success(tmp_path: Path, untrained_model_path: Path) -> None:
+    cfg = StudyConfig(
+        study_name="attack",
+        mode="attack",
+        env_id="TrustComm/CommRelay-v0",
+        model=str(untrained_model_path),
+        attack={"name": "pgd", "epsilon": 0.5},
+        n_eval_episodes=1,
+        eval_seeds=(0, 1),
+        search_space={
+            "attack.beta": {"type": "float", "low": 0.0, "high": 0.5},
+            "attack.steps": {"type": "int", "low": 1, "high": 3},
+        },
+    )
+    study = run_study(cfg, n_trials=2, worker_id=0, out_dir=tmp_path)
+    assert study.direction == optuna.study.StudyDirection.MINIMIZE
+    assert all(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)
+    assert all(sorted(t.intermediate_values) == [0, 1] for t in study.trials)
+    assert study.trials[0].user_attrs["attack"]["epsilon"] == 0.5
