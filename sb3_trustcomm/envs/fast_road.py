@@ -627,6 +627,9 @@ def _fast_class(cls: type, kind: str) -> type:
             for name in ("enforce_road_rules", "is_conflict_possible", "respect_priorities")
         ):
             mixins.append(FastRegulatedRoadMixin)
+        if cls.act is Road.act:
+            namespace["act"] = _fast_road_act
+            namespace["_tc_vehicles"] = False
         if cls.step is Road.step:
             namespace["step"] = _fast_road_step
         elif regulated and cls.step is RegulatedRoad.step:
@@ -635,6 +638,18 @@ def _fast_class(cls: type, kind: str) -> type:
     fast = type(f"Fast{cls.__name__}", bases, namespace)
     _FAST_CLASSES[key] = fast
     return fast
+
+
+def _fast_road_act(self: Any) -> None:
+    """``Road.act`` (every vehicle acts, in order); with ``accelerate_road(..., vehicles=True)`` each vehicle first gets
+    its exact fast class (:func:`sb3_trustcomm.envs.fast_vehicle.accelerate_vehicle`), so new arrivals are covered too."""
+    vehicles = self.vehicles
+    if self._tc_vehicles:
+        from sb3_trustcomm.envs.fast_vehicle import accelerate_vehicles
+
+        accelerate_vehicles(vehicles)
+    for vehicle in vehicles:
+        vehicle.act()
 
 
 def _fast_road_step(self: Any, dt: float) -> None:
@@ -655,13 +670,16 @@ def is_accelerated(road: Road) -> bool:
     return bool(getattr(type(road), "_tc_fast", False))
 
 
-def accelerate_road(road: Road) -> None:
+def accelerate_road(road: Road, vehicles: bool = False) -> None:
     """Swap in the fast lane lookup and fast regulated-road rules on this road instance (same dynamics as stock).
 
     Only this ``road`` and its ``road.network`` change class (to a subclass of their current class); every other road,
     env and highway-env class is untouched. Call it once the network is built (lanes added later through
     ``network.add_lane`` keep the index valid; direct edits of ``network.graph`` need ``network.tc_rebuild_index()``).
     Idempotent. Vehicles already on the road keep their lane indexes (the fast lookup returns the same lanes anyway).
+
+    :param vehicles: also give every vehicle on this road (now and whenever ``road.act()`` runs, so spawned traffic is
+        included) its exact fast vehicle class (:mod:`sb3_trustcomm.envs.fast_vehicle`); per-instance swaps as well
     """
     network = road.network
     if network is not None and not getattr(type(network), "_tc_fast", False):
@@ -670,3 +688,8 @@ def accelerate_road(road: Road) -> None:
             network.tc_rebuild_index()
     if not is_accelerated(road):
         road.__class__ = _fast_class(type(road), "road")
+    if vehicles:
+        from sb3_trustcomm.envs.fast_vehicle import accelerate_vehicles
+
+        road._tc_vehicles = True  # read by the fast ``act``
+        accelerate_vehicles(road.vehicles)

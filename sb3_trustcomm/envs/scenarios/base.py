@@ -190,7 +190,10 @@ class MultiAgentScenarioMixin:
 
     # ------------------------------------------------------------------ scene helpers
     def _accelerate_road(self) -> None:
-        """Install the fast lane lookup / regulated-road rules on ``self.road`` when ``fast_sim`` is set."""
+        """Install the fast lane lookup / regulated-road rules and the fast vehicle controllers when ``fast_sim`` is set.
+
+        ``fast_sim=False`` leaves the road, its network and every vehicle on stock highway-env code (the reference that
+        ``tests/test_fast_vehicle.py`` compares whole episodes against)."""
         global _FAST_ROAD_WARNED
         if not self.config["fast_sim"]:
             return
@@ -207,7 +210,7 @@ class MultiAgentScenarioMixin:
                 )
                 _FAST_ROAD_WARNED = True
             return
-        accelerate_road(self.road)
+        accelerate_road(self.road, vehicles=True)
 
     def _initial_speed(self) -> float:
         low, high = self.config["initial_speed_range"]

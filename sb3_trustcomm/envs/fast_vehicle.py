@@ -1,0 +1,236 @@
+"""Fast, exact replacements for highway-env's hot *vehicle* code paths (the per-vehicle, per-frame controllers).
+
+A profile of an accelerated road (:mod:`sb3_trustcomm.envs.fast_road`) is dominated by the vehicle controllers, and in
+them by ``np.clip`` on Python / numpy *scalars*: ~4.5 us per call through numpy's Python-level dispatch
+(``fromnumeric.clip -> _wrapfunc -> _wrapit -> _methods._clip``), 7-8 calls per IDM vehicle per frame.
+
+:func:`accelerate_vehicle` swaps the class of one vehicle *instance* for a dynamically created subclass whose overrides
+are line-by-line copies of the stock methods with only one change: scalar ``np.clip(x, lo, hi)`` becomes
+:func:`clip_scalar`, which returns the same ``np.float64`` value (same NaN / tie / signed-zero semantics, checked
+against ``np.clip`` in ``tests/test_fast_vehicle.py``) without the dispatch. Every other operation, including every
+transcendental ufunc (``np.arcsin``, ``np.arctan``, ``np.tan``, ``np.power``), is the stock call on the stock operand
+types, so the floats are bit-identical by construction, not by luck of the libm (``math.sin`` vs ``np.sin`` may differ
+by an ulp, e.g. with numpy's SIMD/SVML loops, so they are never swapped).
+
+A method is only replaced when the vehicle's class still uses the stock implementation it copies (a project or user
+override keeps its own code). Nothing in highway-env is patched globally.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from highway_env import utils
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
+from highway_env.vehicle.kinematics import Vehicle
+
+from sb3_trustcomm.envs.actions import _SPEED_STEPS, MDPVehicle7
+
+__all__ = ["accelerate_vehicle", "accelerate_vehicles", "clip_scalar", "fast_vehicle_class", "is_fast_vehicle"]
+
+_F64 = np.float64
+_FLOATS = (float, np.float64)
+_BOUNDS = (int, float, np.float64)
+
+
+def clip_scalar(x: Any, lo: Any, hi: Any) -> Any:
+    """``np.clip(x, lo, hi)`` for a scalar, without numpy's dispatch overhead; same value and type.
+
+    Fast path for a Python / numpy float ``x`` with int / float bounds (``np.clip`` then returns ``np.float64``):
+    NaN propagates; a tie with a bound returns ``x`` itself (numpy keeps ``x`` on equality, which matters for signed
+    zeros); otherwise the violated bound, lower first (``min(max(x, lo), hi)``). Any other operand type goes to
+    ``np.clip`` itself.
+    """
+    if type(x) in _FLOATS and type(lo) in _BOUNDS and type(hi) in _BOUNDS:
+        if x != x:  # NaN
+            return _F64(x)
+        if x < lo:
+            x = lo
+        if x > hi:
+            x = hi
+        return _F64(x)
+    return np.clip(x, lo, hi)
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# Stock copies (highway-env 1.x), with np.clip on scalars -> clip_scalar
+# --------------------------------------------------------------------------------------------------------------------
+
+
+def _steering_control(self: Any, target_lane_index: Any) -> float:
+    """``ControlledVehicle.steering_control`` (stock operations, scalar clips through :func:`clip_scalar`)."""
+    target_lane = self.road.network.get_lane(target_lane_index)
+    lane_coords = target_lane.local_coordinates(self.position)
+    lane_next_coords = lane_coords[0] + self.speed * self.TAU_PURSUIT
+    lane_future_heading = target_lane.heading_at(lane_next_coords)
+
+    # Lateral position control
+    lateral_speed_command = -self.KP_LATERAL * lane_coords[1]
+    # Lateral speed to heading
+    heading_command = np.arcsin(clip_scalar(lateral_speed_command / utils.not_zero(self.speed), -1, 1))
+    heading_ref = lane_future_heading + clip_scalar(heading_command, -np.pi / 4, np.pi / 4)
+    # Heading control
+    heading_rate_command = self.KP_HEADING * utils.wrap_to_pi(heading_ref - self.heading)
+    # Heading rate to steering angle
+    slip_angle = np.arcsin(clip_scalar(self.LENGTH / 2 / utils.not_zero(self.speed) * heading_rate_command, -1, 1))
+    steering_angle = np.arctan(2 * np.tan(slip_angle))
+    steering_angle = clip_scalar(steering_angle, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE)
+    return float(steering_angle)
+
+
+def _controlled_act(self: Any, action: Any = None) -> None:
+    """``ControlledVehicle.act`` followed by its ``super().act`` = ``Vehicle.act`` (valid for the MDPVehicle chain)."""
+    self.follow_road()
+    if action == "FASTER":
+        self.target_speed += self.DELTA_SPEED
+    elif action == "SLOWER":
+        self.target_speed -= self.DELTA_SPEED
+    elif action == "LANE_RIGHT":
+        _from, _to, _id = self.target_lane_index
+        target_lane_index = (_from, _to, np.clip(_id + 1, 0, len(self.road.network.graph[_from][_to]) - 1))
+        if self.road.network.get_lane(target_lane_index).is_reachable_from(self.position):
+            self.target_lane_index = target_lane_index
+    elif action == "LANE_LEFT":
+        _from, _to, _id = self.target_lane_index
+        target_lane_index = (_from, _to, np.clip(_id - 1, 0, len(self.road.network.graph[_from][_to]) - 1))
+        if self.road.network.get_lane(target_lane_index).is_reachable_from(self.position):
+            self.target_lane_index = target_lane_index
+
+    action = {
+        "steering": self.steering_control(self.target_lane_index),
+        "acceleration": self.speed_control(self.target_speed),
+    }
+    action["steering"] = clip_scalar(action["steering"], -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE)
+    Vehicle.act(self, action)
+
+
+def _mdp7_act(self: Any, action: Any = None) -> None:
+    """``MDPVehicle7.act`` -> ``MDPVehicle.act`` -> ``ControlledVehicle.act``, flattened (stock operations)."""
+    step = _SPEED_STEPS.get(action) if isinstance(action, str) else None
+    if step is None:  # MDPVehicle.act
+        if action == "FASTER":
+            self.speed_index = self.speed_to_index(self.speed) + 1
+        elif action == "SLOWER":
+            self.speed_index = self.speed_to_index(self.speed) - 1
+        else:
+            _controlled_act(self, action)
+            return
+        self.speed_index = int(np.clip(self.speed_index, 0, self.target_speeds.size - 1))
+        self.target_speed = self.index_to_speed(self.speed_index)
+        _controlled_act(self, None)
+        return
+    self.speed_index = int(np.clip(self.speed_to_index(self.speed) + step, 0, self.target_speeds.size - 1))
+    self.target_speed = self.index_to_speed(self.speed_index)
+    _controlled_act(self, None)
+
+
+def _idm_act(self: Any, action: Any = None) -> None:
+    """``IDMVehicle.act`` (stock operations, scalar clips through :func:`clip_scalar`)."""
+    if self.crashed:
+        return
+    action = {}
+    # Lateral: MOBIL
+    self.follow_road()
+    if self.enable_lane_change:
+        self.change_lane_policy()
+    action["steering"] = self.steering_control(self.target_lane_index)
+    action["steering"] = clip_scalar(action["steering"], -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE)
+
+    # Longitudinal: IDM
+    front_vehicle, rear_vehicle = self.road.neighbour_vehicles(self, self.lane_index)
+    action["acceleration"] = self.acceleration(ego_vehicle=self, front_vehicle=front_vehicle, rear_vehicle=rear_vehicle)
+    # When changing lane, check both current and target lanes
+    if self.lane_index != self.target_lane_index:
+        front_vehicle, rear_vehicle = self.road.neighbour_vehicles(self, self.target_lane_index)
+        target_idm_acceleration = self.acceleration(ego_vehicle=self, front_vehicle=front_vehicle, rear_vehicle=rear_vehicle)
+        action["acceleration"] = min(action["acceleration"], target_idm_acceleration)
+    action["acceleration"] = clip_scalar(action["acceleration"], -self.ACC_MAX, self.ACC_MAX)
+    # Skip ControlledVehicle.act(), or the command will be overridden.
+    Vehicle.act(self, action)
+
+
+def _idm_acceleration(self: Any, ego_vehicle: Any, front_vehicle: Any = None, rear_vehicle: Any = None) -> Any:
+    """``IDMVehicle.acceleration`` (stock operations, the target-speed clip through :func:`clip_scalar`)."""
+    if not ego_vehicle or not isinstance(ego_vehicle, Vehicle):
+        return 0
+    ego_target_speed = getattr(ego_vehicle, "target_speed", 0)
+    if ego_vehicle.lane and ego_vehicle.lane.speed_limit is not None:
+        ego_target_speed = clip_scalar(ego_target_speed, 0, ego_vehicle.lane.speed_limit)
+    acceleration = self.COMFORT_ACC_MAX * (
+        1 - np.power(max(ego_vehicle.speed, 0) / abs(utils.not_zero(ego_target_speed)), self.DELTA)
+    )
+
+    if front_vehicle:
+        d = ego_vehicle.lane_distance_to(front_vehicle)
+        acceleration -= self.COMFORT_ACC_MAX * np.power(self.desired_gap(ego_vehicle, front_vehicle) / utils.not_zero(d), 2)
+    return acceleration
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# Per-instance class swap
+# --------------------------------------------------------------------------------------------------------------------
+
+_FAST_CLASSES: dict[type, type | None] = {}
+_FINAL: set[type] = set()  # classes with nothing (left) to swap: fast classes and classes without a fast version
+
+
+def _act_chain(cls: type) -> tuple[type, ...]:
+    """The classes of ``cls.__mro__`` that define ``act`` themselves, in MRO (= ``super().act``) order."""
+    return tuple(c for c in cls.__mro__ if "act" in c.__dict__)
+
+
+def fast_vehicle_class(cls: type) -> type | None:
+    """The fast subclass of vehicle class ``cls`` (cached), or None when no stock hot method of ``cls`` is left to
+    replace. Only methods that ``cls`` inherits unchanged from highway-env (or from :class:`MDPVehicle7`) are replaced.
+    """
+    if cls in _FAST_CLASSES:
+        return _FAST_CLASSES[cls]
+    if getattr(cls, "_tc_fast_vehicle", False):
+        _FAST_CLASSES[cls] = None
+        _FINAL.add(cls)
+        return None
+    namespace: dict[str, Any] = {}
+    if issubclass(cls, ControlledVehicle) and cls.steering_control is ControlledVehicle.steering_control:
+        namespace["steering_control"] = _steering_control
+    if issubclass(cls, IDMVehicle):
+        if cls.act is IDMVehicle.act:
+            namespace["act"] = _idm_act
+        if cls.acceleration is IDMVehicle.acceleration:
+            namespace["acceleration"] = _idm_acceleration
+    elif issubclass(cls, MDPVehicle7) and _act_chain(cls)[:4] == (MDPVehicle7, MDPVehicle, ControlledVehicle, Vehicle):
+        namespace["act"] = _mdp7_act
+    elif issubclass(cls, ControlledVehicle) and _act_chain(cls)[:2] == (ControlledVehicle, Vehicle):
+        namespace["act"] = _controlled_act
+    if not namespace:
+        _FAST_CLASSES[cls] = None
+        _FINAL.add(cls)
+        return None
+    namespace.update({"__module__": __name__, "__qualname__": f"Fast{cls.__qualname__}", "_tc_fast_vehicle": True})
+    fast = type(f"Fast{cls.__name__}", (cls,), namespace)
+    _FAST_CLASSES[cls] = fast
+    _FAST_CLASSES[fast] = None
+    _FINAL.add(fast)
+    return fast
+
+
+def is_fast_vehicle(vehicle: Any) -> bool:
+    """Whether :func:`accelerate_vehicle` swapped this vehicle's class."""
+    return bool(getattr(type(vehicle), "_tc_fast_vehicle", False))
+
+
+def accelerate_vehicle(vehicle: Any) -> None:
+    """Swap this vehicle instance's class for its fast subclass (no-op when there is none; idempotent)."""
+    cls = vehicle.__class__
+    fast = _FAST_CLASSES[cls] if cls in _FAST_CLASSES else fast_vehicle_class(cls)
+    if fast is not None:
+        vehicle.__class__ = fast
+
+
+def accelerate_vehicles(vehicles: list[Any]) -> None:
+    """:func:`accelerate_vehicle` on each vehicle (a set lookup per vehicle once its class is final)."""
+    final = _FINAL
+    for vehicle in vehicles:
+        if vehicle.__class__ not in final:
+            accelerate_vehicle(vehicle)

@@ -1,0 +1,169 @@
+"""``fast_sim=True`` (fast road + fast vehicle classes) must simulate exactly what ``fast_sim=False`` (stock code) does.
+
+Whole episodes of every TrustComm id, fixed seeds, random joint actions, resets and crashes included: every vehicle's
+state, the observation dict, the reward, the flags and the info must be *bit*-identical step by step.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from highway_env.road.road import Road, RoadNetwork
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.controller import ControlledVehicle
+
+import sb3_trustcomm.envs  # noqa: F401  (registers the ids)
+from sb3_trustcomm.envs.actions import MDPVehicle7
+from sb3_trustcomm.envs.fast_road import accelerate_road, is_accelerated
+from sb3_trustcomm.envs.fast_vehicle import accelerate_vehicle, clip_scalar, fast_vehicle_class, is_fast_vehicle
+
+ENV_IDS = ["TrustComm/Intersection-v0", "TrustComm/Intersection8-v0", "TrustComm/Highway-v0", "TrustComm/LaneMerge-v0"]
+
+
+def _bits(x):
+    """A comparable, bit-exact view of a (nested) value: floats by ``float.hex`` (sign of zero, NaN payload class)."""
+    if isinstance(x, (float, np.floating)):
+        return ("f", type(x).__name__, float(x).hex())
+    if isinstance(x, np.ndarray):
+        return ("a", x.dtype.str, x.shape, x.tobytes())
+    if isinstance(x, (list, tuple)):
+        return tuple(_bits(v) for v in x)
+    if isinstance(x, dict):
+        return tuple(sorted((k, _bits(v)) for k, v in x.items()))
+    if isinstance(x, (np.integer, np.bool_)):
+        return ("i", type(x).__name__, int(x))
+    return x
+
+
+_VEHICLE_ATTRS = (
+    "position",
+    "heading",
+    "speed",
+    "lane_index",
+    "target_lane_index",
+    "target_speed",
+    "speed_index",
+    "crashed",
+    "impact",
+    "action",
+    "timer",
+    "route",
+    "is_yielding",
+    "yield_timer",
+    "DELTA",
+)
+
+
+def _vehicle_state(v) -> tuple:
+    return tuple(_bits(getattr(v, a, "<absent>")) for a in _VEHICLE_ATTRS)
+
+
+def _env_state(env) -> tuple:
+    sc = env.unwrapped.scenario
+    return (
+        tuple(_vehicle_state(v) for v in sc.road.vehicles),
+        tuple(_vehicle_state(v) for v in sc.controlled_vehicles),
+        len(sc.road.objects),
+        _bits(sc.time),
+    )
+
+
+def _rollout(env_id: str, fast: bool, steps: int, seed: int):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make(env_id, config={"fast_sim": fast})
+    rng = np.random.default_rng(seed)
+    trace, crashes, resets = [], 0, 0
+    obs, info = env.reset(seed=seed)
+    trace.append((_bits(obs), _bits(info), _env_state(env)))
+    n = env.unwrapped.n_agents
+    sc = env.unwrapped.scenario
+    for _ in range(steps):
+        action = rng.integers(7, size=n)
+        obs, reward, terminated, truncated, info = env.step(action)
+        trace.append((_bits(obs), _bits(reward), terminated, truncated, _bits(info), _env_state(env)))
+        assert is_accelerated(sc.road) == fast
+        assert all(is_fast_vehicle(v) == fast for v in sc.controlled_vehicles)
+        traffic = [v for v in sc.road.vehicles if isinstance(v, IDMVehicle)]  # spawned after road.act: swapped next act
+        assert not traffic or any(is_fast_vehicle(v) for v in traffic) == fast
+        crashes += int(np.sum(info["crashed"]))
+        if terminated or truncated:
+            resets += 1
+            obs, info = env.reset(seed=seed + 1000 * resets)
+            trace.append((_bits(obs), _bits(info), _env_state(env)))
+    env.close()
+    return trace, crashes, resets
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_fast_sim_episodes_are_bit_identical(env_id: str) -> None:
+    steps = 60
+    stock, crashes, resets = _rollout(env_id, fast=False, steps=steps, seed=7)
+    fast, _, _ = _rollout(env_id, fast=True, steps=steps, seed=7)
+    assert len(fast) == len(stock)
+    for k, (a, b) in enumerate(zip(stock, fast, strict=True)):
+        assert a == b, f"first difference at trace entry {k}"
+    assert resets >= 2  # several episodes, resets included
+    assert crashes > 0  # the crash paths were exercised
+
+
+_EDGE = [0.0, -0.0, 1.0, -1.0, 0.5, -0.5, math.pi / 4, -math.pi / 4, math.pi / 3, 6.0, -6.0, 10.0, 1e-300, -1e-300]
+_EDGE += [math.nextafter(b, s) for b in (1.0, -1.0, math.pi / 3, 6.0) for s in (math.inf, -math.inf)]
+_EDGE += [math.inf, -math.inf, math.nan]
+_BOUNDS = [(-1, 1), (-1.0, 1.0), (0, 10), (0, 10.0), (-0.0, 1.0), (0.0, 1.0), (-1.0, -0.0), (-1.0, 0.0)]
+_BOUNDS += [(-math.pi / 4, math.pi / 4), (-math.pi / 3, math.pi / 3), (-6.0, 6.0), (np.float64(0.0), np.float64(3.0))]
+
+
+def test_clip_scalar_matches_np_clip() -> None:
+    rng = np.random.default_rng(0)
+    values = (
+        _EDGE + list(rng.normal(0, 3, 500)) + [np.float64(v) for v in _EDGE] + [np.float64(v) for v in rng.normal(0, 3, 200)]
+    )
+    values += [0, 3, -2, 12, np.int64(4)]  # non-float operands: np.clip fallback, same type
+    for x in values:
+        for lo, hi in _BOUNDS:
+            with np.errstate(invalid="ignore"):
+                expected = np.clip(x, lo, hi)
+            got = clip_scalar(x, lo, hi)
+            assert type(got) is type(expected), (x, lo, hi)
+            assert _bits(got) == _bits(expected), (x, lo, hi, got, expected)
+
+
+def test_overrides_are_kept_and_stock_classes_untouched() -> None:
+    class CustomIDM(IDMVehicle):
+        def steering_control(self, target_lane_index):  # a user override must survive
+            return 0.123
+
+    fast = fast_vehicle_class(CustomIDM)
+    assert fast is not None and issubclass(fast, CustomIDM)
+    assert fast.steering_control is CustomIDM.steering_control
+    assert fast.act is not IDMVehicle.act
+
+    road = Road(network=RoadNetwork.straight_road_network(2))
+    v = IDMVehicle(road, [10.0, 0.0], speed=20.0)
+    accelerate_vehicle(v)
+    first = type(v)
+    accelerate_vehicle(v)
+    assert type(v) is first and isinstance(v, IDMVehicle) and is_fast_vehicle(v)
+    assert type(IDMVehicle(road, [0.0, 0.0])) is IDMVehicle  # the stock class itself is unchanged
+    assert IDMVehicle.act.__module__ == "highway_env.vehicle.behavior"
+    assert ControlledVehicle.steering_control.__module__ == "highway_env.vehicle.controller"
+
+
+def test_road_swaps_spawned_vehicles_only_when_asked() -> None:
+    road = Road(network=RoadNetwork.straight_road_network(2))
+    accelerate_road(road)
+    v = IDMVehicle(road, [10.0, 0.0], speed=20.0)
+    road.vehicles.append(v)
+    road.act()
+    assert type(v) is IDMVehicle  # fast road only: vehicles stay stock
+    accelerate_road(road, vehicles=True)
+    assert is_fast_vehicle(v)
+    w = MDPVehicle7(road, [30.0, 4.0], speed=25.0)
+    road.vehicles.append(w)
+    road.act()
+    assert is_fast_vehicle(w)
