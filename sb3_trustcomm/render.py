@@ -125,6 +125,10 @@ def render_episode(
     from sb3_trustcomm.io import atomic_write_bytes, atomic_write_json
 
     _ensure_envs_registered()
+    if not os.environ.get("XDG_RUNTIME_DIR"):  # SDL (highway-env's pygame viewer) complains on stderr without one
+        import tempfile
+
+        os.environ["XDG_RUNTIME_DIR"] = tempfile.mkdtemp(prefix="xdg-")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     attack_obj = attack.build() if isinstance(attack, AttackSpec) else resolve_attack(attack)
