@@ -183,3 +183,10 @@ def test_tensorboard_has_aux_and_trust_tags(tmp_path):
     accumulator.Reload()
     tags = set(accumulator.Tags()["scalars"])
     assert {"train/aux_tom_kl", "train/aux_trust_bce", "train/aux_recon_mse", "comm/trust_mean"} <= tags
+
+
+def test_copied_train_matches_installed_sb3():
+    """train() of both algorithms is a copy of SB3 2.9.x's; re-diff it (and bump this) on an SB3 upgrade."""
+    import stable_baselines3
+
+    assert stable_baselines3.__version__.startswith("2.9."), stable_baselines3.__version__

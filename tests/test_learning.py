@@ -36,43 +36,41 @@ def test_random_policy_baseline():
     assert accuracy == pytest.approx(1 / N_SYMBOLS, abs=0.04)
 
 
-def test_trustcomm_ppo_learns_to_communicate_fast():
-    """Fast version (about 5 s on a free core, 18 s on the shared machine): 1536 steps, 2 agents, small networks,
-    ``gamma=0`` (CommRelay's reward is immediate) and a high learning rate.
+TOY_PPO = {"learning_rate": 1e-3, "gamma": 0.0, "ent_coef": 0.0, "n_steps": 256, "batch_size": 64, "n_epochs": 5}
+"""CommRelay's reward is immediate, so ``gamma=0``; a high learning rate makes the smoke test short."""
 
-    Measured (seed 0, 30 evaluation episodes): success 0.00 (random) -> 0.77, team accuracy 0.14 -> 0.82,
-    above the 0.57 ceiling of a policy that does not communicate (N = 2). Asserted: success >= 0.3, accuracy >= 0.6.
+
+def test_trustcomm_ppo_learns_to_communicate_fast():
+    """Fast version (about 12 s on the shared 2-core machine): TrustCommPolicy with default sizes, 4 agents,
+    2048 steps.
+
+    Measured (30 evaluation episodes): success 0.00 (random) -> 0.97, team accuracy 0.14 -> 0.91 (seed 0; seeds 1
+    and 2 with 50 episodes: 1.00 / 0.94 and 0.98 / 0.85), far above the 0.36 accuracy ceiling (and 0.0 success)
+    of any policy that does not communicate.
+    Asserted with a margin: success >= 0.5, accuracy >= 0.6.
     """
-    config = {"n_agents": 2, "horizon": 8}
-    model = TrustCommPPO(
-        "TrustCommPolicy",
-        CommRelayEnv(config),
-        learning_rate=3e-3,
-        gamma=0.0,
-        ent_coef=0.0,
-        n_steps=128,
-        batch_size=64,
-        n_epochs=5,
-        seed=0,
-        device="cpu",
-        policy_kwargs={"hidden_dim": 32, "msg_dim": 8, "latent_dim": 32, "critic_dim": 32},
-    )
-    model.learn(1536)
-    success, accuracy = team_scores(model, config, n_episodes=30)
+    model = TrustCommPPO("TrustCommPolicy", CommRelayEnv(), seed=0, device="cpu", **TOY_PPO)
+    model.learn(2048)
+    success, accuracy = team_scores(model, {}, n_episodes=30)
     print(f"fast learning: success {success:.2f}, team accuracy {accuracy:.3f}")
-    assert success >= 0.3
-    assert accuracy >= 0.6 > (1 + 1 / N_SYMBOLS) / 2
+    assert success >= 0.5
+    assert accuracy >= 0.6 > (1 + 3 / N_SYMBOLS) / 4
 
 
 @pytest.mark.slow
-def test_trustcomm_ppo_learns_to_communicate():
-    """Slow version (about 2.5 min on a shared 2-core machine): default TrustCommPPO and TrustCommPolicy, 4 agents.
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_communication_is_what_makes_the_team_succeed(seed):
+    """Slow version (about 30 s per seed on the shared machine): TrustCommPolicy vs NoCommPolicy, 4096 steps each.
 
-    Measured (seed 0, 16384 steps): success rate 0.00 (random) -> 0.96, team accuracy 0.14 -> 0.84, well above the
-    0.36 ceiling of any policy that does not communicate. Asserted with a margin: success >= 0.5, accuracy >= 0.5.
+    Measured (50 evaluation episodes), success / team accuracy:
+    TrustComm seed 0: 1.00 / 0.98, seed 1: 1.00 / 0.99, seed 2: 1.00 / 0.85;
+    NoComm seeds 0-2: 0.00 / 0.35, 0.35, 0.36 (it reaches, but cannot pass, the no-communication ceiling 0.357);
+    random: 0.00 / 0.14. Asserted: TrustComm success >= 0.8; NoComm success 0 and accuracy <= ceiling + 0.03.
     """
-    model = TrustCommPPO("TrustCommPolicy", CommRelayEnv(), seed=0, device="cpu")
-    model.learn(16384)
-    success, accuracy = team_scores(model, {})
-    assert success >= 0.5
-    assert accuracy >= 0.5 > (1 + 3 / N_SYMBOLS) / 4
+    comm = TrustCommPPO("TrustCommPolicy", CommRelayEnv(), seed=seed, device="cpu", **TOY_PPO).learn(4096)
+    no_comm = TrustCommPPO("NoCommPolicy", CommRelayEnv(), seed=seed, device="cpu", **TOY_PPO).learn(4096)
+    comm_success, comm_accuracy = team_scores(comm, {})
+    no_comm_success, no_comm_accuracy = team_scores(no_comm, {})
+    ceiling = (1 + 3 / N_SYMBOLS) / 4
+    assert comm_success >= 0.8 and comm_accuracy >= 0.8
+    assert no_comm_success == 0.0 and no_comm_accuracy <= ceiling + 0.03
