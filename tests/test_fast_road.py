@@ -231,3 +231,33 @@ def test_batched_prediction_is_bit_identical() -> None:
             if terminated or truncated:
                 break
     assert checked > 50
+
+
+def test_motion_bound_contains_stock_predictions_and_prunes() -> None:
+    """Every stock predicted point lies in the pruning disc; far pairs are pruned, conflicts are kept (stock test)."""
+    from sb3_trustcomm.envs.fast_road import _motion_bound, _prune_far_pairs, _yieldable_pairs
+
+    env = _stock_env("intersection-multi-agent-v0", MULTI_AGENT_CONFIG)
+    times = np.arange(0.25, 3, 0.25)
+    rng = np.random.default_rng(11)
+    checked, pruned, kept = 0, 0, 0
+    for seed in range(5):
+        env.reset(seed=seed)
+        for _ in range(8):
+            vehicles = env.road.vehicles
+            for v in vehicles:
+                x, y, radius = _motion_bound(v, float(times[-1]))
+                positions, _ = v.predict_trajectory_constant_speed(times)
+                assert all(np.hypot(p[0] - x, p[1] - y) <= radius for p in positions)
+                checked += 1
+            pairs = _yieldable_pairs(vehicles)
+            survivors = _prune_far_pairs(vehicles, pairs, float(times[-1]))
+            for i, j, _ in pairs:
+                if RegulatedRoad.is_conflict_possible(vehicles[i], vehicles[j]):
+                    assert any(p[0] == i and p[1] == j for p in survivors)
+            pruned += len(pairs) - len(survivors)
+            kept += len(survivors)
+            _, _, terminated, truncated, _ = env.step(tuple(int(a) for a in rng.integers(3, size=4)))
+            if terminated or truncated:
+                break
+    assert checked > 50 and pruned > 0 and kept > 0

@@ -415,6 +415,96 @@ def _can_yield(vehicle: Any) -> bool:
 _Prediction = tuple[list[np.ndarray], list[float], np.ndarray]
 
 
+def _route_heads(vehicle: Any, network: RoadNetwork) -> list[AbstractLane]:
+    """The lanes ``position_heading_along_route`` walks for this vehicle (same resolution of ``None`` lane ids)."""
+    current = vehicle.lane_index
+    route = vehicle.route or [current]
+    heads = []  # _get_route_head_with_id(route[k:]) only depends on route[k] and the current lane index
+    for lane_index in route:
+        if lane_index[2] is None:
+            id_ = current[2] if current[2] < len(network.graph[current[0]][current[1]]) else 0
+            lane_index = (lane_index[0], lane_index[1], id_)
+        heads.append(network.get_lane(lane_index))
+    return heads
+
+
+def _lipschitz(lane: AbstractLane) -> float:
+    """Bound of ``|d lane.position(s, 0) / ds|`` (inf for lane classes we cannot bound)."""
+    cls = type(lane)
+    if cls is StraightLane or cls is CircularLane:
+        return 1.0  # unit direction / arc-length parametrisation
+    if cls is SineLane:
+        return math.hypot(1.0, float(lane.amplitude) * float(lane.pulsation))
+    return math.inf
+
+
+def _motion_bound(vehicle: Any, horizon: float) -> tuple[float, float, float]:
+    """``(x, y, radius)``: every position of the stock ``predict_trajectory_constant_speed`` up to ``horizon`` [s] is
+    within ``radius`` of ``(x, y)`` (radius inf when this cannot be bounded).
+
+    The stock prediction places the vehicle at route arc coordinate ``u = s0 + speed * t`` (lateral 0), walking to the
+    next route lane while ``u`` exceeds a lane length. As a function of ``u`` (over the whole real line: the first lane
+    extrapolates backwards, the last one forwards) the position moves at most ``lipschitz * |du|`` along one lane, and
+    each lane switch adds at most the gap between the end of a lane and the start of the next, so every predicted point
+    is within ``lipschitz * |speed| * horizon + sum(gaps)`` of the walk's point at ``u = s0`` (t = 0), the centre. A
+    relative tolerance covers float rounding.
+    """
+    network = vehicle.road.network if vehicle.road is not None else None
+    if (
+        type(vehicle).predict_trajectory_constant_speed is not ControlledVehicle.predict_trajectory_constant_speed
+        or network is None
+        or type(network).position_heading_along_route is not RoadNetwork.position_heading_along_route
+    ):
+        return 0.0, 0.0, math.inf
+    heads = _route_heads(vehicle, network)
+    cache = network.__dict__.setdefault("_tc_route_gaps", {})  # lanes live as long as their network
+    lip, gaps = 0.0, 0.0
+    for k, lane in enumerate(heads):
+        lip = max(lip, _lipschitz(lane))
+        if k + 1 < len(heads):
+            key = (id(lane), id(heads[k + 1]))
+            gap = cache.get(key)
+            if gap is None:
+                end = lane.position(lane.length, 0)
+                start = heads[k + 1].position(0, 0)
+                gap = cache[key] = float(math.hypot(float(start[0] - end[0]), float(start[1] - end[1])))
+            gaps += gap
+    if not math.isfinite(lip):
+        return 0.0, 0.0, math.inf
+    s0 = vehicle.lane.local_coordinates(vehicle.position)[0]
+    longitudinal, k, last = s0, 0, len(heads) - 1
+    while k < last and longitudinal > heads[k].length:  # the stock walk at u0 = s0 (t = 0)
+        longitudinal -= heads[k].length
+        k += 1
+    centre = heads[k].position(longitudinal, 0)
+    x, y = float(centre[0]), float(centre[1])
+    radius = lip * abs(float(vehicle.speed)) * horizon + gaps
+    scale = 1.0 + radius + abs(x) + abs(y) + abs(float(s0))
+    return x, y, radius + 1e-9 * scale + BOUND_TOLERANCE
+
+
+def _prune_far_pairs(vehicles: list[Any], pairs: list[tuple[int, int, Any]], horizon: float) -> list[tuple[int, int, Any]]:
+    """Drop the pairs whose predicted trajectories can never come within ``v1.LENGTH`` of each other.
+
+    Stock ``is_conflict_possible`` skips every time at which ``norm(p2 - p1) > v1.LENGTH``; with both trajectories inside
+    their :func:`_motion_bound` discs, ``norm(p2 - p1) >= |c2 - c1| - r1 - r2``, so a pair with
+    ``|c2 - c1| > r1 + r2 + v1.LENGTH`` has no candidate time and is not a conflict. The kept pairs keep their order.
+    """
+    bounds: dict[int, tuple[float, float, float]] = {}
+    kept = []
+    for pair in pairs:
+        i, j, _ = pair
+        for k in (i, j):
+            if k not in bounds:
+                bounds[k] = _motion_bound(vehicles[k], horizon)
+        xi, yi, ri = bounds[i]
+        xj, yj, rj = bounds[j]
+        if math.hypot(xj - xi, yj - yi) > ri + rj + float(vehicles[i].LENGTH) + BOUND_TOLERANCE:
+            continue
+        kept.append(pair)
+    return kept
+
+
 def _predict_constant_speed(vehicle: Any, times: np.ndarray) -> _Prediction:
     """``vehicle.predict_trajectory_constant_speed(times)`` as (positions, headings, (T, 2) array), same floats as stock.
 
@@ -433,14 +523,7 @@ def _predict_constant_speed(vehicle: Any, times: np.ndarray) -> _Prediction:
     ):
         positions, headings = vehicle.predict_trajectory_constant_speed(times)
         return list(positions), list(headings), np.asarray(positions, dtype=float).reshape(-1, 2)
-    current = vehicle.lane_index
-    route = vehicle.route or [current]
-    heads = []  # _get_route_head_with_id(route[k:]) only depends on route[k] and the current lane index
-    for lane_index in route:
-        if lane_index[2] is None:
-            id_ = current[2] if current[2] < len(network.graph[current[0]][current[1]]) else 0
-            lane_index = (lane_index[0], lane_index[1], id_)
-        heads.append(network.get_lane(lane_index))
+    heads = _route_heads(vehicle, network)
     s0 = vehicle.lane.local_coordinates(vehicle.position)[0]
     longitudinals = (s0 + vehicle.speed * times).tolist()
     last = len(heads) - 1
@@ -562,6 +645,9 @@ def _conflicting(vehicles: list[Any], pairs: list[tuple[int, int, Any]]) -> list
     from highway_env import utils
 
     times = np.arange(0.25, 3, 0.25)  # stock defaults of is_conflict_possible (horizon=3, step=0.25)
+    pairs = _prune_far_pairs(vehicles, pairs, float(times[-1]))
+    if not pairs:
+        return []
     needed = sorted({k for i, j, _ in pairs for k in (i, j)})
     predictions = {k: _predict_constant_speed(vehicles[k], times) for k in needed}
     lengths = {len(predictions[k][2]) for k in needed}
