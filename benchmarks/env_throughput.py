@@ -6,8 +6,10 @@ Variants per scenario (same random joint actions, resets counted in the time):
 * ``stock@ours``   the same stock env at our simulation / policy frequencies (what the frequency choice alone buys);
 * ``stock+fast``   that env with :func:`sb3_trustcomm.envs.fast_road.accelerate_road` on its road: *identical*
                    trajectories to ``stock@ours`` (tested), so the ratio between the two is the code speed-up alone;
-* ``ours``         the project's ``TrustComm/...`` gym id (scenario + fast road + vectorised ego lidar + centralised
-                   wrapper), when :mod:`sb3_trustcomm.envs` imports; otherwise the row says why it is missing.
+* ``ours``         the project's ``TrustComm/...`` gym id (scenario + fast road + fast vehicle classes + vectorised ego
+                   lidar + centralised wrapper), when :mod:`sb3_trustcomm.envs` imports; otherwise the row says why;
+* ``ours-stock``   the same id with ``fast_sim=False`` (stock highway-env road and vehicle code): *bit-identical*
+                   episodes to ``ours`` (tests/test_fast_vehicle.py), so ``ours / ours-stock`` is our code speed-up alone.
 
 Stock envs observe with ``MultiAgentObservation(LidarObservation(cells=16, maximum_range=80))`` (the research note's
 benchmark, the stock sensor closest to ours) and act with ``MultiAgentAction(DiscreteMetaAction)``. Variants run in
@@ -94,7 +96,7 @@ SCENARIOS: dict[str, Scenario] = {
     ),
 }
 
-VARIANTS = ("stock", "stock@ours", "stock+fast", "ours")
+VARIANTS = ("stock", "stock@ours", "stock+fast", "ours-stock", "ours")
 
 
 @dataclass
@@ -160,10 +162,10 @@ def _tuple_sampler(env: Any, rng: np.random.Generator) -> Callable[[], Any]:
     return sample
 
 
-def _ours_env(scenario: Scenario) -> tuple[Any, tuple[int, int], str]:
+def _ours_env(scenario: Scenario, fast_sim: bool = True) -> tuple[Any, tuple[int, int], str]:
     import sb3_trustcomm.envs  # noqa: F401  (registers the TrustComm ids)
 
-    env = gym.make(scenario.ours_id)
+    env = gym.make(scenario.ours_id, config={"fast_sim": fast_sim})
     base = env.unwrapped
     cfg = base.scenario.config if hasattr(base, "scenario") else base.config
     freqs = (int(cfg["simulation_frequency"]), int(cfg["policy_frequency"]))
@@ -175,13 +177,15 @@ def build_runners(scenario: Scenario, variants: list[str], seed: int = 0) -> tup
     runners: dict[str, Runner] = {}
     missing: dict[str, str] = {}
     our_freqs = (5, 1)  # the project's defaults, used when the TrustComm envs are not importable
-    if "ours" in variants:
+    for variant, fast_sim in (("ours", True), ("ours-stock", False)):
+        if variant not in variants:
+            continue
         try:
-            env, our_freqs, label = _ours_env(scenario)
+            env, our_freqs, label = _ours_env(scenario, fast_sim)
             env.action_space.seed(seed)
-            runners["ours"] = Runner("ours", env, env.action_space.sample, frequencies=label)
+            runners[variant] = Runner(variant, env, env.action_space.sample, frequencies=label)
         except Exception as exc:  # report, keep benchmarking the stock variants
-            missing["ours"] = f"{type(exc).__name__}: {exc}"
+            missing[variant] = f"{type(exc).__name__}: {exc}"
     for variant, freqs, fast in (("stock", None, False), ("stock@ours", our_freqs, False), ("stock+fast", our_freqs, True)):
         if variant in variants:
             env, label = _stock_env(scenario, freqs, fast)
@@ -207,25 +211,27 @@ def _fmt(x: float) -> str:
 def print_table(results: list[tuple[Scenario, dict[str, Runner], dict[str, str]]]) -> None:
     header = (
         f"{'scenario':<14} {'variant':<11} {'sim/pol':>9} {'steps':>6} {'eps':>4} {'steps/s':>8} "
-        f"{'x stock':>8} {'x stock@ours':>12}"
+        f"{'x stock':>8} {'x stock@ours':>12} {'x ours-stock':>12}"
     )
     print(header)
     print("-" * len(header))
     for scenario, runners, missing in results:
         base = runners["stock"].rate if "stock" in runners else float("nan")
         same = runners["stock@ours"].rate if "stock@ours" in runners else float("nan")
+        ours_stock = runners["ours-stock"].rate if "ours-stock" in runners else float("nan")
         for variant in VARIANTS:
             if variant in runners:
                 r = runners[variant]
                 print(
                     f"{scenario.name:<14} {variant:<11} {r.frequencies:>9} {r.steps:>6} {r.episodes:>4} {_fmt(r.rate)} "
-                    f"{_fmt(r.rate / base)} {_fmt(r.rate / same):>12}"
+                    f"{_fmt(r.rate / base)} {_fmt(r.rate / same):>12} {_fmt(r.rate / ours_stock):>12}"
                 )
             elif variant in missing:
                 print(f"{scenario.name:<14} {variant:<11} unavailable ({missing[variant][:80]})")
         print()
     print("x stock = steps/s / stock highway-env at its default frequencies; x stock@ours = same env at our frequencies.")
-    print("stock+fast has trajectories identical to stock@ours (tests/test_fast_road.py); resets are included in the time.")
+    print("stock+fast has trajectories identical to stock@ours (tests/test_fast_road.py), ours identical to ours-stock")
+    print("(fast_sim=False; tests/test_fast_vehicle.py); resets are included in the time.")
 
 
 def profile_variant(scenario: Scenario, variant: str, seconds: float, top: int) -> None:

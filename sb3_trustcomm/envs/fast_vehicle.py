@@ -12,6 +12,10 @@ transcendental ufunc (``np.arcsin``, ``np.arctan``, ``np.tan``, ``np.power``), i
 types, so the floats are bit-identical by construction, not by luck of the libm (``math.sin`` vs ``np.sin`` may differ
 by an ulp, e.g. with numpy's SIMD/SVML loops, so they are never swapped).
 
+One more exact saving: ``follow_road`` and ``steering_control`` both compute ``local_coordinates(position)`` on the
+target lane; when the target lane is unchanged in between, the second call reuses the first result (a pure function of
+the same lane and the same position array, so the same floats).
+
 A method is only replaced when the vehicle's class still uses the stock implementation it copies (a project or user
 override keeps its own code). Nothing in highway-env is patched globally.
 """
@@ -22,6 +26,7 @@ from typing import Any
 
 import numpy as np
 from highway_env import utils
+from highway_env.road.lane import AbstractLane
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 from highway_env.vehicle.kinematics import Vehicle
@@ -62,7 +67,11 @@ def clip_scalar(x: Any, lo: Any, hi: Any) -> Any:
 def _steering_control(self: Any, target_lane_index: Any) -> float:
     """``ControlledVehicle.steering_control`` (stock operations, scalar clips through :func:`clip_scalar`)."""
     target_lane = self.road.network.get_lane(target_lane_index)
-    lane_coords = target_lane.local_coordinates(self.position)
+    return _steer(self, target_lane, target_lane.local_coordinates(self.position))
+
+
+def _steer(self: Any, target_lane: Any, lane_coords: tuple[float, float]) -> float:
+    """The body of ``steering_control`` after ``lane_coords = target_lane.local_coordinates(self.position)``."""
     lane_next_coords = lane_coords[0] + self.speed * self.TAU_PURSUIT
     lane_future_heading = target_lane.heading_at(lane_next_coords)
 
@@ -80,9 +89,43 @@ def _steering_control(self: Any, target_lane_index: Any) -> float:
     return float(steering_angle)
 
 
+def _follow_road(self: Any) -> tuple[Any, Any]:
+    """``ControlledVehicle.follow_road``; also returns ``(lane, lane.local_coordinates(self.position))`` of the target
+    lane when they were computed and the target lane did not change (else ``(None, None)``), for :func:`_steering`."""
+    network = self.road.network
+    lane = network.get_lane(self.target_lane_index)
+    if type(lane).after_end is not AbstractLane.after_end:
+        if lane.after_end(self.position):
+            self.target_lane_index = network.next_lane(
+                self.target_lane_index, route=self.route, position=self.position, np_random=self.road.np_random
+            )
+        return None, None
+    coords = lane.local_coordinates(self.position)  # stock after_end(position): longitudinal is None -> computed
+    if coords[0] > lane.length - lane.VEHICLE_LENGTH / 2:
+        self.target_lane_index = network.next_lane(
+            self.target_lane_index, route=self.route, position=self.position, np_random=self.road.np_random
+        )
+        return None, None
+    return lane, coords
+
+
+def _steering(self: Any, lane: Any, coords: Any) -> float:
+    """``self.steering_control(self.target_lane_index)``, reusing ``coords`` when ``lane`` is still the target lane
+    (``local_coordinates`` is a pure function of the lane and the unchanged position: same floats)."""
+    if lane is not None and type(self).steering_control is _steering_control:
+        target_lane = self.road.network.get_lane(self.target_lane_index)
+        if target_lane is lane:
+            return _steer(self, target_lane, coords)
+    return self.steering_control(self.target_lane_index)
+
+
 def _controlled_act(self: Any, action: Any = None) -> None:
     """``ControlledVehicle.act`` followed by its ``super().act`` = ``Vehicle.act`` (valid for the MDPVehicle chain)."""
-    self.follow_road()
+    if type(self).follow_road is ControlledVehicle.follow_road:
+        lane, coords = _follow_road(self)
+    else:
+        self.follow_road()
+        lane, coords = None, None
     if action == "FASTER":
         self.target_speed += self.DELTA_SPEED
     elif action == "SLOWER":
@@ -99,7 +142,7 @@ def _controlled_act(self: Any, action: Any = None) -> None:
             self.target_lane_index = target_lane_index
 
     action = {
-        "steering": self.steering_control(self.target_lane_index),
+        "steering": _steering(self, lane, coords),
         "acceleration": self.speed_control(self.target_speed),
     }
     action["steering"] = clip_scalar(action["steering"], -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE)
@@ -132,10 +175,14 @@ def _idm_act(self: Any, action: Any = None) -> None:
         return
     action = {}
     # Lateral: MOBIL
-    self.follow_road()
+    if type(self).follow_road is ControlledVehicle.follow_road:
+        lane, coords = _follow_road(self)
+    else:
+        self.follow_road()
+        lane, coords = None, None
     if self.enable_lane_change:
         self.change_lane_policy()
-    action["steering"] = self.steering_control(self.target_lane_index)
+    action["steering"] = _steering(self, lane, coords)
     action["steering"] = clip_scalar(action["steering"], -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE)
 
     # Longitudinal: IDM
