@@ -73,7 +73,7 @@ class MultiAgentScenarioMixin:
                 "simulation_frequency": 5,  # [Hz] minimum the regulated road allows; measured 1.3-1.7x faster than 15
                 "policy_frequency": 1,  # [Hz]
                 "duration": 25.0,  # [s]
-                "fast_sim": True,
+                "fast_sim": True,  # exact fast road + vehicle code (False: pure stock highway-env, bit-identical episodes)
                 "lidar_cells": 16,
                 "lidar_range": 80.0,  # [m] paper section V.A
                 "closing_speed_scale": 20.0,  # [m/s] closing speeds are divided by this and clipped to [-1, 1]
