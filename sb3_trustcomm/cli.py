@@ -242,8 +242,13 @@ def train(
     resume: bool = False,
     verbose: int = 0,
     extra_callbacks: Sequence[Any] = (),
+    init_from: str | os.PathLike | None = None,
 ):
     """Train ``cfg`` into ``out_dir`` (see the module docstring for the layout); returns the model.
+
+    With ``init_from`` (a model zip of the same method and architecture) the new run starts from those weights and
+    optimizer state with its own step counter: the paper's adversarial re-training phase (Sec. V.B), where a pretrained
+    model trains on and the attack switches on at timestep 4000 of the new run.
 
     With ``resume=True`` the last checkpoint in ``out_dir/checkpoints`` is loaded and training continues to the same
     total (``learn(total - num_timesteps, reset_num_timesteps=False)``).
@@ -271,6 +276,7 @@ def train(
                 "checkpoint_freq": checkpoint_freq,
                 "attack_start": cfg.attack_start,
                 "attack": cfg.attack.to_dict() if cfg.attack else None,
+                "init_from": str(init_from) if init_from else None,
             },
         )
         _yaml_write(run_dir / "config.yml", {cfg.env_id: {**cfg.to_entry(), "n_timesteps": float(total)}})
@@ -285,6 +291,14 @@ def train(
         model.set_random_seed(seed + start)
     else:
         model = cfg.build_model(env, seed=seed, verbose=verbose)
+        if init_from is not None:
+            try:
+                model.set_parameters(str(init_from), exact_match=True, device=model.device)
+            except (ValueError, RuntimeError, KeyError) as exc:
+                raise EnvConfigError(
+                    f"--init-from {str(init_from)!r}: its weights do not fit this config's policy "
+                    f"({cfg.policy}, policy_kwargs={cfg.policy_kwargs}): {exc}"
+                ) from None
     model.set_logger(_configure_logger(run_dir, resume, verbose))
     ckpt = AtomicCheckpointCallback(checkpoint_freq, ckpt_dir, verbose=verbose)
     callbacks = [*cfg.build_callbacks(), ckpt, *extra_callbacks]
@@ -316,6 +330,7 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         cfg = load_config(Path(args.out) / "config.yml", meta["env_id"], meta["learner"])
         cfg.source = meta["config"]
         seed, total, freq = meta["seed"], meta["n_timesteps"], meta["checkpoint_freq"]
+        init_from = meta.get("init_from")
     else:
         if args.env is None:
             parser.error("train needs --env (or --resume --out RUN_DIR)")
@@ -324,6 +339,13 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         if args.method is not None and cfg.method != args.method:
             parser.error(f"--method {args.method!r} but {path} configures policy {cfg.policy!r} (method {cfg.method!r})")
         seed, total, freq = args.seed, args.n_timesteps or cfg.n_timesteps, args.checkpoint_freq
+        init_from = args.init_from
+        if init_from is not None:
+            init_path = Path(init_from)
+            init_path = init_path / "model.zip" if init_path.is_dir() else init_path
+            if not init_path.is_file():
+                parser.error(f"--init-from {init_from!r} not found (give a model .zip or a run folder)")
+            init_from = str(init_path)
     out = Path(args.out or Path("runs") / f"{env_slug(cfg.env_id)}_{cfg.method}_{cfg.learner}_s{seed}")
     t0 = time.perf_counter()
     model = train(
@@ -335,6 +357,7 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         progress_bar=args.progress_bar,
         resume=args.resume,
         verbose=args.verbose,
+        init_from=init_from,
     )
     wall = time.perf_counter() - t0
     print(f"trained {cfg.method}/{cfg.learner} on {cfg.env_id}: {model.num_timesteps} timesteps in {wall:.1f}s")
@@ -552,6 +575,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="run folder (default runs/<env>_<method>_<algo>_s<seed>)")
     p.add_argument("--checkpoint-freq", type=_positive_int, help="timesteps between checkpoints (default total/10)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument(
+        "--init-from", help="start from this model's weights (zip or run folder): the paper's re-training under attack"
+    )
     p.add_argument("--progress-bar", action=argparse.BooleanOptionalAction, default=sys.stdout.isatty())
     p.add_argument("-v", "--verbose", type=int, default=0, choices=[0, 1, 2])
     p.set_defaults(func=_cmd_train)

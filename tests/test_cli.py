@@ -167,3 +167,50 @@ def test_resume_after_killing_the_process(tmp_path: Path, tiny_config: Path) -> 
     from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
 
     assert TrustCommPPO.load(run / "model.zip").num_timesteps == 2048
+
+
+def test_init_from_starts_a_new_run_from_pretrained_weights(tmp_path: Path, tiny_config: Path) -> None:
+    """--init-from: the re-training phase starts from the pretrained weights with its own step counter (attack at 256)."""
+    import torch
+
+    from sb3_trustcomm import TrustCommPPO
+
+    pre = tmp_path / "pre"
+    base = ["train", "--env", TOY, "-c", str(tiny_config), "--no-progress-bar"]
+    assert main([*base, "-n", "128", "--out", str(pre)]) == 0
+    pretrained = TrustCommPPO.load(pre / "model.zip")
+
+    # a 1e-12 learning rate keeps the weights where they started, so the start point is visible after training
+    cfg_text = tiny_config.read_text().replace("n_epochs: 1", "n_epochs: 1\n  learning_rate: !!float 1e-12")
+    frozen = tmp_path / "frozen.yml"
+    frozen.write_text(cfg_text)
+    retrain = tmp_path / "retrain"
+    args = ["train", "--env", TOY, "-c", str(frozen), "-n", "384", "--out", str(retrain), "--init-from", str(pre)]
+    assert main([*args, "--no-progress-bar"]) == 0
+    meta = json.loads((retrain / "run.json").read_text())
+    assert meta["init_from"] == str(pre / "model.zip")
+    retrained = TrustCommPPO.load(retrain / "model.zip")
+    assert retrained.num_timesteps == 384  # own counter: the attack switched at 256 of this run
+    cols = read_progress(retrain)
+    assert cols["attack/enabled"][0] == 0.0 and cols["attack/enabled"][-1] == 1.0
+    for key, value in pretrained.policy.state_dict().items():
+        assert torch.allclose(retrained.policy.state_dict()[key].float(), value.float(), atol=1e-8), key
+
+
+def test_init_from_with_another_architecture_is_a_clear_error(
+    tmp_path: Path, tiny_config: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pre = tmp_path / "pre"
+    assert main(["train", "--env", TOY, "-c", str(tiny_config), "-n", "128", "--out", str(pre), "--no-progress-bar"]) == 0
+    other = tmp_path / "other.yml"
+    other.write_text(tiny_config.read_text().replace("msg_dim: 4", "msg_dim: 8"))
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--env", TOY, "-c", str(other), "-n", "128", "--out", str(tmp_path / "x"), "--init-from", str(pre)])
+    assert exc.value.code == 2
+    assert "--init-from" in capsys.readouterr().err
+
+
+def test_init_from_missing_file_is_an_argparse_error(tmp_path: Path, tiny_config: Path) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--env", TOY, "-c", str(tiny_config), "--init-from", str(tmp_path / "nope.zip")])
+    assert exc.value.code == 2
