@@ -311,12 +311,10 @@ def test_select_attackers():
 
 
 # ---------------------------------------------------------------------------------------------- real policies
-def _real_policy_or_skip():
-    try:
-        from sb3_trustcomm.envs.toy import CommRelayEnv
-        from sb3_trustcomm.policies import policies
-    except ImportError as exc:  # pragma: no cover - only until the policies land
-        pytest.skip(f"policies / toy env not available yet: {exc}")
+def _real_policy():
+    from sb3_trustcomm.envs.toy import CommRelayEnv
+    from sb3_trustcomm.policies import policies
+
     return CommRelayEnv, policies
 
 
@@ -332,7 +330,7 @@ NASTY = [
 
 @pytest.mark.parametrize("policy_name", ["TrustCommPolicy", "MagicPolicy", "IC3NetPolicy"])
 def test_nasty_attackers_never_give_nan_actions_through_predict(policy_name):
-    CommRelayEnv, policies = _real_policy_or_skip()
+    CommRelayEnv, policies = _real_policy()
     from stable_baselines3 import PPO
 
     from sb3_trustcomm.evaluation import make_eval_env

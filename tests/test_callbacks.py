@@ -165,7 +165,6 @@ def test_comm_metrics_callback_records_scalar_means(tmp_path):
 # -------------------------------------------------------------------------------- with the real policies
 def test_pgd_training_under_attack_keeps_first_ratio_exactly_one(tmp_path):
     """PGD is deterministic, so train()'s recomputation reproduces the rollout's attacked messages."""
-    pytest.importorskip("sb3_trustcomm.ppo_trustcomm")
     from sb3_trustcomm.envs.toy import CommRelayEnv
     from sb3_trustcomm.ppo_trustcomm import TrustCommPolicy, TrustCommPPO
 

@@ -10,7 +10,6 @@ import optuna
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-pytest.importorskip("rl_zoo3")
 
 
 def test_register_adds_algorithms_samplers_converters() -> None:
