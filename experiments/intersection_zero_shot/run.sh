@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
 # First measured results: TrustComm vs MAGIC on 4-agent Intersection, clean pretraining then zero-shot PGD.
-# Usage: bash experiments/intersection_zero_shot/run.sh [train|evaluate|all]   (from the repo root, after `make venv`)
+# Usage: bash experiments/intersection_zero_shot/run.sh [train|evaluate|retrain|all]   (repo root, after `make venv`)
+#   train     clean pretraining of TrustComm and MAGIC (no attacker ever seen)
+#   evaluate  zero-shot evaluation of the pretrained models: clean, PGD (beta 0 and 0.3), gaussian noise, NaN
+#   retrain   the paper's adversarial re-training phase (Fig. 5): continue from the pretrained weights, PGD switched
+#             on at timestep 4000 by the AttackCallback, then evaluate the re-trained models the same way
 # Wall time on the 2-core dev machine: ~35 min training (both methods in parallel, one core each), ~15 min evaluation.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -9,6 +13,9 @@ HERE=experiments/intersection_zero_shot
 OUT=${OUT:-runs/intersection_zero_shot}
 SEED=${SEED:-0}
 STAGE=${1:-all}
+RETRAIN_STEPS=${RETRAIN_STEPS:-30000}
+EVAL_ATTACKS=(--attack pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.0 --attack pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.3
+              --attack gaussian --attack nan)
 mkdir -p "$OUT"
 
 if [[ $STAGE == train || $STAGE == all ]]; then
@@ -22,11 +29,25 @@ fi
 if [[ $STAGE == evaluate || $STAGE == all ]]; then
   # 3 evaluation seeds x 50 episodes, attacker = agent 0, PGD l_inf epsilon 0.5 (messages live in (-1, 1)), 10 steps.
   for method in trustcomm magic; do
-    $PY -m sb3_trustcomm evaluate $OUT/$method --attackers 0 --n-episodes 50 --seeds 0 1 2 \
-      --attack pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.0 \
-      --attack pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.3 --attack gaussian --attack nan \
-      --out $OUT/$method.eval.json &
+    $PY -m sb3_trustcomm evaluate $OUT/$method --attackers 0 --n-episodes 50 --seeds 0 1 2 "${EVAL_ATTACKS[@]}" \
+      --out $OUT/$method.eval.json > $OUT/$method.eval.log 2>&1 &
   done
   wait
   $PY -m sb3_trustcomm report $OUT/trustcomm $OUT/magic $OUT/trustcomm.eval.json $OUT/magic.eval.json --out $OUT/report
+fi
+
+if [[ $STAGE == retrain || $STAGE == all ]]; then
+  for method in trustcomm magic; do
+    $PY -m sb3_trustcomm train --env TrustComm/Intersection-v0 --method $method -c $HERE/${method}_retrain_ppo.yml \
+      --init-from $OUT/$method --seed $SEED -n $RETRAIN_STEPS --out $OUT/${method}_retrain --no-progress-bar -v 0 \
+      > $OUT/${method}_retrain.train.log 2>&1 &
+  done
+  wait
+  for method in trustcomm magic; do
+    $PY -m sb3_trustcomm evaluate $OUT/${method}_retrain --attackers 0 --n-episodes 50 --seeds 0 1 2 "${EVAL_ATTACKS[@]}" \
+      --out $OUT/${method}_retrain.eval.json > $OUT/${method}_retrain.eval.log 2>&1 &
+  done
+  wait
+  $PY -m sb3_trustcomm report $OUT/trustcomm_retrain $OUT/magic_retrain $OUT/trustcomm_retrain.eval.json \
+    $OUT/magic_retrain.eval.json --out $OUT/report_retrain
 fi
