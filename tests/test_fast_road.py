@@ -261,3 +261,34 @@ def test_motion_bound_contains_stock_predictions_and_prunes() -> None:
             if terminated or truncated:
                 break
     assert checked > 50 and pruned > 0 and kept > 0
+
+
+def test_coords_memo_is_keyed_by_exact_bits() -> None:
+    from highway_env.road.lane import CircularLane, SineLane
+
+    from sb3_trustcomm.envs.fast_coords import local_coordinates
+
+    lanes = [
+        StraightLane([0.0, 0.0], [100.0, 0.0]),
+        StraightLane([-5.0, 2.0], [95.0, 30.0]),
+        SineLane([0.0, 0.0], [100.0, 0.0], amplitude=2.0, pulsation=0.3, phase=0.1),
+        CircularLane([0.0, 0.0], 20.0, 0.0, np.pi / 2),
+    ]
+    memo: dict = {}
+    rng = np.random.default_rng(0)
+    points = [np.array(p) for p in ([0.0, 0.0], [-0.0, 0.0], [0.0, -0.0], [-0.0, -0.0], [np.nan, 1.0])]
+    points += [rng.normal(0, 30, 2) for _ in range(200)]
+    for _ in range(2):  # second pass: memo hits
+        for lane in lanes:
+            for p in points:
+                position = p.copy()  # a new array with the same bits: hits by value
+                expected = lane.local_coordinates(p)
+                got = local_coordinates(memo, lane, position)
+                assert [float(x).hex() for x in got] == [float(x).hex() for x in expected]
+                assert [type(x) for x in got] == [type(x) for x in expected]
+    position = np.array([3.0, 4.0])
+    first = local_coordinates(memo, lanes[1], position)
+    position += 1.0  # in-place update (as Vehicle.step does): a different key
+    assert local_coordinates(memo, lanes[1], position) == lanes[1].local_coordinates(position) != first
+    ints = np.array([3, 4])  # other dtypes are never memoised
+    assert local_coordinates(memo, lanes[1], ints) == lanes[1].local_coordinates(ints)

@@ -31,6 +31,8 @@ from highway_env.road.road import LaneIndex, Road, RoadNetwork
 from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 from highway_env.vehicle.objects import Landmark, RoadObject
 
+from sb3_trustcomm.envs.fast_coords import coords_memo, distance_with_heading, has_stock_distance, local_coordinates
+
 __all__ = [
     "BOUND_TOLERANCE",
     "CELL_SIZE",
@@ -206,6 +208,7 @@ class FastRoadNetworkMixin:
     _tc_lanes: list[AbstractLane]
     _tc_indexes: list[LaneIndex]
     _tc_grid: LaneGrid
+    _tc_stock_distance: list[bool]
 
     def tc_rebuild_index(self) -> None:
         """(Re)build the lane index from ``self.graph`` (in the stock iteration order)."""
@@ -216,6 +219,7 @@ class FastRoadNetworkMixin:
                     lanes.append(lane)
                     indexes.append((_from, _to, _id))
         self._tc_lanes, self._tc_indexes = lanes, indexes
+        self._tc_stock_distance = [has_stock_distance(lane) for lane in lanes]
         self._tc_grid = _grid_for(lanes)
 
     def add_lane(self, _from: str, _to: str, lane: AbstractLane) -> None:
@@ -230,13 +234,18 @@ class FastRoadNetworkMixin:
             return super().get_closest_lane_index(position, heading)  # type: ignore[misc]  # NaN semantics of np.argmin
         grid = self._tc_grid
         lanes = self._tc_lanes
+        stock_distance = self._tc_stock_distance
+        memo = coords_memo(self)
         best, best_order = math.inf, -1
         for bound, order, psi, slack in grid.cell((math.floor(x * grid.inv_cell), math.floor(y * grid.inv_cell))):
             if bound > best:
                 break  # entries are sorted by bound: no later lane can reach the best distance
             if heading is not None and bound + abs(((heading - psi + math.pi) % _TWO_PI) - math.pi) - slack > best:
                 continue
-            distance = lanes[order].distance_with_heading(position, heading)
+            if stock_distance[order]:  # same stock operations, memoised local_coordinates (fast_coords)
+                distance = distance_with_heading(memo, lanes[order], position, heading)
+            else:
+                distance = lanes[order].distance_with_heading(position, heading)
             if distance < best or (distance == best and order < best_order):
                 best, best_order = distance, order
         if best_order < 0:  # only possible with a NaN distance: defer to the stock semantics
@@ -312,6 +321,7 @@ class FastRoadMixin:
         that test (vectorised, with a tolerance) are skipped; the others get the stock call, in the stock order.
         """
         vehicles = self.vehicles
+        coords_memo(self.network).clear()  # memory only: memo keys hold the exact position bits (fast_coords)
         for vehicle in vehicles:
             vehicle.step(dt)
         objects = self.objects
@@ -347,7 +357,8 @@ class FastRoadMixin:
         if not lane_index:
             return None, None
         lane = self.network.get_lane(lane_index)
-        s = lane.local_coordinates(vehicle.position)[0]
+        memo = coords_memo(self.network)
+        s = local_coordinates(memo, lane, vehicle.position)[0]
         s_front = s_rear = None
         v_front = v_rear = None
         lanes_offsets: list[tuple[AbstractLane, float]] = [(lane, 0)]
@@ -361,7 +372,7 @@ class FastRoadMixin:
             if prune and not _in_any_box(v.position.tolist(), boxes):  # type: ignore[arg-type]
                 continue
             for search_lane, offset in lanes_offsets:
-                s_v, lat_v = search_lane.local_coordinates(v.position)
+                s_v, lat_v = local_coordinates(memo, search_lane, v.position)
                 if not search_lane.on_lane(v.position, s_v, lat_v, margin=1):
                     continue
                 s_v += offset
@@ -471,7 +482,7 @@ def _motion_bound(vehicle: Any, horizon: float) -> tuple[float, float, float]:
             gaps += gap
     if not math.isfinite(lip):
         return 0.0, 0.0, math.inf
-    s0 = vehicle.lane.local_coordinates(vehicle.position)[0]
+    s0 = local_coordinates(coords_memo(network), vehicle.lane, vehicle.position)[0]
     longitudinal, k, last = s0, 0, len(heads) - 1
     while k < last and longitudinal > heads[k].length:  # the stock walk at u0 = s0 (t = 0)
         longitudinal -= heads[k].length
@@ -524,7 +535,7 @@ def _predict_constant_speed(vehicle: Any, times: np.ndarray) -> _Prediction:
         positions, headings = vehicle.predict_trajectory_constant_speed(times)
         return list(positions), list(headings), np.asarray(positions, dtype=float).reshape(-1, 2)
     heads = _route_heads(vehicle, network)
-    s0 = vehicle.lane.local_coordinates(vehicle.position)[0]
+    s0 = local_coordinates(coords_memo(network), vehicle.lane, vehicle.position)[0]
     longitudinals = (s0 + vehicle.speed * times).tolist()
     last = len(heads) - 1
     lane_of_time = []

@@ -30,8 +30,10 @@ from highway_env.road.lane import AbstractLane
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 from highway_env.vehicle.kinematics import Vehicle
+from highway_env.vehicle.objects import RoadObject
 
 from sb3_trustcomm.envs.actions import _SPEED_STEPS, MDPVehicle7
+from sb3_trustcomm.envs.fast_coords import coords_memo, local_coordinates
 
 __all__ = ["accelerate_vehicle", "accelerate_vehicles", "clip_scalar", "fast_vehicle_class", "is_fast_vehicle"]
 
@@ -66,8 +68,9 @@ def clip_scalar(x: Any, lo: Any, hi: Any) -> Any:
 
 def _steering_control(self: Any, target_lane_index: Any) -> float:
     """``ControlledVehicle.steering_control`` (stock operations, scalar clips through :func:`clip_scalar`)."""
-    target_lane = self.road.network.get_lane(target_lane_index)
-    return _steer(self, target_lane, target_lane.local_coordinates(self.position))
+    network = self.road.network
+    target_lane = network.get_lane(target_lane_index)
+    return _steer(self, target_lane, local_coordinates(coords_memo(network), target_lane, self.position))
 
 
 def _steer(self: Any, target_lane: Any, lane_coords: tuple[float, float]) -> float:
@@ -100,7 +103,8 @@ def _follow_road(self: Any) -> tuple[Any, Any]:
                 self.target_lane_index, route=self.route, position=self.position, np_random=self.road.np_random
             )
         return None, None
-    coords = lane.local_coordinates(self.position)  # stock after_end(position): longitudinal is None -> computed
+    # stock after_end(position): longitudinal is None -> computed (memoised, same floats)
+    coords = local_coordinates(coords_memo(network), lane, self.position)
     if coords[0] > lane.length - lane.VEHICLE_LENGTH / 2:
         self.target_lane_index = network.next_lane(
             self.target_lane_index, route=self.route, position=self.position, np_random=self.road.np_random
@@ -210,9 +214,22 @@ def _idm_acceleration(self: Any, ego_vehicle: Any, front_vehicle: Any = None, re
     )
 
     if front_vehicle:
-        d = ego_vehicle.lane_distance_to(front_vehicle)
+        d = _lane_distance_to(ego_vehicle, front_vehicle)
         acceleration -= self.COMFORT_ACC_MAX * np.power(self.desired_gap(ego_vehicle, front_vehicle) / utils.not_zero(d), 2)
     return acceleration
+
+
+def _lane_distance_to(ego: Any, other: Any) -> Any:
+    """``ego.lane_distance_to(other)`` (stock ``RoadObject.lane_distance_to`` with the memoised, same-float
+    ``local_coordinates`` of :mod:`sb3_trustcomm.envs.fast_coords`; an overriding class keeps its own method)."""
+    road = ego.road
+    if type(ego).lane_distance_to is not RoadObject.lane_distance_to or road is None:
+        return ego.lane_distance_to(other)
+    if not other:
+        return np.nan
+    lane = ego.lane
+    memo = coords_memo(road.network)
+    return local_coordinates(memo, lane, other.position)[0] - local_coordinates(memo, lane, ego.position)[0]
 
 
 # --------------------------------------------------------------------------------------------------------------------
