@@ -129,6 +129,10 @@ def _yaml_write(path: Path, obj: Any) -> None:
     atomic_write_text(path, yaml.safe_dump(to_jsonable(obj), sort_keys=False))
 
 
+class CheckpointError(ValueError):
+    """A model / checkpoint file is missing pieces, corrupt, or of another algorithm."""
+
+
 def detect_learner(path: str | os.PathLike) -> str:
     """``ppo`` or ``a2c`` for a saved model: from ``run.json`` next to it, else from the zip's saved attributes."""
     run_json = Path(path).resolve().parent / "run.json"
@@ -136,8 +140,11 @@ def detect_learner(path: str | os.PathLike) -> str:
         learner = json.loads(run_json.read_text()).get("learner")
         if learner in LEARNERS:
             return learner
-    with zipfile.ZipFile(path) as archive:
-        data = json.loads(archive.read("data"))
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+    except (zipfile.BadZipFile, KeyError, ValueError) as exc:
+        raise CheckpointError(f"{str(path)!r} is not a saved sb3-trustcomm model ({type(exc).__name__}: {exc})") from None
     return "ppo" if "clip_range" in data or "n_epochs" in data else "a2c"
 
 
@@ -147,7 +154,11 @@ def load_model(path: str | os.PathLike, env: Any = None, learner: str | None = N
 
     if not os.path.isfile(path):
         raise FileNotFoundError(f"no model file {str(path)!r}")
-    return algo_class(learner or detect_learner(path)).load(path, env=env, **kwargs)
+    cls = algo_class(learner or detect_learner(path))
+    try:
+        return cls.load(path, env=env, **kwargs)
+    except (zipfile.BadZipFile, KeyError, RuntimeError, ValueError, EOFError) as exc:
+        raise CheckpointError(f"cannot load {str(path)!r} with {cls.__name__}: {type(exc).__name__}: {exc}") from None
 
 
 # ------------------------------------------------------------------------------------------------------ checkpointing
@@ -658,7 +669,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args, parser) or 0)
     except EnvConfigError as e:  # our YAML ConfigError is a subclass
         parser.error(f"config error: {e}")
-    except FileNotFoundError as e:
+    except (FileNotFoundError, CheckpointError) as e:
         parser.error(str(e))
     return 0
 

@@ -214,3 +214,13 @@ def test_init_from_missing_file_is_an_argparse_error(tmp_path: Path, tiny_config
     with pytest.raises(SystemExit) as exc:
         main(["train", "--env", TOY, "-c", str(tiny_config), "--init-from", str(tmp_path / "nope.zip")])
     assert exc.value.code == 2
+
+
+@pytest.mark.parametrize("content", [b"garbage", b"PK\x05\x06" + b"\x00" * 18])
+def test_corrupt_model_file_is_an_argparse_error(tmp_path: Path, content: bytes, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(content)
+    with pytest.raises(SystemExit) as exc:
+        main(["evaluate", str(bad), "--env", TOY, "--n-episodes", "1"])
+    assert exc.value.code == 2
+    assert "bad.zip" in capsys.readouterr().err
