@@ -292,3 +292,31 @@ def test_coords_memo_is_keyed_by_exact_bits() -> None:
     assert local_coordinates(memo, lanes[1], position) == lanes[1].local_coordinates(position) != first
     ints = np.array([3, 4])  # other dtypes are never memoised
     assert local_coordinates(memo, lanes[1], ints) == lanes[1].local_coordinates(ints)
+
+
+def test_neighbour_tables_match_stock_with_ties_and_moves() -> None:
+    from highway_env.vehicle.objects import Landmark, Obstacle
+
+    env = _stock_env("highway-fast-v0", {"vehicles_count": 25})
+    env.reset(seed=0)
+    road = env.road
+    accelerate_road(road)
+    rng = np.random.default_rng(0)
+    vehicles = road.vehicles
+    vehicles[3].position = vehicles[4].position.copy()  # exact ties: same s on the same lane
+    vehicles[5].position = vehicles[4].position.copy()
+    road.objects.append(Obstacle(road, vehicles[6].position + np.array([8.0, 0.0])))
+    road.objects.append(Landmark(road, vehicles[7].position + np.array([5.0, 0.0])))
+    for step in range(60):
+        for v in vehicles:
+            for lane_index in (None, v.lane_index, road.network.get_closest_lane_index(v.position + np.array([0.0, 4.0]))):
+                expected = Road.neighbour_vehicles(road, v, lane_index)
+                got = road.neighbour_vehicles(v, lane_index)
+                assert got[0] is expected[0] and got[1] is expected[1], (step, lane_index)
+        if step % 3 == 0:  # move vehicles in place (as Vehicle.step does): the tables must follow
+            for v in vehicles[::2]:
+                v.position += rng.normal(0, 4, 2)
+        if step == 30:
+            road.vehicles.pop(2)  # membership changes
+        if step == 40:
+            vehicles[1].position = vehicles[0].position.copy()  # new array object, tie

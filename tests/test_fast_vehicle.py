@@ -167,3 +167,37 @@ def test_road_swaps_spawned_vehicles_only_when_asked() -> None:
     road.vehicles.append(w)
     road.act()
     assert is_fast_vehicle(w)
+
+
+def _dense_highway_rollout(fast: bool, steps: int, seed: int):
+    """Dense 4-lane highway, random (lane-changing) joint actions: many neighbour queries and MOBIL lane changes."""
+    config = {"fast_sim": fast, "lanes_count": 4, "vehicles_count": 30, "vehicles_density": 2.0, "duration": 200.0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make("TrustComm/Highway-v0", config=config)
+    rng = np.random.default_rng(seed)
+    sc = env.unwrapped.scenario
+    obs, info = env.reset(seed=seed)
+    trace, lane_changes = [(_bits(obs), _env_state(env))], 0
+    lanes = {id(v): v.lane_index for v in sc.road.vehicles}
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(rng.integers(7, size=env.unwrapped.n_agents))
+        trace.append((_bits(obs), _bits(reward), terminated, truncated, _bits(info), _env_state(env)))
+        for v in sc.road.vehicles:
+            lane_changes += int(id(v) in lanes and lanes[id(v)][2] != v.lane_index[2])
+        lanes = {id(v): v.lane_index for v in sc.road.vehicles}
+        if terminated or truncated:
+            obs, info = env.reset(seed=seed + 1)
+            trace.append((_bits(obs), _env_state(env)))
+            lanes = {id(v): v.lane_index for v in sc.road.vehicles}
+    env.close()
+    return trace, lane_changes
+
+
+def test_dense_highway_with_lane_changes_is_bit_identical() -> None:
+    stock, lane_changes = _dense_highway_rollout(fast=False, steps=80, seed=3)
+    fast, _ = _dense_highway_rollout(fast=True, steps=80, seed=3)
+    assert len(fast) == len(stock)
+    for k, (a, b) in enumerate(zip(stock, fast, strict=True)):
+        assert a == b, f"first difference at trace entry {k}"
+    assert lane_changes >= 20, lane_changes  # the MOBIL / target-lane neighbour paths were exercised

@@ -23,7 +23,14 @@ import numpy as np
 from highway_env import utils
 from highway_env.road.lane import AbstractLane, CircularLane, SineLane, StraightLane
 
-__all__ = ["MAX_ENTRIES", "coords_memo", "distance_with_heading", "has_stock_distance", "local_coordinates"]
+__all__ = [
+    "MAX_ENTRIES",
+    "coords_memo",
+    "distance_with_heading",
+    "has_stock_distance",
+    "is_pure_lane",
+    "local_coordinates",
+]
 
 MAX_ENTRIES: int = 50_000
 """A memo is emptied when it reaches this size (only matters when nothing steps the road)."""
@@ -52,6 +59,11 @@ def local_coordinates(memo: dict, lane: Any, position: Any) -> Any:
             hit = memo[key] = lane.local_coordinates(position)
         return hit
     return lane.local_coordinates(position)
+
+
+def is_pure_lane(lane: Any) -> bool:
+    """Whether ``lane`` is of an exact stock class whose ``local_coordinates`` / ``on_lane`` are pure."""
+    return type(lane) in _PURE
 
 
 def has_stock_distance(lane: AbstractLane) -> bool:

@@ -31,7 +31,13 @@ from highway_env.road.road import LaneIndex, Road, RoadNetwork
 from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 from highway_env.vehicle.objects import Landmark, RoadObject
 
-from sb3_trustcomm.envs.fast_coords import coords_memo, distance_with_heading, has_stock_distance, local_coordinates
+from sb3_trustcomm.envs.fast_coords import (
+    coords_memo,
+    distance_with_heading,
+    has_stock_distance,
+    is_pure_lane,
+    local_coordinates,
+)
 
 __all__ = [
     "BOUND_TOLERANCE",
@@ -49,6 +55,8 @@ BOUND_TOLERANCE: float = 1e-7
 that the exact stock computation would have kept."""
 
 _TWO_PI = 2.0 * math.pi
+_F64 = np.dtype(np.float64)
+_SHAPE2 = (2,)
 _HALF_PI = 0.5 * math.pi
 _MAX_CELLS = 200_000  # bound on the per-geometry cell cache (highway lanes are 10 km long)
 
@@ -347,11 +355,54 @@ class FastRoadMixin:
             if j > i:
                 vehicles[i].handle_collisions(everything[j], dt)
 
+    def _tc_lane_tables(self) -> tuple[list[Any], dict[AbstractLane, list[tuple[Any, Any]]] | None]:
+        """``(vehicles + objects, per-lane on-lane tables)``; the tables are reused while the road state is unchanged.
+
+        A table only depends on which objects the road holds (identity, order, class: the ``Landmark`` test) and on their
+        position values, so the snapshot stores exactly that -- ids (the snapshot keeps the objects alive, so an id
+        cannot be reused), classes and the position bits of float64 2-vectors -- and is rebuilt whenever any of it
+        differs (in practice once per simulation frame). None (no tables) for positions of any other kind.
+        """
+        everything = self.vehicles + self.objects
+        bits = []
+        for v in everything:
+            p = v.position
+            if type(p) is not np.ndarray or p.dtype is not _F64 or p.shape != _SHAPE2:
+                return everything, None
+            bits.append(p.tobytes())
+        ids = list(map(id, everything))
+        types = list(map(type, everything))
+        snapshot = self.__dict__.get("_tc_tables")
+        if snapshot is not None and snapshot[0] == bits and snapshot[1] == ids and snapshot[2] == types:
+            return everything, snapshot[4]
+        tables: dict[AbstractLane, list[tuple[Any, Any]]] = {}
+        self.__dict__["_tc_tables"] = (bits, ids, types, everything, tables)
+        return everything, tables
+
+    def _tc_lane_table(self, lane: AbstractLane, everything: list[Any], memo: dict) -> list[tuple[Any, Any]]:
+        """``(object, s)`` for each non-``Landmark`` object ``on_lane(margin=1)`` of ``lane``, in the stock scan order,
+        with ``s`` its stock longitudinal coordinate (the same pure calls as the stock loop, made once)."""
+        box = self._tc_lane_box(lane)
+        table = []
+        for v in everything:
+            if isinstance(v, Landmark):
+                continue
+            if box is not None and not _in_any_box(v.position.tolist(), [box]):
+                continue
+            s_v, lat_v = local_coordinates(memo, lane, v.position)
+            if lane.on_lane(v.position, s_v, lat_v, margin=1):
+                table.append((v, s_v))
+        return table
+
     def neighbour_vehicles(self, vehicle: Any, lane_index: LaneIndex = None) -> tuple[Any, Any]:
         """Stock ``Road.neighbour_vehicles``, skipping objects that cannot be ``on_lane(margin=1)`` of a searched lane.
 
         The stock loop ignores any object that is not on one of the searched lanes, so dropping objects outside every
         searched lane's :func:`_lane_on_lane_box` beforehand leaves the result (including tie order) unchanged.
+
+        Single-lane search (no ``neighbour_vehicles_connected_lanes``) on a stock lane class: the objects on the lane and
+        their coordinates come from a table built once per road state (:meth:`_tc_lane_tables`); the query then runs
+        the stock front/rear comparisons over that table, in the stock order, skipping ``vehicle`` itself.
         """
         lane_index = lane_index or vehicle.lane_index
         if not lane_index:
@@ -359,6 +410,13 @@ class FastRoadMixin:
         lane = self.network.get_lane(lane_index)
         memo = coords_memo(self.network)
         s = local_coordinates(memo, lane, vehicle.position)[0]
+        if not self.neighbour_vehicles_connected_lanes and is_pure_lane(lane):
+            everything, tables = self._tc_lane_tables()
+            if tables is not None:
+                table = tables.get(lane)
+                if table is None:
+                    table = tables[lane] = self._tc_lane_table(lane, everything, memo)
+                return _front_rear(table, vehicle, s)
         s_front = s_rear = None
         v_front = v_rear = None
         lanes_offsets: list[tuple[AbstractLane, float]] = [(lane, 0)]
@@ -384,6 +442,23 @@ class FastRoadMixin:
                     v_rear = v
                 break
         return v_front, v_rear
+
+
+def _front_rear(table: list[tuple[Any, Any]], vehicle: Any, s: Any) -> tuple[Any, Any]:
+    """The stock front / rear selection of ``neighbour_vehicles`` over an on-lane table (offset 0: adding it only
+    turns a -0.0 into 0.0, which no comparison distinguishes)."""
+    s_front = s_rear = None
+    v_front = v_rear = None
+    for v, s_v in table:
+        if v is vehicle:
+            continue
+        if s <= s_v and (s_front is None or s_v <= s_front):
+            s_front = s_v
+            v_front = v
+        if s_v < s and (s_rear is None or s_v > s_rear):
+            s_rear = s_v
+            v_rear = v
+    return v_front, v_rear
 
 
 def _in_any_box(xy: list[float], boxes: list[tuple[float, float, float, float]]) -> bool:
