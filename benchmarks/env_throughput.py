@@ -92,7 +92,8 @@ SCENARIOS: dict[str, Scenario] = {
         "merge-v0",
         {"observation": {"type": "LidarObservation", "cells": 16, "maximum_range": 80}},
         "TrustComm/LaneMerge-v0",
-        "stock merge has 1 ego only",
+        "stock merge-v0 has ONE ego (single-agent obs/action): x stock / x stock@ours compare different setups; "
+        "x ours-stock (same multi-agent setup, bit-identical episodes) is the like-for-like code speed-up",
     ),
 }
 
@@ -228,6 +229,7 @@ def print_table(results: list[tuple[Scenario, dict[str, Runner], dict[str, str]]
                 )
             elif variant in missing:
                 print(f"{scenario.name:<14} {variant:<11} unavailable ({missing[variant][:80]})")
+        print(f"{'':<14} note: {scenario.notes}")
         print()
     print("x stock = steps/s / stock highway-env at its default frequencies; x stock@ours = same env at our frequencies.")
     print("stock+fast has trajectories identical to stock@ours (tests/test_fast_road.py), ours identical to ours-stock")
