@@ -402,7 +402,8 @@ class FastRoadMixin:
 
         Single-lane search (no ``neighbour_vehicles_connected_lanes``) on a stock lane class: the objects on the lane and
         their coordinates come from a table built once per road state (:meth:`_tc_lane_tables`); the query then runs
-        the stock front/rear comparisons over that table, in the stock order, skipping ``vehicle`` itself.
+        the stock front/rear comparisons over that table, in the stock order, skipping ``vehicle`` itself. Used when the
+        network has no more lanes than the road has objects (otherwise most tables would serve a single query).
         """
         lane_index = lane_index or vehicle.lane_index
         if not lane_index:
@@ -410,7 +411,11 @@ class FastRoadMixin:
         lane = self.network.get_lane(lane_index)
         memo = coords_memo(self.network)
         s = local_coordinates(memo, lane, vehicle.position)[0]
-        if not self.neighbour_vehicles_connected_lanes and is_pure_lane(lane):
+        if (
+            not self.neighbour_vehicles_connected_lanes
+            and is_pure_lane(lane)
+            and len(getattr(self.network, "_tc_lanes", ())) <= len(self.vehicles) + len(self.objects)
+        ):  # both paths are exact; tables only pay off with several queries per lane (highway, merge; not intersection)
             everything, tables = self._tc_lane_tables()
             if tables is not None:
                 table = tables.get(lane)
