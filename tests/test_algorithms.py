@@ -127,9 +127,7 @@ def test_policies_by_name(algo, name):
 
 
 def test_plain_sb3_with_our_policy():
-    """Plain PPO does not know our names (SB3's own error); given the class it runs as the no-aux ablation."""
-    with pytest.raises(ValueError, match="TrustCommPolicy unknown"):
-        PPO("TrustCommPolicy", make_env())
+    """Given the class, plain PPO runs our policy as the no-aux ablation (names: see the test below)."""
     PPO(TrustCommPolicy, make_env(), **PPO_KW).learn(32)
 
 
@@ -190,3 +188,16 @@ def test_copied_train_matches_installed_sb3():
     import stable_baselines3
 
     assert stable_baselines3.__version__.startswith("2.9."), stable_baselines3.__version__
+
+
+def test_plain_sb3_algorithms_accept_our_policy_names():
+    """import sb3_trustcomm registers the names with plain PPO/A2C (no aux losses there: the ablation)."""
+    from stable_baselines3 import A2C
+
+    import sb3_trustcomm  # noqa: F401
+    from sb3_trustcomm.policies import MagicPolicy
+
+    model = PPO("TrustCommPolicy", make_env(), **PPO_KW)
+    assert isinstance(model.policy, TrustCommPolicy)
+    assert "MlpPolicy" in PPO.policy_aliases  # SB3's own names are untouched
+    assert isinstance(A2C("MagicPolicy", make_env(), n_steps=8, seed=0, device="cpu").policy, MagicPolicy)

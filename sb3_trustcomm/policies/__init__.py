@@ -10,20 +10,14 @@ from sb3_trustcomm.policies.networks import (
     TrustCommNetwork,
 )
 from sb3_trustcomm.policies.policies import (
+    POLICY_ALIASES,
     CommActorCriticPolicy,
     IC3NetPolicy,
     MagicPolicy,
     NoCommPolicy,
     TrustCommPolicy,
+    register_policy_names,
 )
-
-POLICY_ALIASES = {
-    "TrustCommPolicy": TrustCommPolicy,
-    "MagicPolicy": MagicPolicy,
-    "IC3NetPolicy": IC3NetPolicy,
-    "NoCommPolicy": NoCommPolicy,
-}
-"""Policy names usable as strings by the algorithms (``TrustCommPPO("TrustCommPolicy", env)``)."""
 
 __all__ = [
     "POLICY_ALIASES",
@@ -39,4 +33,5 @@ __all__ = [
     "NoCommPolicy",
     "TrustCommNetwork",
     "TrustCommPolicy",
+    "register_policy_names",
 ]
