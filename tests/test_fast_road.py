@@ -211,7 +211,7 @@ def test_idempotent_and_keeps_subclass_overrides() -> None:
 
 def test_batched_prediction_is_bit_identical() -> None:
     """The once-per-call trajectory prediction equals ``predict_trajectory_constant_speed`` float for float."""
-    from sb3_trustcomm.envs.fast_road import _predict_constant_speed
+    from sb3_trustcomm.envs.fast_rules import _predict_constant_speed
 
     env = _stock_env("intersection-multi-agent-v0", MULTI_AGENT_CONFIG)
     times = np.arange(0.25, 3, 0.25)
@@ -235,7 +235,7 @@ def test_batched_prediction_is_bit_identical() -> None:
 
 def test_motion_bound_contains_stock_predictions_and_prunes() -> None:
     """Every stock predicted point lies in the pruning disc; far pairs are pruned, conflicts are kept (stock test)."""
-    from sb3_trustcomm.envs.fast_road import _motion_bound, _prune_far_pairs, _yieldable_pairs
+    from sb3_trustcomm.envs.fast_rules import _motion_bound, _prune_far_pairs, _yieldable_pairs
 
     env = _stock_env("intersection-multi-agent-v0", MULTI_AGENT_CONFIG)
     times = np.arange(0.25, 3, 0.25)
@@ -320,3 +320,121 @@ def test_neighbour_tables_match_stock_with_ties_and_moves() -> None:
             road.vehicles.pop(2)  # membership changes
         if step == 40:
             vehicles[1].position = vehicles[0].position.copy()  # new array object, tie
+
+
+def _rectangle_cases(rng: np.random.Generator, n_random: int) -> list[tuple]:
+    """Random close rectangle pairs plus adversarial ones: touching corners / edges / midpoints, axis-aligned and
+    multiple-of-pi/2 headings (where sin / cos round to ~1e-16), nudged by a few ulps and by ~1e-12 .. 1e-6 m."""
+    cases = []
+    for _ in range(n_random):
+        c1 = rng.uniform(-300, 300, 2)
+        c2 = c1 + rng.uniform(-9, 9, 2)
+        big = rng.random() < 0.1
+        h1, h2 = (rng.uniform(-1e3, 1e3, 2) if big else rng.uniform(-4, 4, 2)).tolist()
+        cases.append(((c1, 7.5, 1.8, h1), (c2, 7.5, 1.8, h2)))
+    half_pis = [k * np.pi / 2 for k in range(-4, 5)]
+    for _ in range(n_random):
+        c1 = np.round(rng.uniform(-200, 200, 2), int(rng.integers(0, 3)))
+        h1 = float(rng.choice(half_pis)) if rng.random() < 0.7 else float(rng.uniform(-4, 4))
+        h2 = h1 + float(rng.choice(half_pis)) if rng.random() < 0.8 else float(rng.uniform(-4, 4))
+        l1, w1, l2, w2 = (float(x) for x in rng.choice([7.5, 1.8, 3.0, 6.75], 4))
+        # put one of rect1's stock points on one of rect2's boundary lines (in rect2's stock frame)
+        a, b = ((-1, -1), (-1, 1), (1, 1), (1, -1), (0, 0), (-1, 0), (1, 0), (0, -1), (0, 1))[int(rng.integers(9))]
+        p = c1 + np.array([[np.cos(h1), -np.sin(h1)], [np.sin(h1), np.cos(h1)]]) @ np.array([a * l1 / 2, b * w1 / 2])
+        u = float(rng.choice([-1, 1])) * l2 / 2 if rng.random() < 0.5 else float(rng.uniform(-l2 / 2, l2 / 2))
+        v = float(rng.choice([-1, 1])) * w2 / 2 if rng.random() < 0.5 else float(rng.uniform(-w2 / 2, w2 / 2))
+        rot = np.array([[np.cos(h2), -np.sin(h2)], [np.sin(h2), np.cos(h2)]])
+        c2 = p - np.linalg.solve(rot, np.array([u, v]))  # stock: ru = rot @ (p - c2)
+        kind = int(rng.integers(4))
+        if kind == 1:
+            c2 = c2 + rng.choice([-1.0, 1.0], 2) * float(rng.choice([1e-12, 1e-10, 1e-8, 1e-6]))
+        elif kind == 2:
+            steps = rng.integers(-3, 4, 2)
+            c2 = np.array([x if k == 0 else np.nextafter(x, np.inf * k) for x, k in zip(c2.tolist(), steps.tolist())])
+        elif kind == 3:
+            c2 = np.round(c2, int(rng.integers(6, 12)))
+        cases.append(((c1, l1, w1, h1), (c2, l2, w2, h2)))
+    return cases
+
+
+def test_rectangles_intersect_matches_stock_on_random_and_boundary_cases(monkeypatch) -> None:
+    from highway_env import utils
+
+    from sb3_trustcomm.envs import fast_rules
+
+    stock = utils.rotated_rectangles_intersect
+    fallbacks = []
+
+    def counting(r1, r2):
+        fallbacks.append(1)
+        return stock(r1, r2)
+
+    monkeypatch.setattr(fast_rules.utils, "rotated_rectangles_intersect", counting)
+    rng = np.random.default_rng(7)
+    cases = _rectangle_cases(rng, 4000)
+    n_true = 0
+    for rect1, rect2 in cases:
+        expected = bool(stock(rect1, rect2))
+        assert fast_rules.rectangles_intersect(rect1, rect2) is expected, (rect1, rect2)
+        n_true += expected
+    assert 0.1 * len(cases) < n_true < 0.9 * len(cases)
+    assert 0 < len(fallbacks) < 0.5 * len(cases)  # boundary cases are referred to stock, the rest is not
+    # non-finite inputs go to the stock function
+    for bad in (np.nan, np.inf):
+        r1, r2 = (np.array([0.0, 0.0]), 7.5, 1.8, bad), (np.array([1.0, 0.0]), 7.5, 1.8, 0.0)
+        assert fast_rules.rectangles_intersect(r1, r2) is bool(stock(r1, r2))
+
+
+def test_surely_apart_only_skips_stock_no_ops() -> None:
+    """``surely_apart`` may only say True where stock ``_is_colliding`` finds neither an intersection nor a future one;
+    random pairs plus touching / nearly touching boxes (aligned and at multiples of pi/2, nudged by ulps to 1e-6 m)."""
+    from highway_env.vehicle.kinematics import Vehicle
+    from highway_env.vehicle.objects import Obstacle
+
+    from sb3_trustcomm.envs.fast_road import surely_apart
+
+    road = Road(network=RoadNetwork.straight_road_network(2), np_random=np.random.RandomState(0))
+    rng = np.random.default_rng(3)
+    decided = undecided = 0
+    half_pis = [k * np.pi / 2 for k in range(-4, 5)]
+    for n in range(6000):
+        pa = rng.uniform(-500, 500, 2)
+        if n % 2 == 0:  # random neighbours
+            pb = pa + rng.uniform(-8, 8, 2)
+            ha, hb = rng.uniform(-4, 4, 2).tolist()
+        else:  # aligned boxes, touching along x or y, nudged
+            ha = float(rng.choice(half_pis))
+            hb = ha + float(rng.choice(half_pis)) if rng.random() < 0.8 else ha + float(rng.uniform(-1e-6, 1e-6))
+            along = rng.random() < 0.5
+            a_ext = 2.5 if along else 1.0  # half length / half width of a along the touching direction
+            b_ext = (2.5 if along else 1.0) if abs(np.cos(hb - ha)) > 0.5 else (1.0 if along else 2.5)
+            d = np.array([np.cos(ha), np.sin(ha)]) if along else np.array([-np.sin(ha), np.cos(ha)])
+            pb = pa + d * (a_ext + b_ext) * float(rng.choice([1, -1]))
+            kind = int(rng.integers(3))
+            if kind == 1:
+                pb = pb + rng.choice([-1.0, 1.0], 2) * float(rng.choice([1e-12, 1e-9, 1e-6]))
+            elif kind == 2:
+                pb = np.array([np.nextafter(x, np.inf * k) if k else x for x, k in zip(pb.tolist(), rng.integers(-2, 3, 2))])
+        a = Vehicle(road, pa, heading=ha, speed=float(rng.choice([0.0, rng.uniform(-5, 20)])))
+        b = (
+            Obstacle(road, pb, heading=hb)
+            if rng.random() < 0.2
+            else Vehicle(road, pb, heading=hb, speed=float(rng.uniform(-5, 20)))
+        )
+        dt = float(rng.choice([0.2, 1 / 15, 0.0]))
+        intersecting, will_intersect, _ = a._is_colliding(b, dt)
+        if surely_apart(a, b, dt):
+            assert not intersecting and not will_intersect, (pa, pb, ha, hb, dt)
+            decided += 1
+        else:
+            undecided += 1
+    assert decided > 1000 and undecided > 1000
+    # NaN positions and non-stock classes are never decided here
+    a = Vehicle(road, np.array([np.nan, 0.0]))
+    assert not surely_apart(a, Vehicle(road, np.array([50.0, 0.0])), 0.1)
+
+    class Custom(Vehicle):
+        def polygon(self):
+            return super().polygon()
+
+    assert not surely_apart(Custom(road, np.array([0.0, 0.0])), Vehicle(road, np.array([50.0, 0.0])), 0.1)

@@ -24,6 +24,7 @@ from highway_env import utils
 from highway_env.road.lane import AbstractLane, CircularLane, SineLane, StraightLane
 
 __all__ = [
+    "BOUND_TOLERANCE",
     "MAX_ENTRIES",
     "coords_memo",
     "distance_with_heading",
@@ -31,6 +32,10 @@ __all__ = [
     "is_pure_lane",
     "local_coordinates",
 ]
+
+BOUND_TOLERANCE: float = 1e-7
+"""Every lower bound is lowered by this much [m or rad]: float rounding (~1e-12 here) can then never prune a lane/pair
+that the exact stock computation would have kept."""
 
 MAX_ENTRIES: int = 50_000
 """A memo is emptied when it reaches this size (only matters when nothing steps the road)."""

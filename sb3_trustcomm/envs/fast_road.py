@@ -28,31 +28,32 @@ import numpy as np
 from highway_env.road.lane import AbstractLane, CircularLane, SineLane, StraightLane
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import LaneIndex, Road, RoadNetwork
-from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
+from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Landmark, RoadObject
 
 from sb3_trustcomm.envs.fast_coords import (
+    BOUND_TOLERANCE,
     coords_memo,
     distance_with_heading,
     has_stock_distance,
     is_pure_lane,
     local_coordinates,
 )
+from sb3_trustcomm.envs.fast_rules import FastRegulatedRoadMixin
 
 __all__ = [
     "BOUND_TOLERANCE",
     "CELL_SIZE",
+    "COLLISION_MARGIN",
     "LaneGrid",
     "accelerate_road",
     "is_accelerated",
+    "surely_apart",
 ]
 
 CELL_SIZE: float = 2.0
 """Side [m] of the square grid cells over which lane lower bounds are precomputed."""
 
-BOUND_TOLERANCE: float = 1e-7
-"""Every lower bound is lowered by this much [m or rad]: float rounding (~1e-12 here) can then never prune a lane/pair
-that the exact stock computation would have kept."""
 
 _TWO_PI = 2.0 * math.pi
 _F64 = np.dtype(np.float64)
@@ -262,7 +263,7 @@ class FastRoadNetworkMixin:
 
 
 # --------------------------------------------------------------------------------------------------------------------
-# Road: collisions, neighbours, regulation
+# Road: collisions, neighbours (regulation: sb3_trustcomm.envs.fast_rules)
 # --------------------------------------------------------------------------------------------------------------------
 
 
@@ -326,7 +327,9 @@ class FastRoadMixin:
 
         ``RoadObject._is_colliding`` returns "no collision" without side effects when
         ``|p_o - p_s| > (diag_s + diag_o) / 2 + speed_s * dt``; ``handle_collisions`` then changes nothing. Pairs failing
-        that test (vectorised, with a tolerance) are skipped; the others get the stock call, in the stock order.
+        that test (vectorised, with a tolerance) are skipped; the others get the stock call, in the stock order, unless
+        :func:`surely_apart` proves that the stock separating-axis test finds neither an intersection nor a future one
+        (then too ``handle_collisions`` changes nothing).
         """
         vehicles = self.vehicles
         coords_memo(self.network).clear()  # memory only: memo keys hold the exact position bits (fast_coords)
@@ -353,7 +356,9 @@ class FastRoadMixin:
         # and objects come after vehicles in `everything`, so filtering j > i keeps exactly the stock order.
         for i, j in zip(rows.tolist(), cols.tolist(), strict=False):
             if j > i:
-                vehicles[i].handle_collisions(everything[j], dt)
+                vehicle, other = vehicles[i], everything[j]
+                if not surely_apart(vehicle, other, dt):
+                    vehicle.handle_collisions(other, dt)
 
     def _tc_lane_tables(self) -> tuple[list[Any], dict[AbstractLane, list[tuple[Any, Any]]] | None]:
         """``(vehicles + objects, per-lane on-lane tables)``; the tables are reused while the road state is unchanged.
@@ -449,6 +454,77 @@ class FastRoadMixin:
         return v_front, v_rear
 
 
+COLLISION_MARGIN: float = 1e-9
+"""Relative margin of :func:`surely_apart` (see there); float rounding differences are ~1e-15 relative."""
+
+_STOCK_VELOCITY = (Vehicle.velocity, RoadObject.velocity)
+_STOCK_GEOMETRY: dict[type, bool] = {}
+
+
+def _stock_geometry(cls: type) -> bool:
+    """Whether ``cls`` uses the stock collision code and geometry that :func:`surely_apart` recomputes."""
+    ok = _STOCK_GEOMETRY.get(cls)
+    if ok is None:
+        ok = _STOCK_GEOMETRY[cls] = (
+            cls.handle_collisions is RoadObject.handle_collisions
+            and cls._is_colliding is RoadObject._is_colliding
+            and cls.polygon is RoadObject.polygon
+            and cls.direction is RoadObject.direction
+            and cls.velocity in _STOCK_VELOCITY
+        )
+    return ok
+
+
+def surely_apart(a: Any, b: Any, dt: float) -> bool:
+    """True only if stock ``a.handle_collisions(b, dt)`` has no effect because its separating-axis test
+    (``utils.are_polygons_intersecting(a.polygon(), b.polygon(), a.velocity * dt, b.velocity * dt)``) returns
+    "not intersecting" and "will not intersect". False means "don't know": the caller runs the stock call.
+
+    The stock test projects both polygons (and ``a``'s displacement relative to ``b``) on the unit normals of their
+    edges, i.e. on ``±(cos h, sin h)`` and ``±(-sin h, cos h)`` of either heading. A positive interval gap on one axis
+    sets ``intersecting = False`` (static polygons) and ``will_intersect = False`` (a's interval swept by the relative
+    displacement, which contains the static one), and then ``handle_collisions`` does nothing. We recompute those gaps in
+    Python floats from the same positions, headings, sizes and speeds; they differ from the stock numpy ones by
+    rounding only: a few ulps of the coordinates (``scale``) plus the stock normal's direction error (a few ulps of
+    ``scale`` over the shortest edge) times the pair's extent (``local``). A gap above
+    ``COLLISION_MARGIN * scale * (1 + local / shortest edge)`` -- many orders of magnitude above that -- is therefore
+    positive for stock too. Non-stock classes, non-finite values and edges shorter than 1 cm are never decided here.
+    """
+    if not (_stock_geometry(type(a)) and _stock_geometry(type(b))):
+        return False
+    try:
+        ax, ay = float(a.position[0]), float(a.position[1])
+        bx, by = float(b.position[0]), float(b.position[1])
+        ha, hb = float(a.heading), float(b.heading)
+        la, wa, lb, wb = float(a.LENGTH) / 2, float(a.WIDTH) / 2, float(b.LENGTH) / 2, float(b.WIDTH) / 2
+        da, db = float(a.speed) * float(dt), float(b.speed) * float(dt)
+    except (TypeError, ValueError, IndexError):
+        return False
+    shortest = min(la, wa, lb, wb)
+    local = abs(ax - bx) + abs(ay - by) + la + wa + lb + wb + abs(da) + abs(db)
+    scale = 1.0 + abs(ax) + abs(ay) + abs(bx) + abs(by) + local + abs(ha) + abs(hb)
+    if not (math.isfinite(scale) and shortest >= 0.005):
+        return False
+    eps = COLLISION_MARGIN * scale * (1.0 + local / shortest)
+    ca, sa, cb, sb = math.cos(ha), math.sin(ha), math.cos(hb), math.sin(hb)
+    rx, ry = da * ca - db * cb, da * sa - db * sb  # a's displacement relative to b
+    for nx, ny in ((ca, sa), (-sa, ca), (cb, sb), (-sb, cb)):
+        ra = la * abs(ca * nx + sa * ny) + wa * abs(-sa * nx + ca * ny)  # half extent of a on the axis
+        rb = lb * abs(cb * nx + sb * ny) + wb * abs(-sb * nx + cb * ny)
+        pa, pb = ax * nx + ay * ny, bx * nx + by * ny
+        min_a, max_a, min_b, max_b = pa - ra, pa + ra, pb - rb, pb + rb
+        if max(min_b - max_a, min_a - max_b) <= eps:
+            continue
+        vp = rx * nx + ry * ny
+        if vp < 0:
+            min_a += vp
+        else:
+            max_a += vp
+        if max(min_b - max_a, min_a - max_b) > eps:
+            return True
+    return False
+
+
 def _front_rear(table: list[tuple[Any, Any]], vehicle: Any, s: Any) -> tuple[Any, Any]:
     """The stock front / rear selection of ``neighbour_vehicles`` over an on-lane table (offset 0: adding it only
     turns a -0.0 into 0.0, which no comparison distinguishes)."""
@@ -495,277 +571,6 @@ def _connected_lane_offsets(
             else:
                 continue
             out.append((prev_lane, -prev_lane.length))
-    return out
-
-
-def _can_yield(vehicle: Any) -> bool:
-    """Stock ``enforce_road_rules`` only ever acts on a yielding vehicle that is a non-MDP ``ControlledVehicle``."""
-    return isinstance(vehicle, ControlledVehicle) and not isinstance(vehicle, MDPVehicle)
-
-
-_Prediction = tuple[list[np.ndarray], list[float], np.ndarray]
-
-
-def _route_heads(vehicle: Any, network: RoadNetwork) -> list[AbstractLane]:
-    """The lanes ``position_heading_along_route`` walks for this vehicle (same resolution of ``None`` lane ids)."""
-    current = vehicle.lane_index
-    route = vehicle.route or [current]
-    heads = []  # _get_route_head_with_id(route[k:]) only depends on route[k] and the current lane index
-    for lane_index in route:
-        if lane_index[2] is None:
-            id_ = current[2] if current[2] < len(network.graph[current[0]][current[1]]) else 0
-            lane_index = (lane_index[0], lane_index[1], id_)
-        heads.append(network.get_lane(lane_index))
-    return heads
-
-
-def _lipschitz(lane: AbstractLane) -> float:
-    """Bound of ``|d lane.position(s, 0) / ds|`` (inf for lane classes we cannot bound)."""
-    cls = type(lane)
-    if cls is StraightLane or cls is CircularLane:
-        return 1.0  # unit direction / arc-length parametrisation
-    if cls is SineLane:
-        return math.hypot(1.0, float(lane.amplitude) * float(lane.pulsation))
-    return math.inf
-
-
-def _motion_bound(vehicle: Any, horizon: float) -> tuple[float, float, float]:
-    """``(x, y, radius)``: every position of the stock ``predict_trajectory_constant_speed`` up to ``horizon`` [s] is
-    within ``radius`` of ``(x, y)`` (radius inf when this cannot be bounded).
-
-    The stock prediction places the vehicle at route arc coordinate ``u = s0 + speed * t`` (lateral 0), walking to the
-    next route lane while ``u`` exceeds a lane length. As a function of ``u`` (over the whole real line: the first lane
-    extrapolates backwards, the last one forwards) the position moves at most ``lipschitz * |du|`` along one lane, and
-    each lane switch adds at most the gap between the end of a lane and the start of the next, so every predicted point
-    is within ``lipschitz * |speed| * horizon + sum(gaps)`` of the walk's point at ``u = s0`` (t = 0), the centre. A
-    relative tolerance covers float rounding.
-    """
-    network = vehicle.road.network if vehicle.road is not None else None
-    if (
-        type(vehicle).predict_trajectory_constant_speed is not ControlledVehicle.predict_trajectory_constant_speed
-        or network is None
-        or type(network).position_heading_along_route is not RoadNetwork.position_heading_along_route
-    ):
-        return 0.0, 0.0, math.inf
-    heads = _route_heads(vehicle, network)
-    cache = network.__dict__.setdefault("_tc_route_gaps", {})  # lanes live as long as their network
-    lip, gaps = 0.0, 0.0
-    for k, lane in enumerate(heads):
-        lip = max(lip, _lipschitz(lane))
-        if k + 1 < len(heads):
-            key = (id(lane), id(heads[k + 1]))
-            gap = cache.get(key)
-            if gap is None:
-                end = lane.position(lane.length, 0)
-                start = heads[k + 1].position(0, 0)
-                gap = cache[key] = float(math.hypot(float(start[0] - end[0]), float(start[1] - end[1])))
-            gaps += gap
-    if not math.isfinite(lip):
-        return 0.0, 0.0, math.inf
-    s0 = local_coordinates(coords_memo(network), vehicle.lane, vehicle.position)[0]
-    longitudinal, k, last = s0, 0, len(heads) - 1
-    while k < last and longitudinal > heads[k].length:  # the stock walk at u0 = s0 (t = 0)
-        longitudinal -= heads[k].length
-        k += 1
-    centre = heads[k].position(longitudinal, 0)
-    x, y = float(centre[0]), float(centre[1])
-    radius = lip * abs(float(vehicle.speed)) * horizon + gaps
-    scale = 1.0 + radius + abs(x) + abs(y) + abs(float(s0))
-    return x, y, radius + 1e-9 * scale + BOUND_TOLERANCE
-
-
-def _prune_far_pairs(vehicles: list[Any], pairs: list[tuple[int, int, Any]], horizon: float) -> list[tuple[int, int, Any]]:
-    """Drop the pairs whose predicted trajectories can never come within ``v1.LENGTH`` of each other.
-
-    Stock ``is_conflict_possible`` skips every time at which ``norm(p2 - p1) > v1.LENGTH``; with both trajectories inside
-    their :func:`_motion_bound` discs, ``norm(p2 - p1) >= |c2 - c1| - r1 - r2``, so a pair with
-    ``|c2 - c1| > r1 + r2 + v1.LENGTH`` has no candidate time and is not a conflict. The kept pairs keep their order.
-    """
-    bounds: dict[int, tuple[float, float, float]] = {}
-    kept = []
-    for pair in pairs:
-        i, j, _ = pair
-        for k in (i, j):
-            if k not in bounds:
-                bounds[k] = _motion_bound(vehicles[k], horizon)
-        xi, yi, ri = bounds[i]
-        xj, yj, rj = bounds[j]
-        if math.hypot(xj - xi, yj - yi) > ri + rj + float(vehicles[i].LENGTH) + BOUND_TOLERANCE:
-            continue
-        kept.append(pair)
-    return kept
-
-
-def _predict_constant_speed(vehicle: Any, times: np.ndarray) -> _Prediction:
-    """``vehicle.predict_trajectory_constant_speed(times)`` as (positions, headings, (T, 2) array), same floats as stock.
-
-    For a vehicle using the stock ``ControlledVehicle`` prediction on a stock network this replays
-    ``RoadNetwork.position_heading_along_route`` for all times at once: the route-walk (``longitudinal -= length`` while
-    beyond the lane end) is the same sequence of float operations per time, and on a ``StraightLane`` the position
-    ``start + longitudinal * direction + 0 * direction_lateral`` is evaluated with the same element-wise IEEE operations
-    in the same order, vectorised over time (no transcendental functions involved). Other lane classes get the stock
-    per-time ``position`` / ``heading_at`` calls. Any other vehicle class gets its own stock prediction.
-    """
-    network = vehicle.road.network if vehicle.road is not None else None
-    if (
-        type(vehicle).predict_trajectory_constant_speed is not ControlledVehicle.predict_trajectory_constant_speed
-        or network is None
-        or type(network).position_heading_along_route is not RoadNetwork.position_heading_along_route
-    ):
-        positions, headings = vehicle.predict_trajectory_constant_speed(times)
-        return list(positions), list(headings), np.asarray(positions, dtype=float).reshape(-1, 2)
-    heads = _route_heads(vehicle, network)
-    s0 = local_coordinates(coords_memo(network), vehicle.lane, vehicle.position)[0]
-    longitudinals = (s0 + vehicle.speed * times).tolist()
-    last = len(heads) - 1
-    lane_of_time = []
-    for t, longitudinal in enumerate(longitudinals):
-        k = 0
-        while k < last and longitudinal > heads[k].length:
-            longitudinal -= heads[k].length
-            k += 1
-        longitudinals[t] = longitudinal
-        lane_of_time.append(k)
-    array = np.empty((len(longitudinals), 2), dtype=float)
-    headings: list[float] = [0.0] * len(longitudinals)
-    for k in set(lane_of_time):
-        lane = heads[k]
-        rows = [t for t, kk in enumerate(lane_of_time) if kk == k]
-        if type(lane) is StraightLane:
-            long = np.array([longitudinals[t] for t in rows])
-            array[rows] = lane.start + long[:, None] * lane.direction + 0 * lane.direction_lateral
-            for t in rows:
-                headings[t] = lane.heading
-        else:
-            for t in rows:
-                array[t] = lane.position(longitudinals[t], 0)
-                headings[t] = lane.heading_at(longitudinals[t])
-    return list(array), headings, array
-
-
-class FastRegulatedRoadMixin:
-    """``RegulatedRoad.enforce_road_rules`` with the stock effects, minus the provably useless work.
-
-    * A pair's outcome only matters if ``respect_priorities`` picks a vehicle that can yield (:func:`_can_yield`).
-      ``respect_priorities`` is pure (lane priorities, positions, headings), so it is evaluated first and the expensive
-      conflict test is skipped for the other pairs (e.g. every MDPVehicle-MDPVehicle pair).
-    * ``is_conflict_possible`` re-predicts both trajectories for every pair. The predictions depend only on position,
-      speed, lane, route and steering, none of which the loop changes (it only sets ``target_speed``, ``color``,
-      ``is_yielding``, ``yield_timer``), so each trajectory is predicted once per call (:func:`_predict_constant_speed`).
-    * The stock per-time test is ``norm(p2 - p1) > v1.LENGTH -> continue``, else the rectangle test. All pairs' distances
-      are computed in one vectorised operation; times farther than ``v1.LENGTH`` (+ tolerance) are skipped, the others
-      get the stock scalar tests. Conflict results do not depend on the yielding assignments, so they are all computed
-      before the assignments, which then run in the stock pair order.
-    """
-
-    vehicles: list[Any]
-    YIELDING_COLOR: Any
-    YIELD_DURATION: float
-    REGULATION_FREQUENCY: int
-    steps: int
-
-    def enforce_road_rules(self) -> None:
-        """Find conflicts and resolve them by assigning yielding vehicles and stopping them (stock semantics)."""
-        vehicles = self.vehicles
-        for v in vehicles:  # unfreeze previous yielding vehicles (stock code)
-            if getattr(v, "is_yielding", False):
-                if v.yield_timer >= self.YIELD_DURATION * self.REGULATION_FREQUENCY:
-                    v.target_speed = v.lane.speed_limit
-                    delattr(v, "color")
-                    v.is_yielding = False
-                else:
-                    v.yield_timer += 1
-        pairs = _yieldable_pairs(vehicles)
-        if not pairs:
-            return
-        for _, _, yielding in _conflicting(vehicles, pairs):
-            yielding.color = self.YIELDING_COLOR
-            yielding.target_speed = 0
-            yielding.is_yielding = True
-            yielding.yield_timer = 0
-
-
-def _yieldable_pairs(vehicles: list[Any]) -> list[tuple[int, int, Any]]:
-    """Pairs (i < j, stock order) whose ``respect_priorities`` loser can yield, with that loser."""
-    can_yield = [_can_yield(v) for v in vehicles]
-    if not all(
-        type(v).front_distance_to is RoadObject.front_distance_to and type(v).direction is RoadObject.direction
-        for v in vehicles
-    ):  # custom geometry: use the stock function itself
-        respect = RegulatedRoad.respect_priorities
-    else:
-        respect = _respect_priorities_cached({})
-    pairs = []
-    for i in range(len(vehicles) - 1):
-        for j in range(i + 1, len(vehicles)):
-            if not (can_yield[i] or can_yield[j]):
-                continue
-            v1, v2 = vehicles[i], vehicles[j]
-            yielding = respect(v1, v2)
-            if (can_yield[i] and yielding is v1) or (can_yield[j] and yielding is v2):
-                pairs.append((i, j, yielding))
-    return pairs
-
-
-def _respect_priorities_cached(directions: dict[int, np.ndarray]) -> Any:
-    """``RegulatedRoad.respect_priorities`` with each vehicle's ``direction`` computed once (same numpy calls, same floats).
-
-    Stock: higher lane priority wins; on equal priority the vehicle behind yields, comparing
-    ``front_distance_to = direction.dot(other.position - position)`` both ways. Valid when ``direction`` and
-    ``front_distance_to`` are the stock ``RoadObject`` ones (checked by the caller).
-    """
-
-    def direction(v: Any) -> np.ndarray:
-        d = directions.get(id(v))
-        if d is None:
-            d = directions[id(v)] = v.direction
-        return d
-
-    def respect(v1: Any, v2: Any) -> Any:
-        if v1.lane.priority > v2.lane.priority:
-            return v2
-        if v1.lane.priority < v2.lane.priority:
-            return v1
-        return v1 if direction(v1).dot(v2.position - v1.position) > direction(v2).dot(v1.position - v2.position) else v2
-
-    return respect
-
-
-def _conflicting(vehicles: list[Any], pairs: list[tuple[int, int, Any]]) -> list[tuple[int, int, Any]]:
-    """The pairs for which stock ``RegulatedRoad.is_conflict_possible(vehicles[i], vehicles[j])`` is truthy."""
-    from highway_env import utils
-
-    times = np.arange(0.25, 3, 0.25)  # stock defaults of is_conflict_possible (horizon=3, step=0.25)
-    pairs = _prune_far_pairs(vehicles, pairs, float(times[-1]))
-    if not pairs:
-        return []
-    needed = sorted({k for i, j, _ in pairs for k in (i, j)})
-    predictions = {k: _predict_constant_speed(vehicles[k], times) for k in needed}
-    lengths = {len(predictions[k][2]) for k in needed}
-    if len(lengths) == 1 and lengths.pop() > 0:
-        row = {k: r for r, k in enumerate(needed)}
-        stacked = np.stack([predictions[k][2] for k in needed])
-        first = stacked[[row[i] for i, _, _ in pairs]]
-        second = stacked[[row[j] for _, j, _ in pairs]]
-        limit = np.array([vehicles[i].LENGTH for i, _, _ in pairs], dtype=float) + BOUND_TOLERANCE
-        close = np.sqrt(((second - first) ** 2).sum(-1)) <= limit[:, None]
-        close_times = [np.flatnonzero(c).tolist() if c.any() else [] for c in close]
-    else:  # ragged predictions (custom vehicle classes): stock zip(strict=False) length, no vectorised pre-filter
-        close_times = [list(range(min(len(predictions[i][2]), len(predictions[j][2])))) for i, j, _ in pairs]
-    out = []
-    for (i, j, yielding), candidate_times in zip(pairs, close_times, strict=True):
-        v1, v2 = vehicles[i], vehicles[j]
-        pos1, head1, _ = predictions[i]
-        pos2, head2, _ = predictions[j]
-        for t in candidate_times:
-            if np.linalg.norm(pos2[t] - pos1[t]) > v1.LENGTH:
-                continue
-            if utils.rotated_rectangles_intersect(
-                (pos1[t], 1.5 * v1.LENGTH, 0.9 * v1.WIDTH, head1[t]),
-                (pos2[t], 1.5 * v2.LENGTH, 0.9 * v2.WIDTH, head2[t]),
-            ):
-                out.append((i, j, yielding))
-                break
     return out
 
 
