@@ -350,7 +350,9 @@ def _rectangle_cases(rng: np.random.Generator, n_random: int) -> list[tuple]:
             c2 = c2 + rng.choice([-1.0, 1.0], 2) * float(rng.choice([1e-12, 1e-10, 1e-8, 1e-6]))
         elif kind == 2:
             steps = rng.integers(-3, 4, 2)
-            c2 = np.array([x if k == 0 else np.nextafter(x, np.inf * k) for x, k in zip(c2.tolist(), steps.tolist())])
+            c2 = np.array(
+                [x if k == 0 else np.nextafter(x, np.inf * k) for x, k in zip(c2.tolist(), steps.tolist(), strict=True)]
+            )
         elif kind == 3:
             c2 = np.round(c2, int(rng.integers(6, 12)))
         cases.append(((c1, l1, w1, h1), (c2, l2, w2, h2)))
@@ -414,7 +416,12 @@ def test_surely_apart_only_skips_stock_no_ops() -> None:
             if kind == 1:
                 pb = pb + rng.choice([-1.0, 1.0], 2) * float(rng.choice([1e-12, 1e-9, 1e-6]))
             elif kind == 2:
-                pb = np.array([np.nextafter(x, np.inf * k) if k else x for x, k in zip(pb.tolist(), rng.integers(-2, 3, 2))])
+                pb = np.array(
+                    [
+                        np.nextafter(x, np.inf * k) if k else x
+                        for x, k in zip(pb.tolist(), rng.integers(-2, 3, 2).tolist(), strict=True)
+                    ]
+                )
         a = Vehicle(road, pa, heading=ha, speed=float(rng.choice([0.0, rng.uniform(-5, 20)])))
         b = (
             Obstacle(road, pb, heading=hb)
