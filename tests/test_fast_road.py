@@ -223,9 +223,10 @@ def test_batched_prediction_is_bit_identical() -> None:
             for v in env.road.vehicles:
                 positions, headings = v.predict_trajectory_constant_speed(times)
                 got_positions, got_headings, array = _predict_constant_speed(v, times)
-                assert all(np.array_equal(a, b) for a, b in zip(positions, got_positions, strict=True))
-                assert np.array_equal(np.array(positions), array)
-                assert [float(h) for h in headings] == [float(h) for h in got_headings]
+                assert all(a.tobytes() == b.tobytes() for a, b in zip(positions, got_positions, strict=True))
+                assert np.array(positions, dtype=float).tobytes() == array.tobytes()  # bits: signed zeros too
+                assert [float(h).hex() for h in headings] == [float(h).hex() for h in got_headings]
+                assert all(type(a) is type(b) for a, b in zip(positions, got_positions, strict=True))
                 checked += 1
             _, _, terminated, truncated, _ = env.step(tuple(int(a) for a in rng.integers(3, size=4)))
             if terminated or truncated:

@@ -83,18 +83,22 @@ def _motion_bound(vehicle: Any, horizon: float, heads: list[AbstractLane] | None
         return 0.0, 0.0, math.inf
     if heads is None:
         heads = _route_heads(vehicle, network)
-    cache = network.__dict__.setdefault("_tc_route_gaps", {})  # lanes live as long as their network
-    lip, gaps = 0.0, 0.0
-    for k, lane in enumerate(heads):
-        lip = max(lip, _lipschitz(lane))
-        if k + 1 < len(heads):
-            key = (id(lane), id(heads[k + 1]))
-            gap = cache.get(key)
-            if gap is None:
+    # (lipschitz, gaps) per route; an entry holds its lanes, so their ids cannot be reused while it exists
+    cache = network.__dict__.setdefault("_tc_route_bounds", {})
+    route_key = tuple(map(id, heads))
+    lip_gaps = cache.get(route_key)
+    if lip_gaps is None:
+        if len(cache) >= 10_000:
+            cache.clear()
+        lip, gaps = 0.0, 0.0
+        for k, lane in enumerate(heads):
+            lip = max(lip, _lipschitz(lane))
+            if k + 1 < len(heads):
                 end = lane.position(lane.length, 0)
                 start = heads[k + 1].position(0, 0)
-                gap = cache[key] = float(math.hypot(float(start[0] - end[0]), float(start[1] - end[1])))
-            gaps += gap
+                gaps += float(math.hypot(float(start[0] - end[0]), float(start[1] - end[1])))
+        lip_gaps = cache[route_key] = (lip, gaps, tuple(heads))
+    lip, gaps, _ = lip_gaps
     if not math.isfinite(lip):
         return 0.0, 0.0, math.inf
     s0 = local_coordinates(coords_memo(network), vehicle.lane, vehicle.position)[0]
@@ -102,8 +106,13 @@ def _motion_bound(vehicle: Any, horizon: float, heads: list[AbstractLane] | None
     while k < last and longitudinal > heads[k].length:  # the stock walk at u0 = s0 (t = 0)
         longitudinal -= heads[k].length
         k += 1
-    centre = heads[k].position(longitudinal, 0)
-    x, y = float(centre[0]), float(centre[1])
+    lane = heads[k]
+    if type(lane) is StraightLane:  # the same element-wise operations as StraightLane.position(longitudinal, 0)
+        sx, sy, dx, dy, zx, zy, _ = _straight_frame(lane)
+        x, y = float(sx + longitudinal * dx + zx), float(sy + longitudinal * dy + zy)
+    else:
+        centre = lane.position(longitudinal, 0)
+        x, y = float(centre[0]), float(centre[1])
     radius = lip * abs(float(vehicle.speed)) * horizon + gaps
     scale = 1.0 + radius + abs(x) + abs(y) + abs(float(s0))
     return x, y, radius + 1e-9 * scale + BOUND_TOLERANCE
@@ -159,8 +168,9 @@ def _predict_constant_speed(vehicle: Any, times: np.ndarray, heads: list[Abstrac
     For a vehicle using the stock ``ControlledVehicle`` prediction on a stock network this replays
     ``RoadNetwork.position_heading_along_route`` for all times at once: the route-walk (``longitudinal -= length`` while
     beyond the lane end) is the same sequence of float operations per time, and on a ``StraightLane`` the position
-    ``start + longitudinal * direction + 0 * direction_lateral`` is evaluated with the same element-wise IEEE operations
-    in the same order, vectorised over time (no transcendental functions involved). Other lane classes get the stock
+    ``start + longitudinal * direction + 0 * direction_lateral`` is evaluated in Python floats with the same element-wise
+    IEEE double operations in the same order (no transcendental functions involved; ``longitudinal = s0 + speed * t``
+    likewise, with ``t`` the same double as the stock ``np.float64`` time). Other lane classes get the stock
     per-time ``position`` / ``heading_at`` calls. Any other vehicle class gets its own stock prediction.
     ``heads``: the vehicle's :func:`_route_heads`, when already known (the same pure lookups, made once per call).
     """
@@ -175,31 +185,38 @@ def _predict_constant_speed(vehicle: Any, times: np.ndarray, heads: list[Abstrac
     if heads is None:
         heads = _route_heads(vehicle, network)
     s0 = local_coordinates(coords_memo(network), vehicle.lane, vehicle.position)[0]
-    longitudinals = (s0 + vehicle.speed * times).tolist()
+    speed = vehicle.speed
     last = len(heads) - 1
-    lane_of_time = []
-    for t, longitudinal in enumerate(longitudinals):
+    rows: list[Any] = []
+    headings: list[Any] = []
+    frames: dict[int, tuple[Any, ...]] = {}
+    for t in times.tolist():
+        longitudinal = s0 + speed * t  # stock: coordinates[0] + self.speed * t (IEEE double ops either way)
         k = 0
         while k < last and longitudinal > heads[k].length:
             longitudinal -= heads[k].length
             k += 1
-        longitudinals[t] = longitudinal
-        lane_of_time.append(k)
-    array = np.empty((len(longitudinals), 2), dtype=float)
-    headings: list[float] = [0.0] * len(longitudinals)
-    for k in set(lane_of_time):
         lane = heads[k]
-        rows = [t for t, kk in enumerate(lane_of_time) if kk == k]
         if type(lane) is StraightLane:
-            long = np.array([longitudinals[t] for t in rows])
-            array[rows] = lane.start + long[:, None] * lane.direction + 0 * lane.direction_lateral
-            for t in rows:
-                headings[t] = lane.heading
+            # stock position: start + longitudinal * direction + 0 * direction_lateral, element-wise
+            frame = frames.get(k)
+            if frame is None:
+                frame = frames[k] = _straight_frame(lane)
+            sx, sy, dx, dy, zx, zy, heading = frame
+            rows.append((sx + longitudinal * dx + zx, sy + longitudinal * dy + zy))
+            headings.append(heading)
         else:
-            for t in rows:
-                array[t] = lane.position(longitudinals[t], 0)
-                headings[t] = lane.heading_at(longitudinals[t])
+            rows.append(lane.position(longitudinal, 0))
+            headings.append(lane.heading_at(longitudinal))
+    array = np.array(rows, dtype=float).reshape(-1, 2)
     return list(array), headings, array
+
+
+def _straight_frame(lane: StraightLane) -> tuple[Any, ...]:
+    """``(start_x, start_y, direction_x, direction_y, (0 * direction_lateral)_x, _y, heading)`` of a ``StraightLane``:
+    the stock arrays' exact values as Python floats (``0 * d`` keeps the sign of a zero), read once per prediction."""
+    zero = (0 * lane.direction_lateral).tolist()
+    return (*lane.start.tolist(), *lane.direction.tolist(), zero[0], zero[1], lane.heading)
 
 
 class FastRegulatedRoadMixin:
