@@ -201,3 +201,42 @@ def test_dense_highway_with_lane_changes_is_bit_identical() -> None:
     for k, (a, b) in enumerate(zip(stock, fast, strict=True)):
         assert a == b, f"first difference at trace entry {k}"
     assert lane_changes >= 20, lane_changes  # the MOBIL / target-lane neighbour paths were exercised
+
+
+def test_kinematic_step_is_bit_identical_to_stock() -> None:
+    """The fast ``Vehicle.step`` / ``IDMVehicle.step`` vs stock on random states: extreme steering and speeds, crashed
+    vehicles, impacts, signed zeros, float32 / int positions (stock array path); a ``step`` override is kept."""
+    import copy
+
+    from highway_env.vehicle.kinematics import Vehicle
+
+    road = Road(network=RoadNetwork.straight_road_network(3))
+    rng = np.random.default_rng(11)
+    for n in range(3000):
+        cls = (Vehicle, IDMVehicle, MDPVehicle7)[n % 3]
+        position = rng.uniform(-1e3, 1e3, 2)
+        if n % 50 == 0:
+            position = position.astype(np.float32)
+        elif n % 50 == 1:
+            position = np.array([0.0, -0.0])
+        speed = float(rng.choice([0.0, -0.0, rng.uniform(-50, 50)]))
+        v = cls(road, position, heading=float(rng.uniform(-10, 10)), speed=speed)
+        steering = float(rng.choice([0.0, -0.0, rng.uniform(-1.6, 1.6), np.pi / 2]))
+        v.action = {"steering": steering, "acceleration": float(rng.uniform(-10, 10))}
+        v.crashed = bool(rng.random() < 0.1)
+        if rng.random() < 0.1:
+            v.impact = rng.uniform(-1, 1, 2)
+        fast = copy.deepcopy(v)
+        accelerate_vehicle(fast)
+        assert is_fast_vehicle(fast) and type(fast).step is not cls.step
+        dt = float(rng.choice([0.2, 1 / 15, 0.05]))
+        v.step(dt)
+        fast.step(dt)
+        assert type(fast.position) is type(v.position) and fast.position.dtype == v.position.dtype
+        assert _vehicle_state(fast) == _vehicle_state(v), n
+
+    class CustomStep(IDMVehicle):
+        def step(self, dt):
+            super().step(dt)
+
+    assert fast_vehicle_class(CustomStep).step is CustomStep.step

@@ -232,6 +232,51 @@ def _lane_distance_to(ego: Any, other: Any) -> Any:
     return local_coordinates(memo, lane, other.position)[0] - local_coordinates(memo, lane, ego.position)[0]
 
 
+_F64_DTYPE = np.dtype(np.float64)
+_SHAPE2 = (2,)
+
+
+def _kinematic_step(self: Any, dt: float) -> None:
+    """``Vehicle.step`` (stock operations), with the 2-vector arithmetic done on the two scalars.
+
+    Stock: ``v = speed * np.array([cos(heading + beta), sin(heading + beta)])`` then ``position += v * dt``: element-wise
+    IEEE double products and sums, i.e. ``position[i] + (speed * trig_i) * dt`` per coordinate, which is what we
+    compute (the trigonometric functions are the stock numpy calls on the same scalars) and write back into the same
+    array object (in place, like ``+=``). Positions that are not float64 2-vectors take the stock array code.
+    """
+    self.clip_actions()
+    delta_f = self.action["steering"]
+    beta = np.arctan(1 / 2 * np.tan(delta_f))
+    position = self.position
+    speed = self.speed
+    if type(position) is np.ndarray and position.dtype is _F64_DTYPE and position.shape == _SHAPE2:
+        angle = self.heading + beta
+        x, y = position.tolist()
+        position[0] = x + (speed * np.cos(angle)) * dt
+        position[1] = y + (speed * np.sin(angle)) * dt
+    else:
+        v = speed * np.array([np.cos(self.heading + beta), np.sin(self.heading + beta)])
+        self.position += v * dt
+    if self.impact is not None:
+        self.position += self.impact
+        self.crashed = True
+        self.impact = None
+    self.heading += self.speed * np.sin(beta) / (self.LENGTH / 2) * dt
+    self.speed += self.action["acceleration"] * dt
+    self.on_state_update()
+
+
+def _idm_step(self: Any, dt: float) -> None:
+    """``IDMVehicle.step``: timer, then ``Vehicle.step`` (:func:`_kinematic_step`)."""
+    self.timer += dt
+    _kinematic_step(self, dt)
+
+
+def _step_chain(cls: type) -> tuple[type, ...]:
+    """The classes of ``cls.__mro__`` that define ``step`` themselves, in MRO order."""
+    return tuple(c for c in cls.__mro__ if "step" in c.__dict__)
+
+
 # --------------------------------------------------------------------------------------------------------------------
 # Per-instance class swap
 # --------------------------------------------------------------------------------------------------------------------
@@ -267,6 +312,12 @@ def fast_vehicle_class(cls: type) -> type | None:
         namespace["act"] = _mdp7_act
     elif issubclass(cls, ControlledVehicle) and _act_chain(cls)[:2] == (ControlledVehicle, Vehicle):
         namespace["act"] = _controlled_act
+    if issubclass(cls, Vehicle):
+        chain = _step_chain(cls)
+        if chain[:1] == (Vehicle,):
+            namespace["step"] = _kinematic_step
+        elif chain[:2] == (IDMVehicle, Vehicle):
+            namespace["step"] = _idm_step
     if not namespace:
         _FAST_CLASSES[cls] = None
         _FINAL.add(cls)
