@@ -446,3 +446,43 @@ def test_surely_apart_only_skips_stock_no_ops() -> None:
             return super().polygon()
 
     assert not surely_apart(Custom(road, np.array([0.0, 0.0])), Vehicle(road, np.array([50.0, 0.0])), 0.1)
+
+
+def test_yieldable_pairs_match_stock_respect_priorities() -> None:
+    """``_yieldable_pairs`` = stock ``respect_priorities`` on every pair (with the stock yield filter), including exact
+    front-distance ties (vehicles moved onto each other) and equal lane priorities."""
+    from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
+
+    from sb3_trustcomm.envs.fast_rules import _yieldable_pairs
+
+    def reference(vehicles):
+        out = []
+        for i in range(len(vehicles) - 1):
+            for j in range(i + 1, len(vehicles)):
+                y = RegulatedRoad.respect_priorities(vehicles[i], vehicles[j])
+                if isinstance(y, ControlledVehicle) and not isinstance(y, MDPVehicle):
+                    out.append((i, j, y))
+        return out
+
+    env = _stock_env("intersection-multi-agent-v0", MULTI_AGENT_CONFIG)
+    rng = np.random.default_rng(9)
+    checked = ties = 0
+    for seed in range(8):
+        env.reset(seed=seed)
+        for _ in range(10):
+            vehicles = env.road.vehicles
+            if len(vehicles) > 2:  # exact tie: two vehicles at the same position
+                a, b = rng.choice(len(vehicles), 2, replace=False)
+                saved = vehicles[b].position.copy()
+                vehicles[b].position[:] = vehicles[a].position
+                ties += 1
+                assert _yieldable_pairs(vehicles) == reference(vehicles)
+                vehicles[b].position[:] = saved
+            got = _yieldable_pairs(vehicles)
+            assert [(i, j) for i, j, _ in got] == [(i, j) for i, j, _ in reference(vehicles)]
+            assert all(y is r for (_, _, y), (_, _, r) in zip(got, reference(vehicles), strict=True))
+            checked += len(got)
+            _, _, terminated, truncated, _ = env.step(tuple(int(a) for a in rng.integers(3, size=4)))
+            if terminated or truncated:
+                break
+    assert checked > 50 and ties > 5

@@ -262,15 +262,51 @@ class FastRegulatedRoadMixin:
 
 
 def _yieldable_pairs(vehicles: list[Any]) -> list[tuple[int, int, Any]]:
-    """Pairs (i < j, stock order) whose ``respect_priorities`` loser can yield, with that loser."""
+    """Pairs (i < j, stock order) whose ``respect_priorities`` loser can yield, with that loser.
+
+    With the stock ``direction`` / ``front_distance_to`` this is ``RegulatedRoad.respect_priorities`` evaluated on
+    values read once per call (pure reads: lane priorities, positions, and each ``direction`` computed once by the
+    stock property); the tie-break runs the stock ``direction.dot(other.position - position)`` both ways.
+    """
     can_yield = [_can_yield(v) for v in vehicles]
+    if not any(can_yield):
+        return []
     if not all(
         type(v).front_distance_to is RoadObject.front_distance_to and type(v).direction is RoadObject.direction
         for v in vehicles
     ):  # custom geometry: use the stock function itself
-        respect = RegulatedRoad.respect_priorities
-    else:
-        respect = _respect_priorities_cached({})
+        return _yieldable_pairs_with(vehicles, can_yield, RegulatedRoad.respect_priorities)
+    n = len(vehicles)
+    priority = [v.lane.priority for v in vehicles]
+    position = [v.position for v in vehicles]
+    directions: list[Any] = [None] * n
+    pairs = []
+    for i in range(n - 1):
+        ci, pi = can_yield[i], priority[i]
+        for j in range(i + 1, n):
+            cj = can_yield[j]
+            if not (ci or cj):
+                continue
+            pj = priority[j]
+            if pi > pj:
+                first_yields = False
+            elif pi < pj:
+                first_yields = True
+            else:  # the vehicle behind yields
+                di = directions[i]
+                if di is None:
+                    di = directions[i] = vehicles[i].direction
+                dj = directions[j]
+                if dj is None:
+                    dj = directions[j] = vehicles[j].direction
+                first_yields = bool(di.dot(position[j] - position[i]) > dj.dot(position[i] - position[j]))
+            if ci if first_yields else cj:
+                pairs.append((i, j, vehicles[i] if first_yields else vehicles[j]))
+    return pairs
+
+
+def _yieldable_pairs_with(vehicles: list[Any], can_yield: list[bool], respect: Any) -> list[tuple[int, int, Any]]:
+    """:func:`_yieldable_pairs` with a given ``respect_priorities`` implementation."""
     pairs = []
     for i in range(len(vehicles) - 1):
         for j in range(i + 1, len(vehicles)):
@@ -281,30 +317,6 @@ def _yieldable_pairs(vehicles: list[Any]) -> list[tuple[int, int, Any]]:
             if (can_yield[i] and yielding is v1) or (can_yield[j] and yielding is v2):
                 pairs.append((i, j, yielding))
     return pairs
-
-
-def _respect_priorities_cached(directions: dict[int, np.ndarray]) -> Any:
-    """``RegulatedRoad.respect_priorities`` with each vehicle's ``direction`` computed once (same numpy calls, same floats).
-
-    Stock: higher lane priority wins; on equal priority the vehicle behind yields, comparing
-    ``front_distance_to = direction.dot(other.position - position)`` both ways. Valid when ``direction`` and
-    ``front_distance_to`` are the stock ``RoadObject`` ones (checked by the caller).
-    """
-
-    def direction(v: Any) -> np.ndarray:
-        d = directions.get(id(v))
-        if d is None:
-            d = directions[id(v)] = v.direction
-        return d
-
-    def respect(v1: Any, v2: Any) -> Any:
-        if v1.lane.priority > v2.lane.priority:
-            return v2
-        if v1.lane.priority < v2.lane.priority:
-            return v1
-        return v1 if direction(v1).dot(v2.position - v1.position) > direction(v2).dot(v1.position - v2.position) else v2
-
-    return respect
 
 
 def _conflicting(vehicles: list[Any], pairs: list[tuple[int, int, Any]]) -> list[tuple[int, int, Any]]:
