@@ -486,3 +486,38 @@ def test_yieldable_pairs_match_stock_respect_priorities() -> None:
             if terminated or truncated:
                 break
     assert checked > 50 and ties > 5
+
+
+def test_direct_neighbour_scan_matches_stock_on_intersection() -> None:
+    """Intersection (more lanes than objects: the direct single-lane scan), with exact ties, obstacles and landmarks
+    on and next to lanes, random moves, and queries on the current, a neighbouring and a far lane."""
+    from highway_env.vehicle.objects import Landmark, Obstacle
+
+    env = _stock_env("intersection-multi-agent-v0", MULTI_AGENT_CONFIG)
+    rng = np.random.default_rng(4)
+    checked = 0
+    for seed in range(3):
+        env.reset(seed=seed)
+        road = env.road
+        accelerate_road(road)
+        vehicles = road.vehicles
+        vehicles[1].position = vehicles[0].position.copy()  # exact ties
+        for k in range(2):  # two obstacles on the same spot ahead of a vehicle, a landmark behind it
+            v = vehicles[k]
+            ahead = v.position + 8.0 * v.direction
+            road.objects += [Obstacle(road, ahead.copy()), Obstacle(road, ahead.copy())]
+            road.objects.append(Landmark(road, v.position - 8.0 * v.direction))
+        road.objects.append(Landmark(road, vehicles[2].position + rng.normal(0, 3, 2)))
+        road.objects.append(Obstacle(road, vehicles[2].position + rng.normal(0, 3, 2)))
+        lane_indexes = list(road.network._tc_indexes)
+        assert len(lane_indexes) > len(vehicles) + len(road.objects)  # the direct scan, not the lane tables
+        for step in range(25):
+            for v in vehicles:
+                for lane_index in (None, v.lane_index, lane_indexes[int(rng.integers(len(lane_indexes)))]):
+                    expected = Road.neighbour_vehicles(road, v, lane_index)
+                    got = road.neighbour_vehicles(v, lane_index)
+                    assert got[0] is expected[0] and got[1] is expected[1], (seed, step, lane_index)
+                    checked += 1
+            for v in vehicles[::2]:
+                v.position += rng.normal(0, 3, 2)
+    assert checked > 500

@@ -433,6 +433,8 @@ class FastRoadMixin:
         if self.neighbour_vehicles_connected_lanes:
             lanes_offsets += _connected_lane_offsets(self.network, lane_index, lane)
         boxes = [self._tc_lane_box(search_lane) for search_lane, _ in lanes_offsets]
+        if len(boxes) == 1 and boxes[0] is not None:
+            return _scan_one_lane(self.vehicles + self.objects, vehicle, lane, boxes[0], memo, s)
         prune = None not in boxes
         for v in self.vehicles + self.objects:
             if v is vehicle or isinstance(v, Landmark):
@@ -523,6 +525,34 @@ def surely_apart(a: Any, b: Any, dt: float) -> bool:
         if max(min_b - max_a, min_a - max_b) > eps:
             return True
     return False
+
+
+def _scan_one_lane(
+    everything: list[Any], vehicle: Any, lane: AbstractLane, box: tuple[float, float, float, float], memo: dict, s: Any
+) -> tuple[Any, Any]:
+    """The stock ``neighbour_vehicles`` loop for a single searched lane (offset 0, see :func:`_front_rear`), skipping
+    objects outside the lane's on-lane box before the (equally pure) ``Landmark`` test; same order, same comparisons."""
+    x0, y0, x1, y1 = box
+    on_lane = lane.on_lane
+    s_front = s_rear = None
+    v_front = v_rear = None
+    for v in everything:
+        if v is vehicle:
+            continue
+        position = v.position
+        xy = position.tolist()
+        if not (x0 <= xy[0] <= x1 and y0 <= xy[1] <= y1) or isinstance(v, Landmark):
+            continue
+        s_v, lat_v = local_coordinates(memo, lane, position)
+        if not on_lane(position, s_v, lat_v, margin=1):
+            continue
+        if s <= s_v and (s_front is None or s_v <= s_front):
+            s_front = s_v
+            v_front = v
+        if s_v < s and (s_rear is None or s_v > s_rear):
+            s_rear = s_v
+            v_rear = v
+    return v_front, v_rear
 
 
 def _front_rear(table: list[tuple[Any, Any]], vehicle: Any, s: Any) -> tuple[Any, Any]:
