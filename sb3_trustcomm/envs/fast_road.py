@@ -3,7 +3,8 @@
 Stock highway-env spends most of a multi-agent step in a few places (cProfile: ``benchmarks/env_throughput.py --profile``):
 
 * ``RoadNetwork.get_closest_lane_index``: every vehicle scans *every* lane at every simulation frame;
-* ``RegulatedRoad.enforce_road_rules``: O(N^2) pairs, each re-predicting *both* trajectories;
+* ``RegulatedRoad.enforce_road_rules``: O(N^2) pairs, each re-predicting *both* trajectories (the fast version lives in
+  :mod:`sb3_trustcomm.envs.fast_rules`);
 * ``Road.step`` collision handling: O(N^2) ``handle_collisions`` calls, and ``Road.neighbour_vehicles`` (IDM): O(N) lane
   projections per vehicle per frame.
 
@@ -15,7 +16,9 @@ in highway-env is patched globally: other envs in the same process stay stock.
 
 The pruning bounds are lower bounds of the stock quantities derived from the lane geometry (see :class:`LaneGrid`); they
 are shifted by a small tolerance (:data:`BOUND_TOLERANCE`, far above float rounding) so that rounding can only make the
-pruning more conservative, never change a result.
+pruning more conservative, never change a result. Where a cheap float re-computation decides a stock test
+(:func:`surely_apart` for the collision separating-axis test), it only answers when it clears the decision boundary by a
+margin many orders of magnitude above the rounding difference, and defers to the stock call otherwise.
 """
 
 from __future__ import annotations

@@ -16,6 +16,10 @@ One more exact saving: ``follow_road`` and ``steering_control`` both compute ``l
 target lane; when the target lane is unchanged in between, the second call reuses the first result (a pure function of
 the same lane and the same position array, so the same floats).
 
+``Vehicle.step`` (and ``IDMVehicle.step``) keeps every stock numpy call on scalars (``np.tan``, ``np.arctan``,
+``np.cos``, ``np.sin``) and performs the 2-vector update ``position += speed * [cos, sin] * dt`` on the two coordinates
+with the same IEEE operations in the same order, in place (:func:`_kinematic_step`).
+
 A method is only replaced when the vehicle's class still uses the stock implementation it copies (a project or user
 override keeps its own code). Nothing in highway-env is patched globally.
 """
