@@ -334,3 +334,22 @@ def test_eta_trust_one_makes_the_policy_immune_to_any_message() -> None:
     clean = policy.action_logits(obs)
     policy.set_attack(ConstantAttack(-0.9))
     assert not torch.allclose(policy.action_logits(obs), clean)
+
+
+def test_complete_graph_option_hears_every_agent_in_range():
+    """graph="complete": the adjacency is exactly comm_mask (no scheduler), for MAGIC and TrustComm."""
+    import torch
+
+    from sb3_trustcomm.policies.networks import CommObs, MagicNetwork, TrustCommNetwork
+
+    b, n = 3, 4
+    obs = CommObs(
+        torch.randn(b, n, 10), torch.randn(b, n, 4), torch.randn(b, n, 5, 4),
+        (torch.rand(b, n, n) > 0.4).float() * (1 - torch.eye(n)), torch.ones(b, n), torch.zeros(b, n),
+    )  # fmt: skip
+    for cls in (MagicNetwork, TrustCommNetwork):
+        out = cls(n, 10, 4, graph="complete")(obs)
+        assert torch.equal(out.adjacency, obs.comm_mask)
+        assert cls(n, 10, 4)(obs).adjacency.le(obs.comm_mask).all()
+    with pytest.raises(ValueError, match="graph"):
+        MagicNetwork(n, 10, 4, graph="full")

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # First measured results: TrustComm vs MAGIC on 4-agent Intersection, clean pretraining then zero-shot PGD.
-# Usage: bash experiments/intersection_zero_shot/run.sh [train|evaluate|retrain|all]   (repo root, after `make venv`)
+# Usage: [VARIANT=_complete] bash experiments/intersection_zero_shot/run.sh [train|evaluate|retrain|all]
+#        (repo root, after `make venv`; VARIANT=_complete uses the *_complete_ppo.yml configs, G = comm_mask)
 #   train     clean pretraining of TrustComm and MAGIC (no attacker ever seen)
 #   evaluate  zero-shot evaluation of the pretrained models: clean, PGD (beta 0 and 0.3), gaussian noise, NaN
 #   retrain   the paper's adversarial re-training phase (Fig. 5): continue from the pretrained weights, PGD switched
@@ -12,6 +13,7 @@ PY=${PY:-.venv/bin/python}
 HERE=experiments/intersection_zero_shot
 OUT=${OUT:-runs/intersection_zero_shot}
 SEED=${SEED:-0}
+V=${VARIANT:-}   # "" (learned scheduler) or "_complete" (G = comm_mask): picks ${method}${V}_ppo.yml
 STAGE=${1:-all}
 RETRAIN_STEPS=${RETRAIN_STEPS:-30000}
 EVAL_ATTACKS=(--attack pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.0 --attack pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.3
@@ -20,8 +22,8 @@ mkdir -p "$OUT"
 
 if [[ $STAGE == train || $STAGE == all ]]; then
   for method in trustcomm magic; do
-    $PY -m sb3_trustcomm train --env TrustComm/Intersection-v0 --method $method -c $HERE/${method}_ppo.yml \
-      --seed $SEED --out $OUT/$method --no-progress-bar -v 0 > $OUT/$method.train.log 2>&1 &
+    $PY -m sb3_trustcomm train --env TrustComm/Intersection-v0 --method $method -c $HERE/${method}${V}_ppo.yml \
+      --seed $SEED --out $OUT/$method$V --no-progress-bar -v 0 > $OUT/$method$V.train.log 2>&1 &
   done
   wait
 fi
@@ -29,11 +31,12 @@ fi
 if [[ $STAGE == evaluate || $STAGE == all ]]; then
   # 3 evaluation seeds x 50 episodes, attacker = agent 0, PGD l_inf epsilon 0.5 (messages live in (-1, 1)), 10 steps.
   for method in trustcomm magic; do
-    $PY -m sb3_trustcomm evaluate $OUT/$method --attackers 0 --n-episodes 50 --seeds 0 1 2 "${EVAL_ATTACKS[@]}" \
-      --out $OUT/$method.eval.json > $OUT/$method.eval.log 2>&1 &
+    $PY -m sb3_trustcomm evaluate $OUT/$method$V --attackers 0 --n-episodes 50 --seeds 0 1 2 "${EVAL_ATTACKS[@]}" \
+      --out $OUT/$method$V.eval.json > $OUT/$method$V.eval.log 2>&1 &
   done
   wait
-  $PY -m sb3_trustcomm report $OUT/trustcomm $OUT/magic $OUT/trustcomm.eval.json $OUT/magic.eval.json --out $OUT/report
+  $PY -m sb3_trustcomm report $OUT/trustcomm$V $OUT/magic$V $OUT/trustcomm$V.eval.json $OUT/magic$V.eval.json \
+    --out $OUT/report$V
 fi
 
 if [[ $STAGE == retrain || $STAGE == all ]]; then

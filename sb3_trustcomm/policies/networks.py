@@ -259,11 +259,16 @@ class MagicNetwork(CommNetwork):
         "gat_heads": 4,  # round 1 heads (concatenated); round 2 has 1 head
         "gumbel_tau": 1.0,
         "gumbel_noise": "obs_hash",  # or "none"
+        # "learned": the Gumbel scheduler picks G within comm_mask; "complete": G = comm_mask (every agent in range
+        # is heard; MAGIC's own setting on Traffic Junction, where its scheduler is disabled)
+        "graph": "learned",
     }
 
     def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
         super().__init__(n_agents, obs_dim, pose_dim, **config)
         cfg, hid, d = self.config, self.hidden_dim, self.msg_dim
+        if cfg["graph"] not in ("learned", "complete"):
+            raise ValueError(f"{type(self).__name__}: option 'graph' must be 'learned' or 'complete', got {cfg['graph']!r}")
         self.scheduler = HardAttentionScheduler(
             hid, d, cfg["sched_hidden"], cfg["gumbel_tau"], cfg["gumbel_noise"], cfg["activation"]
         )
@@ -289,7 +294,10 @@ class MagicNetwork(CommNetwork):
         assert sent is not None and enc.messages is not None
         received, valid = sanitize_messages(sent)
         used, trust, blocked, reconstructed = self.verify(obs, enc, received, valid)
-        adjacency = self.scheduler(enc.h, used, obs.comm_mask, enc.key)
+        if self.config["graph"] == "complete":
+            adjacency = obs.comm_mask
+        else:
+            adjacency = self.scheduler(enc.h, used, obs.comm_mask, enc.key)
         c = F.elu(self.gat1(enc.h, adjacency, senders=used, self_sender=enc.messages))
         # a blocked sender is not heard in round 2 either (its round-1 output is not reconstructed)
         adjacency2 = adjacency if blocked is None else adjacency * (~blocked).unsqueeze(1).to(adjacency.dtype)

@@ -1,0 +1,20 @@
+# Variant of magic_ppo.yml with graph: complete (G = comm_mask: every agent within 60 m is heard, no learned
+# scheduler; MAGIC's own Traffic-Junction setting). With the learned scheduler both methods learned to close the
+# channel (adjacency density ~0), so no message could hurt them; here the policy must use what it receives.
+TrustComm/Intersection-v0:
+  policy: MagicPolicy
+  n_timesteps: !!float 1.5e5
+  n_envs: 4
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {graph: complete, msg_dim: 16}
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
