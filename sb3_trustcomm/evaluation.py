@@ -165,6 +165,7 @@ class EvaluationResult:
     action_flip_rate_mean: float | None = None
     action_flip_rate_std: float | None = None
     detection: DetectionResult | None = None
+    comm_stats: dict[str, float] = field(default_factory=dict)
     per_seed: list[dict[str, Any]] = field(default_factory=list)
     wall_time_s: float = field(default=0.0, compare=False)
 
@@ -359,6 +360,8 @@ def _run_block(
         attack.reset(seed=derive_seed(seed, ATTACK_STREAM))
         attack.recording = True
     successes, returns, lengths, collisions = [], [], [], []
+    comm_sums: dict[str, float] = {}
+    n_steps = 0
     for ep in range(n_episodes):
         ep_seed = derive_seed(seed, ep)
         if not deterministic:
@@ -369,6 +372,10 @@ def _run_block(
         done, ep_return, ep_len, crashed, success = False, 0.0, 0, False, False
         while not done:
             action, _ = model.predict(obs, deterministic=deterministic)
+            n_steps += 1
+            for key, value in (getattr(policy, "last_stats", None) or {}).items():
+                if isinstance(value, (int, float)) and math.isfinite(value):
+                    comm_sums[key] = comm_sums.get(key, 0.0) + float(value)
             if detect is not None:
                 trust = policy_trust_scores(policy, n_agents)
                 if trust is not None:
@@ -392,6 +399,8 @@ def _run_block(
         "return": float(np.mean(returns)),
         "collision_rate": float(np.mean(collisions)),
         "episode_length": float(np.mean(lengths)),
+        # per-step means of the policy's comm statistics (adjacency_density, trust_mean, blocked_frac, ...)
+        "comm_stats": {key: total / max(n_steps, 1) for key, total in sorted(comm_sums.items())},
     }
     if attack is not None:
         stats = attack.stats
@@ -489,6 +498,7 @@ def evaluate(
         episode_length_mean=ms("episode_length")[0],
         episode_length_std=ms("episode_length")[1],
         detection=detection,
+        comm_stats={k: float(np.mean([b["comm_stats"].get(k, math.nan) for b in blocks])) for k in blocks[0]["comm_stats"]},
         per_seed=blocks,
         wall_time_s=time.perf_counter() - start,
     )

@@ -220,3 +220,16 @@ def test_intersection_env_smoke():
     model = TrustCommPPO(MagicPolicy, env, n_steps=16, batch_size=16, seed=0, device="cpu")
     r = evaluate(model, "TrustComm/Intersection-v0", attack=("pgd", {"steps": 2}), n_episodes=1, seeds=[0])
     assert r.episode_length_mean > 0 and r.attacked_fraction_mean is not None
+
+
+def test_comm_stats_are_recorded_per_step_means():
+    """The policy's comm statistics (e.g. adjacency_density) are averaged over evaluation steps."""
+    from sb3_trustcomm.envs.toy import CommRelayEnv
+    from sb3_trustcomm.evaluation import evaluate
+    from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
+
+    model = TrustCommPPO("MagicPolicy", CommRelayEnv({"n_agents": 3, "horizon": 4}), n_steps=16, batch_size=16, seed=0)
+    result = evaluate(model, CommRelayEnv, n_episodes=2, seeds=[0], env_kwargs={"config": {"n_agents": 3, "horizon": 4}})
+    density = result.comm_stats["adjacency_density"]
+    assert 0.0 <= density <= 1.0
+    assert result.to_dict()["comm_stats"]["adjacency_density"] == density
