@@ -295,6 +295,43 @@ def test_coords_memo_is_keyed_by_exact_bits() -> None:
     assert local_coordinates(memo, lanes[1], ints) == lanes[1].local_coordinates(ints)
 
 
+def test_axis_aligned_lane_coordinates_are_bit_identical() -> None:
+    from highway_env.road.lane import SineLane
+
+    from sb3_trustcomm.envs.fast_coords import axis_frame, local_coordinates
+
+    axis = [
+        StraightLane([0.0, 4.0], [10000.0, 4.0]),  # the highway lanes
+        StraightLane([0.0, -0.0], [300.0, -0.0]),
+        StraightLane([50.0, 2.0], [-50.0, 2.0]),  # direction (-1, 0)
+        StraightLane([2.0, -100.0], [2.0, -5.0]),  # (0, 1): the intersection approaches
+        StraightLane([-2.0, 100.0], [-2.0, 5.0]),  # (0, -1)
+        StraightLane(np.array([1e-300, 7.5]), np.array([1e-300 + 20.0, 7.5])),
+    ]
+    other = [
+        StraightLane([0.0, 0.0], [100.0, 1e-13]),  # almost axis-aligned: never on the fast path
+        StraightLane([0, 0], [100, 0]),  # integer start: a float64 array anyway
+        SineLane([0.0, 0.0], [100.0, 0.0], amplitude=2.0, pulsation=0.3, phase=0.1),
+    ]
+    assert all(axis_frame(lane) for lane in axis) and not axis_frame(other[0]) and not axis_frame(other[2])
+    rng = np.random.default_rng(1)
+    special = [0.0, -0.0, 4.0, -4.0, 2.0, -2.0, 5e-324, -5e-324, 1e-300, 1e300, -1e308, np.inf, -np.inf, np.nan, 7.5]
+    points = [np.array([a, b]) for a in special for b in special]
+    points += [rng.normal(0, 50, 2) for _ in range(3000)]
+    points += [np.array([rng.normal(0, 200), 4.0 + rng.choice([0.0, 1e-15, -1e-15])]) for _ in range(1000)]
+    points += [np.round(rng.normal(0, 20, 2), int(rng.integers(0, 3))) for _ in range(1000)]  # exact lane values
+    memo: dict = {}
+    fast = 0
+    for lane in axis + other:
+        for p in points:
+            expected = lane.local_coordinates(p)
+            got = local_coordinates(memo, lane, p.copy())
+            assert [float(x).hex() for x in got] == [float(x).hex() for x in expected], (lane.start, p)
+            assert [type(x) for x in got] == [type(x) for x in expected]
+            fast += lane in axis
+    assert fast > 10000 and len(memo) < len(points) * (len(axis) + len(other)) / 2  # axis lanes bypass the memo
+
+
 def test_neighbour_tables_match_stock_with_ties_and_moves() -> None:
     from highway_env.vehicle.objects import Landmark, Obstacle
 

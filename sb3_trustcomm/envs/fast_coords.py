@@ -13,10 +13,19 @@ the very floats the stock call would have produced. Positions are keyed by value
 updates ``vehicle.position`` in place. Anything else (other array types, dtypes or shapes, other lane classes) gets the
 plain stock call. The memo lives on the ``RoadNetwork`` instance and is emptied at every road step (memory only: a stale
 entry can never be returned, its key holds the position bits).
+
+Axis-aligned straight lanes (exact ``StraightLane`` whose ``direction`` is exactly ``(±1, 0)`` or ``(0, ±1)``, as on
+every highway / merge main road and the intersection approaches) skip the memo altogether: stock computes
+``delta = position - start`` (two IEEE subtractions, redone here on the two floats) and then ``np.dot(delta, d)`` with
+one component of ``d`` exactly ``±1`` and the other a (signed) zero, so each dot product is the sum of an exact product
+``±delta_i`` and a signed zero -- whatever the summation order, accumulator or FMA use of the dot kernel, that sum *is*
+``±delta_i`` whenever ``±delta_i`` is finite and not ``-0.0`` (the only case in which the zero's sign could matter).
+Those cases (and non-finite deltas) take the stock call. See :func:`axis_frame`.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -26,6 +35,7 @@ from highway_env.road.lane import AbstractLane, CircularLane, SineLane, Straight
 __all__ = [
     "BOUND_TOLERANCE",
     "MAX_ENTRIES",
+    "axis_frame",
     "coords_memo",
     "distance_with_heading",
     "has_stock_distance",
@@ -42,6 +52,8 @@ MAX_ENTRIES: int = 50_000
 
 _F64 = np.dtype(np.float64)
 _SHAPE = (2,)
+_INF = math.inf
+_NOT_AXIS = ()  # axis_frame's "no fast path" marker (falsy)
 _PURE = frozenset({StraightLane, SineLane, CircularLane})  # exact classes whose local_coordinates is pure
 
 
@@ -53,16 +65,74 @@ def coords_memo(network: Any) -> dict:
     return memo
 
 
+def axis_frame(lane: Any) -> tuple:
+    """``(start_x, start_y, swapped, sign_long, sign_lat)`` when ``lane`` is an exact ``StraightLane`` with float64
+    2-vector ``start`` / ``direction`` / ``direction_lateral``, ``direction`` exactly ``(±1, 0)`` (``swapped`` False) or
+    ``(0, ±1)`` (True) and ``direction_lateral`` along the other axis: its stock local coordinates are then
+    ``(sign_long * dx, sign_lat * dy)`` (or ``(sign_long * dy, sign_lat * dx)``) with ``(dx, dy) = position - start``,
+    up to the cases :func:`local_coordinates` hands to the stock call; else ``()``. Cached on the lane (highway-env never
+    changes a lane's geometry after ``__init__``)."""
+    try:
+        state = lane.__dict__
+    except AttributeError:
+        return _NOT_AXIS
+    frame = state.get("_tc_axis")
+    if frame is None:
+        frame = state["_tc_axis"] = _axis_frame(lane)
+    return frame
+
+
+def _axis_frame(lane: Any) -> tuple:
+    if type(lane) is not StraightLane:
+        return _NOT_AXIS
+    arrays = (lane.start, lane.direction, lane.direction_lateral)
+    if not all(type(a) is np.ndarray and a.dtype is _F64 and a.shape == _SHAPE for a in arrays):
+        return _NOT_AXIS
+    (sx, sy), direction, lateral = (a.tolist() for a in arrays)
+    axes, signs = [], []
+    for d in (direction, lateral):
+        if d[0] in (1.0, -1.0) and d[1] == 0.0:
+            axes.append(0)
+            signs.append(d[0])
+        elif d[1] in (1.0, -1.0) and d[0] == 0.0:
+            axes.append(1)
+            signs.append(d[1])
+        else:
+            return _NOT_AXIS
+    if axes[0] == axes[1]:
+        return _NOT_AXIS
+    return (sx, sy, axes[0] == 1, signs[0], signs[1])
+
+
 def local_coordinates(memo: dict, lane: Any, position: Any) -> Any:
-    """``lane.local_coordinates(position)``: the stock result, computed once per exact (lane, position bits)."""
-    if type(position) is np.ndarray and position.dtype is _F64 and position.shape == _SHAPE and type(lane) in _PURE:
-        key = (lane, position.tobytes())
-        hit = memo.get(key)
-        if hit is None:
-            if len(memo) >= MAX_ENTRIES:
-                memo.clear()
-            hit = memo[key] = lane.local_coordinates(position)
-        return hit
+    """``lane.local_coordinates(position)``: the stock result, computed directly on axis-aligned straight lanes (module
+    docstring) and otherwise once per exact (lane, position bits)."""
+    if type(position) is np.ndarray and position.dtype is _F64 and position.shape == _SHAPE:
+        try:
+            frame = lane.__dict__.get("_tc_axis")
+        except AttributeError:
+            frame = _NOT_AXIS
+        if frame is None:
+            frame = axis_frame(lane)
+        if frame:
+            x, y = position.tolist()
+            sx, sy, swapped, k_long, k_lat = frame
+            if swapped:
+                s, r = k_long * (y - sy), k_lat * (x - sx)
+            else:
+                s, r = k_long * (x - sx), k_lat * (y - sy)
+            if (s - s) + (r - r) == 0.0 and (  # both finite
+                (s and r) or ((s or math.copysign(1.0, s) > 0) and (r or math.copysign(1.0, r) > 0))  # no -0.0
+            ):
+                return s, r
+        if type(lane) in _PURE:
+            key = (lane, position.tobytes())
+            hit = memo.get(key)
+            if hit is None:
+                if len(memo) >= MAX_ENTRIES:
+                    memo.clear()
+                hit = memo[key] = lane.local_coordinates(position)
+            return hit
     return lane.local_coordinates(position)
 
 

@@ -371,6 +371,9 @@ class FastRoadMixin:
         cannot be reused), classes and the position bits of float64 2-vectors -- and is rebuilt whenever any of it
         differs (in practice once per simulation frame). None (no tables) for positions of any other kind.
         """
+        trusted = self.__dict__.get("_tc_trusted")
+        if trusted is not None:  # inside a state-preserving act loop (_fast_road_act)
+            return trusted
         everything = self.vehicles + self.objects
         bits = []
         for v in everything:
@@ -657,14 +660,27 @@ def _fast_class(cls: type, kind: str) -> type:
 
 def _fast_road_act(self: Any) -> None:
     """``Road.act`` (every vehicle acts, in order); with ``accelerate_road(..., vehicles=True)`` each vehicle first gets
-    its exact fast class (:func:`sb3_trustcomm.envs.fast_vehicle.accelerate_vehicle`), so new arrivals are covered too."""
-    vehicles = self.vehicles
-    if self._tc_vehicles:
-        from sb3_trustcomm.envs.fast_vehicle import accelerate_vehicles
+    its exact fast class (:func:`sb3_trustcomm.envs.fast_vehicle.accelerate_vehicle`), so new arrivals are covered too.
 
-        accelerate_vehicles(vehicles)
-    for vehicle in vehicles:
-        vehicle.act()
+    When every vehicle's ``act`` provably leaves positions, classes and the object lists alone
+    (:func:`~sb3_trustcomm.envs.fast_vehicle.act_keeps_road_state`), the neighbour-table snapshot is validated once
+    before the loop and trusted inside it, instead of being re-validated on every ``neighbour_vehicles`` query."""
+    vehicles = self.vehicles
+    if not self._tc_vehicles:
+        for vehicle in vehicles:
+            vehicle.act()
+        return
+    from sb3_trustcomm.envs.fast_vehicle import accelerate_vehicles, act_keeps_road_state
+
+    accelerate_vehicles(vehicles)
+    state = self.__dict__
+    if isinstance(self, FastRoadMixin) and act_keeps_road_state(vehicles):
+        state["_tc_trusted"] = self._tc_lane_tables()
+    try:
+        for vehicle in vehicles:
+            vehicle.act()
+    finally:
+        state["_tc_trusted"] = None
 
 
 def _fast_road_step(self: Any, dt: float) -> None:

@@ -39,7 +39,14 @@ from highway_env.vehicle.objects import RoadObject
 from sb3_trustcomm.envs.actions import _SPEED_STEPS, MDPVehicle7
 from sb3_trustcomm.envs.fast_coords import coords_memo, local_coordinates
 
-__all__ = ["accelerate_vehicle", "accelerate_vehicles", "clip_scalar", "fast_vehicle_class", "is_fast_vehicle"]
+__all__ = [
+    "accelerate_vehicle",
+    "accelerate_vehicles",
+    "act_keeps_road_state",
+    "clip_scalar",
+    "fast_vehicle_class",
+    "is_fast_vehicle",
+]
 
 _F64 = np.float64
 _FLOATS = (float, np.float64)
@@ -332,6 +339,51 @@ def fast_vehicle_class(cls: type) -> type | None:
     _FAST_CLASSES[fast] = None
     _FINAL.add(fast)
     return fast
+
+
+_KEEPS_STATE: dict[type, bool] = {}
+
+
+def _stock_helpers(cls: type) -> bool:
+    """Whether every method (and property) our fast ``act`` copies call on ``cls`` is the stock / fast one we read."""
+    from highway_env.vehicle.objects import RoadObject as _RO
+
+    checks = [
+        cls.follow_road is ControlledVehicle.follow_road,
+        cls.steering_control is _steering_control,
+        cls.speed_control is ControlledVehicle.speed_control,
+        cls.lane_distance_to is _RO.lane_distance_to,
+        cls.direction is _RO.direction,
+        cls.velocity in (Vehicle.velocity, _RO.velocity),
+    ]
+    if issubclass(cls, IDMVehicle):
+        checks += [
+            cls.change_lane_policy is IDMVehicle.change_lane_policy,
+            cls.mobil is IDMVehicle.mobil,
+            cls.acceleration is _idm_acceleration,
+            cls.desired_gap is IDMVehicle.desired_gap,
+        ]
+    if issubclass(cls, MDPVehicle):
+        checks += [cls.speed_to_index is MDPVehicle.speed_to_index, cls.index_to_speed is MDPVehicle.index_to_speed]
+    return all(checks)
+
+
+def act_keeps_road_state(vehicles: list[Any]) -> bool:
+    """True when every vehicle's ``act`` is one of our fast copies (:func:`_idm_act`, :func:`_controlled_act`,
+    :func:`_mdp7_act`) over stock helpers: those only read positions, the road's vehicle / object lists and classes, and
+    write actions, target lanes / speeds and timers, so the road's neighbour tables stay valid through a whole
+    ``Road.act`` loop (:func:`sb3_trustcomm.envs.fast_road._fast_road_act`)."""
+    cache = _KEEPS_STATE
+    for vehicle in vehicles:
+        cls = vehicle.__class__
+        ok = cache.get(cls)
+        if ok is None:
+            ok = cache[cls] = (
+                issubclass(cls, ControlledVehicle) and cls.act in (_idm_act, _controlled_act, _mdp7_act)
+            ) and _stock_helpers(cls)
+        if not ok:
+            return False
+    return True
 
 
 def is_fast_vehicle(vehicle: Any) -> bool:
