@@ -240,3 +240,45 @@ def test_kinematic_step_is_bit_identical_to_stock() -> None:
             super().step(dt)
 
     assert fast_vehicle_class(CustomStep).step is CustomStep.step
+
+
+def test_trusted_act_tables_only_for_state_preserving_acts() -> None:
+    from sb3_trustcomm.envs.fast_vehicle import act_keeps_road_state
+
+    road = Road(network=RoadNetwork.straight_road_network(3, speed_limit=30), np_random=np.random.default_rng(0))
+    accelerate_road(road, vehicles=True)
+    lane = road.network.get_lane(("0", "1", 1))
+    for k in range(4):
+        road.vehicles.append(IDMVehicle(road, lane.position(20.0 * k, 0.0), lane.heading_at(0.0), 25.0))
+    road.act()  # swaps the classes
+    assert act_keeps_road_state(road.vehicles) and road.__dict__.get("_tc_trusted") is None  # cleared after the loop
+
+    class Moving(IDMVehicle):  # an act that moves a vehicle: the tables must be re-validated inside the loop
+        def act(self, action=None):
+            road.vehicles[-1].position[0] += 1.0
+            super().act(action)
+
+    mover = Moving(road, lane.position(100.0, 0.0), lane.heading_at(0.0), 25.0)
+    road.vehicles.append(mover)
+    assert not act_keeps_road_state([*road.vehicles[:-1], mover])
+    seen = []
+    original = type(road.vehicles[0]).act
+
+    def spy(self, action=None):
+        seen.append(road.__dict__.get("_tc_trusted"))
+        original(self, action)
+
+    type(road.vehicles[0]).act = spy  # on the fast class only (a private dynamic subclass), restored below
+    try:
+        road.act()
+    finally:
+        type(road.vehicles[0]).act = original
+    assert seen and all(s is None for s in seen)
+    road.vehicles.remove(mover)
+    seen.clear()
+    type(road.vehicles[0]).act = spy  # _KEEPS_STATE already cached this class as state-preserving
+    try:
+        road.act()
+    finally:
+        type(road.vehicles[0]).act = original
+    assert len(seen) == 4 and all(s is not None for s in seen)
