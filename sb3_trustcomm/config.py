@@ -128,7 +128,7 @@ ALGO_CHECKS: dict[str, _Check] = {
     "n_steps": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
     "batch_size": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
     "n_epochs": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "gamma": (lambda v: _is_number(v) and 0.0 < v <= 1.0, "a float in (0, 1]"),
+    "gamma": (lambda v: _is_number(v) and 0.0 <= v <= 1.0, "a float in [0, 1]"),
     "gae_lambda": (lambda v: _is_number(v) and 0.0 <= v <= 1.0, "a float in [0, 1]"),
     "clip_range": (lambda v: _schedule(v) and (not _is_number(v) or v > 0), "a positive float or 'lin_<float>'"),
     "clip_range_vf": (lambda v: v is None or _schedule(v), "null, a float or 'lin_<float>'"),
