@@ -41,16 +41,16 @@ fi
 
 if [[ $STAGE == retrain || $STAGE == all ]]; then
   for method in trustcomm magic; do
-    $PY -m sb3_trustcomm train --env TrustComm/Intersection-v0 --method $method -c $HERE/${method}_retrain_ppo.yml \
-      --init-from $OUT/$method --seed $SEED -n $RETRAIN_STEPS --out $OUT/${method}_retrain --no-progress-bar -v 0 \
-      > $OUT/${method}_retrain.train.log 2>&1 &
+    $PY -m sb3_trustcomm train --env TrustComm/Intersection-v0 --method $method -c $HERE/${method}${V}_retrain_ppo.yml \
+      --init-from $OUT/$method$V --seed $SEED -n $RETRAIN_STEPS --out $OUT/${method}${V}_retrain --no-progress-bar -v 0 \
+      > $OUT/${method}${V}_retrain.train.log 2>&1 &
   done
   wait
   for method in trustcomm magic; do
-    $PY -m sb3_trustcomm evaluate $OUT/${method}_retrain --attackers 0 --n-episodes 50 --seeds 0 1 2 "${EVAL_ATTACKS[@]}" \
-      --out $OUT/${method}_retrain.eval.json > $OUT/${method}_retrain.eval.log 2>&1 &
+    $PY -m sb3_trustcomm evaluate $OUT/${method}${V}_retrain --attackers 0 --n-episodes 50 --seeds 0 1 2 "${EVAL_ATTACKS[@]}" \
+      --out $OUT/${method}${V}_retrain.eval.json > $OUT/${method}${V}_retrain.eval.log 2>&1 &
   done
   wait
-  $PY -m sb3_trustcomm report $OUT/trustcomm_retrain $OUT/magic_retrain $OUT/trustcomm_retrain.eval.json \
-    $OUT/magic_retrain.eval.json --out $OUT/report_retrain
+  $PY -m sb3_trustcomm report $OUT/trustcomm${V}_retrain $OUT/magic${V}_retrain $OUT/trustcomm${V}_retrain.eval.json \
+    $OUT/magic${V}_retrain.eval.json --out $OUT/report${V}_retrain
 fi
