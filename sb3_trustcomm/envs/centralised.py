@@ -30,6 +30,7 @@ from gymnasium.error import ResetNeeded
 from sb3_trustcomm.envs.actions import N_ACTIONS
 from sb3_trustcomm.envs.config import ConfigError, check_choice, check_float, check_int, check_keys, resolve_attackers
 from sb3_trustcomm.envs.scenarios import MultiAgentScenarioMixin, get_scenario_class
+from sb3_trustcomm.envs.spaces import comm_observation_space
 
 __all__ = ["WRAPPER_DEFAULTS", "CentralisedEnv"]
 
@@ -92,16 +93,7 @@ class CentralisedEnv(gym.Env):
         self._attackers_spec = resolve_attackers(self.config["attackers"], self.n_agents)
 
         n, h = self.n_agents, self.history_length
-        self.observation_space = spaces.Dict(
-            {
-                "obs": spaces.Box(-1.0, 1.0, (n, self.obs_dim), np.float32),
-                "pose": spaces.Box(-2.0, 2.0, (n, 4), np.float32),
-                "pose_history": spaces.Box(-2.0, 2.0, (n, h, 4), np.float32),
-                "comm_mask": spaces.Box(0.0, 1.0, (n, n), np.float32),
-                "alive": spaces.Box(0.0, 1.0, (n,), np.float32),
-                "attacker": spaces.Box(0.0, 1.0, (n,), np.float32),
-            }
-        )
+        self.observation_space = comm_observation_space(n, self.obs_dim, h, pose_bound=2.0)
         self.action_space = spaces.MultiDiscrete([N_ACTIONS] * n)
         self.metadata = {**self.metadata, "render_fps": 2 * int(self.scenario.config["policy_frequency"])}
 

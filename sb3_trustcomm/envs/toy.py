@@ -27,6 +27,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from sb3_trustcomm.envs.spaces import comm_observation_space
+
 __all__ = ["ENV_ID", "N_SYMBOLS", "CommRelayEnv", "register_toy"]
 
 ENV_ID = "TrustComm/CommRelay-v0"
@@ -69,16 +71,7 @@ class CommRelayEnv(gym.Env):
         self.history: int = cfg["history"]
         self.obs_dim = 1 + N_SYMBOLS + 4
         n, h = self.n_agents, self.history
-        self.observation_space = spaces.Dict(
-            {
-                "obs": spaces.Box(-1.0, 1.0, (n, self.obs_dim), np.float32),
-                "pose": spaces.Box(-1.0, 1.0, (n, 4), np.float32),
-                "pose_history": spaces.Box(-1.0, 1.0, (n, h, 4), np.float32),
-                "comm_mask": spaces.Box(0.0, 1.0, (n, n), np.float32),
-                "alive": spaces.Box(0.0, 1.0, (n,), np.float32),
-                "attacker": spaces.Box(0.0, 1.0, (n,), np.float32),
-            }
-        )
+        self.observation_space = comm_observation_space(n, self.obs_dim, h, pose_bound=1.0)
         self.action_space = spaces.MultiDiscrete([N_SYMBOLS] * n)
         self._attacker = np.zeros(n, dtype=np.float32)
         self._attacker[list(cfg["attackers"])] = 1.0
