@@ -10,12 +10,8 @@ Subcommands::
     trustcomm render   runs/x/model.zip --env TrustComm/Intersection-v0 --attack pgd --out render/
     trustcomm demo     [--out demo_output]
 
-A run folder (``train --out``) holds ``run.json`` (what was asked), ``config.yml`` (the zoo entry used, keyed by env id so
-rl-zoo can read it), ``progress.csv`` + TensorBoard events (SB3 logger), ``monitor/`` (episode CSVs),
-``checkpoints/ckpt_<steps>_steps.zip`` with ``checkpoints/latest.json`` (written atomically, temp file + ``os.replace``)
-and the final ``model.zip``. Checkpoints are taken at rollout boundaries (after a policy update, before the next
-rollout), so ``--resume`` continues from exactly that state with ``reset_num_timesteps=False`` and reaches the same
-total number of timesteps; only the environments' in-flight episodes are restarted.
+The run-folder layout and the resume semantics are documented in :mod:`sb3_trustcomm.training`, which holds the
+Python API these subcommands call (``train``, ``evaluate_model``, ``load_model``).
 
 Bad input (unknown env id, bad attack spec, config errors) ends as an argparse error naming the value, exit code 2.
 """
@@ -25,10 +21,8 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import os
 import sys
 import time
-import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -38,18 +32,29 @@ from sb3_trustcomm.config import (
     METHODS,
     AttackSpec,
     ConfigError,
-    RunConfig,
     default_config_path,
     load_config,
     parse_attack_spec,
 )
 from sb3_trustcomm.envs.config import ConfigError as EnvConfigError
+from sb3_trustcomm.training import (  # re-exported: the Python API behind the subcommands
+    AtomicCheckpointCallback,
+    CheckpointError,
+    _json_write,
+    evaluate_model,
+    load_model,
+    read_latest_checkpoint,
+    train,
+)
 
 __all__ = [
     "AtomicCheckpointCallback",
+    "CheckpointError",
+    "build_parser",
     "evaluate_model",
     "load_model",
     "main",
+    "read_latest_checkpoint",
     "train",
 ]
 
@@ -115,221 +120,6 @@ def _nonneg_int(value: str) -> int:
     return v
 
 
-def _json_write(path: Path, obj: Any) -> None:
-    from sb3_trustcomm.io import atomic_write_json
-
-    atomic_write_json(path, obj)
-
-
-def _yaml_write(path: Path, obj: Any) -> None:
-    import yaml
-
-    from sb3_trustcomm.io import atomic_write_text, to_jsonable
-
-    atomic_write_text(path, yaml.safe_dump(to_jsonable(obj), sort_keys=False))
-
-
-class CheckpointError(ValueError):
-    """A model / checkpoint file is missing pieces, corrupt, or of another algorithm."""
-
-
-def detect_learner(path: str | os.PathLike) -> str:
-    """``ppo`` or ``a2c`` for a saved model: from ``run.json`` next to it, else from the zip's saved attributes."""
-    run_json = Path(path).resolve().parent / "run.json"
-    if run_json.is_file():
-        learner = json.loads(run_json.read_text()).get("learner")
-        if learner in LEARNERS:
-            return learner
-    try:
-        with zipfile.ZipFile(path) as archive:
-            data = json.loads(archive.read("data"))
-    except (zipfile.BadZipFile, KeyError, ValueError) as exc:
-        raise CheckpointError(f"{str(path)!r} is not a saved sb3-trustcomm model ({type(exc).__name__}: {exc})") from None
-    return "ppo" if "clip_range" in data or "n_epochs" in data else "a2c"
-
-
-def load_model(path: str | os.PathLike, env: Any = None, learner: str | None = None, **kwargs: Any):
-    """Load a TrustCommPPO / TrustCommA2C zip (learner detected when not given). The attack is never reloaded."""
-    from sb3_trustcomm.config import algo_class
-
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"no model file {str(path)!r}")
-    cls = algo_class(learner or detect_learner(path))
-    try:
-        return cls.load(path, env=env, **kwargs)
-    except (zipfile.BadZipFile, KeyError, RuntimeError, ValueError, EOFError) as exc:
-        raise CheckpointError(f"cannot load {str(path)!r} with {cls.__name__}: {type(exc).__name__}: {exc}") from None
-
-
-# ------------------------------------------------------------------------------------------------------ checkpointing
-def _sb3_callback_base():
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    return BaseCallback
-
-
-class AtomicCheckpointCallback(_sb3_callback_base()):  # type: ignore[misc]
-    """Save the model every ``save_freq`` timesteps, atomically, at a rollout boundary.
-
-    The save happens in ``on_rollout_start``, i.e. after the previous policy update and before any new env step, so a
-    checkpoint is a consistent state: parameters, optimiser, ``num_timesteps`` and schedules agree. Files:
-    ``<dir>/ckpt_<num_timesteps>_steps.zip`` and ``<dir>/latest.json`` (``{"num_timesteps", "path", "time"}``),
-    each written to a temporary file and ``os.replace``-d into place, the pointer after the zip. ``keep_last``
-    older zips are kept (0 = keep all).
-    """
-
-    def __init__(self, save_freq: int, save_dir: str | os.PathLike, keep_last: int = 2, verbose: int = 0):
-        super().__init__(verbose)
-        if save_freq < 1:
-            raise ValueError(f"save_freq must be >= 1, got {save_freq}")
-        self.save_freq = int(save_freq)
-        self.save_dir = Path(save_dir)
-        self.keep_last = int(keep_last)
-        self._last_saved: int | None = None
-
-    def _on_training_start(self) -> None:
-        latest = read_latest_checkpoint(self.save_dir)
-        self._last_saved = latest["num_timesteps"] if latest else None
-
-    def _on_rollout_start(self) -> None:
-        n = self.model.num_timesteps
-        last = self._last_saved if self._last_saved is not None else 0
-        if n > 0 and n - last >= self.save_freq and n != self._last_saved:
-            self.save_now()
-
-    def _on_step(self) -> bool:
-        return True
-
-    def save_now(self) -> Path:
-        """Write a checkpoint for the model's current ``num_timesteps`` and update ``latest.json``."""
-        from sb3_trustcomm.io import atomic_save_model
-
-        n = int(self.model.num_timesteps)
-        path = self.save_dir / f"ckpt_{n}_steps.zip"
-        atomic_save_model(self.model, path)
-        _json_write(self.save_dir / "latest.json", {"num_timesteps": n, "path": path.name, "time": time.time()})
-        self._last_saved = n
-        if self.verbose:
-            print(f"checkpoint: {path} (num_timesteps={n})")
-        if self.keep_last > 0:
-            ckpts = sorted(self.save_dir.glob("ckpt_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
-            for old in ckpts[: -self.keep_last]:
-                old.unlink(missing_ok=True)
-        return path
-
-
-def read_latest_checkpoint(save_dir: str | os.PathLike) -> dict[str, Any] | None:
-    """The ``latest.json`` pointer of a checkpoint folder (None if absent or pointing at a missing file)."""
-    pointer = Path(save_dir) / "latest.json"
-    if not pointer.is_file():
-        return None
-    info = json.loads(pointer.read_text())
-    if not (Path(save_dir) / info["path"]).is_file():
-        return None
-    return info
-
-
-# -------------------------------------------------------------------------------------------------------------- train
-def _configure_logger(run_dir: Path, resume: bool, verbose: int):
-    from stable_baselines3.common.logger import configure
-
-    log_dir = run_dir
-    if resume and (log_dir / "progress.csv").is_file():
-        k = 1
-        while (log_dir / f"progress.{k}.csv").exists():
-            k += 1
-        os.replace(log_dir / "progress.csv", log_dir / f"progress.{k}.csv")  # SB3's CSV writer truncates
-    formats = ["csv", "tensorboard"] + (["stdout"] if verbose else [])
-    return configure(str(log_dir), formats)
-
-
-def train(
-    cfg: RunConfig,
-    out_dir: str | os.PathLike,
-    seed: int = 0,
-    total_timesteps: int | None = None,
-    checkpoint_freq: int | None = None,
-    progress_bar: bool = False,
-    resume: bool = False,
-    verbose: int = 0,
-    extra_callbacks: Sequence[Any] = (),
-    init_from: str | os.PathLike | None = None,
-):
-    """Train ``cfg`` into ``out_dir`` (see the module docstring for the layout); returns the model.
-
-    With ``init_from`` (a model zip of the same method and architecture) the new run starts from those weights and
-    optimizer state with its own step counter: the paper's adversarial re-training phase (Sec. V.B), where a pretrained
-    model trains on and the attack switches on at timestep 4000 of the new run.
-
-    With ``resume=True`` the last checkpoint in ``out_dir/checkpoints`` is loaded and training continues to the same
-    total (``learn(total - num_timesteps, reset_num_timesteps=False)``).
-    """
-    run_dir = Path(out_dir)
-    ckpt_dir = run_dir / "checkpoints"
-    total = int(total_timesteps or cfg.n_timesteps)
-    if checkpoint_freq is None:
-        checkpoint_freq = max(1, total // 10)
-    latest = read_latest_checkpoint(ckpt_dir) if resume else None
-    if resume and latest is None:
-        raise FileNotFoundError(f"--resume: no checkpoint in {ckpt_dir}")
-    start = int(latest["num_timesteps"]) if latest else 0
-    run_dir.mkdir(parents=True, exist_ok=True)
-    if not resume:
-        _json_write(
-            run_dir / "run.json",
-            {
-                "env_id": cfg.env_id,
-                "method": cfg.method,
-                "learner": cfg.learner,
-                "config": cfg.source,
-                "seed": seed,
-                "n_timesteps": total,
-                "checkpoint_freq": checkpoint_freq,
-                "attack_start": cfg.attack_start,
-                "attack": cfg.attack.to_dict() if cfg.attack else None,
-                "init_from": str(init_from) if init_from else None,
-            },
-        )
-        _yaml_write(run_dir / "config.yml", {cfg.env_id: {**cfg.to_entry(), "n_timesteps": float(total)}})
-
-    monitor_kwargs = {} if not resume else {"override_existing": False}
-    cfg = copy.deepcopy(cfg)
-    cfg.monitor_kwargs = {**cfg.monitor_kwargs, **monitor_kwargs}
-    # new env seeds after a resume, so the continued run does not replay the first episodes
-    env = cfg.make_env(seed=seed + start, monitor_dir=str(run_dir / "monitor"))
-    if latest:
-        model = load_model(ckpt_dir / latest["path"], env=env, learner=cfg.learner)
-        model.set_random_seed(seed + start)
-    else:
-        model = cfg.build_model(env, seed=seed, verbose=verbose)
-        if init_from is not None:
-            try:
-                model.set_parameters(str(init_from), exact_match=True, device=model.device)
-            except (ValueError, RuntimeError, KeyError) as exc:
-                raise EnvConfigError(
-                    f"--init-from {str(init_from)!r}: its weights do not fit this config's policy "
-                    f"({cfg.policy}, policy_kwargs={cfg.policy_kwargs}): {exc}"
-                ) from None
-    model.set_logger(_configure_logger(run_dir, resume, verbose))
-    ckpt = AtomicCheckpointCallback(checkpoint_freq, ckpt_dir, verbose=verbose)
-    callbacks = [*cfg.build_callbacks(), ckpt, *extra_callbacks]
-    remaining = total - model.num_timesteps
-    if remaining > 0:
-        model.learn(
-            remaining,
-            callback=callbacks,
-            reset_num_timesteps=not latest,
-            progress_bar=progress_bar,
-            tb_log_name=cfg.method,
-        )
-    ckpt.save_now()
-    from sb3_trustcomm.io import atomic_save_model
-
-    atomic_save_model(model, run_dir / "model.zip")
-    env.close()
-    return model
-
-
 def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if args.resume:
         if args.out is None:
@@ -374,37 +164,6 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     print(f"trained {cfg.method}/{cfg.learner} on {cfg.env_id}: {model.num_timesteps} timesteps in {wall:.1f}s")
     print(f"model: {out / 'model.zip'}  logs: {out}  (tensorboard --logdir {out})")
     return 0
-
-
-# ----------------------------------------------------------------------------------------------------------- evaluate
-def evaluate_model(
-    model: Any,
-    env_id: str,
-    attacks: Sequence[AttackSpec | None],
-    n_episodes: int = 100,
-    seeds: Sequence[int] = (0,),
-    env_kwargs: dict[str, Any] | None = None,
-) -> list[dict[str, Any]]:
-    """Run the evaluation harness clean (None) and under each attack (same seeds, so the same episodes).
-
-    Returns one ``EvaluationResult.to_dict()`` per condition, with ``attack_label`` added.
-    """
-    from sb3_trustcomm.evaluation import evaluate
-
-    results = []
-    for spec in attacks:
-        label = spec.label() if spec is not None else "clean"
-        result = evaluate(
-            model,
-            env_id,
-            attack=spec.to_dict() if spec is not None else None,
-            n_episodes=n_episodes,
-            seeds=list(seeds),
-            env_kwargs=env_kwargs,
-            label=label,
-        )
-        results.append({**result.to_dict(), "attack_label": label})
-    return results
 
 
 def _default_attacks(run_meta: dict[str, Any] | None) -> list[AttackSpec]:

@@ -64,12 +64,12 @@ def run_demo(
     progress_bar: bool = False,
 ) -> dict[str, Any]:
     """Run the demo (see the module docstring); returns a summary dict (also written to ``<out>/summary.json``)."""
-    from sb3_trustcomm.cli import evaluate_model, train
     from sb3_trustcomm.config import parse_attack_spec, validate_entry
     from sb3_trustcomm.evaluation import EvaluationResult, format_table
     from sb3_trustcomm.io import atomic_write_json
     from sb3_trustcomm.plotting import plot_learning_curves, write_report
     from sb3_trustcomm.render import render_episode
+    from sb3_trustcomm.training import evaluate_model, train
 
     env_id = env_id or DEMO_ENV
     total = int(n_timesteps or DEMO_TIMESTEPS)

@@ -328,8 +328,8 @@ def _policy_attack(model: Any) -> Any:
 
 def success_under(model: Any, cfg: RunConfig, attack: Any, n_episodes: int, seeds: tuple[int, ...]) -> float:
     """Success rate of ``model`` on ``cfg``'s env under ``attack`` (None = clean); restores the policy's attack."""
-    from sb3_trustcomm.cli import evaluate_model
     from sb3_trustcomm.plotting import SUCCESS_KEYS, metric
+    from sb3_trustcomm.training import evaluate_model
 
     previous = _policy_attack(model)
     training = model.policy.training
@@ -472,7 +472,7 @@ def run_study(
         study.set_user_attr("command", " ".join(sys.argv))
 
     if cfg.mode == "attack":
-        from sb3_trustcomm.cli import load_model
+        from sb3_trustcomm.training import load_model
 
         run = validate_entry(base_entry, cfg.env_id, str(cfg.zoo_path()), cfg.learner)
         model = load_model(cfg.model)
