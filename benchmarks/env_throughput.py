@@ -16,11 +16,11 @@ benchmark, the stock sensor closest to ours) and act with ``MultiAgentAction(Dis
 interleaved rounds so that load from other processes hits them alike; on a shared machine compare the ratios, not the
 absolute numbers.
 
-Highway comparison fix: previously the ``highway`` stock row ran highway-fast-v0 with its own 20 traffic cars and
-30 s episodes against our 10 cars / 25 s, i.e. a heavier stock env (that row is kept as ``highway20``). The ``highway``
-row now gives stock our counts. One run (2 shared cores, ``--seconds 4``): ours 265.8 steps/s = 3.5x stock like-for-like
-(5.9x on the old highway20 row) before the axis-aligned lane coordinates / trusted act-loop tables, 283.8 = 3.8x
-(6.9x on highway20) after; ours / ours-stock 2.0x -> 2.3x. The issue's 10x highway target is NOT met like-for-like.
+Baselines: every ``stock`` row runs at highway-env's default simulation frequency (15 Hz; policy 1 Hz), every
+``stock@ours`` row at our 5/1 Hz. For the highway that is ``highway-fast-v0`` (3 lanes, traffic collision checks off,
+like ours) with our counts (4 agents, 10 traffic cars, 25 s) at 15 Hz; ``highway-fast-v0``'s own 5 Hz setting is the
+``stock@ours`` row. Until 2026-12-15 the highway ``stock`` row ran at 5 Hz (so its ``x stock`` was what is now
+``x stock@ours``, 3.7-4.0x), and before that with 20 traffic cars instead of our 10.
 
 Usage::
 
@@ -89,20 +89,22 @@ SCENARIOS: dict[str, Scenario] = {
     "highway": Scenario(
         "highway",
         "highway-fast-v0",
-        # Like-for-like with TrustComm/Highway-v0: 4 agents, 10 traffic cars, 3 lanes, 5/1 Hz, 25 s episodes, traffic
-        # collisions off, 16-cell 80 m lidar. Left different: stock spawns (egos scattered between the traffic, not a
-        # cluster), stock termination (agent 0's crash ends the episode) and the stock reward.
-        {"controlled_vehicles": 4, "vehicles_count": 10, "duration": 25, "observation": LIDAR, "action": _action(False)},
+        # Like-for-like with TrustComm/Highway-v0: 4 agents, 10 traffic cars, 3 lanes, 25 s episodes, traffic collision
+        # checks off (what highway-fast-v0 adds over highway-v0), 16-cell 80 m lidar, at highway-env's default 15 Hz
+        # simulation frequency like the intersection rows (highway-fast-v0's own 5 Hz is the stock@ours row). Left
+        # different: stock spawns (egos scattered between the traffic), stock termination (agent 0's crash ends the
+        # episode) and the stock reward.
+        {
+            "controlled_vehicles": 4,
+            "vehicles_count": 10,
+            "duration": 25,
+            "simulation_frequency": 15,
+            "observation": LIDAR,
+            "action": _action(False),
+        },
         "TrustComm/Highway-v0",
-        "stock = highway-fast-v0 with OUR counts: 4 agents, 10 traffic cars, 3 lanes, 25 s, 5/1 Hz (like-for-like)",
-    ),
-    "highway20": Scenario(
-        "highway20",
-        "highway-fast-v0",
-        {"controlled_vehicles": 4, "observation": LIDAR, "action": _action(False)},
-        "TrustComm/Highway-v0",
-        "OLD comparison, NOT like-for-like: stock has 20 traffic cars / 30 s episodes vs our 10 cars / 25 s "
-        "(a heavier stock env flatters the x stock column; use the 'highway' rows)",
+        "stock = highway-fast-v0 with OUR counts (4 agents, 10 traffic cars, 3 lanes, 25 s) at highway-env's default "
+        "15 Hz; stock@ours = the same at 5/1 Hz (= highway-fast-v0's own frequencies)",
     ),
     "merge": Scenario(
         "merge",
