@@ -1,0 +1,72 @@
+"""An attack as configured (registry name + parameters) and its parser/validator :func:`parse_attack_spec`."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import yaml
+
+from sb3_trustcomm.config.checks import ATTACK_CHECKS, _check, _is_number
+from sb3_trustcomm.config.errors import ConfigError
+from sb3_trustcomm.config.registry import _attack_registry
+
+__all__ = ["AttackSpec", "parse_attack_spec"]
+
+
+@dataclass
+class AttackSpec:
+    """An attack by registry name plus its parameters (``make_attack(name, **params)``)."""
+
+    name: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def build(self) -> Any:
+        """Instantiate via :func:`sb3_trustcomm.attacks.make_attack` (None for ``none``/``clean``)."""
+        if self.name in ("none", "clean"):
+            return None
+        from sb3_trustcomm.attacks import make_attack
+
+        return make_attack(self.name, **self.params)
+
+    def label(self) -> str:
+        """Short human label, e.g. ``pgd(epsilon=0.5,beta=0.3)``."""
+        inner = ",".join(f"{k}={v}" for k, v in self.params.items())
+        return f"{self.name}({inner})" if inner else self.name
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, **self.params}
+
+
+def parse_attack_spec(spec: Any, source: str = "<attack>", key: str = "attack") -> AttackSpec:
+    """Validate an attack given as ``"pgd"``, ``{name: pgd, epsilon: 0.5}`` or ``"pgd:epsilon=0.5,steps=10"``."""
+    if isinstance(spec, AttackSpec):
+        return spec
+    if isinstance(spec, str):
+        name, _, rest = spec.partition(":")
+        params: dict[str, Any] = {}
+        for item in filter(None, (s.strip() for s in rest.split(","))):
+            k, sep, v = item.partition("=")
+            if not sep or not k:
+                raise ConfigError(source, key, spec, f"cannot parse {item!r}; write name:key=value,key=value")
+            params[k.strip()] = yaml.safe_load(v)
+        spec = {"name": name.strip(), **params}
+    if not isinstance(spec, Mapping) or "name" not in spec:
+        raise ConfigError(source, key, spec, "expected an attack name or a mapping with 'name'")
+    name = spec["name"]
+    params = {k: v for k, v in spec.items() if k != "name"}
+    registry = _attack_registry()
+    if name not in registry:
+        close = difflib.get_close_matches(str(name), list(registry), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ConfigError(source, f"{key}.name", name, f"unknown attack; known: {sorted(registry)}{hint}")
+    accepted = registry[name]
+    for k, v in params.items():
+        if accepted is not None and k not in accepted:
+            raise ConfigError(source, f"{key}.{k}", v, f"unknown parameter for attack {name!r}; known: {sorted(accepted)}")
+        _check(ATTACK_CHECKS, source, f"{key}.", k, v)
+    if _is_number(params.get("alpha")) and _is_number(params.get("epsilon")) and params["alpha"] > 2 * params["epsilon"] > 0:
+        raise ConfigError(source, f"{key}.alpha", params["alpha"], "step size alpha larger than the ball diameter 2*epsilon")
+    return AttackSpec(str(name), dict(params))

@@ -1,0 +1,65 @@
+"""Zoo YAML files: where the shipped ones live, reading one, and validating its entries."""
+
+from __future__ import annotations
+
+import difflib
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sb3_trustcomm.config.errors import ConfigError
+from sb3_trustcomm.config.run_config import RunConfig
+from sb3_trustcomm.config.validation import validate_entry
+
+__all__ = ["default_config_path", "load_config", "load_zoo_file", "validate_file"]
+
+
+def default_config_path(method: str, learner: str = "ppo") -> Path:
+    """``zoo_configs/<method>_<learner>.yml`` next to the package (source checkout / editable install)."""
+    return Path(__file__).resolve().parents[2] / "zoo_configs" / f"{method}_{learner}.yml"
+
+
+def load_zoo_file(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """Read a zoo YAML file (``yaml.safe_load``, as rl-zoo does): ``{env_id: entry}``."""
+    source = str(path)
+    if not os.path.isfile(source):
+        raise ConfigError(source, "<file>", source, "no such config file")
+    try:
+        with open(source) as f:
+            data = yaml.safe_load(f)
+    except yaml.YAMLError as e:
+        raise ConfigError(source, "<yaml>", str(e).splitlines()[0], "not valid YAML") from e
+    if not isinstance(data, Mapping):
+        raise ConfigError(source, "<top level>", type(data).__name__, "expected a mapping {env_id: hyperparameters}")
+    for env_id, entry in data.items():
+        if not isinstance(entry, Mapping):
+            raise ConfigError(source, str(env_id), entry, "expected a mapping of hyperparameters")
+    return dict(data)
+
+
+def load_config(path: str | os.PathLike, env_id: str, learner: str | None = None) -> RunConfig:
+    """Load ``path`` and validate the entry for ``env_id`` (falling back to ``default`` like rl-zoo)."""
+    source = str(path)
+    data = load_zoo_file(source)
+    if env_id in data:
+        entry = data[env_id]
+    elif "default" in data:
+        entry = data["default"]
+    else:
+        close = difflib.get_close_matches(env_id, [str(k) for k in data], n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ConfigError(source, env_id, env_id, f"no entry for this env id; entries: {sorted(map(str, data))}{hint}")
+    return validate_entry(entry, env_id, source, learner)
+
+
+def validate_file(path: str | os.PathLike, learner: str | None = None) -> list[RunConfig]:
+    """Validate every entry of a zoo file (used by tests and ``trustcomm train --check``)."""
+    data = load_zoo_file(path)
+    return [
+        validate_entry(entry, str(env_id), str(path), learner)
+        for env_id, entry in data.items()
+        if not str(env_id).startswith("_") and env_id != "default"
+    ]

@@ -1,0 +1,82 @@
+"""Result records of an evaluation (:class:`EvaluationResult`, :class:`DetectionResult`) and their JSON-able dicts."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+__all__ = ["DetectionResult", "EvaluationResult", "Results"]
+
+
+@dataclass
+class DetectionResult:
+    """Detection quality of trust scores against the true attacker labels (see :mod:`sb3_trustcomm.evaluation`)."""
+
+    roc_auc: float
+    precision: float
+    recall: float
+    eta_trust: float | None
+    n_samples: int
+    n_attacker_samples: int
+    unit: str = "sender-step"
+
+
+@dataclass
+class EvaluationResult:
+    """One ``evaluate`` call: metrics as mean ± std over the seed blocks. JSON-able via :meth:`to_dict`."""
+
+    label: str
+    env_id: str
+    attack: dict[str, Any] | None
+    n_episodes: int
+    seeds: list[int]
+    deterministic: bool
+    n_attackers: int
+    success_rate_mean: float
+    success_rate_std: float
+    return_mean: float
+    return_std: float
+    collision_rate_mean: float
+    collision_rate_std: float
+    episode_length_mean: float
+    episode_length_std: float
+    attacked_fraction_mean: float | None = None
+    attacked_fraction_std: float | None = None
+    action_flip_rate_mean: float | None = None
+    action_flip_rate_std: float | None = None
+    detection: DetectionResult | None = None
+    comm_stats: dict[str, float] = field(default_factory=dict)
+    per_seed: list[dict[str, Any]] = field(default_factory=list)
+    wall_time_s: float = field(default=0.0, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (non-finite floats become None in JSON)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> EvaluationResult:
+        """Inverse of :meth:`to_dict` (JSON ``null`` metrics come back as NaN)."""
+        d = dict(data)
+        det = d.get("detection")
+        if det is not None:
+            d["detection"] = DetectionResult(
+                **{k: (math.nan if v is None and k != "eta_trust" else v) for k, v in det.items()}
+            )
+        for key in ("success_rate_mean", "success_rate_std", "return_mean", "return_std", "collision_rate_mean",
+                    "collision_rate_std", "episode_length_mean", "episode_length_std"):  # fmt: skip
+            if d.get(key) is None:
+                d[key] = math.nan
+        return cls(**d)
+
+
+Results = EvaluationResult | Sequence[EvaluationResult] | Mapping[str, EvaluationResult]
+
+
+def _as_list(results: Results) -> list[EvaluationResult]:
+    if isinstance(results, EvaluationResult):
+        return [results]
+    if isinstance(results, Mapping):
+        return list(results.values())
+    return list(results)

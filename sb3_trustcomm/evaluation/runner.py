@@ -1,0 +1,200 @@
+"""The evaluation loop: :func:`evaluate` runs seed blocks of episodes and aggregates them into a result.
+
+The protocol and the metrics are described in the :mod:`sb3_trustcomm.evaluation` docstring.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from sb3_trustcomm.attacks.base import MessageAttack
+from sb3_trustcomm.attacks.registry import AttackSpec, resolve_attack
+from sb3_trustcomm.evaluation.eval_env import EnvSpec, _env_name, make_eval_env
+from sb3_trustcomm.evaluation.metrics import _mean_std, precision_recall, roc_auc
+from sb3_trustcomm.evaluation.policy_access import (
+    _policy_of,
+    _set_policy_attack,
+    get_policy_attack,
+    policy_eta_trust,
+    policy_trust_scores,
+)
+from sb3_trustcomm.evaluation.results import DetectionResult, EvaluationResult
+from sb3_trustcomm.evaluation.seeding import ATTACK_STREAM, derive_seed
+
+__all__ = ["evaluate", "evaluate_many"]
+
+
+def _run_block(
+    model: Any,
+    policy: Any,
+    env: gym.Env,
+    seed: int,
+    n_episodes: int,
+    deterministic: bool,
+    attack: MessageAttack | None,
+    n_agents: int,
+    detect: list[tuple[np.ndarray, np.ndarray]] | None,
+) -> dict[str, Any]:
+    """``n_episodes`` episodes of one seed block; appends (labels, trust) samples to ``detect``."""
+    if attack is not None:
+        attack.reset(seed=derive_seed(seed, ATTACK_STREAM))
+        attack.recording = True
+    successes, returns, lengths, collisions = [], [], [], []
+    comm_sums: dict[str, float] = {}
+    n_steps = 0
+    for ep in range(n_episodes):
+        ep_seed = derive_seed(seed, ep)
+        if not deterministic:
+            torch.manual_seed(ep_seed)
+        if attack is not None:
+            attack.reset_episode()
+        obs, info = env.reset(seed=ep_seed)
+        done, ep_return, ep_len, crashed, success = False, 0.0, 0, False, False
+        while not done:
+            action, _ = model.predict(obs, deterministic=deterministic)
+            n_steps += 1
+            for key, value in (getattr(policy, "last_stats", None) or {}).items():
+                if isinstance(value, (int, float)) and math.isfinite(value):
+                    comm_sums[key] = comm_sums.get(key, 0.0) + float(value)
+            if detect is not None:
+                trust = policy_trust_scores(policy, n_agents)
+                if trust is not None:
+                    comm = np.asarray(obs["comm_mask"]) > 0.5
+                    heard = comm.any(axis=0)  # sender j is heard by someone
+                    if heard.any():
+                        detect.append((np.asarray(obs["attacker"])[heard] > 0.5, trust[heard]))
+            obs, reward, terminated, truncated, info = env.step(action)
+            ep_return += float(reward)
+            ep_len += 1
+            crashed = crashed or bool(np.any(info.get("crashed", False)))
+            done = bool(terminated or truncated)
+        success = bool(info.get("is_success", False))
+        successes.append(success)
+        returns.append(ep_return)
+        lengths.append(ep_len)
+        collisions.append(crashed)
+    block: dict[str, Any] = {
+        "seed": int(seed),
+        "success_rate": float(np.mean(successes)),
+        "return": float(np.mean(returns)),
+        "collision_rate": float(np.mean(collisions)),
+        "episode_length": float(np.mean(lengths)),
+        # per-step means of the policy's comm statistics (adjacency_density, trust_mean, blocked_frac, ...)
+        "comm_stats": {key: total / max(n_steps, 1) for key, total in sorted(comm_sums.items())},
+    }
+    if attack is not None:
+        stats = attack.stats
+        block["attacked_fraction"] = stats.fraction_attacked
+        block["attacked_fraction_with_victims"] = stats.fraction_attacked_with_victims
+        block["action_flip_rate"] = stats.action_flip_rate
+        block["attack_stats"] = stats.as_dict()
+    return block
+
+
+def evaluate(
+    model: Any,
+    env_id: EnvSpec,
+    attack: AttackSpec = None,
+    n_episodes: int = 100,
+    seeds: Iterable[int] = (0, 1, 2),
+    env_kwargs: Mapping[str, Any] | None = None,
+    deterministic: bool = True,
+    n_attackers: int = 1,
+    eta_trust: float | None = None,
+    label: str | None = None,
+) -> EvaluationResult:
+    """Evaluate ``model`` on ``env_id`` (clean if ``attack`` is None) over seed blocks. See the module docstring.
+
+    :param model: an SB3 algorithm (``model.policy``) or a policy; must have ``predict``.
+    :param env_id: gymnasium id or env constructor (called with ``config=...`` and ``env_kwargs``).
+    :param attack: None, a :class:`MessageAttack`, ``(name, params)``, a name or a ``{"name": ...}`` mapping.
+    :param n_episodes: episodes *per seed*.
+    :param seeds: one block per seed.
+    :param env_kwargs: constructor kwargs (``{"config": {...}}`` for our envs).
+    :param deterministic: greedy actions.
+    :param n_attackers: attackers drawn per episode (also labelled in clean runs; 0 = env default).
+    :param eta_trust: threshold for precision/recall; default: the policy's own ``eta_trust`` (0.5 if it has none).
+    :param label: row name in tables (default: the attack name or ``"clean"``).
+    :raises ValueError: for ``n_episodes < 1`` or an empty seed list.
+    """
+    seeds = [int(s) for s in seeds]
+    if int(n_episodes) < 1:
+        raise ValueError(f"n_episodes must be >= 1, got n_episodes={n_episodes!r}")
+    if not seeds:
+        raise ValueError("seeds must contain at least one seed, got an empty list")
+    attack_obj = resolve_attack(attack)
+    policy = _policy_of(model)
+    env = make_eval_env(env_id, env_kwargs, n_attackers)
+    n_agents = int(env.observation_space["attacker"].shape[0]) if "attacker" in env.observation_space.spaces else 0
+    previous = get_policy_attack(policy)
+    previous_recording = getattr(attack_obj, "recording", True)
+    rng_state = torch.get_rng_state()
+    detect: list[tuple[np.ndarray, np.ndarray]] = []
+    start = time.perf_counter()
+    try:
+        _set_policy_attack(policy, attack_obj)
+        blocks = [
+            _run_block(model, policy, env, s, int(n_episodes), deterministic, attack_obj, n_agents, detect) for s in seeds
+        ]
+    finally:
+        _set_policy_attack(policy, previous)
+        if attack_obj is not None:
+            attack_obj.recording = previous_recording
+        torch.set_rng_state(rng_state)
+        env.close()
+
+    def ms(key: str) -> tuple[float, float]:
+        return _mean_std([b[key] for b in blocks])
+
+    detection = None
+    if detect:
+        labels = np.concatenate([d[0] for d in detect])
+        trust = np.concatenate([d[1] for d in detect])
+        threshold = eta_trust if eta_trust is not None else policy_eta_trust(policy)
+        threshold_used = 0.5 if threshold is None else float(threshold)
+        precision, recall = precision_recall(labels, trust < threshold_used)
+        detection = DetectionResult(
+            roc_auc=roc_auc(labels, 1.0 - trust),
+            precision=precision,
+            recall=recall,
+            eta_trust=threshold_used,
+            n_samples=int(labels.size),
+            n_attacker_samples=int(labels.sum()),
+        )
+    result = EvaluationResult(
+        label=label or (attack_obj.name if attack_obj is not None else "clean"),
+        env_id=_env_name(env_id),
+        attack=attack_obj.spec() if attack_obj is not None else None,
+        n_episodes=int(n_episodes),
+        seeds=seeds,
+        deterministic=bool(deterministic),
+        n_attackers=int(n_attackers),
+        success_rate_mean=ms("success_rate")[0],
+        success_rate_std=ms("success_rate")[1],
+        return_mean=ms("return")[0],
+        return_std=ms("return")[1],
+        collision_rate_mean=ms("collision_rate")[0],
+        collision_rate_std=ms("collision_rate")[1],
+        episode_length_mean=ms("episode_length")[0],
+        episode_length_std=ms("episode_length")[1],
+        detection=detection,
+        comm_stats={k: float(np.mean([b["comm_stats"].get(k, math.nan) for b in blocks])) for k in blocks[0]["comm_stats"]},
+        per_seed=blocks,
+        wall_time_s=time.perf_counter() - start,
+    )
+    if attack_obj is not None:
+        result.attacked_fraction_mean, result.attacked_fraction_std = ms("attacked_fraction")
+        result.action_flip_rate_mean, result.action_flip_rate_std = ms("action_flip_rate")
+    return result
+
+
+def evaluate_many(model: Any, env_id: EnvSpec, attacks: Mapping[str, AttackSpec], **kwargs: Any) -> list[EvaluationResult]:
+    """:func:`evaluate` once per ``{label: attack}`` entry (same seeds, hence the same episodes)."""
+    return [evaluate(model, env_id, attack=spec, label=name, **kwargs) for name, spec in attacks.items()]

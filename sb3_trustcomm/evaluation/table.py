@@ -1,0 +1,49 @@
+"""The Markdown results table (:func:`format_table`)."""
+
+from __future__ import annotations
+
+import math
+
+from sb3_trustcomm.evaluation.results import Results, _as_list
+
+__all__ = ["format_table"]
+
+
+def _fmt(mean: float | None, std: float | None = None, pct: bool = False, digits: int = 2) -> str:
+    if mean is None or (isinstance(mean, float) and math.isnan(mean)):
+        return "-"
+    scale = 100.0 if pct else 1.0
+    text = f"{mean * scale:.{1 if pct else digits}f}"
+    if std is not None and not (isinstance(std, float) and math.isnan(std)):
+        text += f" ± {std * scale:.{1 if pct else digits}f}"
+    return text + ("%" if pct else "")
+
+
+def format_table(results: Results) -> str:
+    """Markdown table of results: one row per :class:`EvaluationResult`."""
+    header = [
+        "run", "env", "success", "return", "collisions", "ep. length", "steps attacked", "action flips",
+        "trust AUC", "precision", "recall",
+    ]  # fmt: skip
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    for r in _as_list(results):
+        det = r.detection
+        row = [
+            r.label,
+            r.env_id,
+            _fmt(r.success_rate_mean, r.success_rate_std, pct=True),
+            _fmt(r.return_mean, r.return_std),
+            _fmt(r.collision_rate_mean, r.collision_rate_std, pct=True),
+            _fmt(r.episode_length_mean, r.episode_length_std, digits=1),
+            _fmt(r.attacked_fraction_mean, pct=True),
+            _fmt(r.action_flip_rate_mean, pct=True),
+            _fmt(det.roc_auc, digits=3) if det else "-",
+            _fmt(det.precision, digits=3) if det else "-",
+            _fmt(det.recall, digits=3) if det else "-",
+        ]
+        lines.append("| " + " | ".join(row) + " |")
+    seeds = sorted({len(r.seeds) for r in _as_list(results)})
+    lines.append("")
+    lines.append(f"mean ± std over seed blocks ({', '.join(map(str, seeds))} seeds); episodes per seed: "
+                 f"{', '.join(sorted({str(r.n_episodes) for r in _as_list(results)}))}")  # fmt: skip
+    return "\n".join(lines)
