@@ -24,12 +24,12 @@ test-all: venv
 	$(BIN)/python -m pytest -q -m ""
 
 lint: venv
-	$(BIN)/ruff check sb3_trustcomm tests benchmarks examples tuning
-	$(BIN)/ruff format --check sb3_trustcomm tests benchmarks examples tuning
+	$(BIN)/ruff check sb3_trustcomm tests benchmarks examples tuning experiments
+	$(BIN)/ruff format --check sb3_trustcomm tests benchmarks examples tuning experiments
 
 format: venv
-	$(BIN)/ruff check --fix sb3_trustcomm tests benchmarks examples tuning
-	$(BIN)/ruff format sb3_trustcomm tests benchmarks examples tuning
+	$(BIN)/ruff check --fix sb3_trustcomm tests benchmarks examples tuning experiments
+	$(BIN)/ruff format sb3_trustcomm tests benchmarks examples tuning experiments
 
 bench: venv
 	$(BIN)/python benchmarks/env_throughput.py
