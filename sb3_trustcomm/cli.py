@@ -212,7 +212,7 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     _json_write(out, payload)
     from sb3_trustcomm.evaluation import EvaluationResult, format_table
 
-    print(format_table([EvaluationResult.from_dict({k: v for k, v in r.items() if k != "attack_label"}) for r in results]))
+    print(format_table([EvaluationResult.from_dict(r) for r in results]))
     print(f"results: {out}")
     return 0
 

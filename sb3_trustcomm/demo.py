@@ -101,7 +101,7 @@ def run_demo(
         "results": results,
     }
     atomic_write_json(out / "eval.json", payload)
-    print(format_table([EvaluationResult.from_dict({k: v for k, v in r.items() if k != "attack_label"}) for r in results]))
+    print(format_table([EvaluationResult.from_dict(r) for r in results]))
     _stage("evaluate", timings, t0)
 
     t0 = time.perf_counter()

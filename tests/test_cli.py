@@ -15,6 +15,7 @@ import pytest
 
 from sb3_trustcomm.cli import main, read_latest_checkpoint, train
 from sb3_trustcomm.config import load_config
+from sb3_trustcomm.evaluation import load_results
 from sb3_trustcomm.plotting import read_progress
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -72,6 +73,8 @@ def test_train_evaluate_report(tmp_path: Path, tiny_config: Path, capsys: pytest
     assert labels == ["clean", "gaussian(sigma=0.3)"]
     assert all(0.0 <= r["success_rate_mean"] <= 1.0 for r in payload["results"])
     assert "clean" in capsys.readouterr().out
+    loaded = load_results(str(out))  # the library reads what the CLI wrote
+    assert [r.label for r in loaded] == labels and loaded[1].attack["name"] == "gaussian"
 
     report = tmp_path / "report"
     assert main(["report", str(run), str(out), "--out", str(report)]) == 0

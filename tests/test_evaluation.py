@@ -148,6 +148,13 @@ def test_attack_restored_on_error():
     assert model.attack is None
 
 
+def test_result_counts_the_attackers_the_observations_label():
+    drawn = evaluate(OracleModel(), CommRelayEnv, n_episodes=2, seeds=[0], env_kwargs=TOY, n_attackers=2)
+    assert drawn.n_attackers == 2
+    fixed = {"config": {**TOY["config"], "attackers": (0, 1, 2)}}  # fixed indices win over the requested count
+    assert evaluate(OracleModel(), CommRelayEnv, n_episodes=2, seeds=[0], env_kwargs=fixed, n_attackers=1).n_attackers == 3
+
+
 def test_argument_errors():
     with pytest.raises(ValueError, match="n_episodes=0"):
         evaluate(OracleModel(), CommRelayEnv, n_episodes=0, env_kwargs=TOY)

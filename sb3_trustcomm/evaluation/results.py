@@ -57,8 +57,12 @@ class EvaluationResult:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> EvaluationResult:
-        """Inverse of :meth:`to_dict` (JSON ``null`` metrics come back as NaN)."""
+        """Inverse of :meth:`to_dict` (JSON ``null`` metrics come back as NaN).
+
+        Also reads the rows of ``trustcomm evaluate`` files, which repeat :attr:`label` as ``attack_label``.
+        """
         d = dict(data)
+        d.pop("attack_label", None)
         det = d.get("detection")
         if det is not None:
             d["detection"] = DetectionResult(

@@ -46,7 +46,7 @@ def _run_block(
     if attack is not None:
         attack.reset(seed=derive_seed(seed, ATTACK_STREAM))
         attack.recording = True
-    successes, returns, lengths, collisions = [], [], [], []
+    successes, returns, lengths, collisions, attackers = [], [], [], [], []
     comm_sums: dict[str, float] = {}
     n_steps = 0
     for ep in range(n_episodes):
@@ -56,6 +56,8 @@ def _run_block(
         if attack is not None:
             attack.reset_episode()
         obs, info = env.reset(seed=ep_seed)
+        if isinstance(obs, Mapping) and "attacker" in obs:
+            attackers.append(int(np.sum(np.asarray(obs["attacker"]) > 0.5)))
         done, ep_return, ep_len, crashed, success = False, 0.0, 0, False, False
         while not done:
             action, _ = model.predict(obs, deterministic=deterministic)
@@ -86,6 +88,7 @@ def _run_block(
         "return": float(np.mean(returns)),
         "collision_rate": float(np.mean(collisions)),
         "episode_length": float(np.mean(lengths)),
+        "n_attackers": float(np.mean(attackers)) if attackers else math.nan,  # as labelled in the observations
         # per-step means of the policy's comm statistics (adjacency_density, trust_mean, blocked_frac, ...)
         "comm_stats": {key: total / max(n_steps, 1) for key, total in sorted(comm_sums.items())},
     }
@@ -96,6 +99,13 @@ def _run_block(
         block["action_flip_rate"] = stats.action_flip_rate
         block["attack_stats"] = stats.as_dict()
     return block
+
+
+def _attackers_seen(blocks: list[dict[str, Any]], requested: int) -> int:
+    """Attackers per episode as the observations label them (a config with fixed ``attackers`` indices overrides the
+    requested count); ``requested`` when the env has no ``attacker`` key."""
+    seen = [b["n_attackers"] for b in blocks if math.isfinite(b["n_attackers"])]
+    return round(float(np.mean(seen))) if seen else int(requested)
 
 
 def evaluate(
@@ -119,7 +129,8 @@ def evaluate(
     :param seeds: one block per seed.
     :param env_kwargs: constructor kwargs (``{"config": {...}}`` for our envs).
     :param deterministic: greedy actions.
-    :param n_attackers: attackers drawn per episode (also labelled in clean runs; 0 = env default).
+    :param n_attackers: attackers drawn per episode (also labelled in clean runs; 0 = env default). A config with
+        fixed ``attackers`` indices wins; the result's ``n_attackers`` is the count the observations labelled.
     :param eta_trust: threshold for precision/recall; default: the policy's own ``eta_trust`` (0.5 if it has none).
     :param label: row name in tables (default: the attack name or ``"clean"``).
     :raises ValueError: for ``n_episodes < 1`` or an empty seed list.
@@ -175,7 +186,7 @@ def evaluate(
         n_episodes=int(n_episodes),
         seeds=seeds,
         deterministic=bool(deterministic),
-        n_attackers=int(n_attackers),
+        n_attackers=_attackers_seen(blocks, n_attackers),
         success_rate_mean=ms("success_rate")[0],
         success_rate_std=ms("success_rate")[1],
         return_mean=ms("return")[0],
