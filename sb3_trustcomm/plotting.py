@@ -3,7 +3,8 @@
 * :func:`plot_learning_curves` - success rate / return vs timesteps with the attack start dashed (paper Fig. 5), from
   the SB3 ``progress.csv`` of run folders (falling back to the ``monitor/*.monitor.csv`` episode logs);
 * :func:`plot_trust_heatmap` and :func:`plot_comm_graph` - trust over an episode and the communication graph (Fig. 6);
-* :func:`plot_success_vs_attackers` - zero-shot success vs number of attackers (Fig. 7 / Table II);
+* :func:`plot_success_vs_attackers` - zero-shot success vs number of attackers (Fig. 7 / Table II), and
+  :func:`plot_metric_vs_attackers` for any other metric (team return, action flips);
 * :func:`plot_optuna` - optimisation history, intermediate values (pruning) and parameter importances;
 * :func:`results_markdown_table` and :func:`write_report` - the ``trustcomm report`` command.
 """
@@ -29,6 +30,7 @@ __all__ = [
     "metric",
     "plot_comm_graph",
     "plot_learning_curves",
+    "plot_metric_vs_attackers",
     "plot_optuna",
     "plot_success_vs_attackers",
     "plot_trust_heatmap",
@@ -292,6 +294,17 @@ def plot_success_vs_attackers(
     title: str = "Zero-shot success vs number of attackers",
 ) -> Path:
     """Fig. 7: ``data[method] = [(n_attackers, mean_success, std_success), ...]``."""
+    return plot_metric_vs_attackers(data, path, ylabel="success rate", title=title, ylim=(-0.02, 1.02))
+
+
+def plot_metric_vs_attackers(
+    data: Mapping[str, Sequence[tuple[int, float, float]]],
+    path: str | os.PathLike,
+    ylabel: str,
+    title: str = "",
+    ylim: tuple[float, float] | None = None,
+) -> Path:
+    """One line per method with error bars: ``data[method] = [(n_attackers, mean, std), ...]``."""
     fig, ax = plt.subplots(figsize=(6.0, 4.0))
     for method, points in data.items():
         pts = sorted(points)
@@ -300,11 +313,13 @@ def plot_success_vs_attackers(
         s = np.array([p[2] for p in pts])
         ax.errorbar(x, y, yerr=s, marker="o", capsize=3, label=method)
     ax.set_xlabel("number of attackers")
-    ax.set_ylabel("success rate")
-    ax.set_ylim(-0.02, 1.02)
+    ax.set_ylabel(ylabel)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(title)
+    if title:
+        ax.set_title(title)
     return save_figure(fig, path)
 
 

@@ -11,6 +11,7 @@ import optuna
 from sb3_trustcomm.plotting import (
     plot_comm_graph,
     plot_learning_curves,
+    plot_metric_vs_attackers,
     plot_optuna,
     plot_success_vs_attackers,
     plot_trust_heatmap,
@@ -73,6 +74,7 @@ def test_trust_heatmap_and_comm_graph(tmp_path: Path) -> None:
 def test_success_vs_attackers(tmp_path: Path) -> None:
     data = {"TrustComm": [(1, 0.99, 0.01), (2, 0.97, 0.02), (3, 0.95, 0.03)], "IC3Net": [(1, 0.6, 0.1), (3, 0.1, 0.05)]}
     assert plot_success_vs_attackers(data, tmp_path / "fig7.png").stat().st_size > 1000
+    assert plot_metric_vs_attackers(data, tmp_path / "ret.png", ylabel="team return").stat().st_size > 1000
 
 
 def _result(label: str, success: float) -> dict:
