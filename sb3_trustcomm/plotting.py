@@ -312,6 +312,7 @@ def plot_metric_vs_attackers(
         y = np.array([p[1] for p in pts])
         s = np.array([p[2] for p in pts])
         ax.errorbar(x, y, yerr=s, marker="o", capsize=3, label=method)
+    ax.set_xticks(sorted({p[0] for points in data.values() for p in points}))
     ax.set_xlabel("number of attackers")
     ax.set_ylabel(ylabel)
     if ylim is not None:
