@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# First measured results: TrustComm vs MAGIC on 4-agent Intersection, clean pretraining then zero-shot PGD.
+# TrustComm vs MAGIC, clean pretraining then zero-shot PGD: 4-agent Intersection by default, any scenario with ENV=...
 # Usage: [VARIANT=_complete] [ENV=TrustComm/Highway-v0] bash experiments/intersection_zero_shot/run.sh [train|evaluate|retrain|all]
 #        (repo root, after `make venv`; VARIANT=_complete uses the *_complete_ppo.yml configs, G = comm_mask;
 #        ENV picks the scenario: the *_complete_ppo.yml files also have Highway-v0 and LaneMerge-v0 entries)
