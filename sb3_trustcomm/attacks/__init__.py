@@ -1,5 +1,6 @@
 """Message attacks (paper section IV.A and extra attacks). Re-exports only."""
 
+from sb3_trustcomm.attacks.adaptive import AdaptivePGDAttack, WhiteBoxAttack, check_epsilon
 from sb3_trustcomm.attacks.base import (
     AttackStats,
     MessageAttack,
@@ -9,6 +10,7 @@ from sb3_trustcomm.attacks.base import (
     validate_attackers,
     victim_mask,
 )
+from sb3_trustcomm.attacks.mimic import MimicAttack, SelectiveAttack
 from sb3_trustcomm.attacks.noise import (
     ConstantAttack,
     GaussianNoiseAttack,
@@ -30,20 +32,25 @@ from sb3_trustcomm.attacks.registry import (
 
 __all__ = [
     "ATTACK_REGISTRY",
+    "AdaptivePGDAttack",
     "AttackSpec",
     "AttackStats",
     "ConstantAttack",
     "GaussianNoiseAttack",
     "HugeValueAttack",
     "MessageAttack",
+    "MimicAttack",
     "NonFiniteAttack",
     "PGDAttack",
     "ReplayAttack",
+    "SelectiveAttack",
     "SignFlipAttack",
     "UniformNoiseAttack",
     "VictimLogitsFn",
+    "WhiteBoxAttack",
     "attacker_mask_from_obs",
     "available_attacks",
+    "check_epsilon",
     "make_attack",
     "pgd_objective",
     "policy_disparity",

@@ -33,6 +33,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from sb3_trustcomm.comm.view import CommView, MissingModuleError
+
 __all__ = [
     "AttackStats",
     "MessageAttack",
@@ -67,6 +69,10 @@ class AttackStats:
     * ``victims_flipped``: victims whose greedy (argmax) action with the sent messages differs from the one with the
       clean messages.
 
+    White-box attacks (:mod:`sb3_trustcomm.attacks.adaptive`) also count ``rows_feasible`` (attacked rows in which an
+    iterate that every receiver trusts was found and sent) and ``rows_blocked_on_purpose`` (rows where the selective
+    attack chose to get its message blocked).
+
     Per-call counters: ``calls`` and the last call's ``last_rows_seen`` / ``last_rows_attacked``.
     """
 
@@ -78,6 +84,8 @@ class AttackStats:
     victims_seen: int = 0
     victims_in_attacked_rows: int = 0
     victims_flipped: int = 0
+    rows_feasible: int = 0
+    rows_blocked_on_purpose: int = 0
     last_rows_seen: int = 0
     last_rows_attacked: int = 0
     flips_tracked: bool = False
@@ -126,7 +134,7 @@ class AttackStats:
         """Add ``other``'s counters to this one (``last_*`` taken from ``other``)."""
         for name in (
             "calls", "rows_total", "rows_seen", "rows_with_victims", "rows_attacked", "victims_seen",
-            "victims_in_attacked_rows",
+            "victims_in_attacked_rows", "rows_feasible", "rows_blocked_on_purpose",
         ):  # fmt: skip
             setattr(self, name, getattr(self, name) + getattr(other, name))
         self.victims_flipped += other.victims_flipped
@@ -177,6 +185,11 @@ class MessageAttack:
 
     #: registry name (set by subclasses)
     name: str = "base"
+    #: :class:`~sb3_trustcomm.comm.view.CommView` fields the attack needs beyond the clean messages and logits (e.g.
+    #: ``{"trust", "predicted"}``); attaching it to a policy without them raises ``MissingModuleError``
+    requires: frozenset[str] = frozenset()
+    #: the attack reads the policy's read-only view (``perturb(..., view=...)``)
+    white_box: bool = False
     #: whether the attack's output depends on a random generator (documented PPO caveat: SB3 recomputes the
     #: forward in ``train()``, where a random attack draws *different* messages than during the rollout)
     stochastic: bool = False
@@ -189,6 +202,7 @@ class MessageAttack:
         self._generators: dict[torch.device, torch.Generator] = {}
         # (clean logits, sent logits) a subclass may leave here so flip tracking reuses its forwards
         self._flip_logits: tuple[Tensor | None, Tensor | None] = (None, None)
+        self._view: CommView | None = None
 
     # ------------------------------------------------------------------ public API
     def perturb(
@@ -197,6 +211,7 @@ class MessageAttack:
         attacker_mask: Tensor,
         victim_logits_fn: VictimLogitsFn,
         comm_mask: Tensor,
+        view: CommView | None = None,
     ) -> Tensor:
         """Return the messages actually sent.
 
@@ -204,9 +219,20 @@ class MessageAttack:
         :param attacker_mask: ``(B, N)`` bool (or 0/1), true for adversarial senders.
         :param victim_logits_fn: ``messages (B, N, D) -> logits (B, N, A)`` through the real policy.
         :param comm_mask: ``(B, N, N)`` receiver x sender.
+        :param view: the policy's read-only :class:`~sb3_trustcomm.comm.view.CommView` of this forward pass (the
+            networks always pass it); needed by white-box attacks, ignored by the others.
         :return: ``(B, N, D)``; rows ``[b, j]`` with ``attacker_mask[b, j]`` false are exactly ``messages[b, j]``.
+        :raises MissingModuleError: a white-box attack without a view, or with a view lacking :attr:`requires`.
         """
         _check_inputs(messages, attacker_mask, comm_mask)
+        if self.white_box:
+            if view is None:
+                raise MissingModuleError(
+                    f"attack {self.name!r} is white-box: perturb(...) needs the policy's view=CommView "
+                    "(the communication policies pass it)"
+                )
+            view.require(self.requires, self.name)
+        self._view = view
         att = attacker_mask.to(device=messages.device).bool()
         comm_mask = comm_mask.to(device=messages.device)
         row_has_attacker = att.any(dim=1)
@@ -217,6 +243,7 @@ class MessageAttack:
             self.stats.rows_seen += self.stats.last_rows_seen
             self.stats.last_rows_attacked = 0
         if not bool(row_has_attacker.any()):
+            self._view = None
             return messages
         self._flip_logits = (None, None)
         if self.recording:
@@ -234,6 +261,7 @@ class MessageAttack:
                 clean_logits, sent_logits = self._flip_logits
                 self._record_flips(messages, sent, att, attacked_rows, victim_logits_fn, comm_mask, clean_logits, sent_logits)
         self._flip_logits = (None, None)
+        self._view = None
         return sent
 
     __call__ = perturb

@@ -3,6 +3,10 @@
 Names (``available_attacks()``)::
 
     pgd        PGDAttack(epsilon, alpha, steps, beta, beta_reduce, random_start)
+    adaptive_pgd  AdaptivePGDAttack(epsilon, steps, alpha, restarts, penalty, margin, threat_model, objective, gate,
+               gate_temperature)                      white-box: needs TrustNet + ToM (TrustComm policies)
+    mimic      MimicAttack(epsilon, rounds, candidates, jitter, threat_model, objective, gate, gate_temperature)
+    selective  SelectiveAttack(epsilon, steps, alpha, restarts, penalty, margin, block_steps, threat_model, ...)
     gaussian   GaussianNoiseAttack(sigma, clip)
     uniform    UniformNoiseAttack(epsilon, replace, clip)
     constant   ConstantAttack(value)
@@ -22,7 +26,9 @@ import inspect
 from collections.abc import Mapping
 from typing import Any
 
+from sb3_trustcomm.attacks.adaptive import AdaptivePGDAttack
 from sb3_trustcomm.attacks.base import MessageAttack
+from sb3_trustcomm.attacks.mimic import MimicAttack, SelectiveAttack
 from sb3_trustcomm.attacks.noise import (
     ConstantAttack,
     GaussianNoiseAttack,
@@ -39,6 +45,9 @@ __all__ = ["ATTACK_REGISTRY", "AttackSpec", "available_attacks", "make_attack", 
 # name -> (class, default parameters applied before the user's)
 ATTACK_REGISTRY: dict[str, tuple[type[MessageAttack], dict[str, Any]]] = {
     "pgd": (PGDAttack, {}),
+    "adaptive_pgd": (AdaptivePGDAttack, {}),
+    "mimic": (MimicAttack, {}),
+    "selective": (SelectiveAttack, {}),
     "gaussian": (GaussianNoiseAttack, {}),
     "uniform": (UniformNoiseAttack, {}),
     "constant": (ConstantAttack, {}),

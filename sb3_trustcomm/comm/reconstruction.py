@@ -47,7 +47,13 @@ class Reconstructor(nn.Module):
 
 
 def apply_trust_gate(
-    messages: Tensor, trust: Tensor, reconstructed: Tensor, eta_trust: float, valid: Tensor | None = None
+    messages: Tensor,
+    trust: Tensor,
+    reconstructed: Tensor,
+    eta_trust: float,
+    valid: Tensor | None = None,
+    mode: str = "hard",
+    temperature: float = 0.05,
 ) -> tuple[Tensor, Tensor]:
     """Eq. 3: replace every untrusted (``eta_j < eta_trust``) or invalid sender's message by its reconstruction.
 
@@ -56,11 +62,34 @@ def apply_trust_gate(
     :param reconstructed: ``(B, N, N, D)`` ``f_Rec`` output, ``[b, receiver i, sender j]``
     :param eta_trust: trust threshold in ``[0, 1]``
     :param valid: ``(B, N)`` bool from sanitation; invalid messages are always blocked
+    :param mode: how the gate is differentiated (the policy itself always uses ``"hard"``; the others exist for
+        gradient attacks, :data:`sb3_trustcomm.comm.view.GATE_MODES`): ``"hard"`` exact; ``"bpda"`` same value,
+        gradient w.r.t. ``m_j`` as if no sender were blocked; ``"straight_through"`` same value, gradient of the soft
+        gate ``w m_j + (1 - w) f_Rec`` with ``w = sigmoid((eta_j - eta_trust) / temperature)`` (so the gradient also
+        flows through ``eta_j``); ``"soft"`` the soft gate's value and gradient (a surrogate)
+    :param temperature: ``T`` of the soft gate, > 0
     :return: ``received`` ``(B, N, N, D)`` (``[b, i, j]`` = what ``i`` uses for ``j``) and ``blocked`` ``(B, N)``
-        bool (per sender)
+        bool (per sender, the hard decision in every mode)
     """
     blocked = trust < eta_trust
     if valid is not None:
         blocked = blocked | ~valid
-    received = torch.where(blocked[:, None, :, None], reconstructed, messages.unsqueeze(1))
-    return received, blocked
+    passed = messages.unsqueeze(1).expand_as(reconstructed)
+    received = torch.where(blocked[:, None, :, None], reconstructed, passed)
+    if mode == "hard":
+        return received, blocked
+    if mode == "bpda":
+        mask = blocked[:, None, :, None].to(messages.dtype)
+        return received + (passed - passed.detach()) * mask, blocked
+    if mode not in ("soft", "straight_through"):
+        raise ValueError(f"gate mode must be one of hard, bpda, straight_through, soft; got mode={mode!r}")
+    if not temperature > 0:
+        raise ValueError(f"gate temperature must be > 0, got temperature={temperature!r}")
+    w = torch.sigmoid((trust - eta_trust) / temperature)
+    if valid is not None:
+        w = w * valid.to(w.dtype)
+    w = w[:, None, :, None]
+    soft = w * passed + (1.0 - w) * reconstructed
+    if mode == "soft":
+        return soft, blocked
+    return received + (soft - soft.detach()), blocked

@@ -26,6 +26,7 @@ of what the attack returns are used. Hyper-parameters are JSON-able (ints, float
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
@@ -44,6 +45,7 @@ from sb3_trustcomm.comm.sanitize import sanitize_messages
 from sb3_trustcomm.comm.scheduler import HardAttentionScheduler, observation_key
 from sb3_trustcomm.comm.tom import ToMPredictor
 from sb3_trustcomm.comm.trust import TrustNet
+from sb3_trustcomm.comm.view import GATE_MODES, CommView, MissingModuleError
 
 __all__ = [
     "AUX_TERMS",
@@ -173,10 +175,52 @@ class CommNetwork(nn.Module):
         return self.__dict__["_attack"]
 
     def set_attack(self, attack: Any) -> None:
-        """Attach (or with None detach) an attack implementing ``perturb``; stored outside the module tree."""
+        """Attach (or with None detach) an attack implementing ``perturb``; stored outside the module tree.
+
+        :raises MissingModuleError: when the attack declares ``requires`` (fields of :class:`CommView`, e.g.
+            ``{"trust", "predicted"}``) that this network does not provide; the message names both.
+        """
         if attack is not None and not callable(getattr(attack, "perturb", None)):
             raise TypeError(f"an attack must have a callable perturb(...) method, got {type(attack).__name__}")
+        needs = frozenset(getattr(attack, "requires", ()) or ())
+        missing = sorted(needs - self.view_fields) if self.uses_messages else []
+        if missing:
+            raise MissingModuleError(
+                f"attack {getattr(attack, 'name', type(attack).__name__)!r} needs {', '.join(missing)} (a ToM "
+                f"predictor and TrustNet), which policy network {type(self).__name__!r} does not have"
+            )
+        takes_view = False
+        if attack is not None:
+            try:
+                takes_view = "view" in inspect.signature(attack.perturb).parameters
+            except (TypeError, ValueError):
+                takes_view = False
         object.__setattr__(self, "_attack", attack)
+        object.__setattr__(self, "_attack_takes_view", takes_view)
+
+    # -- read-only white-box view (sb3_trustcomm.comm.view) --------------------------------------------------------
+    #: optional :class:`CommView` fields this network provides
+    view_fields: ClassVar[frozenset[str]] = frozenset()
+    #: ``gate`` values accepted by :meth:`communicate`
+    gate_modes: ClassVar[tuple[str, ...]] = ("hard",)
+
+    def victim_logits(
+        self, obs: CommObs, enc: Encoded, messages: Tensor, action_logits: LogitsFn, gate: str = "hard",
+        temperature: float = 0.05,
+    ) -> Tensor:  # fmt: skip
+        """Per-agent logits ``(B, N, A)`` when ``messages`` ``(B, N, D)`` are sent (encoding reused)."""
+        if gate not in self.gate_modes:
+            raise ValueError(f"{type(self).__name__} has no trust gate: gate must be one of {self.gate_modes}, got {gate!r}")
+        return action_logits(self.communicate(obs, enc, messages, gate=gate, temperature=temperature).latent_pi)
+
+    def view(self, obs: CommObs, enc: Encoded, action_logits: LogitsFn) -> CommView:
+        """The read-only :class:`CommView` of this forward pass (``enc.messages`` must exist)."""
+        assert enc.messages is not None
+
+        def victim_logits(messages: Tensor, gate: str = "hard", temperature: float = 0.05) -> Tensor:
+            return self.victim_logits(obs, enc, messages, action_logits, gate, temperature)
+
+        return CommView(type(self).__name__, enc.messages.detach(), obs.comm_mask, victim_logits, gate_modes=self.gate_modes)
 
     # -- pipeline --------------------------------------------------------------------------------------------------
     def forward(self, obs: CommObs, action_logits: LogitsFn | None = None) -> CommOutput:
@@ -201,10 +245,14 @@ class CommNetwork(nn.Module):
             raise ValueError("an attached attack needs the policy's action_logits callable")
 
         def victim_logits_fn(messages: Tensor) -> Tensor:
-            return action_logits(self.communicate(obs, enc, messages).latent_pi)
+            return self.victim_logits(obs, enc, messages, action_logits)
 
         attacker_mask = obs.attacker > 0.5
-        sent = self.attack.perturb(clean, attacker_mask, victim_logits_fn, obs.comm_mask)
+        if self.__dict__.get("_attack_takes_view", False):
+            view = self.view(obs, enc, action_logits)
+            sent = self.attack.perturb(clean, attacker_mask, victim_logits_fn, obs.comm_mask, view=view)
+        else:
+            sent = self.attack.perturb(clean, attacker_mask, victim_logits_fn, obs.comm_mask)
         if not isinstance(sent, Tensor) or sent.shape != clean.shape:
             shape = tuple(sent.shape) if isinstance(sent, Tensor) else type(sent).__name__
             raise ValueError(
@@ -213,8 +261,11 @@ class CommNetwork(nn.Module):
             )
         return torch.where(attacker_mask.unsqueeze(-1), sent.to(clean.dtype), clean)
 
-    def communicate(self, obs: CommObs, enc: Encoded, sent: Tensor | None) -> CommOutput:
-        """Everything after the broadcast; differentiable w.r.t. ``sent``."""
+    def communicate(
+        self, obs: CommObs, enc: Encoded, sent: Tensor | None, gate: str = "hard", temperature: float = 0.05
+    ) -> CommOutput:
+        """Everything after the broadcast; differentiable w.r.t. ``sent``. ``gate``/``temperature``: how a trust
+        gate is differentiated (only TrustComm has one; see :func:`~sb3_trustcomm.comm.reconstruction.apply_trust_gate`)."""
         raise NotImplementedError
 
     # -- heads -----------------------------------------------------------------------------------------------------
@@ -285,23 +336,30 @@ class MagicNetwork(CommNetwork):
         return enc
 
     def verify(
-        self, obs: CommObs, enc: Encoded, received: Tensor, valid: Tensor
+        self, obs: CommObs, enc: Encoded, received: Tensor, valid: Tensor, gate: str = "hard", temperature: float = 0.05
     ) -> tuple[Tensor, Tensor | None, Tensor | None, Tensor | None]:
         """Trust step; MAGIC trusts everything. :return: (messages used, trust, blocked, reconstructed)."""
         return received, None, None, None
 
-    def communicate(self, obs: CommObs, enc: Encoded, sent: Tensor | None) -> CommOutput:
+    def schedule(self, obs: CommObs, enc: Encoded, used: Tensor) -> Tensor:
+        """Round-1 graph ``G`` ``(B, N, N)``: ``comm_mask`` (``graph="complete"``) or the Gumbel scheduler's."""
+        if self.config["graph"] == "complete":
+            return obs.comm_mask
+        return self.scheduler(enc.h, used, obs.comm_mask, enc.key)
+
+    def second_round_graph(self, obs: CommObs, adjacency: Tensor, blocked: Tensor | None) -> Tensor:
+        """Round-2 graph: ``G`` without blocked senders (their round-1 output is not reconstructed)."""
+        return adjacency if blocked is None else adjacency * (~blocked).unsqueeze(1).to(adjacency.dtype)
+
+    def communicate(
+        self, obs: CommObs, enc: Encoded, sent: Tensor | None, gate: str = "hard", temperature: float = 0.05
+    ) -> CommOutput:
         assert sent is not None and enc.messages is not None
         received, valid = sanitize_messages(sent)
-        used, trust, blocked, reconstructed = self.verify(obs, enc, received, valid)
-        if self.config["graph"] == "complete":
-            adjacency = obs.comm_mask
-        else:
-            adjacency = self.scheduler(enc.h, used, obs.comm_mask, enc.key)
+        used, trust, blocked, reconstructed = self.verify(obs, enc, received, valid, gate, temperature)
+        adjacency = self.schedule(obs, enc, used)
         c = F.elu(self.gat1(enc.h, adjacency, senders=used, self_sender=enc.messages))
-        # a blocked sender is not heard in round 2 either (its round-1 output is not reconstructed)
-        adjacency2 = adjacency if blocked is None else adjacency * (~blocked).unsqueeze(1).to(adjacency.dtype)
-        c = self.gat2(c, adjacency2)
+        c = self.gat2(c, self.second_round_graph(obs, adjacency, blocked))
         latent_pi, latent_vf = self.heads(torch.cat([enc.h, c], dim=-1), obs.alive)
         return CommOutput(
             latent_pi, latent_vf, enc.h, obs.alive, obs.comm_mask, enc.messages, sent, received, valid, adjacency,
@@ -321,6 +379,9 @@ class TrustCommNetwork(MagicNetwork):
         "init_trust": 0.9,  # TrustNet's initial output
         "p_corrupt": 0.3,  # share of messages corrupted in TrustNet's self-supervised side pass
     }
+
+    view_fields: ClassVar[frozenset[str]] = frozenset({"predicted", "trust", "trust_logits", "eta_trust"})
+    gate_modes: ClassVar[tuple[str, ...]] = GATE_MODES
 
     def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
         super().__init__(n_agents, obs_dim, pose_dim, **config)
@@ -347,14 +408,32 @@ class TrustCommNetwork(MagicNetwork):
         return super().encode(obs)._replace(predicted=self.tom(obs.pose_history))
 
     def verify(
-        self, obs: CommObs, enc: Encoded, received: Tensor, valid: Tensor
+        self, obs: CommObs, enc: Encoded, received: Tensor, valid: Tensor, gate: str = "hard", temperature: float = 0.05
     ) -> tuple[Tensor, Tensor | None, Tensor | None, Tensor | None]:
         """TrustNet, then eq. 3: per receiver, blocked senders' messages are replaced by ``f_Rec``."""
         assert enc.predicted is not None
         trust = torch.where(valid, self.trust_net(received, enc.predicted), torch.zeros_like(valid, dtype=received.dtype))
         reconstructed = self.reconstructor(enc.predicted, enc.h)
-        used, blocked = apply_trust_gate(received, trust, reconstructed, self.eta_trust, valid)
+        used, blocked = apply_trust_gate(received, trust, reconstructed, self.eta_trust, valid, gate, temperature)
         return used, trust, blocked, reconstructed
+
+    def view(self, obs: CommObs, enc: Encoded, action_logits: LogitsFn) -> CommView:
+        """Adds the ToM prediction, TrustNet (through sanitation, as the policy applies it) and ``eta_trust``."""
+        assert enc.predicted is not None
+        predicted = enc.predicted.detach()
+
+        def trust(messages: Tensor) -> Tensor:
+            received, valid = sanitize_messages(messages)
+            return torch.where(valid, self.trust_net(received, predicted), torch.zeros_like(valid, dtype=received.dtype))
+
+        def trust_logits(messages: Tensor) -> Tensor:
+            return self.trust_net.logits(sanitize_messages(messages)[0], predicted)
+
+        base = super().view(obs, enc, action_logits)
+        return CommView(
+            base.method, base.messages, base.comm_mask, base.victim_logits, predicted, trust, trust_logits,
+            self.eta_trust, self.gate_modes,
+        )  # fmt: skip
 
     def reset_special_parameters(self) -> None:
         self.trust_net.reset_output_layer()
@@ -389,7 +468,9 @@ class IC3NetNetwork(CommNetwork):
         self.comm_act = make_activation(self.config["activation"])
         self._build_heads(2 * self.hidden_dim)
 
-    def communicate(self, obs: CommObs, enc: Encoded, sent: Tensor | None) -> CommOutput:
+    def communicate(
+        self, obs: CommObs, enc: Encoded, sent: Tensor | None, gate: str = "hard", temperature: float = 0.05
+    ) -> CommOutput:
         assert sent is not None
         received, valid = sanitize_messages(sent)
         h_comm, adjacency = self.comm(enc.h, received, obs.comm_mask)
@@ -408,7 +489,9 @@ class NoCommNetwork(CommNetwork):
         super().__init__(n_agents, obs_dim, pose_dim, **config)
         self._build_heads(self.hidden_dim)
 
-    def communicate(self, obs: CommObs, enc: Encoded, sent: Tensor | None) -> CommOutput:
+    def communicate(
+        self, obs: CommObs, enc: Encoded, sent: Tensor | None, gate: str = "hard", temperature: float = 0.05
+    ) -> CommOutput:
         latent_pi, latent_vf = self.heads(enc.h, obs.alive)
         return CommOutput(latent_pi, latent_vf, enc.h, obs.alive, obs.comm_mask)
 

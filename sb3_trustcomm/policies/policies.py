@@ -32,6 +32,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import Tensor, nn
 
+from sb3_trustcomm.comm.view import CommView, MissingModuleError
 from sb3_trustcomm.policies.networks import (
     AUX_TERMS,
     CommNetwork,
@@ -207,8 +208,25 @@ class CommActorCriticPolicy(ActorCriticPolicy):
 
     def set_attack(self, attack: Any) -> None:
         """Attach an attack (``perturb(messages, attacker_mask, victim_logits_fn, comm_mask)``) or detach with None.
-        Not saved with the model. A policy without messages (NoComm) ignores it."""
-        self.mlp_extractor.set_attack(attack)
+        Not saved with the model. A policy without messages (NoComm) ignores it.
+
+        :raises MissingModuleError: the attack needs modules (``attack.requires``) this policy lacks, e.g.
+            ``adaptive_pgd`` on MAGIC (no TrustNet); the message names the attack and the policy.
+        """
+        try:
+            self.mlp_extractor.set_attack(attack)
+        except MissingModuleError as e:
+            raise MissingModuleError(f"{type(self).__name__}: {e}") from None
+
+    def comm_view(self, obs: PyTorchObs) -> CommView:
+        """Read-only white-box :class:`~sb3_trustcomm.comm.view.CommView` of the clean forward pass on ``obs``
+        (clean messages, ``victim_logits(messages, gate)``, and for TrustComm the ToM prediction, trust score and
+        ``eta_trust``). For adaptive attacks and analysis; it changes nothing in the policy."""
+        net = self.mlp_extractor
+        if not net.uses_messages:
+            raise ValueError(f"{type(self).__name__} sends no messages: it has no communication view")
+        cobs = self.comm_obs(obs)
+        return net.view(cobs, net.encode(cobs), self.action_net.per_agent)
 
     # -- the single pass ------------------------------------------------------------------------------------------
     def comm_obs(self, obs: PyTorchObs) -> CommObs:
