@@ -322,16 +322,13 @@ def apply_params(entry: Mapping[str, Any], params: Mapping[str, Any]) -> tuple[d
 
 
 # ------------------------------------------------------------------------------------------------------- evaluations
-def _policy_attack(model: Any) -> Any:
-    return getattr(model.policy, "attack", None)
-
-
 def success_under(model: Any, cfg: RunConfig, attack: Any, n_episodes: int, seeds: tuple[int, ...]) -> float:
     """Success rate of ``model`` on ``cfg``'s env under ``attack`` (None = clean); restores the policy's attack."""
+    from sb3_trustcomm.evaluation import get_policy_attack
     from sb3_trustcomm.plotting import SUCCESS_KEYS, metric
     from sb3_trustcomm.training import evaluate_model
 
-    previous = _policy_attack(model)
+    previous = get_policy_attack(model.policy)
     training = model.policy.training
     try:
         [result] = evaluate_model(model, cfg.env_id, [attack], n_episodes, seeds, cfg.env_kwargs)

@@ -107,7 +107,7 @@ class OracleModel:
     def predict(self, obs, deterministic=True):
         self.seen_labels.append(obs["attacker"].tolist())
         self.attack_seen.append(self._attack)
-        self.last_trust = np.where(obs["attacker"] > 0.5, 0.1, 0.9)
+        self.trust_scores = np.where(obs["attacker"] > 0.5, 0.1, 0.9)[None]  # (B=1, N)
         return np.zeros(len(obs["attacker"]), dtype=np.int64), None
 
 

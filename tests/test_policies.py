@@ -138,6 +138,22 @@ def test_constructor_parameters_are_json() -> None:
     assert json.loads(json.dumps(comm)) == comm and comm["eta_trust"] == 0.3 and comm["gumbel_noise"] == "none"
 
 
+@pytest.mark.parametrize("cls", ALL)
+def test_trust_scores_and_eta_trust_accessors(cls: type) -> None:
+    """One public accessor each: the evaluation reads ``trust_scores`` / ``eta_trust`` and nothing else."""
+    policy = make_policy(cls)
+    assert policy.trust_scores is None  # no forward yet
+    policy.set_attack(ConstantAttack("nan") if cls is not NoCommPolicy else None)
+    policy(random_obs())
+    if cls is TrustCommPolicy:
+        out = policy.comm_forward(random_obs())
+        assert policy.trust_scores.shape == (6, N) and torch.equal(policy.trust_scores, out.trust)
+        assert not policy.trust_scores.requires_grad and (policy.trust_scores[:, 1] == 0).all()  # nan -> trust 0
+        assert policy.eta_trust == 0.5
+    else:
+        assert policy.trust_scores is None and policy.eta_trust is None
+
+
 # -- attacker messages -----------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("cls", COMM)
 @pytest.mark.parametrize("value", ["nan", float("inf"), float("-inf"), 1e30, 0.5])

@@ -272,6 +272,19 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         """Per-agent action logits ``(B, N, A)`` (for attacks and analysis)."""
         return self.action_net.per_agent(self.comm_forward(obs).latent_pi)
 
+    @property
+    def trust_scores(self) -> Tensor | None:
+        """Per-sender trust ``eta_j`` ``(B, N)`` of the last forward pass, as the receivers scored what they were
+        sent (attack included, 0 for a message that failed sanitation); None for a network without TrustNet or before
+        the first forward. Read-only and detached (it is ``last_comm["trust"]``); the evaluation's detection metrics
+        read it. For TrustNet as a differentiable function of the messages (white-box attacks), use the view."""
+        return self.last_comm.get("trust")
+
+    @property
+    def eta_trust(self) -> float | None:
+        """Trust threshold of eq. 3 (a sender is blocked when ``eta_j < eta_trust``); None without a trust gate."""
+        return None
+
 
 class TrustCommPolicy(CommActorCriticPolicy):
     """TrustCommNet (ToM + TrustNet + reconstruction + scheduler + GAT). Extra option: ``eta_trust``."""
@@ -280,7 +293,7 @@ class TrustCommPolicy(CommActorCriticPolicy):
     mlp_extractor: TrustCommNetwork
 
     @property
-    def eta_trust(self) -> float:
+    def eta_trust(self) -> float:  # type: ignore[override]
         """Trust threshold of eq. 3, in ``[0, 1]``; settable (e.g. for a threshold sweep at evaluation)."""
         return self.mlp_extractor.eta_trust
 
