@@ -188,8 +188,9 @@ def test_pgd_parameter_errors_name_the_value():
 
 
 # ---------------------------------------------------------------------------------------------- noise attacks
-@pytest.mark.parametrize("name", available_attacks())
+@pytest.mark.parametrize("name", [n for n in available_attacks() if not make_attack(n).white_box])
 def test_every_attack_only_touches_attacker_rows(name):
+    # the white-box attacks need a CommView: the same property is tested in test_adaptive_attacks.py
     messages, att, comm = _batch(b=5, attackers=(1, 3))
     att[4] = False
     attack = make_attack(name, seed=0)
