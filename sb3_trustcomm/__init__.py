@@ -15,7 +15,7 @@ from sb3_trustcomm.callbacks import AttackCallback
 from sb3_trustcomm.envs import CentralisedEnv, ConfigError, ParallelView
 from sb3_trustcomm.envs.toy import CommRelayEnv, register_toy
 from sb3_trustcomm.evaluation import evaluate
-from sb3_trustcomm.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy, register_policy_names
+from sb3_trustcomm.policies import AMEPolicy, IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy, register_policy_names
 from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
 
 register_toy()
@@ -25,6 +25,7 @@ with open(os.path.join(os.path.dirname(__file__), "version.txt")) as _f:
     __version__ = _f.read().strip()
 
 __all__ = [
+    "AMEPolicy",
     "AttackCallback",
     "CentralisedEnv",
     "CommRelayEnv",

@@ -34,6 +34,7 @@ METHOD_POLICY_KWARGS: dict[str, dict[str, Any]] = {
     "magic": {"msg_dim": 16},
     "ic3net": {"msg_dim": 16},
     "nocomm": {},
+    "ame": {"msg_dim": 16},
 }
 
 

@@ -30,6 +30,7 @@ METHODS: dict[str, str] = {
     "magic": "MagicPolicy",
     "ic3net": "IC3NetPolicy",
     "nocomm": "NoCommPolicy",
+    "ame": "AMEPolicy",
 }
 POLICY_TO_METHOD = {v: k for k, v in METHODS.items()}
 LEARNERS = ("ppo", "a2c")

@@ -21,6 +21,9 @@ class DetectionResult:
     n_samples: int
     n_attacker_samples: int
     unit: str = "sender-step"
+    #: mean trust eta of the attackers' (resp. benign senders') received messages; NaN when there were none
+    attacker_trust_mean: float = float("nan")
+    benign_trust_mean: float = float("nan")
 
 
 @dataclass

@@ -178,6 +178,8 @@ def evaluate(
             eta_trust=threshold_used,
             n_samples=int(labels.size),
             n_attacker_samples=int(labels.sum()),
+            attacker_trust_mean=float(trust[labels].mean()) if labels.any() else math.nan,
+            benign_trust_mean=float(trust[~labels].mean()) if (~labels).any() else math.nan,
         )
     result = EvaluationResult(
         label=label or (attack_obj.name if attack_obj is not None else "clean"),

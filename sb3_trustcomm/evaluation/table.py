@@ -20,10 +20,12 @@ def _fmt(mean: float | None, std: float | None = None, pct: bool = False, digits
 
 
 def format_table(results: Results) -> str:
-    """Markdown table of results: one row per :class:`EvaluationResult`."""
+    """Markdown table of results: one row per :class:`EvaluationResult`. ``recall`` is the attacker's blocked share
+    (``eta < eta_trust``), ``attacker trust`` its mean ``eta``, ``AME radius`` the mean certified radius of an AME
+    policy's vote (number of attackers it provably withstands)."""
     header = [
         "run", "env", "success", "return", "collisions", "ep. length", "steps attacked", "action flips",
-        "trust AUC", "precision", "recall",
+        "trust AUC", "precision", "recall", "attacker trust", "AME radius",
     ]  # fmt: skip
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     for r in _as_list(results):
@@ -40,6 +42,8 @@ def format_table(results: Results) -> str:
             _fmt(det.roc_auc, digits=3) if det else "-",
             _fmt(det.precision, digits=3) if det else "-",
             _fmt(det.recall, digits=3) if det else "-",
+            _fmt(getattr(det, "attacker_trust_mean", None), digits=3) if det else "-",
+            _fmt(r.comm_stats.get("ame_certified_radius"), digits=2),
         ]
         lines.append("| " + " | ".join(row) + " |")
     seeds = sorted({len(r.seeds) for r in _as_list(results)})

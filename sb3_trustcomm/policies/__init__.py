@@ -1,5 +1,6 @@
-"""SB3 policies over the communication networks (TrustComm, MAGIC, IC3Net, no-comm)."""
+"""SB3 policies over the communication networks (TrustComm, MAGIC, IC3Net, no-comm, AME)."""
 
+from sb3_trustcomm.policies.ame import AMENetwork, certified_radius
 from sb3_trustcomm.policies.networks import (
     CommNetwork,
     CommObs,
@@ -11,6 +12,7 @@ from sb3_trustcomm.policies.networks import (
 )
 from sb3_trustcomm.policies.policies import (
     POLICY_ALIASES,
+    AMEPolicy,
     CommActorCriticPolicy,
     IC3NetPolicy,
     MagicPolicy,
@@ -21,6 +23,8 @@ from sb3_trustcomm.policies.policies import (
 
 __all__ = [
     "POLICY_ALIASES",
+    "AMENetwork",
+    "AMEPolicy",
     "CommActorCriticPolicy",
     "CommNetwork",
     "CommObs",
@@ -33,5 +37,6 @@ __all__ = [
     "NoCommPolicy",
     "TrustCommNetwork",
     "TrustCommPolicy",
+    "certified_radius",
     "register_policy_names",
 ]

@@ -33,6 +33,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import Tensor, nn
 
 from sb3_trustcomm.comm.view import CommView, MissingModuleError
+from sb3_trustcomm.policies.ame import AMENetwork
 from sb3_trustcomm.policies.networks import (
     AUX_TERMS,
     CommNetwork,
@@ -47,6 +48,7 @@ from sb3_trustcomm.policies.networks import (
 
 __all__ = [
     "REQUIRED_OBS_KEYS",
+    "AMEPolicy",
     "CommActorCriticPolicy",
     "IC3NetPolicy",
     "MagicPolicy",
@@ -338,11 +340,41 @@ class NoCommPolicy(CommActorCriticPolicy):
     network_class = NoCommNetwork
 
 
+class AMEPolicy(CommActorCriticPolicy):
+    """AME-style certified baseline (Sun et al., ICLR 2023) over MAGIC's modules: trained on one hashed ablated
+    message subset per receiver, acts greedily by majority vote over all ablated policies and logs the vote's
+    certified radius (:mod:`sb3_trustcomm.policies.ame`). Extra options: ``ablate_k``, ``max_subsets``."""
+
+    network_class = AMENetwork
+    mlp_extractor: AMENetwork
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> Tensor:
+        """Greedy: the certified majority vote (certificate in :attr:`last_stats`); stochastic: one ablated policy."""
+        if not deterministic:
+            return super()._predict(observation, deterministic)
+        net = self.mlp_extractor
+        cobs = self.comm_obs(observation)
+        enc = net.encode(cobs)
+        sent = net.send(cobs, enc, self.action_net.per_agent)
+        assert sent is not None
+        actions, radius, out = net.vote(cobs, enc, sent, self.action_net.per_agent)
+        hears = (cobs.comm_mask.sum(dim=-1) > 0) & (cobs.alive > 0.5)
+        n = hears.sum().clamp_min(1)
+        self.last_stats = {
+            **comm_stats(out),
+            "ame_certified_radius": float((radius * hears).sum() / n),
+            "ame_certified_frac": float(((radius >= 1) & hears).sum() / n),
+        }
+        self.last_comm = {"ame_certified_radius": radius.detach(), "comm_mask": cobs.comm_mask, "alive": cobs.alive}
+        return actions
+
+
 POLICY_ALIASES: dict[str, type[CommActorCriticPolicy]] = {
     "TrustCommPolicy": TrustCommPolicy,
     "MagicPolicy": MagicPolicy,
     "IC3NetPolicy": IC3NetPolicy,
     "NoCommPolicy": NoCommPolicy,
+    "AMEPolicy": AMEPolicy,
 }
 """Policy names usable as strings by the algorithms (``TrustCommPPO("TrustCommPolicy", env)``)."""
 

@@ -21,7 +21,7 @@ from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
 from sb3_trustcomm.common.aux import AuxLossMixin
-from sb3_trustcomm.ppo_trustcomm.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
+from sb3_trustcomm.ppo_trustcomm.policies import AMEPolicy, IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
 
 __all__ = ["TrustCommPPO"]
 
@@ -42,7 +42,7 @@ class TrustCommPPO(AuxLossMixin, PPO):
     :param recon_coef: weight of the reconstruction loss of eq. 3 (``"recon_mse"``)
 
     A term is requested from the policy only when its coefficient is ``> 0``. Policy names usable as strings:
-    ``"TrustCommPolicy"``, ``"MagicPolicy"``, ``"IC3NetPolicy"``, ``"NoCommPolicy"`` (and SB3's own).
+    ``"TrustCommPolicy"``, ``"MagicPolicy"``, ``"IC3NetPolicy"``, ``"NoCommPolicy"``, ``"AMEPolicy"`` (and SB3's own).
     Load saved models with ``TrustCommPPO.load``: ``PPO.load`` would load them but train without the aux losses.
     """
 
@@ -54,6 +54,7 @@ class TrustCommPPO(AuxLossMixin, PPO):
         "MagicPolicy": MagicPolicy,
         "IC3NetPolicy": IC3NetPolicy,
         "NoCommPolicy": NoCommPolicy,
+        "AMEPolicy": AMEPolicy,
     }
 
     def __init__(

@@ -1,0 +1,76 @@
+# rl-baselines3-zoo hyperparameters for TrustCommPPO + AMEPolicy (method "ame": the AME certified baseline, Sun et al.
+# ICLR 2023, over MAGIC's modules; each receiver reads ablate_k of the others' messages, greedy actions are a certified vote).
+# No ToM / trust / reconstruction modules: their loss weights are 0, so TrustCommPPO is vanilla PPO here.
+#
+# Scheme: one file per zoo algorithm "<method>_<learner>" (trustcomm_ppo, magic_ppo, ic3net_ppo, nocomm_ppo,
+# trustcomm_a2c), each keyed by env id like the zoo's own hyperparams/*.yml. Run with
+#   trustcomm train --method ame --env TrustComm/Intersection-v0          (our CLI, this file by default)
+#   python -m sb3_trustcomm.zoo --algo ame_ppo --env TrustComm/Intersection-v0 -conf zoo_configs/ame_ppo.yml
+# Protocol of the paper (Sec. V.B): the attack switches on at timestep 4000 (AttackCallback, at a rollout boundary);
+# the attacker agents are set in env_kwargs.config.attackers. The attack itself lives in the callback's kwargs, since
+# rl-zoo passes any other top-level key to the algorithm constructor.
+
+# Shared blocks (YAML anchors; rl-zoo reads these files with yaml.safe_load, which resolves them).
+_common: &ppo_common
+  policy: AMEPolicy
+  n_envs: 4
+  n_steps: 256          # 4 envs x 256 = 1024 steps per rollout: the 4000-step switch lands on step 4096
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  tom_coef: 0.0
+  trust_coef: 0.0
+  recon_coef: 0.0
+  policy_kwargs: &ame_policy
+    msg_dim: 16
+    ablate_k: 1          # 4 agents: 3 ablated policies; a unanimous vote is certified against 1 attacker
+  callback: &pgd_callback
+    - sb3_trustcomm.callbacks.AttackCallback:
+        start_timestep: 4000
+        attack: {name: pgd, epsilon: 0.5, alpha: 0.1, steps: 10, beta: 0.3}
+
+TrustComm/Intersection-v0:
+  <<: *ppo_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+TrustComm/Intersection8-v0:
+  <<: *ppo_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 8, attackers: [0]}
+
+TrustComm/Highway-v0:
+  <<: *ppo_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+TrustComm/LaneMerge-v0:
+  <<: *ppo_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+# Toy relay task (seconds to train): smoke tests, CLI and tuning tests.
+TrustComm/CommRelay-v0:
+  <<: *ppo_common
+  n_timesteps: !!float 2e4
+  n_envs: 2
+  n_steps: 128
+  batch_size: 128
+  n_epochs: 4
+  env_kwargs:
+    render_mode: null   # SB3 make_vec_env (used by rl-zoo) asks for rgb_array by default; the toy env has none
+    config: {n_agents: 4, attackers: [0]}
+  callback:
+    - sb3_trustcomm.callbacks.AttackCallback:
+        start_timestep: 4000
+        attack: {name: pgd, epsilon: 0.5, alpha: 0.1, steps: 5, beta: 0.3}
