@@ -2,7 +2,8 @@
 
 Each frame shows highway-env's ``rgb_array`` image; on top, one arrow per scheduled link (sender -> receiver, from the
 policy's ``last_comm["adjacency"]``) coloured by the trust the receivers put in the sender (green = trusted, red =
-distrusted; dashed = blocked and reconstructed), the agent index with its current trust score, attackers as red squares.
+distrusted; dashed = blocked and reconstructed), the agent index with its current trust score, attackers as red squares,
+and the scenario's static occluders (buildings, config key ``occluders``) as filled brown polygons over the road.
 World positions are mapped to pixels with the viewer's own ``sim_surface.pos2pix``. For an env without an image
 (the toy ``CommRelay``), the graph is drawn on the agents' normalised poses instead.
 
@@ -25,7 +26,7 @@ import numpy as np
 
 from sb3_trustcomm.plotting import draw_comm_graph, plot_trust_heatmap
 
-__all__ = ["render_episode", "world_to_pixels"]
+__all__ = ["occluder_pixels", "render_episode", "world_to_pixels"]
 
 
 def _scenario(env: Any) -> Any:
@@ -56,6 +57,14 @@ def _figure_to_array(fig: Any) -> np.ndarray:
     return arr
 
 
+def occluder_pixels(env: Any) -> list[np.ndarray]:
+    """Pixel polygons ``(V, 2)`` of the scenario's static occluders (config key ``occluders``) in the last rendered
+    frame; empty without occluders or without a viewer."""
+    polygons = getattr(_scenario(env), "config", {}).get("occluders") or []
+    pixels = [world_to_pixels(env, np.asarray(p, dtype=float).reshape(-1, 2)) for p in polygons]
+    return [p for p in pixels if p is not None]
+
+
 def _draw_frame(
     frame: np.ndarray | None,
     pix: np.ndarray,
@@ -63,6 +72,7 @@ def _draw_frame(
     attackers: list[int],
     step: int,
     eta_trust: float | None,
+    occluders: list[np.ndarray] | None = None,
 ) -> np.ndarray:
     if frame is not None:
         h, w = frame.shape[:2]
@@ -79,6 +89,8 @@ def _draw_frame(
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
     ax.axis("off") if frame is not None else None
+    for polygon in occluders or []:  # buildings drawn over the road, under the communication graph
+        ax.add_patch(plt.Polygon(polygon, closed=True, facecolor="#b08d62", edgecolor="#5a4630", alpha=0.9, zorder=2))
     n = len(pix)
     adjacency = comm.get("adjacency")
     adjacency = adjacency if adjacency is not None else comm.get("comm_mask")
@@ -158,7 +170,8 @@ def render_episode(
                 frame = None
                 pix = np.asarray(obs["pose"])[:, :2]
             if t % png_every == 0:
-                img = _draw_frame(frame, pix, comm, attackers, t, eta)
+                occluders = occluder_pixels(env) if frame is not None else None
+                img = _draw_frame(frame, pix, comm, attackers, t, eta, occluders)
                 frames.append(img)
                 buf = io.BytesIO()
                 plt.imsave(buf, img, format="png")

@@ -51,7 +51,7 @@ def rollout(env, seed, steps=12, action_seed=0):
     return seq, rewards
 
 
-@pytest.mark.parametrize("scenario", ["intersection", "highway", "merge"])
+@pytest.mark.parametrize("scenario", ["intersection", "intersection_v1", "highway", "merge"])
 def test_same_seed_same_observations_and_rewards(scenario):
     env_a = CentralisedEnv(scenario, config={"attackers": 1})
     env_b = CentralisedEnv(scenario, config={"attackers": 1})
@@ -174,9 +174,10 @@ def test_step_after_episode_end_raises():
         ({"config": {"history_length": 0}}, "history_length"),
     ],
 )
-def test_bad_config_raises_naming_key_and_value(kwargs, key):
+@pytest.mark.parametrize("scenario", ["intersection", "intersection_v1"])
+def test_bad_config_raises_naming_key_and_value(kwargs, key, scenario):
     with pytest.raises(ConfigError, match=key):
-        CentralisedEnv(**{"scenario": "intersection", **kwargs})
+        CentralisedEnv(**{"scenario": scenario, **kwargs})
 
 
 def test_scenario_instance_is_accepted():

@@ -6,6 +6,8 @@ id                                env
 ``TrustComm/Highway-v0``          :class:`CentralisedEnv` over :class:`HighwayScenario`
 ``TrustComm/Intersection-v0``     :class:`CentralisedEnv` over :class:`IntersectionScenario` (4 agents)
 ``TrustComm/Intersection8-v0``    same, 8 agents (scaling study)
+``TrustComm/Intersection-v1``     :class:`CentralisedEnv` over :class:`IntersectionV1Scenario` (occluded corners, 4)
+``TrustComm/Intersection8-v1``    same, 8 agents
 ``TrustComm/LaneMerge-v0``        :class:`CentralisedEnv` over :class:`LaneMergeScenario`
 ================================  ==========================================================
 
@@ -26,6 +28,7 @@ from sb3_trustcomm.envs.scenarios import (
     SCENARIOS,
     HighwayScenario,
     IntersectionScenario,
+    IntersectionV1Scenario,
     LaneMergeScenario,
     MultiAgentScenarioMixin,
     get_scenario_class,
@@ -44,6 +47,7 @@ __all__ = [
     "EgoLidarObservation",
     "HighwayScenario",
     "IntersectionScenario",
+    "IntersectionV1Scenario",
     "LaneMergeScenario",
     "MDPVehicle7",
     "MultiAgentAction7",
@@ -61,6 +65,8 @@ ENV_IDS: dict[str, dict] = {
     "TrustComm/Intersection-v0": {"scenario": "intersection"},
     "TrustComm/Intersection8-v0": {"scenario": "intersection", "base_config": {"n_agents": 8}},
     "TrustComm/LaneMerge-v0": {"scenario": "merge"},
+    "TrustComm/Intersection-v1": {"scenario": "intersection_v1"},
+    "TrustComm/Intersection8-v1": {"scenario": "intersection_v1", "base_config": {"n_agents": 8}},
 }
 """Registered id -> CentralisedEnv kwargs."""
 

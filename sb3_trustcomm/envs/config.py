@@ -18,6 +18,7 @@ __all__ = [
     "check_float",
     "check_int",
     "check_keys",
+    "check_polygons",
     "check_speed_grid",
     "resolve_attackers",
 ]
@@ -88,6 +89,31 @@ def check_choice(config: Mapping[str, Any], key: str, choices: Sequence[Any]) ->
     if value not in choices:
         raise ConfigError(f"{_fmt(key, value)} is invalid: must be one of {list(choices)}")
     return value
+
+
+def check_polygons(config: Mapping[str, Any], key: str) -> list[np.ndarray]:
+    """Return ``config[key]`` as a list of ``(V, 2)`` float arrays if it is a list of polygons, each a list of at least
+    3 finite ``(x, y)`` vertices [m] spanning a non-zero area; else raise :class:`ConfigError` naming the polygon."""
+    value = config[key]
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{_fmt(key, value)} is invalid: must be a list of polygons, each a list of (x, y) vertices")
+    polygons = []
+    for k, polygon in enumerate(value):
+        try:
+            vertices = np.asarray(polygon, dtype=float)
+        except (TypeError, ValueError):
+            vertices = np.zeros((0,))
+        ok = vertices.ndim == 2 and vertices.shape[0] >= 3 and vertices.shape[1] == 2 and bool(np.isfinite(vertices).all())
+        if ok:
+            x, y = vertices[:, 0], vertices[:, 1]
+            ok = abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))) > 1e-9  # shoelace: non-degenerate
+        if not ok:
+            raise ConfigError(
+                f"{_fmt(key, value)} is invalid: polygon {k} ({polygon!r}) must be a list of >= 3 finite (x, y) "
+                "vertices [m] enclosing a non-zero area"
+            )
+        polygons.append(vertices)
+    return polygons
 
 
 def check_speed_grid(config: Mapping[str, Any], key: str) -> np.ndarray:

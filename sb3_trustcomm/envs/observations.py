@@ -15,6 +15,18 @@ Each ray keeps the minimum distance over obstacles (a crude occlusion) and the c
 ``(v_ego - v_obstacle) . ray_direction`` (positive when the gap shrinks). Output per observer: ``(cells, 2)`` =
 ``[distance / maximum_range, clip(closing_speed / closing_speed_scale, -1, 1)]``; 1.0 distance and 0 speed = free.
 
+*Static occluders* (buildings, the scenario config key ``occluders``: a list of polygons, each a list of ``(x, y)``
+world-frame vertices in metres, in order, either orientation, at least 3, closed implicitly) block the rays:
+
+3. every ray that crosses an occluder edge within range gets the distance to the nearest crossing if nothing is
+   nearer, with the closing speed of a static obstacle, ``v_ego . ray_direction``; anything behind it along that ray
+   is not seen (the per-ray minimum);
+4. the centre rule only applies when the straight sight line from the observer to the obstacle centre crosses no
+   occluder edge (a car whose centre is hidden can still be seen by the rays that reach its visible part).
+
+Occluders are packed once into edge segments ``(E, 2, 2)`` by :func:`occluder_segments`; with no occluder the scan is
+exactly the occluder-free one (same floats), so scenarios without occluders are unchanged.
+
 Cost: one call for 8 observers x 25 obstacles x 16 rays is ~0.1 ms (stock: 2-4 ms per observer).
 """
 
@@ -30,7 +42,73 @@ if TYPE_CHECKING:
     from highway_env.envs.common.abstract import AbstractEnv
     from highway_env.vehicle.kinematics import Vehicle
 
-__all__ = ["EgoLidarObservation", "MultiAgentLidarObservation", "lidar_scan", "obstacle_arrays"]
+__all__ = [
+    "EgoLidarObservation",
+    "MultiAgentLidarObservation",
+    "lidar_scan",
+    "obstacle_arrays",
+    "occluder_ray_distances",
+    "occluder_segments",
+    "sight_blocked",
+]
+
+_PARALLEL = 1e-12  # |cross(ray, edge)| below this: the ray runs along the edge line and does not cross it
+
+
+def occluder_segments(polygons: Any) -> np.ndarray:
+    """Edge segments of occluder polygons, shape ``(E, 2, 2)`` = ``[[x0, y0], [x1, y1]]`` per edge (E = total vertices).
+
+    :param polygons: sequence of polygons, each a sequence of ``(x, y)`` world-frame vertices [m] (closed implicitly);
+        ``None`` or empty gives ``(0, 2, 2)``
+    """
+    edges = []
+    for polygon in polygons or ():
+        vertices = np.asarray(polygon, dtype=float).reshape(-1, 2)
+        edges.append(np.stack([vertices, np.roll(vertices, -1, axis=0)], axis=1))
+    return np.concatenate(edges, axis=0) if edges else np.zeros((0, 2, 2))
+
+
+def _crossings(origins: np.ndarray, directions: np.ndarray, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ray parameters ``t (N, K, E)`` and edge parameters ``u (N, K, E)`` of ``origin + t * direction`` against every
+    edge ``a + u (b - a)``; ``t`` is inf where the ray is parallel to the edge. ``directions``: ``(N, K, 2)``."""
+    a = segments[:, 0]  # (E, 2)
+    e = segments[:, 1] - a  # (E, 2)
+    d = directions[:, :, None, :]  # (N, K, 1, 2)
+    w = a[None, None] - origins[:, None, None, :]  # (N, 1, E, 2): from the origin to the edge start
+    denom = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]  # cross(d, e), (N, K, E)
+    parallel = np.abs(denom) < _PARALLEL
+    safe = np.where(parallel, 1.0, denom)
+    t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / safe  # cross(w, e) / cross(d, e)
+    u = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / safe  # cross(w, d) / cross(d, e)
+    return np.where(parallel, np.inf, t), u
+
+
+def occluder_ray_distances(origins: np.ndarray, directions: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Distance along each ray to the nearest occluder edge, shape ``(N, K)`` (inf where no edge is crossed).
+
+    :param origins: ``(N, 2)`` ray origins [m]
+    :param directions: ``(N, K, 2)`` unit ray directions
+    :param segments: ``(E, 2, 2)`` occluder edges (:func:`occluder_segments`)
+    """
+    n, k = directions.shape[:2]
+    if segments.shape[0] == 0:
+        return np.full((n, k), np.inf)
+    t, u = _crossings(origins, directions, segments)
+    hit = (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
+    return np.where(hit, t, np.inf).min(axis=-1)
+
+
+def sight_blocked(origins: np.ndarray, targets: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Whether the straight sight line from each origin to each target crosses an occluder edge, bool ``(N, M)``.
+
+    :param origins: ``(N, 2)`` [m]; :param targets: ``(M, 2)`` [m]; :param segments: ``(E, 2, 2)``
+    """
+    n, m = origins.shape[0], targets.shape[0]
+    if segments.shape[0] == 0 or n == 0 or m == 0:
+        return np.zeros((n, m), dtype=bool)
+    offsets = targets[None, :, :] - origins[:, None, :]  # (N, M, 2): t = 1 at the target
+    t, u = _crossings(origins, offsets, segments)
+    return ((t >= 0.0) & (t <= 1.0) & (u >= 0.0) & (u <= 1.0)).any(axis=-1)
 
 
 def obstacle_arrays(obstacles: list[Any]) -> tuple[np.ndarray, ...]:
@@ -64,6 +142,7 @@ def lidar_scan(
     cells: int,
     maximum_range: float,
     exclude: np.ndarray | None = None,
+    occluders: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Raw (unnormalised) ego-frame lidar for N observers against M obstacles.
 
@@ -74,16 +153,80 @@ def lidar_scan(
     :param cells: number of rays
     :param maximum_range: range [m]
     :param exclude: bool ``(N, M)``, True where obstacle m must be ignored by observer n (itself)
+    :param occluders: static occluder edges ``(E, 2, 2)`` (:func:`occluder_segments`); None or empty: none
     :return: ``distance (N, cells)`` in [0, maximum_range] and ``closing_speed (N, cells)`` [m/s]
     """
     n, m = origins.shape[0], obs_pos.shape[0]
+    if occluders is not None and occluders.shape[0] > 0 and n > 0:
+        return _occluded_scan(
+            origins, headings, velocities, obs_pos, obs_heading, obs_vel, obs_half_length, obs_half_width,
+            cells, maximum_range, exclude, occluders,
+        )  # fmt: skip
     dist_out = np.full((n, cells), float(maximum_range))
     speed_out = np.zeros((n, cells))
     if n == 0 or m == 0:
         return dist_out, speed_out
+    dirs = _ray_directions(headings, cells)
+    return _obstacle_scan(
+        origins, headings, velocities, obs_pos, obs_heading, obs_vel, obs_half_length, obs_half_width,
+        cells, maximum_range, exclude, dirs, None,
+    )  # fmt: skip
+
+
+def _ray_directions(headings: np.ndarray, cells: int) -> np.ndarray:
+    """Unit ray directions ``(N, cells, 2)``: ray ``c`` at ``heading + c * 2 pi / cells``."""
+    ray_angles = headings[:, None] + (2 * np.pi / cells) * np.arange(cells)[None, :]  # (N, C)
+    return np.stack([np.cos(ray_angles), np.sin(ray_angles)], axis=-1)
+
+
+def _occluded_scan(
+    origins: np.ndarray,
+    headings: np.ndarray,
+    velocities: np.ndarray,
+    obs_pos: np.ndarray,
+    obs_heading: np.ndarray,
+    obs_vel: np.ndarray,
+    obs_half_length: np.ndarray,
+    obs_half_width: np.ndarray,
+    cells: int,
+    maximum_range: float,
+    exclude: np.ndarray | None,
+    occluders: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`lidar_scan` with occluders (rules 3 and 4 of the module doc)."""
+    dirs = _ray_directions(headings, cells)
+    occ = occluder_ray_distances(origins, dirs, occluders)  # (N, C), inf = no occluder on the ray
+    if obs_pos.shape[0] > 0:
+        hidden = sight_blocked(origins, obs_pos, occluders)  # (N, M): centre rule off
+        dist, speed = _obstacle_scan(
+            origins, headings, velocities, obs_pos, obs_heading, obs_vel, obs_half_length, obs_half_width,
+            cells, maximum_range, exclude, dirs, hidden,
+        )  # fmt: skip
+    else:
+        dist = np.full(occ.shape, float(maximum_range))
+        speed = np.zeros(occ.shape)
+    wall = (occ < dist) & (occ <= maximum_range)
+    static_closing = np.einsum("nk,nck->nc", velocities, dirs)  # a static obstacle: v_ego . ray
+    return np.where(wall, occ, dist), np.where(wall, static_closing, speed)
+
+
+def _obstacle_scan(
+    origins: np.ndarray,
+    headings: np.ndarray,
+    velocities: np.ndarray,
+    obs_pos: np.ndarray,
+    obs_heading: np.ndarray,
+    obs_vel: np.ndarray,
+    obs_half_length: np.ndarray,
+    obs_half_width: np.ndarray,
+    cells: int,
+    maximum_range: float,
+    exclude: np.ndarray | None,
+    dirs: np.ndarray,
+    centre_hidden: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rules 1 and 2 against vehicles/objects; ``centre_hidden (N, M)`` switches the centre rule off per pair."""
     sector = 2 * np.pi / cells
-    ray_angles = headings[:, None] + sector * np.arange(cells)[None, :]  # (N, C)
-    dirs = np.stack([np.cos(ray_angles), np.sin(ray_angles)], axis=-1)  # (N, C, 2)
 
     rel = origins[:, None, :] - obs_pos[None, :, :]  # (N, M, 2): observer relative to obstacle centre
     centre_dist = np.sqrt(np.einsum("nmk,nmk->nm", rel, rel))  # (N, M)
@@ -115,8 +258,9 @@ def lidar_scan(
     to_obs = -rel
     centre_angle = np.arctan2(to_obs[..., 1], to_obs[..., 0]) - headings[:, None] + sector / 2
     centre_idx = np.floor(centre_angle / sector).astype(np.int64) % cells  # (N, M)
-    centre_d = np.where(valid, centre_dist - obs_half_width[None, :], np.inf)
-    ni, mi = np.nonzero(valid)
+    centre_ok = valid if centre_hidden is None else valid & ~centre_hidden
+    centre_d = np.where(centre_ok, centre_dist - obs_half_width[None, :], np.inf)
+    ni, mi = np.nonzero(centre_ok)
     ci = centre_idx[ni, mi]
     dist[ni, mi, ci] = np.minimum(dist[ni, mi, ci], centre_d[ni, mi])
 
@@ -140,15 +284,23 @@ class MultiAgentLidarObservation(ObservationType):
     :param cells: number of rays (16 default)
     :param maximum_range: lidar range [m] (80 default, the paper's setting)
     :param closing_speed_scale: closing speeds are divided by this [m/s] and clipped to [-1, 1]
+    :param occluders: static occluder polygons (lists of ``(x, y)`` world vertices [m]) that block the rays
     """
 
     def __init__(
-        self, env: AbstractEnv, cells: int = 16, maximum_range: float = 80.0, closing_speed_scale: float = 20.0, **kwargs: Any
+        self,
+        env: AbstractEnv,
+        cells: int = 16,
+        maximum_range: float = 80.0,
+        closing_speed_scale: float = 20.0,
+        occluders: Any = None,
+        **kwargs: Any,
     ) -> None:
         super().__init__(env, **kwargs)
         self.cells = int(cells)
         self.maximum_range = float(maximum_range)
         self.closing_speed_scale = float(closing_speed_scale)
+        self.occluder_edges = occluder_segments(occluders)
 
     @property
     def obs_dim(self) -> int:
@@ -172,8 +324,9 @@ class MultiAgentLidarObservation(ObservationType):
         ids = np.array([id(o) for o in obstacles], dtype=np.int64)
         exclude = np.array([id(v) for v in observers], dtype=np.int64)[:, None] == ids[None, :]
         dist, closing = lidar_scan(
-            origins, headings, velocities, pos, head, vel, hl, hw, self.cells, self.maximum_range, exclude
-        )
+            origins, headings, velocities, pos, head, vel, hl, hw, self.cells, self.maximum_range, exclude,
+            self.occluder_edges,
+        )  # fmt: skip
         out = np.empty((k, self.cells, 2), dtype=np.float32)
         out[..., 0] = dist / self.maximum_range
         out[..., 1] = np.clip(closing / self.closing_speed_scale, -1.0, 1.0)

@@ -8,12 +8,14 @@ from sb3_trustcomm.envs.config import ConfigError
 from sb3_trustcomm.envs.scenarios.base import MultiAgentScenarioMixin
 from sb3_trustcomm.envs.scenarios.highway import HighwayScenario
 from sb3_trustcomm.envs.scenarios.intersection import IntersectionScenario
+from sb3_trustcomm.envs.scenarios.intersection_v1 import IntersectionV1Scenario
 from sb3_trustcomm.envs.scenarios.merge import LaneMergeScenario
 
 __all__ = [
     "SCENARIOS",
     "HighwayScenario",
     "IntersectionScenario",
+    "IntersectionV1Scenario",
     "LaneMergeScenario",
     "MultiAgentScenarioMixin",
     "get_scenario_class",
@@ -22,6 +24,7 @@ __all__ = [
 
 SCENARIOS: dict[str, type] = {
     "intersection": IntersectionScenario,
+    "intersection_v1": IntersectionV1Scenario,
     "highway": HighwayScenario,
     "merge": LaneMergeScenario,
     "lane_merge": LaneMergeScenario,

@@ -9,6 +9,7 @@
 * one cooperative team reward built for learnability (research/learnability.md): per agent ``+arrival_reward`` once on
   arrival, ``collision_reward`` once on crash, ``time_penalty`` per alive agent per step, ``speed_reward`` x speed in
   ``reward_speed_range`` mapped to [0, 1] per alive agent, plus scenario terms (merge bonus); team = sum (or mean);
+* ``remove_wrecks``: crashed vehicles (agents included) leave ``road.vehicles`` at the end of the step they crash in;
 * success = every agent arrived and none crashed; termination when every agent arrived or crashed, or at the first
   crash if ``terminate_on_any_crash``; truncation at ``duration`` seconds;
 * a lean ``step`` (no pandas, no per-component info dicts of stock highway-env) and key/value config validation.
@@ -32,6 +33,7 @@ from sb3_trustcomm.envs.config import (
     check_float,
     check_int,
     check_keys,
+    check_polygons,
     check_speed_grid,
 )
 from sb3_trustcomm.envs.observations import MultiAgentLidarObservation
@@ -77,6 +79,7 @@ class MultiAgentScenarioMixin:
                 "lidar_cells": 16,
                 "lidar_range": 80.0,  # [m] paper section V.A
                 "closing_speed_scale": 20.0,  # [m/s] closing speeds are divided by this and clipped to [-1, 1]
+                "occluders": [],  # static polygons [[(x, y), ...], ...] [m, world frame] that block the lidar (v1)
                 "target_speeds": [0.0, 1.5, 3.0, 4.5, 6.0, 7.5, 9.0],
                 "initial_speed_range": [4.5, 9.0],
                 "arrival_reward": 1.0,
@@ -86,6 +89,7 @@ class MultiAgentScenarioMixin:
                 "reward_speed_range": [4.5, 9.0],
                 "reward_aggregation": "sum",
                 "terminate_on_any_crash": True,
+                "remove_wrecks": False,  # True (v1): crashed vehicles, agents included, leave the road at the end of the step
             }
         )
         return config
@@ -107,10 +111,18 @@ class MultiAgentScenarioMixin:
         check_int(c, "n_agents", 1, self.MAX_AGENTS)
         check_int(c, "simulation_frequency", 2)
         check_int(c, "policy_frequency", 1, c["simulation_frequency"])
+        if c["simulation_frequency"] % c["policy_frequency"]:
+            sim, pol = c["simulation_frequency"], c["policy_frequency"]
+            raise ConfigError(
+                f"config['policy_frequency'] = {pol!r} does not divide config['simulation_frequency'] = {sim!r}: each "
+                f"step would simulate {sim // pol} frames = {(sim // pol) / sim:g} s instead of {1 / pol:g} s; choose a "
+                "simulation_frequency that is a multiple of policy_frequency"
+            )
         check_float(c, "duration", 0.0, strict=True)
         check_int(c, "lidar_cells", 1)
         check_float(c, "lidar_range", 0.0, strict=True)
         check_float(c, "closing_speed_scale", 0.0, strict=True)
+        check_polygons(c, "occluders")
         check_speed_grid(c, "target_speeds")
         for key in ("initial_speed_range", "reward_speed_range"):
             value = c[key]
@@ -122,6 +134,7 @@ class MultiAgentScenarioMixin:
         check_choice(c, "reward_aggregation", ["sum", "mean"])
         check_choice(c, "terminate_on_any_crash", [True, False])
         check_choice(c, "fast_sim", [True, False])
+        check_choice(c, "remove_wrecks", [True, False])
 
     # ------------------------------------------------------------------ spaces
     def define_spaces(self) -> None:
@@ -131,6 +144,7 @@ class MultiAgentScenarioMixin:
             cells=self.config["lidar_cells"],
             maximum_range=self.config["lidar_range"],
             closing_speed_scale=self.config["closing_speed_scale"],
+            occluders=self.config["occluders"],
         )
         self.action_type = MultiAgentAction7(self, target_speeds=self.config["target_speeds"])
         self.observation_space = self.observation_type.space()
@@ -299,10 +313,17 @@ class MultiAgentScenarioMixin:
         info = self._info(obs, action)
         if terminated or truncated:
             info["is_success"] = self.is_success()
+        if self.config["remove_wrecks"]:
+            self._remove_wrecks()
         self._post_step()
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info
+
+    def _remove_wrecks(self) -> None:
+        """Take every crashed vehicle off the road (``remove_wrecks``); agents keep their slot and ``agent_crashed`` flag."""
+        if any(v.crashed for v in self.road.vehicles):
+            self.road.vehicles = [v for v in self.road.vehicles if not v.crashed]
 
     def _post_step(self) -> None:
         """Hook after the step's observation and reward (traffic clean-up / spawning)."""

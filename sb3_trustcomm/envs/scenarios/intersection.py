@@ -19,7 +19,7 @@ import numpy as np
 from highway_env.envs.intersection_env import IntersectionEnv
 from highway_env.vehicle.behavior import IDMVehicle
 
-from sb3_trustcomm.envs.config import ConfigError, check_float, check_int
+from sb3_trustcomm.envs.config import ConfigError, check_choice, check_float, check_int
 from sb3_trustcomm.envs.scenarios.base import MultiAgentScenarioMixin
 
 __all__ = ["IntersectionIDMVehicle", "IntersectionScenario"]
@@ -54,6 +54,7 @@ class IntersectionScenario(MultiAgentScenarioMixin, IntersectionEnv):
                 "other_vehicles_type": "sb3_trustcomm.envs.scenarios.intersection.IntersectionIDMVehicle",
                 "initial_vehicle_count": 10,
                 "spawn_probability": 0.6,
+                "challenger": True,  # one extra straight-driving traffic car spawned after the warm-up (stock)
                 "spawn_longitudinal": 60.0,  # [m] along the 100 m approach lane (40 m before the junction)
                 "spawn_gap": 25.0,  # [m] between spawn slots on the same approach
                 "spawn_jitter": 3.0,  # [m] uniform +- jitter of each spawn position
@@ -72,6 +73,7 @@ class IntersectionScenario(MultiAgentScenarioMixin, IntersectionEnv):
         check_float(c, "exit_distance", 0.0, 100.0)
         check_int(c, "initial_vehicle_count", 0)
         check_float(c, "spawn_probability", 0.0, 1.0)
+        check_choice(c, "challenger", [True, False])
         rows = (c["n_agents"] - 1) // 4
         if c["spawn_longitudinal"] - rows * c["spawn_gap"] - c["spawn_jitter"] < 0:
             raise ConfigError(
@@ -96,7 +98,8 @@ class IntersectionScenario(MultiAgentScenarioMixin, IntersectionEnv):
         for _ in range(3 * freq):  # 3 s of traffic warm-up
             self.road.act()
             self.road.step(1 / freq)
-        self._spawn_vehicle(60, spawn_probability=1.0, go_straight=True, position_deviation=0.1, speed_deviation=0.0)
+        if self.config["challenger"]:
+            self._spawn_vehicle(60, spawn_probability=1.0, go_straight=True, position_deviation=0.1, speed_deviation=0.0)
 
         c = self.config
         self.controlled_vehicles = []
