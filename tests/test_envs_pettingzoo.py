@@ -10,7 +10,9 @@ from sb3_trustcomm.envs import ParallelView
 from sb3_trustcomm.envs.actions import ACTION_INDEX
 
 
-@pytest.mark.parametrize(("scenario", "flat"), [("intersection", False), ("intersection_v1", False), ("merge", True), ("highway", False)])
+@pytest.mark.parametrize(
+    ("scenario", "flat"), [("intersection", False), ("intersection_v1", False), ("merge", True), ("highway", False)]
+)
 def test_parallel_api(scenario, flat):
     env = ParallelView(scenario, flat=flat)
     parallel_api_test(env, num_cycles=30)

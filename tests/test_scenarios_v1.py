@@ -69,7 +69,7 @@ def _reference_occluded(origin, heading, velocity, obstacles, polygons, cells, r
 @pytest.mark.parametrize("cells", [8, 16, 33])
 def test_occluded_lidar_matches_reference_on_random_scenes(cells):
     rng = np.random.default_rng(100 + cells)
-    polygons = corner_buildings(7.0, 20.0) + [[(-60.0, 50.0), (-40.0, 55.0), (-50.0, 70.0)]]  # squares + a triangle
+    polygons = [*corner_buildings(7.0, 20.0), [(-60.0, 50.0), (-40.0, 55.0), (-50.0, 70.0)]]  # squares + a triangle
     segments = occluder_segments(polygons)
     hits = 0
     for _ in range(8):
