@@ -6,8 +6,6 @@ Importing the package registers the gymnasium ids ``TrustComm/Highway-v0``, ``Tr
 
 import os
 
-from stable_baselines3 import A2C, PPO
-
 from sb3_trustcomm import envs  # noqa: F401  (registers the TrustComm/* ids)
 from sb3_trustcomm.a2c_trustcomm import TrustCommA2C
 from sb3_trustcomm.attacks import MessageAttack, PGDAttack, make_attack
@@ -15,11 +13,10 @@ from sb3_trustcomm.callbacks import AttackCallback
 from sb3_trustcomm.envs import CentralisedEnv, ConfigError, ParallelView
 from sb3_trustcomm.envs.toy import CommRelayEnv, register_toy
 from sb3_trustcomm.evaluation import evaluate
-from sb3_trustcomm.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy, register_policy_names
+from sb3_trustcomm.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
 from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
 
 register_toy()
-register_policy_names(PPO, A2C)  # plain PPO("TrustCommPolicy", env) works: the no-aux ablation
 
 with open(os.path.join(os.path.dirname(__file__), "version.txt")) as _f:
     __version__ = _f.read().strip()

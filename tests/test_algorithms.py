@@ -127,8 +127,11 @@ def test_policies_by_name(algo, name):
 
 
 def test_plain_sb3_with_our_policy():
-    """Given the class, plain PPO runs our policy as the no-aux ablation (names: see the test below)."""
-    PPO(TrustCommPolicy, make_env(), **PPO_KW).learn(32)
+    """Given the class, plain PPO trains our policy as the no-aux ablation (names: see the test below)."""
+    model = PPO(TrustCommPolicy, make_env(), **PPO_KW)
+    before = params(model)
+    model.learn(32)
+    assert isinstance(model.policy, TrustCommPolicy) and not all_equal(before, params(model))
 
 
 # ------------------------------------------------------------------------------------------------ SB3 API
@@ -190,14 +193,23 @@ def test_copied_train_matches_installed_sb3():
     assert stable_baselines3.__version__.startswith("2.9."), stable_baselines3.__version__
 
 
-def test_plain_sb3_algorithms_accept_our_policy_names():
-    """import sb3_trustcomm registers the names with plain PPO/A2C (no aux losses there: the ablation)."""
-    from stable_baselines3 import A2C
+def test_import_leaves_plain_sb3_algorithms_alone():
+    """``import sb3_trustcomm`` mutates no third-party class: plain PPO/A2C keep SB3's own policy names only (give
+    them the class instead), while our algorithms add ours to SB3's."""
+    import subprocess
+    import sys
 
-    import sb3_trustcomm  # noqa: F401
-    from sb3_trustcomm.policies import MagicPolicy
-
-    model = PPO("TrustCommPolicy", make_env(), **PPO_KW)
-    assert isinstance(model.policy, TrustCommPolicy)
-    assert "MlpPolicy" in PPO.policy_aliases  # SB3's own names are untouched
-    assert isinstance(A2C("MagicPolicy", make_env(), n_steps=8, seed=0, device="cpu").policy, MagicPolicy)
+    code = (
+        "from stable_baselines3 import A2C, PPO; before = {c: dict(c.policy_aliases) for c in (PPO, A2C)}; "
+        "import sb3_trustcomm; assert all(c.policy_aliases == d for c, d in before.items()), 'policy_aliases changed'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    with pytest.raises(ValueError, match="TrustCommPolicy"):
+        PPO("TrustCommPolicy", make_env(), **PPO_KW)
+    for algo, base in ((TrustCommPPO, PPO), (TrustCommA2C, A2C)):
+        assert set(algo.policy_aliases) == set(base.policy_aliases) | {
+            "TrustCommPolicy",
+            "MagicPolicy",
+            "IC3NetPolicy",
+            "NoCommPolicy",
+        }

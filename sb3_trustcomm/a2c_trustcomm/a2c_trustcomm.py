@@ -19,7 +19,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
-from sb3_trustcomm.a2c_trustcomm.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
+from sb3_trustcomm.a2c_trustcomm.policies import POLICY_ALIASES
 from sb3_trustcomm.common.aux import AuxLossMixin
 
 __all__ = ["TrustCommA2C"]
@@ -37,13 +37,7 @@ class TrustCommA2C(AuxLossMixin, A2C):
 
     algorithm_family: ClassVar[str] = "TrustCommA2C"
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        **A2C.policy_aliases,
-        "TrustCommPolicy": TrustCommPolicy,
-        "MagicPolicy": MagicPolicy,
-        "IC3NetPolicy": IC3NetPolicy,
-        "NoCommPolicy": NoCommPolicy,
-    }
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {**A2C.policy_aliases, **POLICY_ALIASES}
 
     def __init__(
         self,

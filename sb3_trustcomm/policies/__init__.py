@@ -16,7 +16,6 @@ from sb3_trustcomm.policies.policies import (
     MagicPolicy,
     NoCommPolicy,
     TrustCommPolicy,
-    register_policy_names,
 )
 
 __all__ = [
@@ -33,5 +32,4 @@ __all__ = [
     "NoCommPolicy",
     "TrustCommNetwork",
     "TrustCommPolicy",
-    "register_policy_names",
 ]

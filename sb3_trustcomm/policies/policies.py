@@ -326,21 +326,5 @@ POLICY_ALIASES: dict[str, type[CommActorCriticPolicy]] = {
     "IC3NetPolicy": IC3NetPolicy,
     "NoCommPolicy": NoCommPolicy,
 }
-"""Policy names usable as strings by the algorithms (``TrustCommPPO("TrustCommPolicy", env)``)."""
-
-
-def register_policy_names(*algorithm_classes: type) -> None:
-    """Make the policy names usable as strings by plain SB3 algorithms, e.g. ``PPO("TrustCommPolicy", env)``.
-
-    Additive, like a gymnasium registration: each class gets a new ``policy_aliases`` dict with our names added (SB3's
-    own names are untouched). Plain PPO/A2C train these policies *without* the ToM / trust / reconstruction losses (the
-    no-aux ablation); use :class:`~sb3_trustcomm.ppo_trustcomm.TrustCommPPO` / ``TrustCommA2C`` for the paper's
-    ``L_tot = L_ToM + L_AC``. ``import sb3_trustcomm`` calls this for ``PPO`` and ``A2C``.
-    """
-    for cls in algorithm_classes:
-        aliases = dict(getattr(cls, "policy_aliases", {}))
-        for name, policy in POLICY_ALIASES.items():
-            if aliases.get(name, policy) is not policy:
-                raise ValueError(f"{cls.__name__}.policy_aliases already maps {name!r} to {aliases[name]!r}")
-            aliases[name] = policy
-        cls.policy_aliases = aliases
+"""Policy names usable as strings by our algorithms (``TrustCommPPO("TrustCommPolicy", env)``). Plain SB3 ``PPO`` /
+``A2C`` are not changed: give them the class, ``PPO(TrustCommPolicy, env)`` (the no-aux ablation)."""

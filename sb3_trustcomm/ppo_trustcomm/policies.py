@@ -1,5 +1,5 @@
 """Policy aliases for TrustCommPPO (sb3-contrib style): ``TrustCommPPO("TrustCommPolicy", env)``."""
 
-from sb3_trustcomm.policies.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
+from sb3_trustcomm.policies.policies import POLICY_ALIASES, IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
 
-__all__ = ["IC3NetPolicy", "MagicPolicy", "NoCommPolicy", "TrustCommPolicy"]
+__all__ = ["POLICY_ALIASES", "IC3NetPolicy", "MagicPolicy", "NoCommPolicy", "TrustCommPolicy"]

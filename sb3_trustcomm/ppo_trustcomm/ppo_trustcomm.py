@@ -21,7 +21,7 @@ from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
 from sb3_trustcomm.common.aux import AuxLossMixin
-from sb3_trustcomm.ppo_trustcomm.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
+from sb3_trustcomm.ppo_trustcomm.policies import POLICY_ALIASES
 
 __all__ = ["TrustCommPPO"]
 
@@ -48,13 +48,7 @@ class TrustCommPPO(AuxLossMixin, PPO):
 
     algorithm_family: ClassVar[str] = "TrustCommPPO"
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        **PPO.policy_aliases,
-        "TrustCommPolicy": TrustCommPolicy,
-        "MagicPolicy": MagicPolicy,
-        "IC3NetPolicy": IC3NetPolicy,
-        "NoCommPolicy": NoCommPolicy,
-    }
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {**PPO.policy_aliases, **POLICY_ALIASES}
 
     def __init__(
         self,
