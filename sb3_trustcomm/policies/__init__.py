@@ -18,7 +18,6 @@ from sb3_trustcomm.policies.policies import (
     MagicPolicy,
     NoCommPolicy,
     TrustCommPolicy,
-    register_policy_names,
 )
 
 __all__ = [
@@ -38,5 +37,4 @@ __all__ = [
     "TrustCommNetwork",
     "TrustCommPolicy",
     "certified_radius",
-    "register_policy_names",
 ]
