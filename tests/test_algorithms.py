@@ -212,4 +212,5 @@ def test_import_leaves_plain_sb3_algorithms_alone():
             "MagicPolicy",
             "IC3NetPolicy",
             "NoCommPolicy",
+            "AMEPolicy",
         }
