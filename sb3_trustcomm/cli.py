@@ -9,6 +9,8 @@ Subcommands::
     trustcomm report   runs/x results/eval.json ... --out report/
     trustcomm render   runs/x/model.zip --env TrustComm/Intersection-v0 --attack pgd --out render/
     trustcomm demo     [--out demo_output]
+    trustcomm campaign run|status|report --spec experiments/paper/campaign.yml   (see sb3_trustcomm.campaign.cli)
+    trustcomm checkpoints add|verify      trustcomm reproduce --quick|--full
 
 The run-folder layout and the resume semantics are documented in :mod:`sb3_trustcomm.training`, which holds the
 Python API these subcommands call (``train``, ``evaluate_model``, ``load_model``).
@@ -333,7 +335,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         help="torch threads (default 1: fastest for SB3 on small CPUs; 0 = torch default)",
     )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{train,evaluate,tune,report,render,demo}")
+    sub = parser.add_subparsers(
+        dest="command",
+        required=True,
+        metavar="{train,evaluate,tune,report,render,demo,campaign,checkpoints,reproduce}",
+    )
 
     p = sub.add_parser("train", help="train a method on an env from a zoo config")
     p.add_argument("--env", type=_registered_env, help="gymnasium env id, e.g. TrustComm/Intersection-v0")
@@ -416,6 +422,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_nonneg_int, default=0)
     p.add_argument("--progress-bar", action=argparse.BooleanOptionalAction, default=sys.stdout.isatty())
     p.set_defaults(func=_cmd_demo)
+
+    from sb3_trustcomm.campaign.cli import add_subcommands  # campaign, checkpoints, reproduce
+
+    add_subcommands(sub, _positive_int, _nonneg_int)
     return parser
 
 

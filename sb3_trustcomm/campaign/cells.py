@@ -1,0 +1,274 @@
+"""Running one campaign cell: its stages in order, each resumable and each marked done atomically.
+
+Layout of a cell folder (``<out>/<env-slug>/<method>/s<seed>/``)::
+
+    cell.json             the cell, spec, git commit, command; rewritten at the end with per-stage wall times
+    pretrain/             a ``trustcomm train`` run folder (run.json, config.yml, checkpoints/, model.zip, ...)
+    pretrain/ceiling.json the stop callback's evaluations and, once it stopped, why (``ceiling`` or ``budget``)
+    pretrain/done.json    written last: the stage is complete
+    zero_shot.json        evaluation of pretrain/model.zip (written atomically, so its presence means done)
+    retrain/  retrain/done.json  retrain_eval.json
+
+A stage whose marker exists is skipped; a training stage with a checkpoint resumes from it
+(:func:`sb3_trustcomm.training.train` with ``resume=True``), so a cell killed anywhere reaches the same number of
+timesteps as a clean run.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_trustcomm.campaign.spec import CampaignSpec, Cell
+from sb3_trustcomm.io import atomic_write_json
+
+__all__ = ["CeilingStopCallback", "cell_progress", "git_commit", "run_cell", "training_wall_s"]
+
+
+def git_commit() -> str | None:
+    """``git rev-parse HEAD`` of the package's checkout (None outside a git checkout)."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, cwd=Path(__file__).parent
+        )
+        return out.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _read(path: Path) -> dict[str, Any] | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def training_wall_s(run_dir: str | Path) -> float:
+    """Training wall time of a run folder: the last ``time/time_elapsed`` of every ``progress*.csv`` (one per
+    resumed segment), summed. Steps after a segment's last log line are not counted."""
+    import csv
+
+    total = 0.0
+    for path in Path(run_dir).glob("progress*.csv"):
+        with open(path, newline="") as f:
+            rows = [r for r in csv.DictReader(f) if r.get("time/time_elapsed")]
+        if rows:
+            total += max(float(r["time/time_elapsed"]) for r in rows)
+    return total
+
+
+class CeilingStopCallback(BaseCallback):
+    """Stop pretraining once the deterministic test success reaches ``target`` (planner ceiling minus a margin).
+
+    Every ``eval_freq`` timesteps, at a rollout boundary (after the policy update, before any new env step), the model
+    is evaluated clean and greedily on ``n_episodes`` episodes per seed of ``seeds`` (the same episodes every time).
+    Evaluations are appended to ``state_path`` (atomically), so a resumed run keeps its history; once success
+    ``>= target`` the file records ``stopped_by: "ceiling"`` and the next ``on_step`` returns False, which ends
+    ``learn`` before that rollout is trained on. ``target=None`` only records the curve (no early stop).
+    """
+
+    def __init__(self, cfg: Any, target: float | None, eval_freq: int, n_episodes: int, seeds: list[int], state_path):
+        super().__init__(0)
+        self.cfg, self.target = cfg, target
+        self.eval_freq, self.n_episodes, self.seeds = int(eval_freq), int(n_episodes), list(seeds)
+        self.state_path = Path(state_path)
+        self.state: dict[str, Any] = {"target": target, "evals": [], "stopped_by": None, "stopped_at": None}
+        self._stop = False
+
+    def _on_training_start(self) -> None:
+        self.state = _read(self.state_path) or self.state
+        self._stop = self.state.get("stopped_by") == "ceiling"
+
+    def _on_rollout_start(self) -> None:
+        n = int(self.model.num_timesteps)
+        done = [e["timesteps"] for e in self.state["evals"]]
+        if n == 0 or n < (max(done, default=0) // self.eval_freq + 1) * self.eval_freq:
+            return
+        from sb3_trustcomm.tuning import success_under
+
+        t0 = time.perf_counter()
+        success = success_under(self.model, self.cfg, None, self.n_episodes, tuple(self.seeds))
+        self.state["evals"].append({"timesteps": n, "success": success, "wall_s": time.perf_counter() - t0})
+        if self.target is not None and success >= self.target:
+            from sb3_trustcomm.training import AtomicCheckpointCallback
+
+            saver = AtomicCheckpointCallback(1, self.state_path.parent / "checkpoints")
+            saver.model = self.model
+            saver.save_now()  # a resume after a kill restarts from exactly the model that reached the target
+            self.state.update(stopped_by="ceiling", stopped_at=n)
+            self._stop = True
+        atomic_write_json(self.state_path, self.state)
+        if self.logger is not None:
+            self.logger.record("campaign/test_success", success)
+
+    def _on_step(self) -> bool:
+        return not self._stop
+
+
+def _train_stage(spec: CampaignSpec, cell: Cell, stage: str, run_dir: Path, init_from: Path | None) -> dict[str, Any]:
+    from sb3_trustcomm.training import read_latest_checkpoint, train
+
+    cfg = spec.run_config(cell, stage)
+    latest = read_latest_checkpoint(run_dir / "checkpoints")
+    resume = latest is not None and (run_dir / "run.json").is_file()
+    extra = []
+    stopper = None
+    if stage == "pretrain":
+        state = _read(run_dir / "ceiling.json")
+        if state is not None:  # forget evaluations the resumed run will redo (or all of them on a fresh start)
+            start = int(latest["num_timesteps"]) if resume else -1
+            state["evals"] = [e for e in state["evals"] if e["timesteps"] <= start]
+            if state.get("stopped_at") is not None and state["stopped_at"] > start:
+                state.update(stopped_by=None, stopped_at=None)
+            atomic_write_json(run_dir / "ceiling.json", state)
+        sc = spec.scenario(cell.env_id)
+        p = spec.pretrain
+        target = None if sc.ceiling is None else sc.ceiling - float(p["margin"])
+        stopper = CeilingStopCallback(
+            cfg, target, p["eval_freq"], p["eval_episodes"], p["eval_seeds"], run_dir / "ceiling.json"
+        )
+        extra.append(stopper)
+        if state and state.get("stopped_by") == "ceiling" and (run_dir / "model.zip").is_file():
+            return _finish_pretrain(run_dir, cfg, state)  # stopped, then killed before done.json: nothing to train
+    t0 = time.perf_counter()
+    model = train(
+        cfg,
+        run_dir,
+        seed=cell.seed,
+        total_timesteps=cfg.n_timesteps,
+        checkpoint_freq=spec.checkpoint_freq,
+        resume=resume,
+        extra_callbacks=extra,
+        init_from=None if resume else init_from,
+    )
+    info: dict[str, Any] = {
+        "num_timesteps": int(model.num_timesteps),
+        "resumed": resume,
+        "last_segment_wall_s": time.perf_counter() - t0,
+    }
+    if stopper is not None:
+        return {**_finish_pretrain(run_dir, cfg, stopper.state), **info}
+    return info
+
+
+def _finish_pretrain(run_dir: Path, cfg: Any, state: dict[str, Any]) -> dict[str, Any]:
+    if state.get("stopped_by") is None:
+        state.update(stopped_by="budget", stopped_at=cfg.n_timesteps)
+        atomic_write_json(run_dir / "ceiling.json", state)
+    evals = state.get("evals") or []
+    return {
+        "stopped_by": state["stopped_by"],
+        "stopped_at": state["stopped_at"],
+        "target": state.get("target"),
+        "last_test_success": evals[-1]["success"] if evals else None,
+    }
+
+
+def _eval_stage(spec: CampaignSpec, cell: Cell, model_path: Path) -> dict[str, Any]:
+    """Clean once, then every attack for every attacker count of the scenario (same seeds: the same episodes)."""
+    import copy
+
+    from sb3_trustcomm.evaluation import evaluate
+    from sb3_trustcomm.training import load_model
+
+    cfg = spec.run_config(cell, "pretrain")
+    env_kwargs = copy.deepcopy(cfg.env_kwargs)
+    (env_kwargs.get("config") or {}).pop("attackers", None)  # drawn per episode: n_attackers below
+    model = load_model(model_path, learner=spec.learner)
+    ev = spec.evaluation
+    t0 = time.perf_counter()
+    rows = []
+    counts = spec.scenario(cell.env_id).attackers
+    for k_index, k in enumerate(counts):
+        conditions = ([None] if k_index == 0 else []) + list(spec.attacks)
+        for attack in conditions:
+            label = "clean" if attack is None else attack.label()
+            result = evaluate(
+                model,
+                cell.env_id,
+                attack=None if attack is None else attack.to_dict(),
+                n_episodes=ev["n_episodes"],
+                seeds=ev["seeds"],
+                env_kwargs=env_kwargs,
+                n_attackers=k,
+                label=label,
+            )
+            rows.append({**result.to_dict(), "attack_label": label, "n_attackers_requested": k})
+    return {
+        "model": str(model_path),
+        "env_id": cell.env_id,
+        "method": cell.method,
+        "seed": cell.seed,
+        "n_episodes": ev["n_episodes"],
+        "seeds": ev["seeds"],
+        "env_kwargs": env_kwargs,
+        "results": rows,
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def run_cell(spec: CampaignSpec, cell: Cell, command: str | None = None, log: Any = print) -> dict[str, Any]:
+    """Run every missing stage of ``cell`` (see the module docstring); returns the cell summary (also cell.json)."""
+    import torch
+
+    torch.set_num_threads(spec.threads)
+    cell_dir = spec.cell_dir(cell)
+    cell_dir.mkdir(parents=True, exist_ok=True)
+    summary = _read(cell_dir / "cell.json") or {
+        "cell": cell.key,
+        "env": cell.env_id,
+        "method": cell.method,
+        "seed": cell.seed,
+        "spec": spec.source,
+        "campaign": spec.name,
+        "git_commit": git_commit(),
+        "command": command or f"trustcomm campaign run --spec {spec.source}",
+        "stages": {},
+        "segments": 0,
+    }
+    summary["segments"] = int(summary.get("segments", 0)) + 1
+    atomic_write_json(cell_dir / "cell.json", summary)
+    stages = spec.scenario(cell.env_id).stages
+    for stage in stages:
+        if stage in summary["stages"] and summary["stages"][stage].get("done"):
+            continue
+        t0 = time.perf_counter()
+        log(f"[{cell.key}] {stage}")
+        if stage in ("pretrain", "retrain"):
+            run_dir = cell_dir / stage
+            init = cell_dir / "pretrain" / "model.zip" if stage == "retrain" else None
+            info = _train_stage(spec, cell, stage, run_dir, init)
+            info["wall_s"] = training_wall_s(run_dir)
+            atomic_write_json(run_dir / "done.json", info)
+        else:
+            source = cell_dir / ("pretrain" if stage == "zero_shot" else "retrain") / "model.zip"
+            payload = _eval_stage(spec, cell, source)
+            atomic_write_json(cell_dir / f"{stage}.json", payload)
+            info = {"wall_s": payload["wall_s"], "n_results": len(payload["results"])}
+        info["done"] = True
+        info["segment_wall_s"] = time.perf_counter() - t0
+        summary["stages"][stage] = info
+        atomic_write_json(cell_dir / "cell.json", summary)
+    summary["done"] = True
+    atomic_write_json(cell_dir / "cell.json", summary)
+    return summary
+
+
+def cell_progress(spec: CampaignSpec, cell: Cell) -> dict[str, Any]:
+    """What a cell folder says now: finished stages, the stage in progress and its latest checkpoint's timesteps."""
+    from sb3_trustcomm.training import read_latest_checkpoint
+
+    cell_dir = spec.cell_dir(cell)
+    summary = _read(cell_dir / "cell.json") or {"stages": {}}
+    done = [s for s, v in summary.get("stages", {}).items() if v.get("done")]
+    steps = 0
+    for stage in ("pretrain", "retrain"):
+        if stage in done:
+            steps += int(summary["stages"][stage].get("num_timesteps", 0))
+        else:
+            latest = read_latest_checkpoint(cell_dir / stage / "checkpoints")
+            steps += int(latest["num_timesteps"]) if latest else 0
+    todo = [s for s in spec.scenario(cell.env_id).stages if s not in done]
+    return {"done_stages": done, "stage": todo[0] if todo else None, "steps": steps, "summary": summary}

@@ -1,0 +1,150 @@
+"""The ``campaign``, ``checkpoints`` and ``reproduce`` subcommands of ``trustcomm`` (registered by
+:func:`add_subcommands` from :mod:`sb3_trustcomm.cli`)::
+
+    trustcomm campaign run    --spec experiments/paper/campaign.yml [--worker-id 1] [--max-cells 2] [--no-wait]
+    trustcomm campaign status --spec experiments/paper/campaign.yml [--json]
+    trustcomm campaign report --spec experiments/paper/campaign.yml [--out DIR]
+    trustcomm checkpoints add RUN_DIR [--root checkpoints] [--dest REL] [--eval EVAL_JSON]
+    trustcomm checkpoints verify [--root checkpoints]
+    trustcomm reproduce --quick [--root checkpoints] [--n-episodes 20] [--out reproduce_output]
+    trustcomm reproduce --full  [--spec experiments/paper/campaign.yml]
+
+Start as many ``campaign run`` processes as there are cores (each ``--threads 1``), on one machine or several that
+share the storage and the spec's ``out`` folder; each takes the next open cell.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+__all__ = ["add_subcommands"]
+
+DEFAULT_SPEC = "experiments/paper/campaign.yml"
+
+
+def _campaign_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_trustcomm.campaign.spec import load_spec
+    from sb3_trustcomm.campaign.worker import run_worker
+
+    spec = load_spec(args.spec)
+    counts = run_worker(spec, worker_id=args.worker_id, max_cells=args.max_cells, poll_s=args.poll, wait=not args.no_wait)
+    print(f"campaign {spec.name}: {counts}")
+    return 0
+
+
+def _campaign_status(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_trustcomm.campaign.spec import load_spec
+    from sb3_trustcomm.campaign.worker import format_status, status
+
+    st = status(load_spec(args.spec))
+    print(json.dumps(st, indent=2, default=str) if args.json else format_status(st))
+    return 0
+
+
+def _campaign_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from pathlib import Path
+
+    from sb3_trustcomm.campaign.report import collect_cells, write_report
+    from sb3_trustcomm.campaign.spec import load_spec
+
+    spec = load_spec(args.spec)
+    records = collect_cells(spec)
+    if not records:
+        parser.error(f"campaign {spec.name}: no finished stage under {spec.out} yet")
+    path = write_report(
+        records, args.out or Path(spec.out) / "report", note=f"From `trustcomm campaign report --spec {args.spec}`."
+    )
+    print(path.read_text())
+    print(f"report: {path}")
+    return 0
+
+
+def _checkpoints_add(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_trustcomm.campaign.manifest import ManifestError, add_run
+
+    try:
+        entry = add_run(
+            args.run_dir,
+            root=args.root,
+            dest=args.dest,
+            eval_json=args.eval,
+            command=args.command,
+            slim=not args.keep_optimizer,
+        )
+    except ManifestError as e:
+        parser.error(str(e))
+    print(json.dumps(entry, indent=2))
+    return 0
+
+
+def _checkpoints_verify(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_trustcomm.campaign.manifest import ManifestError, load_manifest
+
+    try:
+        entries = load_manifest(args.root, verify=True)
+    except ManifestError as e:
+        parser.error(str(e))
+    print(f"{args.root}/manifest.json: {len(entries)} checkpoints, every sha256 matches")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_trustcomm.campaign.manifest import ManifestError
+    from sb3_trustcomm.campaign.reproduce import reproduce_full, reproduce_quick
+
+    try:
+        if args.full:
+            reproduce_full(args.spec, args.out)
+        else:
+            reproduce_quick(args.root, args.out or "reproduce_output", n_episodes=args.n_episodes, seeds=tuple(args.seeds))
+    except ManifestError as e:
+        parser.error(str(e))
+    return 0
+
+
+def add_subcommands(sub: Any, positive_int: Any, nonneg_int: Any) -> None:
+    """Register ``campaign``, ``checkpoints`` and ``reproduce`` on the ``trustcomm`` subparsers ``sub``."""
+    p = sub.add_parser("campaign", help="the paper's grid as one Optuna study: run workers, status, report")
+    csub = p.add_subparsers(dest="campaign_command", required=True, metavar="{run,status,report}")
+    q = csub.add_parser("run", help="work on the campaign: take open cells until none is left")
+    q.add_argument("--spec", default=DEFAULT_SPEC)
+    q.add_argument("--worker-id", type=nonneg_int, default=0, help="seeds this worker's grid shuffle")
+    q.add_argument("--max-cells", type=positive_int, help="stop after this many cells")
+    q.add_argument("--no-wait", action="store_true", help="exit when no cell is open (do not wait on running ones)")
+    q.add_argument("--poll", type=float, default=5.0, help="seconds between looks while others' cells run")
+    q.set_defaults(func=_campaign_run)
+    q = csub.add_parser("status", help="done / running / queued / open / failed cells and the estimated time left")
+    q.add_argument("--spec", default=DEFAULT_SPEC)
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_campaign_status)
+    q = csub.add_parser("report", help="tables (mean ± std over seeds, bootstrap differences) and figures")
+    q.add_argument("--spec", default=DEFAULT_SPEC)
+    q.add_argument("--out", help="folder (default <out>/report)")
+    q.set_defaults(func=_campaign_report)
+
+    p = sub.add_parser("checkpoints", help="shipped checkpoints: add a finished run, verify checkpoints/manifest.json")
+    csub = p.add_subparsers(dest="checkpoints_command", required=True, metavar="{add,verify}")
+    q = csub.add_parser("add", help="copy a finished run folder into checkpoints/ and list it in the manifest")
+    q.add_argument("run_dir")
+    q.add_argument("--root", default="checkpoints")
+    q.add_argument("--dest", help="folder below --root (default <env>/<method>/s<seed>/<run folder name>)")
+    q.add_argument("--eval", help="eval JSON to ship with it (default <run>/eval.json or the cell's stage JSON)")
+    q.add_argument("--command", help="command that produced the run (default: from run.json / cell.json)")
+    q.add_argument("--keep-optimizer", action="store_true", help="ship the optimizer moments too (3x the size)")
+    q.set_defaults(func=_checkpoints_add)
+    q = csub.add_parser("verify", help="check every sha256 and the 60 MB limit")
+    q.add_argument("--root", default="checkpoints")
+    q.set_defaults(func=_checkpoints_verify)
+
+    p = sub.add_parser("reproduce", help="re-evaluate the shipped checkpoints (--quick) or rerun the grid (--full)")
+    mode = p.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--quick", action="store_true", help="re-evaluate every shipped checkpoint, regenerate tables")
+    mode.add_argument("--full", action="store_true", help="rerun the campaign of --spec, then its report")
+    p.add_argument("--root", default="checkpoints")
+    p.add_argument("--spec", default=DEFAULT_SPEC)
+    p.add_argument("--n-episodes", type=positive_int, default=20, help="--quick: episodes per seed and condition")
+    p.add_argument("--seeds", type=nonneg_int, nargs="+", default=[0], help="--quick: evaluation seeds")
+    p.add_argument("--out", help="report folder (default reproduce_output, or <out>/report for --full)")
+    p.set_defaults(func=_reproduce)

@@ -1,0 +1,192 @@
+"""Campaign tables and figures: pretraining, Table I (zero-shot and after re-training), the method-vs-method
+differences with their bootstrap intervals, Table II (success by number of attackers) and Fig. 5.
+
+Input is a list of *records*, one per evaluated model: ``{"env", "method", "seed", "stage", "results": [rows],
+"run_dir": retrain run folder or None, "pretrain": pretraining summary or None}``. :func:`collect_cells` builds them
+from a campaign's cell folders; :mod:`sb3_trustcomm.campaign.reproduce` from re-evaluated shipped checkpoints, so both
+paths print the same tables.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from collections import defaultdict
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from sb3_trustcomm.campaign.spec import CampaignSpec
+from sb3_trustcomm.campaign.stats import bootstrap_difference, mean_std
+from sb3_trustcomm.config import METHODS
+from sb3_trustcomm.io import atomic_write_json, atomic_write_text
+
+__all__ = ["collect_cells", "markdown_report", "success_table", "write_report"]
+
+STAGE_TITLES = {"zero_shot": "zero-shot (pretrained model)", "retrain_eval": "after adversarial re-training"}
+
+
+def collect_cells(spec: CampaignSpec) -> list[dict[str, Any]]:
+    """Records of every evaluated stage in the campaign's cell folders (unfinished stages are left out)."""
+    records = []
+    for cell in spec.cells():
+        cell_dir = spec.cell_dir(cell)
+        done = cell_dir / "pretrain" / "done.json"
+        pretrain = json.loads(done.read_text()) if done.is_file() else None
+        for stage in ("zero_shot", "retrain_eval"):
+            path = cell_dir / f"{stage}.json"
+            if path.is_file():
+                payload = json.loads(path.read_text())
+                run_dir = cell_dir / "retrain" if (cell_dir / "retrain" / "done.json").is_file() else None
+                records.append({"env": cell.env_id, "method": cell.method, "seed": cell.seed, "stage": stage,
+                                "results": payload["results"], "run_dir": run_dir, "pretrain": pretrain})  # fmt: skip
+        if pretrain is not None and not any(r["env"] == cell.env_id and r["method"] == cell.method
+                                            and r["seed"] == cell.seed for r in records):  # fmt: skip
+            records.append({"env": cell.env_id, "method": cell.method, "seed": cell.seed, "stage": None,
+                            "results": [], "run_dir": None, "pretrain": pretrain})  # fmt: skip
+    return records
+
+
+def _method_order(methods: Sequence[str]) -> list[str]:
+    known = list(METHODS)
+    return sorted(set(methods), key=lambda m: known.index(m) if m in known else len(known))
+
+
+def _values(records: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
+    """``(env, stage, method, condition label, n_attackers) -> [success per seed]``."""
+    out: dict[tuple, list[float]] = defaultdict(list)
+    for r in records:
+        for row in r["results"]:
+            k = int(row.get("n_attackers_requested") or row.get("n_attackers") or 1)
+            v = row.get("success_rate_mean")
+            out[(r["env"], r["stage"], r["method"], row.get("attack_label") or row.get("label"), k)].append(
+                math.nan if v is None else float(v)
+            )
+    return out
+
+
+def _cell(values: Sequence[float]) -> str:
+    m, s = mean_std(values)
+    if not math.isfinite(m):
+        return "-"
+    return f"{100 * m:.1f} ± {100 * s:.1f} (n={len(values)})"
+
+
+def success_table(records: Sequence[Mapping[str, Any]], stage: str, n_attackers: int = 1) -> str:
+    """Table I: rows scenario x method, columns clean + each attack; success % as mean ± std over training seeds."""
+    vals = _values(records)
+    keys = [k for k in vals if k[1] == stage and (k[3] == "clean" or k[4] == n_attackers)]
+    if not keys:
+        return ""
+    conditions = ["clean", *sorted({k[3] for k in keys if k[3] != "clean"})]
+    lines = ["| scenario | method | " + " | ".join(conditions) + " |", "|" + "---|" * (2 + len(conditions))]
+    for env in sorted({k[0] for k in keys}):
+        for method in _method_order([k[2] for k in keys if k[0] == env]):
+            cells = []
+            for c in conditions:
+                kk = next((k for k in keys if k[0] == env and k[2] == method and k[3] == c), None)
+                cells.append(_cell(vals[kk]) if kk else "-")
+            lines.append(f"| {env} | {method} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def difference_table(records: Sequence[Mapping[str, Any]], stage: str, level: float = 0.95) -> str:
+    """Every method pair, per scenario and condition: difference of mean success, its bootstrap interval, the call."""
+    vals = _values(records)
+    keys = [k for k in vals if k[1] == stage]
+    if not keys:
+        return ""
+    lines = [
+        f"| scenario | condition | attackers | A | B | A - B (points) | {int(level * 100)} % interval | called |",
+        "|" + "---|" * 8,
+    ]
+    groups = sorted({(k[0], k[3], k[4]) for k in keys}, key=lambda g: (g[0], g[1] != "clean", g[1], g[2]))
+    for env, cond, n in groups:
+        methods = _method_order([k[2] for k in keys if (k[0], k[3], k[4]) == (env, cond, n)])
+        for a, b in itertools.combinations(methods, 2):
+            d = bootstrap_difference(vals[(env, stage, a, cond, n)], vals[(env, stage, b, cond, n)], level=level)
+            called = {"a>b": f"{a} > {b}", "b>a": f"{b} > {a}", None: "no difference called"}[d.called]
+            if min(d.n_a, d.n_b) < 2:
+                called = "n < 2 seeds: not called"
+            lines.append(f"| {env} | {cond} | {n} | {a} | {b} | {100 * d.diff:+.1f} | "
+                         f"[{100 * d.low:+.1f}, {100 * d.high:+.1f}] | {called} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def attackers_table(records: Sequence[Mapping[str, Any]], stage: str) -> str:
+    """Table II: success % by number of attackers (scenarios evaluated with more than one count only)."""
+    vals = _values(records)
+    keys = [k for k in vals if k[1] == stage and k[3] != "clean"]
+    lines: list[str] = []
+    for env in sorted({k[0] for k in keys}):
+        counts = sorted({k[4] for k in keys if k[0] == env})
+        if len(counts) < 2:
+            continue
+        lines += [f"**{env}**", "", "| method | attack | " + " | ".join(f"{n} attackers" for n in counts) + " |",
+                  "|" + "---|" * (2 + len(counts))]  # fmt: skip
+        for method in _method_order([k[2] for k in keys if k[0] == env]):
+            for cond in sorted({k[3] for k in keys if k[0] == env and k[2] == method}):
+                row = [_cell(vals.get((env, stage, method, cond, n), [])) for n in counts]
+                lines.append(f"| {method} | {cond} | " + " | ".join(row) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def pretrain_table(records: Sequence[Mapping[str, Any]]) -> str:
+    """Per cell: pretraining steps, what ended it (ceiling or budget), the last test success, the target."""
+    seen, lines = set(), ["| scenario | method | seed | steps | ended by | test success % | target % | wall (s) |",
+                          "|" + "---|" * 8]  # fmt: skip
+    for r in sorted(records, key=lambda r: (r["env"], str(r["method"]), r["seed"])):
+        p, key = r.get("pretrain"), (r["env"], r["method"], r["seed"])
+        if not p or key in seen:
+            continue
+        seen.add(key)
+        pct = lambda v: "-" if v is None else f"{100 * v:.1f}"  # noqa: E731
+        lines.append(f"| {r['env']} | {r['method']} | {r['seed']} | {p.get('num_timesteps', '-')} | "
+                     f"{p.get('stopped_by', '-')} | {pct(p.get('last_test_success'))} | {pct(p.get('target'))} | "
+                     f"{float(p.get('wall_s') or 0):.0f} |")  # fmt: skip
+    return "\n".join(lines) if seen else ""
+
+
+def markdown_report(records: Sequence[Mapping[str, Any]], note: str = "") -> str:
+    """All tables as one markdown document."""
+    parts = ["# Campaign report", ""] + ([note, ""] if note else [])
+    if table := pretrain_table(records):
+        parts += ["## Pretraining", "", table, ""]
+    for stage, title in STAGE_TITLES.items():
+        if table := success_table(records, stage):
+            parts += [f"## Table I, {title}: success % (mean ± std over training seeds)", "", table, ""]
+            parts += [f"### Differences, {title} (95 % bootstrap over seeds; called only if the interval excludes 0)",
+                      "", difference_table(records, stage), ""]  # fmt: skip
+        if table := attackers_table(records, stage):
+            parts += [f"## Table II, {title}: success % by number of attackers", "", table]
+    return "\n".join(parts) + "\n"
+
+
+def write_report(records: Sequence[Mapping[str, Any]], out_dir: str | Path, note: str = "") -> Path:
+    """``report.md``, ``summary.json`` and the figures (Fig. 5 per scenario, success vs attackers) into ``out_dir``."""
+    from sb3_trustcomm.plotting import plot_learning_curves, plot_success_vs_attackers
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = atomic_write_text(out / "report.md", markdown_report(records, note))
+    summary = {"/".join(map(str, k)): v for k, v in _values(records).items()}
+    atomic_write_json(out / "summary.json", {"success_per_seed": summary, "note": note})
+    for env in sorted({r["env"] for r in records}):
+        runs: dict[str, list[str]] = defaultdict(list)
+        for r in records:
+            if r["env"] == env and r["stage"] == "retrain_eval" and r.get("run_dir"):
+                runs[r["method"]].append(str(r["run_dir"]))
+        if runs:
+            plot_learning_curves(
+                dict(runs), out / f"fig5_{env.replace('/', '-')}.png", title=f"Re-training under attack: {env}"
+            )
+        vals = _values([r for r in records if r["env"] == env])
+        counts = sorted({k[4] for k in vals if k[1] == "zero_shot" and k[3] != "clean"})
+        if len(counts) > 1:
+            cond = sorted({k[3] for k in vals if k[1] == "zero_shot" and k[3] != "clean"})[0]
+            data = {m: [(n, *mean_std(vals[(env, "zero_shot", m, cond, n)])) for n in counts
+                        if (env, "zero_shot", m, cond, n) in vals] for m in _method_order([k[2] for k in vals])}  # fmt: skip
+            plot_success_vs_attackers(data, out / f"attackers_{env.replace('/', '-')}.png", title=f"{env}: {cond}")
+    return path

@@ -1,0 +1,115 @@
+"""``trustcomm reproduce``: check the shipped numbers without training (``--quick``) or rerun the grid (``--full``).
+
+``--quick`` verifies ``checkpoints/manifest.json`` (every sha256; a corrupt file is refused by name), re-evaluates
+every shipped model clean and under the attacks its shipped eval JSON lists (the same attacker counts), with fewer
+episodes than the campaign (stated at the top of the report), and regenerates the campaign tables and figures from
+those evaluations plus the shipped learning curves. The re-evaluated and the shipped clean success sit side by side.
+``--full`` runs the campaign of the spec (``trustcomm campaign run``) and writes its report.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from sb3_trustcomm.campaign.manifest import load_manifest
+from sb3_trustcomm.io import atomic_write_json
+
+__all__ = ["QUICK_EPISODES", "reproduce_full", "reproduce_quick"]
+
+QUICK_EPISODES = 20
+STAGE_OF = {"pretrain": "zero_shot", "train": "zero_shot", "retrain": "retrain_eval"}
+
+
+def _conditions(shipped: dict[str, Any] | None) -> list[tuple[str | None, dict[str, Any] | None, int]]:
+    """(label, attack, n_attackers) of every row of a shipped eval JSON; clean + PGD when there is none.
+
+    The attack is the row's ``{"name", "params"}`` record (``MessageAttack.spec()``), rebuilt by ``make_attack``.
+    """
+    if not shipped:
+        return [("clean", None, 1), ("pgd", {"name": "pgd"}, 1)]
+    out = []
+    for row in shipped["results"]:
+        attack = row.get("attack")
+        label = row.get("attack_label") or row.get("label") or "clean"
+        n = int(row.get("n_attackers_requested") or row.get("n_attackers") or 1)
+        out.append((label, attack, n))
+    return out
+
+
+def reproduce_quick(
+    root: str | Path = "checkpoints",
+    out_dir: str | Path = "reproduce_output",
+    n_episodes: int = QUICK_EPISODES,
+    seeds: tuple[int, ...] = (0,),
+    log: Any = print,
+) -> Path:
+    """Re-evaluate every shipped checkpoint and write ``report.md`` + figures into ``out_dir``; returns the report."""
+    from sb3_trustcomm.campaign.report import write_report
+    from sb3_trustcomm.evaluation import evaluate
+    from sb3_trustcomm.training import load_model
+
+    root = Path(root)
+    t0 = time.perf_counter()
+    entries = load_manifest(root, verify=True)
+    log(f"manifest: {len(entries)} checkpoints verified (sha256) in {root}")
+    records, compare = [], []
+    for entry in entries:
+        model_path = root / entry["path"]
+        folder = model_path.parent
+        shipped = json.loads((folder / "eval.json").read_text()) if (folder / "eval.json").is_file() else None
+        env_kwargs = (shipped or {}).get("env_kwargs")
+        if env_kwargs is None and (folder / "config.yml").is_file():
+            from sb3_trustcomm.config import load_config
+
+            meta = json.loads((folder / "run.json").read_text())
+            env_kwargs = load_config(folder / "config.yml", entry["env"], meta.get("learner")).env_kwargs
+        model = load_model(model_path)
+        rows = []
+        for label, attack, n in _conditions(shipped):
+            result = evaluate(model, entry["env"], attack=attack, n_episodes=n_episodes, seeds=list(seeds),
+                              env_kwargs=env_kwargs, n_attackers=n, label=label)  # fmt: skip
+            rows.append({**result.to_dict(), "attack_label": label, "n_attackers_requested": n})
+        log(f"  {entry['path']}: {len(rows)} conditions ({time.perf_counter() - t0:.0f} s so far)")
+        stage = STAGE_OF.get(entry.get("stage", "train"), "zero_shot")
+        pretrain = json.loads((folder / "done.json").read_text()) if (folder / "done.json").is_file() else None
+        records.append({"env": entry["env"], "method": entry["method"], "seed": entry["seed"], "stage": stage,
+                        "results": rows, "run_dir": folder if stage == "retrain_eval" else None,
+                        "pretrain": pretrain})  # fmt: skip
+        if shipped:
+            old = {
+                (r.get("attack_label"), r.get("n_attackers_requested", 1)): r["success_rate_mean"] for r in shipped["results"]
+            }
+            for r in rows:
+                compare.append((entry["path"], r["attack_label"], r["n_attackers_requested"],
+                                old.get((r["attack_label"], r["n_attackers_requested"])), r["success_rate_mean"]))  # fmt: skip
+    wall = time.perf_counter() - t0
+    note = (f"`trustcomm reproduce --quick`: {len(entries)} shipped checkpoints re-evaluated with **{n_episodes} "
+            f"episodes x {len(seeds)} seed(s) per condition** (the campaign uses more; see each shipped eval.json), "
+            f"in {wall:.0f} s.")  # fmt: skip
+    if compare:
+        lines = ["| checkpoint | condition | attackers | shipped success % | re-evaluated % |", "|---|---|---|---|---|"]
+        pct = lambda v: "-" if v is None else f"{100 * v:.1f}"  # noqa: E731
+        lines += [f"| {p} | {c} | {n} | {pct(a)} | {pct(b)} |" for p, c, n, a, b in compare]
+        note += "\n\n## Shipped vs re-evaluated\n\n" + "\n".join(lines)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "evaluations.json", [{k: v for k, v in r.items() if k != "run_dir"} for r in records])
+    path = write_report(records, out, note=note)
+    log(note.splitlines()[0])
+    log(f"report: {path}")
+    return path
+
+
+def reproduce_full(spec_path: str | Path, out_dir: str | Path | None = None, worker_id: int = 0, log: Any = print) -> Path:
+    """Run (or join) the whole campaign of ``spec_path``, then write its report."""
+    from sb3_trustcomm.campaign.report import collect_cells, write_report
+    from sb3_trustcomm.campaign.spec import load_spec
+    from sb3_trustcomm.campaign.worker import run_worker
+
+    spec = load_spec(spec_path)
+    counts = run_worker(spec, worker_id=worker_id, log=log)
+    log(f"campaign {spec.name}: {counts}")
+    return write_report(collect_cells(spec), out_dir or Path(spec.out) / "report")

@@ -1,0 +1,372 @@
+"""The campaign spec (``experiments/paper/campaign.yml``): what the grid is, validated before any training starts.
+
+A spec names scenarios (gymnasium env ids), methods (:data:`sb3_trustcomm.config.METHODS`), training seeds, and the
+stages every cell runs. One *cell* is ``(scenario, method, seed)``; its stages run in this order, each resumable:
+
+``pretrain``
+    clean training (the method config's attack callback removed) until the deterministic test success reaches
+    ``ceiling - margin`` (the scenario's planner ceiling) or the step budget ``pretrain.budget``, whichever first;
+``zero_shot``
+    evaluation of the pretrained model, clean and under every attack of ``evaluation.attacks``, for every attacker
+    count of the scenario (Table I: 1; Table II: 1-5);
+``retrain``
+    the paper's adversarial re-training (Fig. 5): from the pretrained weights, ``retrain.n_timesteps`` steps with
+    ``retrain.attack`` switched on at ``retrain.attack_start``;
+``retrain_eval``
+    the re-trained model evaluated like ``zero_shot``.
+
+Env ids, zoo entries and attack names are checked by :func:`check_spec` (``campaign run`` calls it before the first
+cell; ``load_spec`` checks the rest). An unknown method, scenario or attack is a :class:`ConfigError` naming it.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import difflib
+import os
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sb3_trustcomm.config import ATTACK_CALLBACK_NAMES, METHODS, AttackSpec, ConfigError, parse_attack_spec
+
+__all__ = ["STAGES", "CampaignSpec", "Cell", "ScenarioSpec", "check_spec", "load_spec"]
+
+STAGES = ("pretrain", "zero_shot", "retrain", "retrain_eval")
+_ENV_ID = re.compile(r"^[A-Za-z0-9_]+/[A-Za-z0-9_]+-v\d+$")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One grid cell: ``(scenario env id, method, training seed)``; ``key`` is its Optuna grid value."""
+
+    env_id: str
+    method: str
+    seed: int
+
+    @property
+    def key(self) -> str:
+        return f"{self.env_id}|{self.method}|{self.seed}"
+
+    @property
+    def slug(self) -> str:
+        """Folder below the campaign's ``out``: ``<env-slug>/<method>/s<seed>``."""
+        return f"{self.env_id.replace('/', '-')}/{self.method}/s{self.seed}"
+
+    @classmethod
+    def from_key(cls, key: str) -> Cell:
+        env_id, method, seed = key.split("|")
+        return cls(env_id, method, int(seed))
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """One scenario row of the spec."""
+
+    env_id: str
+    ceiling: float | None = None  # planner ceiling (success rate in [0, 1]); None = train the whole budget
+    methods: tuple[str, ...] | None = None  # None = every method of the spec
+    attackers: tuple[int, ...] = (1,)  # attacker counts evaluated (Table II: 1..5)
+    stages: tuple[str, ...] = STAGES
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A validated campaign spec. Paths are as written in the file (relative to the working directory)."""
+
+    name: str
+    out: str
+    scenarios: tuple[ScenarioSpec, ...]
+    methods: dict[str, str]  # method -> zoo config file
+    seeds: tuple[int, ...]
+    learner: str = "ppo"
+    storage: str | None = None
+    hyperparams: dict[str, Any] = field(default_factory=dict)  # merged into every zoo entry (e.g. the large-batch set)
+    pretrain: dict[str, Any] = field(default_factory=dict)
+    evaluation: dict[str, Any] = field(default_factory=dict)
+    retrain: dict[str, Any] = field(default_factory=dict)
+    checkpoint_freq: int = 20_000
+    max_retry: int = 3
+    claim_grace_s: float = 30.0
+    threads: int = 1
+    source: str = "<spec>"
+
+    # ------------------------------------------------------------------------------------------------------ grid
+    def cells(self) -> list[Cell]:
+        """Every cell, in spec order (scenario, method, seed)."""
+        out = []
+        for sc in self.scenarios:
+            for method in sc.methods or tuple(self.methods):
+                out.extend(Cell(sc.env_id, method, s) for s in self.seeds)
+        return out
+
+    def scenario(self, env_id: str) -> ScenarioSpec:
+        return next(sc for sc in self.scenarios if sc.env_id == env_id)
+
+    def cell_dir(self, cell: Cell) -> Path:
+        return Path(self.out) / cell.slug
+
+    def storage_url(self) -> str:
+        return self.storage or str(Path(self.out) / "campaign.db")
+
+    @property
+    def attacks(self) -> list[AttackSpec]:
+        return [parse_attack_spec(a, self.source, "evaluation.attacks") for a in self.evaluation["attacks"]]
+
+    @property
+    def retrain_attack(self) -> AttackSpec:
+        return parse_attack_spec(self.retrain["attack"], self.source, "retrain.attack")
+
+    def expected_steps(self, cell: Cell) -> int:
+        """Upper bound on a cell's training steps (pretraining may stop earlier at the ceiling)."""
+        stages = self.scenario(cell.env_id).stages
+        return int(self.pretrain["budget"]) * ("pretrain" in stages) + int(self.retrain["n_timesteps"]) * ("retrain" in stages)
+
+    # ---------------------------------------------------------------------------------------------- zoo entries
+    def entry(self, cell: Cell, stage: str) -> dict[str, Any]:
+        """The zoo entry a training stage uses: the method's entry for the env, ``hyperparams`` merged in, the attack
+        callback removed (``pretrain``) or replaced by the spec's (``retrain``)."""
+        from sb3_trustcomm.config import load_zoo_file
+
+        path = self.methods[cell.method]
+        data = load_zoo_file(path)
+        if cell.env_id not in data and "default" not in data:
+            close = difflib.get_close_matches(cell.env_id, [str(k) for k in data], n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(path, cell.env_id, cell.env_id, f"no entry for this scenario in {cell.method}'s config{hint}")
+        entry = copy.deepcopy(dict(data.get(cell.env_id, data.get("default"))))
+        for key, value in self.hyperparams.items():
+            if isinstance(value, Mapping) and isinstance(entry.get(key), Mapping):
+                entry[key] = {**entry[key], **copy.deepcopy(dict(value))}
+            else:
+                entry[key] = copy.deepcopy(value)
+        callbacks = [cb for cb in entry.get("callback") or [] if not _is_attack_callback(cb)]
+        if stage == "pretrain":
+            entry["n_timesteps"] = float(self.pretrain["budget"])
+        else:
+            entry["n_timesteps"] = float(self.retrain["n_timesteps"])
+            callbacks.append(
+                {
+                    "sb3_trustcomm.callbacks.AttackCallback": {
+                        "start_timestep": int(self.retrain["attack_start"]),
+                        "attack": self.retrain_attack.to_dict(),
+                    }
+                }
+            )
+        if callbacks:
+            entry["callback"] = callbacks
+        else:
+            entry.pop("callback", None)
+        return entry
+
+    def run_config(self, cell: Cell, stage: str):
+        """The validated :class:`~sb3_trustcomm.config.RunConfig` of a training stage."""
+        from sb3_trustcomm.config import validate_entry
+
+        cfg = validate_entry(self.entry(cell, stage), cell.env_id, self.methods[cell.method], self.learner)
+        if cfg.method != cell.method:
+            raise ConfigError(self.methods[cell.method], f"{cell.env_id}.policy", cfg.policy, f"is not method {cell.method!r}")
+        return cfg
+
+
+def _is_attack_callback(cb: Any) -> bool:
+    name = next(iter(cb)) if isinstance(cb, Mapping) and cb else cb
+    return name in ATTACK_CALLBACK_NAMES
+
+
+# ---------------------------------------------------------------------------------------------------------- loading
+_TOP = {f.name for f in dataclasses.fields(CampaignSpec)} - {"source"}
+_PRETRAIN = {"budget": None, "margin": 0.03, "eval_freq": 20_000, "eval_episodes": 50, "eval_seeds": [1000]}
+_EVAL = {"n_episodes": 100, "seeds": [0], "attacks": ["pgd"]}
+_RETRAIN = {"n_timesteps": 200_000, "attack_start": 4000, "attack": "pgd"}
+_SCENARIO = {f.name for f in dataclasses.fields(ScenarioSpec)}
+
+
+def _unknown(source: str, where: str, data: Mapping[str, Any], known: set[str]) -> None:
+    for k, v in data.items():
+        if k not in known:
+            close = difflib.get_close_matches(str(k), sorted(known), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(source, f"{where}{k}", v, f"unknown key{hint}; known: {sorted(known)}")
+
+
+def _int(source: str, key: str, v: Any, low: int = 0) -> int:
+    if isinstance(v, float) and v.is_integer():
+        v = int(v)
+    if not isinstance(v, int) or isinstance(v, bool) or v < low:
+        raise ConfigError(source, key, v, f"expected an integer >= {low}")
+    return v
+
+
+def _ints(source: str, key: str, v: Any, low: int = 0) -> tuple[int, ...]:
+    if not isinstance(v, Sequence) or isinstance(v, str) or not v:
+        raise ConfigError(source, key, v, "expected a non-empty list of integers")
+    out = tuple(_int(source, f"{key}[{i}]", x, low) for i, x in enumerate(v))
+    if len(set(out)) != len(out):
+        raise ConfigError(source, key, v, "has duplicates")
+    return out
+
+
+def _block(source: str, data: Mapping[str, Any], key: str, defaults: dict[str, Any]) -> dict[str, Any]:
+    raw = data.get(key) or {}
+    if not isinstance(raw, Mapping):
+        raise ConfigError(source, key, raw, "expected a mapping")
+    _unknown(source, f"{key}.", raw, set(defaults))
+    return {**defaults, **raw}
+
+
+def _load_methods(source: str, data: Mapping[str, Any]) -> dict[str, str]:
+    methods = data["methods"]
+    if not isinstance(methods, Mapping) or not methods:
+        raise ConfigError(source, "methods", methods, "expected a mapping {method: {config: zoo yml}}")
+    out: dict[str, str] = {}
+    for m, mspec in methods.items():
+        if m not in METHODS:
+            close = difflib.get_close_matches(str(m), sorted(METHODS), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(source, f"methods.{m}", m, f"unknown method; known: {sorted(METHODS)}{hint}")
+        mspec = mspec or {}
+        if not isinstance(mspec, Mapping):
+            raise ConfigError(source, f"methods.{m}", mspec, "expected a mapping with 'config'")
+        _unknown(source, f"methods.{m}.", mspec, {"config"})
+        out[m] = str(mspec.get("config") or f"zoo_configs/{m}_{data.get('learner', 'ppo')}.yml")
+        if not os.path.isfile(out[m]):
+            raise ConfigError(source, f"methods.{m}.config", out[m], "no such zoo config file")
+    return out
+
+
+def _load_scenario(source: str, env_id: Any, sc: Any, methods: Mapping[str, str]) -> ScenarioSpec:
+    where = f"scenarios.{env_id}"
+    if not isinstance(env_id, str) or not _ENV_ID.match(env_id):
+        raise ConfigError(source, where, env_id, "expected a gymnasium env id like 'TrustComm/Highway-v1'")
+    sc = dict(sc or {})
+    _unknown(source, f"{where}.", sc, _SCENARIO - {"env_id"})
+    ceiling = sc.get("ceiling")
+    bad = isinstance(ceiling, bool) or not isinstance(ceiling, (int, float)) or not 0 < ceiling <= 1
+    if ceiling is not None and bad:
+        raise ConfigError(source, f"{where}.ceiling", ceiling, "expected the planner's success rate in (0, 1]")
+    sc_methods = sc.get("methods")
+    for m in sc_methods or ():
+        if m not in methods:
+            raise ConfigError(source, f"{where}.methods", m, f"not among the spec's methods {sorted(methods)}")
+    stages = tuple(sc.get("stages", STAGES))
+    for st in stages:
+        if st not in STAGES:
+            raise ConfigError(source, f"{where}.stages", st, f"unknown stage; known: {list(STAGES)}")
+    if list(stages) != [s for s in STAGES if s in stages] or "pretrain" not in stages:
+        raise ConfigError(source, f"{where}.stages", list(stages), f"must start with pretrain and keep the order {STAGES}")
+    if "retrain_eval" in stages and "retrain" not in stages:
+        raise ConfigError(source, f"{where}.stages", list(stages), "retrain_eval needs retrain")
+    attackers = _ints(source, f"{where}.attackers", sc.get("attackers", [1]), low=1)
+    return ScenarioSpec(
+        env_id, None if ceiling is None else float(ceiling), tuple(sc_methods) if sc_methods else None, attackers, stages
+    )
+
+
+def _load_stage_blocks(source: str, data: Mapping[str, Any]) -> tuple[dict, dict, dict]:
+    pretrain = _block(source, data, "pretrain", _PRETRAIN)
+    pretrain["budget"] = _int(source, "pretrain.budget", pretrain["budget"], 1)
+    pretrain["eval_freq"] = _int(source, "pretrain.eval_freq", pretrain["eval_freq"], 1)
+    pretrain["eval_episodes"] = _int(source, "pretrain.eval_episodes", pretrain["eval_episodes"], 1)
+    pretrain["eval_seeds"] = list(_ints(source, "pretrain.eval_seeds", pretrain["eval_seeds"]))
+    if not isinstance(pretrain["margin"], (int, float)) or not 0 <= pretrain["margin"] < 1:
+        raise ConfigError(source, "pretrain.margin", pretrain["margin"], "expected a success-rate margin in [0, 1)")
+    evaluation = _block(source, data, "evaluation", _EVAL)
+    evaluation["n_episodes"] = _int(source, "evaluation.n_episodes", evaluation["n_episodes"], 1)
+    evaluation["seeds"] = list(_ints(source, "evaluation.seeds", evaluation["seeds"]))
+    if not isinstance(evaluation["attacks"], list) or not evaluation["attacks"]:
+        raise ConfigError(source, "evaluation.attacks", evaluation["attacks"], "expected a non-empty list of attacks")
+    labels = [parse_attack_spec(a, source, f"evaluation.attacks[{i}]").label() for i, a in enumerate(evaluation["attacks"])]
+    if len(set(labels)) != len(labels):
+        raise ConfigError(source, "evaluation.attacks", labels, "the same attack twice")
+    retrain = _block(source, data, "retrain", _RETRAIN)
+    retrain["n_timesteps"] = _int(source, "retrain.n_timesteps", retrain["n_timesteps"], 1)
+    retrain["attack_start"] = _int(source, "retrain.attack_start", retrain["attack_start"])
+    parse_attack_spec(retrain["attack"], source, "retrain.attack")
+    return pretrain, evaluation, retrain
+
+
+def load_spec(path: str | os.PathLike) -> CampaignSpec:
+    """Read and validate a campaign YAML (everything but the env registry and zoo entries: see :func:`check_spec`)."""
+    source = str(path)
+    if not os.path.isfile(source):
+        raise ConfigError(source, "<file>", source, "no such campaign spec")
+    try:
+        data = yaml.safe_load(Path(source).read_text()) or {}
+    except yaml.YAMLError as e:
+        raise ConfigError(source, "<yaml>", str(e).splitlines()[0], "not valid YAML") from e
+    if not isinstance(data, Mapping):
+        raise ConfigError(source, "<top level>", data, "expected a mapping")
+    _unknown(source, "", data, _TOP)
+    for key in ("name", "out", "scenarios", "methods", "seeds"):
+        if key not in data:
+            raise ConfigError(source, key, None, "required")
+    if not isinstance(data["name"], str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", data["name"]):
+        raise ConfigError(source, "name", data["name"], "expected a word of letters, digits, '_.-'")
+    methods = _load_methods(source, data)
+    raw_sc = data["scenarios"]
+    if not isinstance(raw_sc, Mapping) or not raw_sc:
+        raise ConfigError(source, "scenarios", raw_sc, "expected a mapping {env id: {ceiling: ..., ...}}")
+    scenarios = tuple(_load_scenario(source, env_id, sc, methods) for env_id, sc in raw_sc.items())
+    pretrain, evaluation, retrain = _load_stage_blocks(source, data)
+    hyper = data.get("hyperparams") or {}
+    if not isinstance(hyper, Mapping):
+        raise ConfigError(source, "hyperparams", hyper, "expected a mapping merged into every zoo entry")
+    for k in ("n_timesteps", "callback", "policy"):
+        if k in hyper:
+            raise ConfigError(source, f"hyperparams.{k}", hyper[k], "set by the campaign (budget, attack, method)")
+    learner = data.get("learner", "ppo")
+    if learner not in ("ppo", "a2c"):
+        raise ConfigError(source, "learner", learner, "expected 'ppo' or 'a2c'")
+    storage = data.get("storage")
+    if storage is not None and not isinstance(storage, str):
+        raise ConfigError(source, "storage", storage, "expected a .db/.log path or an RDB URL")
+    grace = data.get("claim_grace_s", 30.0)
+    if isinstance(grace, bool) or not isinstance(grace, (int, float)) or grace <= 0:
+        raise ConfigError(source, "claim_grace_s", grace, "expected seconds > 0")
+    return CampaignSpec(
+        name=data["name"],
+        out=str(data["out"]),
+        scenarios=scenarios,
+        methods=methods,
+        seeds=_ints(source, "seeds", data["seeds"]),
+        learner=learner,
+        storage=storage,
+        hyperparams=dict(hyper),
+        pretrain=pretrain,
+        evaluation=evaluation,
+        retrain=retrain,
+        checkpoint_freq=_int(source, "checkpoint_freq", data.get("checkpoint_freq", 20_000), 1),
+        max_retry=_int(source, "max_retry", data.get("max_retry", 3)),
+        claim_grace_s=float(grace),
+        threads=_int(source, "threads", data.get("threads", 1), 1),
+        source=source,
+    )
+
+
+def check_spec(spec: CampaignSpec) -> None:
+    """What needs the registries: every scenario a registered env id, every cell's training stages a valid zoo entry.
+
+    Cheap (no env is built): ``campaign run`` calls it before the first cell, so a bad spec trains nothing.
+    """
+    import gymnasium as gym
+
+    from sb3_trustcomm.config import _ensure_envs_registered
+
+    _ensure_envs_registered()
+    ours = sorted(k for k in gym.registry if k.startswith("TrustComm/"))
+    for sc in spec.scenarios:
+        if sc.env_id not in gym.registry:
+            close = difflib.get_close_matches(sc.env_id, ours, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigError(spec.source, f"scenarios.{sc.env_id}", sc.env_id, f"unknown scenario{hint} (registered: {ours})")
+    for cell in spec.cells():
+        stages = spec.scenario(cell.env_id).stages
+        for stage in ("pretrain", "retrain"):
+            if stage in stages:
+                spec.run_config(cell, stage)

@@ -1,0 +1,281 @@
+"""Campaign workers: one Optuna study whose :class:`~optuna.samplers.GridSampler` grid is the spec's cells.
+
+Any number of ``trustcomm campaign run`` processes (on any number of machines sharing the storage and the ``out``
+folder) loop: take the next open cell (a queued retry first, else the sampler's next unvisited grid point), run its
+missing stages (:func:`~sb3_trustcomm.campaign.cells.run_cell`), repeat until every cell is done or failed.
+
+Exclusivity and liveness. A worker holds an OS file lock (``flock``) on ``<cell>/.lock`` for as long as it runs the
+cell; the lock, not the Optuna state, decides who trains: a trial that cannot take its cell's lock ends as a PRUNED
+duplicate, so two workers never train one cell at once (GridSampler can hand one grid point to two workers in a
+race). The OS drops the lock the moment its process dies (``kill -9`` included), so a RUNNING trial whose lock is
+free for longer than ``claim_grace_s`` after its start belongs to a dead worker: any worker marks it FAIL and
+:class:`~optuna.storages.RetryFailedTrialCallback` (``max_retry``) queues a copy, which the next free worker takes and
+resumes from the cell's checkpoint. This is the heartbeat of the design; it works for every storage (SQLite,
+journal file, PostgreSQL) but needs the ``out`` folder on one file system with working POSIX locks (local disk,
+NFSv4), which resuming from checkpoints requires anyway. A cell interrupted with Ctrl-C is requeued on the next run;
+a cell whose code raised is FAILED (status shows the error) and is not retried.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import random
+import time
+import warnings
+from collections import Counter
+from collections.abc import Iterator
+from typing import Any
+
+from sb3_trustcomm.campaign.spec import CampaignSpec, Cell, check_spec
+
+__all__ = ["cell_lock", "cell_states", "open_study", "reap_stale", "run_worker", "status"]
+
+PARAM = "cell"
+
+
+# ---------------------------------------------------------------------------------------------------------- storage
+def open_study(spec: CampaignSpec, worker_id: int = 0) -> Any:
+    """Create or join the campaign's study on ``spec.storage`` (default ``<out>/campaign.db``)."""
+    import optuna
+
+    from sb3_trustcomm.tuning import make_storage
+
+    storage = make_storage(spec.storage_url(), spec.out)
+    sampler = optuna.samplers.GridSampler({PARAM: [c.key for c in spec.cells()]}, seed=worker_id)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    for attempt in range(5):
+        try:
+            return optuna.create_study(
+                study_name=spec.name, storage=storage, sampler=sampler, direction="maximize", load_if_exists=True
+            )
+        except Exception:  # concurrent creation by another worker
+            if attempt == 4:
+                raise
+            time.sleep(0.5 + attempt)
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+@contextlib.contextmanager
+def cell_lock(spec: CampaignSpec, cell: Cell) -> Iterator[bool]:
+    """Hold ``<cell>/.lock`` (non-blocking); yields False if another process holds it."""
+    path = spec.cell_dir(cell) / ".lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.uname().nodename} {os.getpid()}\n".encode())
+        try:
+            yield True
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
+
+
+def _lock_free(spec: CampaignSpec, cell: Cell) -> bool:
+    with cell_lock(spec, cell) as got:
+        return got
+
+
+def _cell_of(trial: Any) -> str | None:
+    value = trial.params.get(PARAM)
+    if value is None:
+        value = (trial.system_attrs.get("fixed_params") or {}).get(PARAM)
+    return value
+
+
+# ------------------------------------------------------------------------------------------------------------ state
+def cell_states(spec: CampaignSpec, study: Any) -> dict[str, dict[str, Any]]:
+    """``{cell key: {"state": done|running|queued|failed|open, "trials": [...], "error": str|None}}``."""
+    from optuna.trial import TrialState
+
+    out: dict[str, dict[str, Any]] = {c.key: {"state": "open", "trials": [], "error": None} for c in spec.cells()}
+    for t in study.get_trials(deepcopy=False):
+        key = _cell_of(t)
+        if key in out and not t.user_attrs.get("duplicate"):
+            out[key]["trials"].append(t)
+    for info in out.values():
+        trials = info["trials"]
+        states = {t.state for t in trials}
+        if TrialState.COMPLETE in states:
+            info["state"] = "done"
+        elif TrialState.RUNNING in states:
+            info["state"] = "running"
+        elif TrialState.WAITING in states:
+            info["state"] = "queued"
+        elif trials:
+            last = max(trials, key=lambda t: t.number)
+            error, interrupted = last.user_attrs.get("error"), last.user_attrs.get("interrupted")
+            deaths = len(last.system_attrs.get("retry_history", [])) + 1
+            if error and not interrupted:  # the cell's code raised: not retried
+                info["state"], info["error"] = "failed", error
+            elif not error and not interrupted and deaths > spec.max_retry:  # reaped, no retry left
+                info["state"] = "failed"
+                info["error"] = f"its worker died {deaths} times (max_retry={spec.max_retry})"
+            else:  # interrupted (Ctrl-C), or reaped with its retry not yet queued: open again
+                info["state"] = "open"
+    return out
+
+
+def reap_stale(spec: CampaignSpec, study: Any) -> list[int]:
+    """Mark RUNNING trials of dead workers FAIL (their cell lock is free) and queue their retries; returns their numbers."""
+    from optuna.storages import RetryFailedTrialCallback
+    from optuna.trial import TrialState
+
+    reaped = []
+    now = time.time()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # RetryFailedTrialCallback: deprecated alias / experimental
+        retry = RetryFailedTrialCallback(max_retry=spec.max_retry)
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        key = _cell_of(t)
+        if key is None or t.datetime_start is None or now - t.datetime_start.timestamp() < spec.claim_grace_s:
+            continue
+        if not _lock_free(spec, Cell.from_key(key)):
+            continue
+        storage = study._storage
+        try:
+            if not storage.set_trial_state_values(t._trial_id, state=TrialState.FAIL):
+                continue
+        except Exception:  # another worker reaped it first (UpdateFinishedTrialError / a lost SQLite race)
+            continue
+        retry(study, storage.get_trial(t._trial_id))
+        reaped.append(t.number)
+    return reaped
+
+
+# ----------------------------------------------------------------------------------------------------------- worker
+def _objective(spec: CampaignSpec, command: str, log: Any):
+    import optuna
+
+    from sb3_trustcomm.campaign.cells import run_cell
+
+    keys = [c.key for c in spec.cells()]
+
+    def objective(trial: Any) -> float:
+        key = trial.suggest_categorical(PARAM, keys)
+        cell = Cell.from_key(key)
+        trial.set_user_attr("worker", f"{os.uname().nodename}:{os.getpid()}")
+        done_elsewhere = any(
+            t.state == optuna.trial.TrialState.COMPLETE and _cell_of(t) == key for t in trial.study.get_trials(deepcopy=False)
+        )
+        with cell_lock(spec, cell) as got:
+            if not got or done_elsewhere:
+                trial.set_user_attr("duplicate", True)
+                raise optuna.TrialPruned(f"cell {key} is taken by another worker or done")
+            try:
+                summary = run_cell(spec, cell, command=command, log=log)
+            except KeyboardInterrupt:
+                trial.set_user_attr("interrupted", True)
+                raise
+            except Exception as e:
+                trial.set_user_attr("error", f"{type(e).__name__}: {e}"[:1000])
+                raise
+        trial.set_user_attr("steps", sum(int(s.get("num_timesteps", 0)) for s in summary["stages"].values()))
+        trial.set_user_attr("wall_s", sum(float(s.get("segment_wall_s", 0.0)) for s in summary["stages"].values()))
+        zero = summary["stages"].get("pretrain", {}).get("last_test_success")
+        return float(zero) if zero is not None else 0.0
+
+    return objective
+
+
+def run_worker(
+    spec: CampaignSpec,
+    worker_id: int = 0,
+    max_cells: int | None = None,
+    poll_s: float = 2.0,
+    wait: bool = True,
+    log: Any = print,
+) -> dict[str, int]:
+    """Work on the campaign until no cell is open (``wait``: also until no other worker's cell can still fail).
+
+    Validates the whole spec first (:func:`check_spec`). Returns the count of cells by state at the end.
+    """
+    check_spec(spec)
+    study = open_study(spec, worker_id)
+    rng = random.Random(worker_id)
+    objective = _objective(spec, f"trustcomm campaign run --spec {spec.source}", log)
+    n_done = 0
+    while max_cells is None or n_done < max_cells:
+        reap_stale(spec, study)
+        states = cell_states(spec, study)
+        counts = Counter(v["state"] for v in states.values())
+        if counts["open"] + counts["queued"] == 0:
+            if counts["running"] and wait:
+                time.sleep(poll_s)  # a running cell may still die and need a worker
+                continue
+            break
+        from optuna.trial import TrialState
+
+        if not study.get_trials(deepcopy=False, states=(TrialState.WAITING,)) and study.sampler.is_exhausted(study):
+            opened = [k for k, v in states.items() if v["state"] == "open"]
+            if opened:  # interrupted or never-sampled-again cells: queue one explicitly
+                study.enqueue_trial({PARAM: rng.choice(opened)})
+        study.optimize(objective, n_trials=1, catch=(Exception,), gc_after_trial=True)
+        last = study.get_trials(deepcopy=False)[-1] if study.get_trials(deepcopy=False) else None
+        if last is not None and not (last.user_attrs.get("duplicate")):
+            n_done += 1
+        else:
+            time.sleep(rng.uniform(0.0, 0.2))
+    return dict(Counter(v["state"] for v in cell_states(spec, study).values()))
+
+
+# ----------------------------------------------------------------------------------------------------------- status
+def status(spec: CampaignSpec) -> dict[str, Any]:
+    """Cells by state with their progress and the estimated time left (``campaign status``)."""
+    from sb3_trustcomm.campaign.cells import cell_progress
+
+    study = open_study(spec)
+    states = cell_states(spec, study)
+    rows = []
+    steps_done = wall_done = 0.0
+    remaining = 0
+    for cell in spec.cells():
+        info = states[cell.key]
+        prog = cell_progress(spec, cell)
+        wall = sum(float(s.get("segment_wall_s", 0.0)) for s in prog["summary"].get("stages", {}).values())
+        expected = spec.expected_steps(cell)
+        if info["state"] == "done":
+            expected = prog["steps"]
+        steps_done += prog["steps"]
+        wall_done += wall
+        if info["state"] in ("open", "queued", "running"):
+            remaining += max(0, expected - prog["steps"])
+        rows.append({"cell": cell.key, "state": info["state"], "stage": prog["stage"], "steps": prog["steps"],
+                     "expected_steps": expected, "wall_s": wall, "error": info["error"]})  # fmt: skip
+    counts = Counter(r["state"] for r in rows)
+    running = max(1, counts["running"])
+    rate = steps_done / wall_done if wall_done > 0 else None
+    eta = remaining / rate / running if rate else None
+    return {"campaign": spec.name, "counts": dict(counts), "cells": rows, "remaining_steps": remaining,
+            "steps_per_s": rate, "eta_s": eta, "workers": counts["running"]}  # fmt: skip
+
+
+def format_status(st: dict[str, Any]) -> str:
+    """The ``campaign status`` text: one line per cell, then the totals and the ETA."""
+    lines = [f"campaign {st['campaign']}"]
+    for r in st["cells"]:
+        extra = f"  error: {r['error']}" if r["error"] else ""
+        stage = r["stage"] or "-"
+        lines.append(f"  {r['state']:8s} {r['cell']:48s} stage={stage:12s} steps={r['steps']}/{r['expected_steps']}{extra}")
+    c = st["counts"]
+    lines.append(
+        "done {} / running {} / queued {} / open {} / failed {}".format(
+            *(c.get(k, 0) for k in ("done", "running", "queued", "open", "failed"))
+        )
+    )
+    if st["eta_s"] is None:
+        lines.append(f"remaining <= {st['remaining_steps']} training steps; ETA unknown (no training measured yet)")
+    else:
+        lines.append(
+            f"remaining <= {st['remaining_steps']} training steps at {st['steps_per_s']:.0f} steps/s per worker "
+            f"x {max(1, st['workers'])} worker(s): ETA <= {st['eta_s'] / 3600:.2f} h (pretraining may stop earlier)"
+        )
+    return "\n".join(lines)

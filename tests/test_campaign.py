@@ -1,0 +1,276 @@
+"""Campaign runner (issue 14): spec validation, cells, workers (one killed mid-cell), statistics, status."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_trustcomm.campaign import load_spec
+from sb3_trustcomm.campaign.stats import bootstrap_difference, mean_std
+from sb3_trustcomm.campaign.worker import cell_states, format_status, open_study, run_worker, status
+from sb3_trustcomm.config import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+ZOO = str(ROOT / "zoo_configs" / "trustcomm_ppo.yml")
+TOY = "TrustComm/CommRelay-v0"
+
+
+def tiny_spec(tmp_path: Path, **changes) -> Path:
+    """Two toy cells (trustcomm, seeds 0 and 1) of a few hundred steps; every stage."""
+    spec = {
+        "name": "tiny",
+        "out": str(tmp_path / "out"),
+        "scenarios": {TOY: {"ceiling": None}},
+        "methods": {"trustcomm": {"config": ZOO}},
+        "seeds": [0, 1],
+        "hyperparams": {"n_envs": 2, "n_steps": 32, "batch_size": 64, "n_epochs": 1},
+        "pretrain": {"budget": 384, "eval_freq": 128, "eval_episodes": 2, "eval_seeds": [100]},
+        "evaluation": {"n_episodes": 2, "seeds": [0], "attacks": ["pgd:epsilon=0.5,steps=2", "gaussian"]},
+        "retrain": {"n_timesteps": 128, "attack_start": 64, "attack": "pgd:epsilon=0.5,steps=2"},
+        "checkpoint_freq": 64,
+        "claim_grace_s": 1.0,
+    }
+    for key, value in changes.items():
+        spec[key] = value
+    path = tmp_path / "spec.yml"
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def _model_steps(path: Path) -> int:
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        return int(json.loads(z.read("data"))["num_timesteps"])
+
+
+# ------------------------------------------------------------------------------------------------------ validation
+@pytest.mark.parametrize(
+    ("change", "named"),
+    [
+        ({"methods": {"trustcom": {"config": ZOO}}}, "trustcom"),
+        ({"evaluation": {"attacks": ["pgd", "gausian"]}}, "gausian"),
+        ({"retrain": {"attack": "replayy"}}, "replayy"),
+        ({"scenarios": {"TrustComm/Intersection": {}}}, "TrustComm/Intersection"),
+        ({"pretrain": {"budget": 0}}, "pretrain.budget"),
+        ({"seeds": [0, 0]}, "seeds"),
+        ({"scenarios": {TOY: {"stages": ["zero_shot"]}}}, "stages"),
+        ({"scenarios": {TOY: {"ceiling": 1.5}}}, "ceiling"),
+        ({"hyperparms": {}}, "hyperparms"),
+    ],
+)
+def test_bad_spec_is_a_config_error_naming_the_item(tmp_path, change, named):
+    with pytest.raises(ConfigError, match=named):
+        load_spec(tiny_spec(tmp_path, **change))
+
+
+def test_unknown_scenario_or_missing_zoo_entry_fails_before_any_training(tmp_path):
+    spec = load_spec(tiny_spec(tmp_path, scenarios={"TrustComm/Nowhere-v9": {}}))
+    with pytest.raises(ConfigError, match="Nowhere-v9"):
+        run_worker(spec)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("cell.json"))
+    zoo = tmp_path / "zoo.yml"
+    zoo.write_text(yaml.safe_dump({"TrustComm/Intersection-v0": yaml.safe_load(Path(ZOO).read_text())[TOY]}))
+    spec = load_spec(tiny_spec(tmp_path, methods={"trustcomm": {"config": str(zoo)}}))
+    with pytest.raises(ConfigError, match="CommRelay-v0"):
+        run_worker(spec)
+    assert not any((tmp_path / "out").rglob("cell.json"))
+
+
+def test_paper_spec_loads_and_names_only_known_methods_and_attacks():
+    spec = load_spec(ROOT / "experiments" / "paper" / "campaign.yml")
+    assert {c.method for c in spec.cells()} == {"trustcomm", "magic", "ic3net", "nocomm"}
+    assert len(spec.seeds) == 5
+    assert spec.retrain["n_timesteps"] == 200_000 and spec.retrain["attack_start"] == 4000
+    assert any(sc.attackers == (1, 2, 3, 4, 5) for sc in spec.scenarios)
+    import gymnasium as gym
+
+    if all(sc.env_id in gym.registry for sc in spec.scenarios):  # v1 ids registered: the whole spec must check
+        from sb3_trustcomm.campaign import check_spec
+
+        check_spec(spec)
+
+
+# ----------------------------------------------------------------------------------------------------- statistics
+def test_mean_std_and_bootstrap_interval():
+    assert mean_std([0.5]) == (0.5, 0.0)
+    m, s = mean_std([0.2, 0.4, float("nan")])
+    assert m == pytest.approx(0.3) and s == pytest.approx(np.std([0.2, 0.4], ddof=1))
+    far = bootstrap_difference([0.9, 0.92, 0.95, 0.91, 0.93], [0.4, 0.45, 0.5, 0.42, 0.47])
+    assert far.low > 0 and far.called == "a>b"
+    assert far.low <= far.diff <= far.high
+    same = bootstrap_difference([0.5, 0.7, 0.6], [0.55, 0.65, 0.6])
+    assert same.low < 0 < same.high and same.called is None
+    assert bootstrap_difference([0.1], [0.9]).called is None  # one seed: never called
+    rev = bootstrap_difference([0.4, 0.45, 0.5], [0.9, 0.92, 0.95])
+    assert rev.called == "b>a"
+    # the interval of the difference of means covers the truth at about the nominal rate
+    rng = np.random.default_rng(1)
+    hits = sum(
+        (d := bootstrap_difference(rng.normal(0.6, 0.1, 8), rng.normal(0.5, 0.1, 8), n_boot=2000, seed=k)).low <= 0.1 <= d.high
+        for k in range(200)
+    )
+    assert 0.85 <= hits / 200 <= 0.99
+
+
+# ------------------------------------------------------------------------------------------------------ one worker
+@pytest.fixture(scope="module")
+def toy_campaign(tmp_path_factory):
+    """One toy cell, every stage, run by one in-process worker; the ceiling target (0.03 - 0.03 = 0) is reached at
+    the first evaluation (128 steps), so pretraining ends by the ceiling, not the budget."""
+    tmp = tmp_path_factory.mktemp("campaign")
+    spec = load_spec(tiny_spec(tmp, seeds=[0], scenarios={TOY: {"ceiling": 0.03}}))
+    counts = run_worker(spec, wait=False, log=lambda *_: None)
+    return spec, counts
+
+
+def test_ceiling_stops_pretraining_and_the_table_says_so(toy_campaign):
+    spec, counts = toy_campaign
+    assert counts == {"done": 1}
+    cell_dir = spec.cell_dir(spec.cells()[0])
+    done = json.loads((cell_dir / "pretrain" / "done.json").read_text())
+    assert done["stopped_by"] == "ceiling" and done["stopped_at"] == 128
+    assert done["num_timesteps"] < spec.pretrain["budget"]
+    assert _model_steps(cell_dir / "retrain" / "model.zip") == spec.retrain["n_timesteps"]
+    from sb3_trustcomm.campaign.report import collect_cells, markdown_report
+
+    text = markdown_report(collect_cells(spec))
+    assert "| ceiling |" in text and "Table I, zero-shot" in text and "after adversarial re-training" in text
+    st = status(spec)
+    assert st["counts"] == {"done": 1} and "done 1 / running 0" in format_status(st)
+    # a second worker finds nothing to do and trains nothing
+    assert run_worker(spec, wait=False, log=lambda *_: None) == {"done": 1}
+    assert json.loads((cell_dir / "cell.json").read_text())["segments"] == 1
+
+
+# ------------------------------------------------------------------------------------- shipped checkpoints, reproduce
+@pytest.fixture()
+def shipped(toy_campaign, tmp_path):
+    from sb3_trustcomm.campaign.manifest import add_run
+
+    spec, _ = toy_campaign
+    cell_dir = spec.cell_dir(spec.cells()[0])
+    root = tmp_path / "checkpoints"
+    entries = [add_run(cell_dir / stage, root=root) for stage in ("pretrain", "retrain")]
+    return root, entries
+
+
+def test_manifest_entries_and_sha_check(shipped):
+    from sb3_trustcomm.campaign.manifest import MANIFEST_KEYS, ManifestError, load_manifest
+    from sb3_trustcomm.training import load_model
+
+    root, entries = shipped
+    listed = load_manifest(root)
+    assert [e["path"] for e in listed] == [e["path"] for e in entries]
+    for e in listed:
+        assert set(MANIFEST_KEYS) <= set(e) and not Path(e["path"]).is_absolute()
+        assert e["env"] == TOY and e["method"] == "trustcomm" and e["seed"] == 0
+        assert e["git_commit"] and "campaign run" in e["command"]
+        assert load_model(root / e["path"]).num_timesteps == e["timesteps"]
+    assert [e["stage"] for e in listed] == ["pretrain", "retrain"]
+    assert listed[1]["timesteps"] == 128 and listed[1]["optimizer_state"].startswith("dropped")
+    victim = root / listed[1]["path"]
+    data = bytearray(victim.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    victim.write_bytes(bytes(data))
+    with pytest.raises(ManifestError, match=str(victim)):
+        load_manifest(root)
+    companion = root / listed[0]["files"][0]["path"]
+    companion.write_text(companion.read_text() + " ")
+    with pytest.raises(ManifestError, match="sha256"):
+        load_manifest(root)
+
+
+def test_manifest_size_limit_and_cli_refusal(shipped, monkeypatch, capsys):
+    from sb3_trustcomm.campaign import manifest
+    from sb3_trustcomm.cli import main
+
+    root, entries = shipped
+    assert main(["checkpoints", "verify", "--root", str(root)]) == 0
+    monkeypatch.setattr(manifest, "MAX_TOTAL_BYTES", 1000)
+    with pytest.raises(manifest.ManifestError, match="MB"):
+        manifest.load_manifest(root)
+    monkeypatch.undo()
+    (root / entries[0]["path"]).write_bytes(b"not a zip")
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", "--quick", "--root", str(root), "--out", str(root.parent / "r")])
+    assert exc.value.code == 2 and entries[0]["path"] in capsys.readouterr().err
+
+
+def test_reproduce_quick_reevaluates_every_shipped_checkpoint(shipped, tmp_path):
+    from sb3_trustcomm.campaign.reproduce import reproduce_quick
+
+    root, entries = shipped
+    report = reproduce_quick(root, tmp_path / "repro", n_episodes=2, log=lambda *_: None)
+    text = report.read_text()
+    assert "2 episodes x 1 seed(s) per condition" in text  # the reduced protocol is stated
+    assert "Shipped vs re-evaluated" in text and "Table I, zero-shot" in text and "after adversarial" in text
+    assert "| ceiling |" in text  # the pretraining table comes back from the shipped done.json
+    evaluated = json.loads((tmp_path / "repro" / "evaluations.json").read_text())
+    assert len(evaluated) == len(entries) and all(len(r["results"]) == 3 for r in evaluated)
+    assert (tmp_path / "repro" / f"fig5_{TOY.replace('/', '-')}.png").is_file()
+
+
+def _pretrain_pids(out: Path) -> dict[str, int]:
+    """cell folder -> pid written in its lock file."""
+    found = {}
+    for lock in out.rglob(".lock"):
+        text = lock.read_text().split()
+        if len(text) == 2:
+            found[str(lock.parent)] = int(text[1])
+    return found
+
+
+@pytest.mark.slow
+def test_two_workers_one_killed_mid_cell_total_steps_match_a_clean_run(tmp_path):
+    spec_path = tiny_spec(tmp_path)
+    spec = load_spec(spec_path)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "sb3_trustcomm", "campaign", "run", "--spec", str(spec_path), "--poll", "0.5"]
+    workers = [
+        subprocess.Popen([*cmd, "--worker-id", str(k)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        for k in range(2)
+    ]
+    out = tmp_path / "out"
+    victim = None
+    deadline = time.time() + 120
+    while victim is None and time.time() < deadline:  # a cell with a checkpoint mid-pretraining
+        for cell in spec.cells():
+            d = spec.cell_dir(cell)
+            if (d / "pretrain" / "checkpoints" / "latest.json").is_file() and not (d / "pretrain" / "done.json").exists():
+                pid = _pretrain_pids(out).get(str(d))
+                if pid in {w.pid for w in workers}:
+                    victim = (cell, pid)
+                    break
+        time.sleep(0.05)
+    assert victim is not None, "no worker reached a checkpoint"
+    cell, pid = victim
+    os.kill(pid, signal.SIGKILL)
+    survivor = next(w for w in workers if w.pid != pid)
+    log, _ = survivor.communicate(timeout=240)
+    for w in workers:
+        w.wait(timeout=10)
+    assert survivor.returncode == 0, log.decode()[-3000:]
+    st = status(spec)
+    assert st["counts"] == {"done": 2}, format_status(st)
+    for c in spec.cells():  # every cell reaches exactly the timesteps of a clean run
+        d = spec.cell_dir(c)
+        assert _model_steps(d / "pretrain" / "model.zip") == spec.pretrain["budget"]
+        assert _model_steps(d / "retrain" / "model.zip") == spec.retrain["n_timesteps"]
+        summary = json.loads((d / "cell.json").read_text())
+        assert summary["segments"] == (2 if c == cell else 1)  # the other cell was never trained twice
+    killed = spec.cell_dir(cell)
+    assert json.loads((killed / "pretrain" / "done.json").read_text())["resumed"] is True
+    assert list((killed / "pretrain").glob("progress.1.csv"))  # the resumed segment's log
+    study = open_study(spec)
+    states = cell_states(spec, study)
+    assert len(states[cell.key]["trials"]) >= 2  # the dead worker's trial, then its retry
