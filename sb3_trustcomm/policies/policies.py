@@ -32,6 +32,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import Tensor, nn
 
+from sb3_trustcomm.comm.view import CommView, MissingModuleError
 from sb3_trustcomm.policies.networks import (
     AUX_TERMS,
     CommNetwork,
@@ -207,8 +208,25 @@ class CommActorCriticPolicy(ActorCriticPolicy):
 
     def set_attack(self, attack: Any) -> None:
         """Attach an attack (``perturb(messages, attacker_mask, victim_logits_fn, comm_mask)``) or detach with None.
-        Not saved with the model. A policy without messages (NoComm) ignores it."""
-        self.mlp_extractor.set_attack(attack)
+        Not saved with the model. A policy without messages (NoComm) ignores it.
+
+        :raises MissingModuleError: the attack needs modules (``attack.requires``) this policy lacks, e.g.
+            ``adaptive_pgd`` on MAGIC (no TrustNet); the message names the attack and the policy.
+        """
+        try:
+            self.mlp_extractor.set_attack(attack)
+        except MissingModuleError as e:
+            raise MissingModuleError(f"{type(self).__name__}: {e}") from None
+
+    def comm_view(self, obs: PyTorchObs) -> CommView:
+        """Read-only white-box :class:`~sb3_trustcomm.comm.view.CommView` of the clean forward pass on ``obs``
+        (clean messages, ``victim_logits(messages, gate)``, and for TrustComm the ToM prediction, trust score and
+        ``eta_trust``). For adaptive attacks and analysis; it changes nothing in the policy."""
+        net = self.mlp_extractor
+        if not net.uses_messages:
+            raise ValueError(f"{type(self).__name__} sends no messages: it has no communication view")
+        cobs = self.comm_obs(obs)
+        return net.view(cobs, net.encode(cobs), self.action_net.per_agent)
 
     # -- the single pass ------------------------------------------------------------------------------------------
     def comm_obs(self, obs: PyTorchObs) -> CommObs:
@@ -272,6 +290,19 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         """Per-agent action logits ``(B, N, A)`` (for attacks and analysis)."""
         return self.action_net.per_agent(self.comm_forward(obs).latent_pi)
 
+    @property
+    def trust_scores(self) -> Tensor | None:
+        """Per-sender trust ``eta_j`` ``(B, N)`` of the last forward pass, as the receivers scored what they were
+        sent (attack included, 0 for a message that failed sanitation); None for a network without TrustNet or before
+        the first forward. Read-only and detached (it is ``last_comm["trust"]``); the evaluation's detection metrics
+        read it. For TrustNet as a differentiable function of the messages (white-box attacks), use the view."""
+        return self.last_comm.get("trust")
+
+    @property
+    def eta_trust(self) -> float | None:
+        """Trust threshold of eq. 3 (a sender is blocked when ``eta_j < eta_trust``); None without a trust gate."""
+        return None
+
 
 class TrustCommPolicy(CommActorCriticPolicy):
     """TrustCommNet (ToM + TrustNet + reconstruction + scheduler + GAT). Extra option: ``eta_trust``."""
@@ -280,7 +311,7 @@ class TrustCommPolicy(CommActorCriticPolicy):
     mlp_extractor: TrustCommNetwork
 
     @property
-    def eta_trust(self) -> float:
+    def eta_trust(self) -> float:  # type: ignore[override]
         """Trust threshold of eq. 3, in ``[0, 1]``; settable (e.g. for a threshold sweep at evaluation)."""
         return self.mlp_extractor.eta_trust
 
@@ -313,21 +344,5 @@ POLICY_ALIASES: dict[str, type[CommActorCriticPolicy]] = {
     "IC3NetPolicy": IC3NetPolicy,
     "NoCommPolicy": NoCommPolicy,
 }
-"""Policy names usable as strings by the algorithms (``TrustCommPPO("TrustCommPolicy", env)``)."""
-
-
-def register_policy_names(*algorithm_classes: type) -> None:
-    """Make the policy names usable as strings by plain SB3 algorithms, e.g. ``PPO("TrustCommPolicy", env)``.
-
-    Additive, like a gymnasium registration: each class gets a new ``policy_aliases`` dict with our names added (SB3's
-    own names are untouched). Plain PPO/A2C train these policies *without* the ToM / trust / reconstruction losses (the
-    no-aux ablation); use :class:`~sb3_trustcomm.ppo_trustcomm.TrustCommPPO` / ``TrustCommA2C`` for the paper's
-    ``L_tot = L_ToM + L_AC``. ``import sb3_trustcomm`` calls this for ``PPO`` and ``A2C``.
-    """
-    for cls in algorithm_classes:
-        aliases = dict(getattr(cls, "policy_aliases", {}))
-        for name, policy in POLICY_ALIASES.items():
-            if aliases.get(name, policy) is not policy:
-                raise ValueError(f"{cls.__name__}.policy_aliases already maps {name!r} to {aliases[name]!r}")
-            aliases[name] = policy
-        cls.policy_aliases = aliases
+"""Policy names usable as strings by our algorithms (``TrustCommPPO("TrustCommPolicy", env)``). Plain SB3 ``PPO`` /
+``A2C`` are not changed: give them the class, ``PPO(TrustCommPolicy, env)`` (the no-aux ablation)."""
