@@ -7,6 +7,7 @@ id                                env
 ``TrustComm/Intersection-v0``     :class:`CentralisedEnv` over :class:`IntersectionScenario` (4 agents)
 ``TrustComm/Intersection8-v0``    same, 8 agents (scaling study)
 ``TrustComm/LaneMerge-v0``        :class:`CentralisedEnv` over :class:`LaneMergeScenario`
+``TrustComm/LaneMerge-v1``        same over :class:`LaneMergeV1Scenario` (noise barrier, 60 m merge window)
 ================================  ==========================================================
 
 ``gym.make(id, config={...})`` passes wrapper and scenario overrides. The entry points are strings, so SubprocVecEnv
@@ -61,6 +62,7 @@ ENV_IDS: dict[str, dict] = {
     "TrustComm/Intersection-v0": {"scenario": "intersection"},
     "TrustComm/Intersection8-v0": {"scenario": "intersection", "base_config": {"n_agents": 8}},
     "TrustComm/LaneMerge-v0": {"scenario": "merge"},
+    "TrustComm/LaneMerge-v1": {"scenario": "merge_v1"},
 }
 """Registered id -> CentralisedEnv kwargs."""
 

@@ -9,12 +9,14 @@ from sb3_trustcomm.envs.scenarios.base import MultiAgentScenarioMixin
 from sb3_trustcomm.envs.scenarios.highway import HighwayScenario
 from sb3_trustcomm.envs.scenarios.intersection import IntersectionScenario
 from sb3_trustcomm.envs.scenarios.merge import LaneMergeScenario
+from sb3_trustcomm.envs.scenarios.merge_v1 import LaneMergeV1Scenario
 
 __all__ = [
     "SCENARIOS",
     "HighwayScenario",
     "IntersectionScenario",
     "LaneMergeScenario",
+    "LaneMergeV1Scenario",
     "MultiAgentScenarioMixin",
     "get_scenario_class",
     "make_scenario",
@@ -25,6 +27,7 @@ SCENARIOS: dict[str, type] = {
     "highway": HighwayScenario,
     "merge": LaneMergeScenario,
     "lane_merge": LaneMergeScenario,
+    "merge_v1": LaneMergeV1Scenario,
 }
 """Scenario name -> class ("lane_merge" is an alias of "merge")."""
 
