@@ -6,6 +6,8 @@ id                                env
 ``TrustComm/Highway-v0``          :class:`CentralisedEnv` over :class:`HighwayScenario`
 ``TrustComm/Intersection-v0``     :class:`CentralisedEnv` over :class:`IntersectionScenario` (4 agents)
 ``TrustComm/Intersection8-v0``    same, 8 agents (scaling study)
+``TrustComm/Intersection-v1``     :class:`CentralisedEnv` over :class:`IntersectionV1Scenario` (occluded corners, 4)
+``TrustComm/Intersection8-v1``    same, 8 agents
 ``TrustComm/LaneMerge-v0``        :class:`CentralisedEnv` over :class:`LaneMergeScenario`
 ``TrustComm/LaneMerge-v1``        same over :class:`LaneMergeV1Scenario` (noise barrier, 60 m merge window)
 ================================  ==========================================================
@@ -27,6 +29,7 @@ from sb3_trustcomm.envs.scenarios import (
     SCENARIOS,
     HighwayScenario,
     IntersectionScenario,
+    IntersectionV1Scenario,
     LaneMergeScenario,
     MultiAgentScenarioMixin,
     get_scenario_class,
@@ -45,6 +48,7 @@ __all__ = [
     "EgoLidarObservation",
     "HighwayScenario",
     "IntersectionScenario",
+    "IntersectionV1Scenario",
     "LaneMergeScenario",
     "MDPVehicle7",
     "MultiAgentAction7",
@@ -62,6 +66,8 @@ ENV_IDS: dict[str, dict] = {
     "TrustComm/Intersection-v0": {"scenario": "intersection"},
     "TrustComm/Intersection8-v0": {"scenario": "intersection", "base_config": {"n_agents": 8}},
     "TrustComm/LaneMerge-v0": {"scenario": "merge"},
+    "TrustComm/Intersection-v1": {"scenario": "intersection_v1"},
+    "TrustComm/Intersection8-v1": {"scenario": "intersection_v1", "base_config": {"n_agents": 8}},
     "TrustComm/LaneMerge-v1": {"scenario": "merge_v1"},
 }
 """Registered id -> CentralisedEnv kwargs."""

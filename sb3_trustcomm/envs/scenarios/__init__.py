@@ -8,6 +8,7 @@ from sb3_trustcomm.envs.config import ConfigError
 from sb3_trustcomm.envs.scenarios.base import MultiAgentScenarioMixin
 from sb3_trustcomm.envs.scenarios.highway import HighwayScenario
 from sb3_trustcomm.envs.scenarios.intersection import IntersectionScenario
+from sb3_trustcomm.envs.scenarios.intersection_v1 import IntersectionV1Scenario
 from sb3_trustcomm.envs.scenarios.merge import LaneMergeScenario
 from sb3_trustcomm.envs.scenarios.merge_v1 import LaneMergeV1Scenario
 
@@ -15,6 +16,7 @@ __all__ = [
     "SCENARIOS",
     "HighwayScenario",
     "IntersectionScenario",
+    "IntersectionV1Scenario",
     "LaneMergeScenario",
     "LaneMergeV1Scenario",
     "MultiAgentScenarioMixin",
@@ -24,6 +26,7 @@ __all__ = [
 
 SCENARIOS: dict[str, type] = {
     "intersection": IntersectionScenario,
+    "intersection_v1": IntersectionV1Scenario,
     "highway": HighwayScenario,
     "merge": LaneMergeScenario,
     "lane_merge": LaneMergeScenario,
