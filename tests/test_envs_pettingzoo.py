@@ -11,7 +11,8 @@ from sb3_trustcomm.envs.actions import ACTION_INDEX
 
 
 @pytest.mark.parametrize(
-    ("scenario", "flat"), [("intersection", False), ("intersection_v1", False), ("merge", True), ("highway", False)]
+    ("scenario", "flat"),
+    [("intersection", False), ("intersection_v1", False), ("merge", True), ("merge_v1", False), ("highway", False)],
 )
 def test_parallel_api(scenario, flat):
     env = ParallelView(scenario, flat=flat)

@@ -21,8 +21,9 @@ import numpy as np
 
 from sb3_trustcomm.envs.actions import ACTION_INDEX
 from sb3_trustcomm.envs.observations import lidar_scan, obstacle_arrays, occluder_segments
+from sb3_trustcomm.planners.base import Planner, scenario_of
 
-__all__ = ["Known", "known_vehicles", "speed_action", "visible_mask"]
+__all__ = ["Known", "LaneMergePlanner", "known_vehicles", "speed_action", "visible_mask"]
 
 CAR_LENGTH = 5.0  # [m] highway-env Vehicle.LENGTH
 
@@ -34,11 +35,6 @@ class Known:
     pos: np.ndarray
     vel: np.ndarray
     vehicles: list
-
-
-def _scenario(env: Any) -> Any:
-    env = getattr(env, "unwrapped", env)
-    return getattr(env, "scenario", env)
 
 
 def visible_mask(scenario: Any, observers: list, obstacles: list) -> np.ndarray:
@@ -77,7 +73,7 @@ def known_vehicles(scenario: Any, sensing: str) -> list[Known]:
         raise ValueError(f"sensing={sensing!r} is invalid: must be 'full' or 'sensor'")
     out = []
     for i in range(len(agents)):
-        sel = [o for o, keep in zip(others, mask[i]) if keep and scenario.agent_alive[i]]
+        sel = [o for o, keep in zip(others, mask[i], strict=True) if keep and scenario.agent_alive[i]]
         pos = np.array([o.position for o in sel], dtype=float).reshape(-1, 2)
         vel = np.array([o.velocity for o in sel], dtype=float).reshape(-1, 2)
         out.append(Known(pos, vel, sel))
@@ -116,7 +112,7 @@ def _follow_speed(x: float, v: float, xs: np.ndarray, vs: np.ndarray, cruise: fl
     return float(min(cruise, vs[k] + (gap - 4.0 - headway * v) / 1.5))
 
 
-class LaneMergePlanner:
+class LaneMergePlanner(Planner):
     """Rule-based team planner for ``TrustComm/LaneMerge-v1`` (and v0).
 
     * ramp agent on the ramp: picks the constant set-point (grid speed) whose arrival at the merge point puts it in the
@@ -125,32 +121,42 @@ class LaneMergePlanner:
     * main-road agent: car following; a right-lane agent that knows an unmerged ramp agent predicted to reach the merge
       zone within ``yield_window`` metres of it moves to the free left lane (the team makes room).
 
+    Lanes are found by their lateral position (left lane y = 0, right lane y = 4 m, ramp / dropped lane y > 6 m), as on
+    the LaneMerge-v1 and Highway-v1 roads; the merge lane is ``("b", "c", 2)``, closed at ``config["merge_end"]``.
+
     :param sensing: ``"full"`` or ``"sensor"`` (see the module docstring)
+    :param cruise: main-road set-point [m/s] when the lane ahead is free
+    :param ramp_cruise: preferred ramp set-point [m/s] (the right lane's speed)
+    :param headway: time gap [s] a planned merge leaves to each neighbour (on top of 1 m and the closing speed)
+    :param merge_headway: time gap [s] required to start the lane change
     """
 
-    MERGE_X = 235.0  # [m] where a ramp agent aims to be beside its gap (just inside the merge lane)
+    MERGE_X = 235.0  # [m] where a ramp agent aims to be beside its gap (just inside the merge lane, which starts at 230)
 
-    def __init__(self, sensing: str = "full", cruise: float = 25.0, headway: float = 0.35, yield_window: float = 30.0):
+    def __init__(
+        self,
+        sensing: str = "full",
+        cruise: float = 25.0,
+        ramp_cruise: float = 20.0,
+        headway: float = 0.35,
+        merge_headway: float = 0.3,
+        yield_window: float = 30.0,
+    ) -> None:
         if sensing not in ("full", "sensor"):
             raise ValueError(f"sensing={sensing!r} is invalid: must be 'full' or 'sensor'")
         self.sensing = sensing
+        self.name = f"{sensing}-information" if sensing == "full" else "sensor-only"
         self.cruise = float(cruise)
+        self.ramp_cruise = float(ramp_cruise)
         self.headway = float(headway)
+        self.merge_headway = float(merge_headway)
         self.yield_window = float(yield_window)
-        self.ramp_cruise = 20.0
-        self.merge_headway = 0.3
-        self.enough = 1.0
-        self.speed_weight = 0.05
-
-    def reset(self, env: Any) -> None:
-        """Nothing to reset (the planner is memoryless)."""
-
-    def __call__(self, env: Any) -> np.ndarray:
-        return self.act(env)
+        self.enough = 1.0  # [m] a gap margin beyond this is not preferred over a speed closer to ramp_cruise
+        self.speed_weight = 0.05  # [1/(m/s)] (margin metres per m/s of deviation from ramp_cruise)
 
     def act(self, env: Any) -> np.ndarray:
         """Joint meta-action ``(N,)`` int64 for the current state of ``env`` (a CentralisedEnv or a scenario)."""
-        sc = _scenario(env)
+        sc = scenario_of(env)
         known = known_vehicles(sc, self.sensing)
         actions = np.full(sc.n_agents, ACTION_INDEX["IDLE"], dtype=np.int64)
         for i, v in enumerate(sc.controlled_vehicles):
@@ -169,7 +175,7 @@ class LaneMergePlanner:
             return self._ramp_action(sc, v, x, k.pos[right, 0], vx[right], follow)
         lane = 0 if y < 2.0 else 1
         in_lane = (np.abs(k.pos[:, 1] - 4.0 * lane) < 2.5) if k.pos.size else np.zeros(0, bool)
-        if lane == 1 and x < MERGE_END_X_DEFAULT and self._should_yield(sc, v, x, k):
+        if lane == 1 and x < self.MERGE_X + 10.0 and self._should_yield(sc, v, x, k):
             left = np.abs(k.pos[:, 1]) < 2.5 if k.pos.size else np.zeros(0, bool)
             if _gap_margin(x, v.speed, k.pos[left, 0], vx[left], 2.0, self.headway) > 0:
                 return ACTION_INDEX["LANE_LEFT"]
@@ -177,11 +183,11 @@ class LaneMergePlanner:
 
     def _should_yield(self, sc: Any, v: Any, x: float, k: Known) -> bool:
         """Whether an unmerged ramp agent that this agent knows will reach the merge zone near it."""
-        for j, o in enumerate(k.vehicles):
+        for o in k.vehicles:
             if o not in sc.controlled_vehicles or o.position[1] <= 6.0:
                 continue
             t = max(self.MERGE_X - o.position[0], 0.0) / max(o.speed, 1.0)
-            if abs(x + v.speed * t - self.MERGE_X) < self.yield_window and x < self.MERGE_X + 10.0:
+            if abs(x + v.speed * t - self.MERGE_X) < self.yield_window:
                 return True
         return False
 
@@ -190,7 +196,7 @@ class LaneMergePlanner:
         set-point that leads into the safest gap: at the merge point while on the ramp, one step ahead in the merge
         lane (where a set-point is only allowed if the lane change can still finish before the obstacle)."""
         grid = v.target_speeds
-        merge_end = float(sc.config.get("merge_end", MERGE_END_X_DEFAULT))
+        merge_end = float(sc.config.get("merge_end", 310.0))  # v0: the stock obstacle at x = 310 m
         last_x = merge_end - 3.5 - 0.8 * v.speed  # a lane change begun beyond this point ends in the obstacle
         in_merge_lane = v.lane_index == ("b", "c", 2)
         if in_merge_lane:
@@ -220,6 +226,3 @@ class LaneMergePlanner:
     def _window_margin(x: float, u: float, xs: np.ndarray, vs: np.ndarray, dts: tuple, headway: float) -> float:
         """Smallest gap margin beside a car at ``x`` (speed ``u``) at the times ``dts`` [s], constant speeds."""
         return min(_gap_margin(x + u * dt, u, xs + vs * dt, vs, 1.0, headway) for dt in dts)
-
-
-MERGE_END_X_DEFAULT = 290.0

@@ -14,12 +14,13 @@ Rules (all in :meth:`LaneMergeV1Scenario.default_config`, so a re-implementation
 * **Ramp**: ``n_ramp_agents`` agents, the front one at ``ramp_start`` along the ramp, then ``ramp_gap`` apart, each
   with uniform jitter ``ramp_jitter`` (which gap of the right lane is free at the merge point varies per episode).
 * **Speeds**: set-points 10 to 30 m/s (a ramp agent cannot stop to wait, so it must plan its gap before it sees it).
+* **Wrecks**: crashed vehicles leave the road at the end of the step (``remove_wrecks``).
 * Arrival, merge bonus, rewards and success as in v0.
 """
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from highway_env import utils
@@ -71,6 +72,7 @@ class LaneMergeV1Scenario(LaneMergeScenario):
                 "ramp_gap": 30.0,
                 "ramp_jitter": 8.0,  # [m]
                 "traffic_lane_changes": False,
+                "remove_wrecks": True,
                 "other_vehicles_type": "sb3_trustcomm.envs.scenarios.merge_v1.MergeV1IDMVehicle",
                 "occluders": [NOISE_BARRIER],  # static lidar occluders: polygons, world-frame vertices [m]
             }
@@ -89,7 +91,9 @@ class LaneMergeV1Scenario(LaneMergeScenario):
         value = c["main_gap_range"]
         ok = isinstance(value, (list, tuple)) and len(value) == 2 and 8.0 <= float(value[0]) <= float(value[1])
         if not ok:
-            raise ConfigError(f"config['main_gap_range'] = {value!r} is invalid: must be [low, high] with 8 <= low <= high [m]")
+            raise ConfigError(
+                f"config['main_gap_range'] = {value!r} is invalid: must be [low, high] with 8 <= low <= high [m]"
+            )
         n_right = self.n_main_agents + c["vehicles_count"]
         if c["main_front"] - (n_right - 1) * float(value[1]) < 0:
             raise ConfigError(

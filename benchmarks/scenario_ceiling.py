@@ -1,0 +1,38 @@
+"""Scenario ceilings (issue 9, item 5): reference planners over fixed seeds, success / crash / timeout per env id.
+
+    python benchmarks/scenario_ceiling.py --env-ids TrustComm/LaneMerge-v1 --seeds 200
+
+Planners come from :data:`sb3_trustcomm.planners.PLANNERS` (full-information, sensor-only) plus random and all-IDLE.
+Seeds are ``0 .. seeds-1`` (the same for every planner). Prints one markdown row per (id, planner).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import sb3_trustcomm.envs  # noqa: F401  (registers the ids)
+from sb3_trustcomm.planners import PLANNERS, evaluate_planner, make_planner
+
+DEFAULT_PLANNERS = ["full", "sensor", "random", "idle"]
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env-ids", nargs="+", default=sorted(PLANNERS), help="env ids (default: every id with planners)")
+    parser.add_argument("--planners", nargs="+", default=DEFAULT_PLANNERS, help="planner names")
+    parser.add_argument("--seeds", type=int, default=200, help="episodes per (id, planner): seeds 0 .. seeds-1")
+    args = parser.parse_args(argv)
+    planners = {(e, p): make_planner(e, p) for e in args.env_ids for p in args.planners}  # bad names fail before work
+    print("| env id | planner | success | crash | timeout | episodes | seconds |")
+    print("|---|---|---|---|---|---|---|")
+    for (env_id, name), planner in planners.items():
+        r = evaluate_planner(env_id, planner, range(args.seeds))
+        print(
+            f"| `{env_id}` | {name} | {100 * r['success']:.1f} % | {100 * r['crash']:.1f} % | "
+            f"{100 * r['timeout']:.1f} % | {r['episodes']} | {r['seconds']:.0f} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
