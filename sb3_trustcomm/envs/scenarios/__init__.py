@@ -10,6 +10,7 @@ from sb3_trustcomm.envs.scenarios.highway import HighwayScenario
 from sb3_trustcomm.envs.scenarios.intersection import IntersectionScenario
 from sb3_trustcomm.envs.scenarios.intersection_v1 import IntersectionV1Scenario
 from sb3_trustcomm.envs.scenarios.merge import LaneMergeScenario
+from sb3_trustcomm.envs.scenarios.merge_v1 import LaneMergeV1Scenario
 
 __all__ = [
     "SCENARIOS",
@@ -17,6 +18,7 @@ __all__ = [
     "IntersectionScenario",
     "IntersectionV1Scenario",
     "LaneMergeScenario",
+    "LaneMergeV1Scenario",
     "MultiAgentScenarioMixin",
     "get_scenario_class",
     "make_scenario",
@@ -28,6 +30,7 @@ SCENARIOS: dict[str, type] = {
     "highway": HighwayScenario,
     "merge": LaneMergeScenario,
     "lane_merge": LaneMergeScenario,
+    "merge_v1": LaneMergeV1Scenario,
 }
 """Scenario name -> class ("lane_merge" is an alias of "merge")."""
 
