@@ -73,7 +73,7 @@ def test_every_sent_message_is_inside_the_budget_and_the_box(name, epsilon, thre
     defence = ToyDefence(b, seed)
     att = torch.rand(b, N, generator=torch.Generator().manual_seed(seed)) < 0.4
     att[:, 0] = True
-    kwargs = {"restarts": 2, "steps": 3} if name != "mimic" else {"rounds": 2, "candidates": 3, "jitter": 0.5}
+    kwargs = {"restarts": 3, "steps": 3} if name != "mimic" else {"rounds": 2, "candidates": 3, "jitter": 0.5}
     attack = make_attack(name, epsilon=epsilon, threat_model=threat_model, gate=gate, seed=seed, **kwargs)
     sent = defence.run(attack, att)
     center = defence.predicted if threat_model == "tom" else defence.clean

@@ -17,7 +17,8 @@ attacks know the defence through the policy's read-only :class:`~sb3_trustcomm.c
 * every iterate (the start included) is scored with the *real* (hard-gate) policy: ``score = victims whose greedy
   action changed + sigmoid(L)``; a row's iterate is *feasible* when every attacker of the row passes the gate
   (``eta_j >= eta_trust`` and valid). The best feasible iterate over all steps and ``restarts`` is sent (restart 0
-  starts at the ball's centre, the others uniformly in the ball, from the attack's seeded generator);
+  starts at the ball's centre, restart 1 at the projected ToM prediction, the others uniformly in the ball, from
+  the attack's seeded generator);
 * a row without any feasible iterate sends the start point (for ``threat_model="message"`` that is the clean
   message: the row counts as not attacked).
 
@@ -25,6 +26,10 @@ Threat models (``threat_model``), labelled in every result through the attack's 
 the issue's budget): ``|sent - clean|_inf <= epsilon``; ``"tom"``: ``|sent - m_ToM|_inf <= epsilon`` (a ball around
 what the receivers expect; a different, not a weaker or stronger, threat model). Both intersect the message box
 ``[-1, 1]^D``. ``epsilon`` must lie in ``(0, 2]`` (the box's diameter).
+
+Defaults (``objective="untargeted"``, ``gate="straight_through"``, 20 steps, 2 restarts) were picked on a partly
+trained LaneMerge TrustComm checkpoint (72 states): the untargeted objective flipped about twice as many victim
+actions as ``"worst"``; the gate mode made little difference there, because the best iterates stay trusted anyway.
 
 Cost: ``restarts * (steps + 1)`` forward+backward passes of the communication step and as many TrustNet calls per
 policy forward (measured in ``benchmarks/attack_cost.py``). Deterministic for a seed (``restarts == 1`` uses no
@@ -192,7 +197,9 @@ class WhiteBoxAttack(MessageAttack):
         found = torch.zeros_like(ctx.rows)
         for r in range(restarts):
             x = ctx.start()
-            if r > 0:
+            if r == 1 and ctx.view.predicted is not None:  # the ToM prediction (projected): trusted by design
+                x = ctx.project(ctx.view.predicted.to(x.dtype))
+            elif r > 1:
                 u = torch.rand(x.shape, generator=self.generator(x.device), device=x.device, dtype=x.dtype)
                 x = ctx.project(x + (2 * u - 1) * self.epsilon)
             for k in range(steps + 1):
@@ -224,7 +231,8 @@ class AdaptivePGDAttack(WhiteBoxAttack):
 
     :param steps: sign steps per restart (>= 1).
     :param alpha: step size; default ``2.5 * epsilon / steps``.
-    :param restarts: >= 1; restart 0 starts at the centre, the others at a uniform point of the ball (seeded).
+    :param restarts: >= 1; restart 0 starts at the centre, restart 1 at the projected ToM prediction (trusted by
+        design), the others at a uniform point of the ball (seeded).
     :param penalty: ``lambda`` >= 0 on the trust-logit shortfall.
     :param margin: the penalty aims at ``eta_trust + margin`` (feasibility itself is the exact gate), in [0, 1).
     :param epsilon, threat_model, objective, gate, gate_temperature: see :class:`WhiteBoxAttack`.
@@ -237,11 +245,11 @@ class AdaptivePGDAttack(WhiteBoxAttack):
         epsilon: float = 0.5,
         steps: int = 20,
         alpha: float | None = None,
-        restarts: int = 1,
+        restarts: int = 2,
         penalty: float = 10.0,
         margin: float = 0.05,
         threat_model: str = "message",
-        objective: str = "worst",
+        objective: str = "untargeted",
         gate: str = "straight_through",
         gate_temperature: float = 0.05,
         track_flips: bool = True,
@@ -259,7 +267,7 @@ class AdaptivePGDAttack(WhiteBoxAttack):
         if isinstance(margin, bool) or not 0.0 <= float(margin) < 1.0:
             raise ValueError(f"margin must be in [0, 1), got margin={margin!r}")
         self.alpha, self.penalty, self.margin = float(alpha), float(penalty), float(margin)
-        self.stochastic = self.restarts > 1
+        self.stochastic = self.restarts > 2
 
     def params(self) -> dict[str, Any]:
         return {

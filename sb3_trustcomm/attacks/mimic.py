@@ -4,7 +4,7 @@
 
     x_0 = Proj(m_ToM)                                   the ToM prediction of the attacker's own message
     round r:  d = sgn(grad_x L(x_r))                    victims' gradient only (gate: "bpda" by default)
-              candidates x_r + (c / C) * 2 epsilon * d,  c = 1..C   (projected), optional seeded uniform jitter
+              candidates x_r + (c / C) * epsilon * d,  c = 1..C   (projected), optional seeded uniform jitter
               keep the candidate that passes the gate and hurts most (flips + sigmoid(L)); x_{r+1} = it
 
 TrustNet is only *queried* (pass / fail); its gradient is never used, so ``mimic`` also tests whether the defence
@@ -83,7 +83,7 @@ class MimicAttack(WhiteBoxAttack):
             grad, _ = self._gradient(ctx, x, penalty=0.0, margin=0.0)
             d = torch.sign(grad) * ctx.slots
             for c in range(1, self.candidates + 1):
-                cand = x + (c / self.candidates) * 2.0 * self.epsilon * d
+                cand = x + (c / self.candidates) * self.epsilon * d
                 if self.jitter > 0:
                     u = torch.rand(x.shape, generator=self.generator(x.device), device=x.device, dtype=x.dtype)
                     cand = cand + (2 * u - 1) * self.jitter * self.epsilon * ctx.slots
@@ -119,12 +119,12 @@ class SelectiveAttack(AdaptivePGDAttack):
         epsilon: float = 0.5,
         steps: int = 20,
         alpha: float | None = None,
-        restarts: int = 1,
+        restarts: int = 2,
         penalty: float = 10.0,
         margin: float = 0.05,
         block_steps: int = 10,
         threat_model: str = "message",
-        objective: str = "worst",
+        objective: str = "untargeted",
         gate: str = "straight_through",
         gate_temperature: float = 0.05,
         track_flips: bool = True,
