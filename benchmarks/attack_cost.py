@@ -48,7 +48,7 @@ def main() -> None:
     else:
         policy = TrustCommPolicy(env.observation_space, env.action_space, lambda _: 3e-4, graph="complete")
     policy.set_training_mode(False)
-    print(f"| attack | batch | ms / step | x clean |\n|---|---|---|---|")
+    print("| attack | batch | ms / step | x clean |\n|---|---|---|---|")
     for b in args.batch:
         rows = [env.reset(seed=s)[0] for s in range(b)]
         obs = {k: np.stack([r[k] for r in rows]) for k in rows[0]}

@@ -68,7 +68,6 @@ def _nan(x: Any) -> float:
 
 def row_of(method: str, label: str, epsilon: float | None, spec: dict | None, res: Any, threat: str) -> dict[str, Any]:
     det = res.detection
-    stats = (res.per_seed[0].get("attack_stats") if res.per_seed else None) or {}
     seen = sum((b.get("attack_stats") or {}).get("rows_seen", 0) for b in res.per_seed)
     feas = sum((b.get("attack_stats") or {}).get("rows_feasible", 0) for b in res.per_seed)
     blk = sum((b.get("attack_stats") or {}).get("rows_blocked_on_purpose", 0) for b in res.per_seed)
@@ -76,7 +75,7 @@ def row_of(method: str, label: str, epsilon: float | None, spec: dict | None, re
         "method": method,
         "attack": label,
         "epsilon": epsilon,
-        "threat_model": threat if label.split("[")[0] in WHITE_BOX else ("message" if epsilon is not None else None),
+        "threat_model": threat if label.split("[")[0] in WHITE_BOX else ("message" if label == "pgd" else None),
         "spec": spec,
         "success_mean": res.success_rate_mean,
         "success_std": res.success_rate_std,
@@ -87,8 +86,8 @@ def row_of(method: str, label: str, epsilon: float | None, spec: dict | None, re
         "attacker_blocked_share": det.recall if det else float("nan"),
         "trust_auc": det.roc_auc if det else float("nan"),
         "ame_certified_radius": res.comm_stats.get("ame_certified_radius", float("nan")),
-        "feasible_share": feas / seen if seen and stats else float("nan"),
-        "blocked_on_purpose_share": blk / seen if seen and stats else float("nan"),
+        "feasible_share": feas / seen if seen and label.split("[")[0] in WHITE_BOX else float("nan"),
+        "blocked_on_purpose_share": blk / seen if seen and label.split("[")[0] == "selective" else float("nan"),
         "n_episodes": res.n_episodes,
         "seeds": res.seeds,
         "wall_s": res.wall_time_s,
@@ -107,7 +106,7 @@ def table(rows: list[dict[str, Any]]) -> str:
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         if "error" in r:
-            out.append(f"| {r['method']} | {r['attack']} | {_f(r['epsilon'])} | | n/a: {r['error']} |" + " |" * 8)
+            out.append(f"| {r['method']} | {r['attack']} | {_f(r['epsilon'])} | - | n/a (no TrustNet / ToM) |" + " - |" * 8)
             continue
         cells = [
             r["method"], r["attack"], _f(r["epsilon"]), r["threat_model"] or "-",
