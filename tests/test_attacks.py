@@ -332,17 +332,11 @@ NASTY = [
 @pytest.mark.parametrize("policy_name", ["TrustCommPolicy", "MagicPolicy", "IC3NetPolicy"])
 def test_nasty_attackers_never_give_nan_actions_through_predict(policy_name):
     CommRelayEnv, policies = _real_policy()
-    from stable_baselines3 import PPO
-
     from sb3_trustcomm.evaluation import make_eval_env
+    from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
 
     env = make_eval_env(CommRelayEnv, env_kwargs=None, n_attackers=1)
-    policy_cls = getattr(policies, policy_name)
-    try:
-        from sb3_trustcomm.ppo_trustcomm import TrustCommPPO as Algo
-    except ImportError:
-        Algo = PPO
-    model = Algo(policy_cls, env, n_steps=16, batch_size=16, seed=0, device="cpu")
+    model = TrustCommPPO(getattr(policies, policy_name), env, n_steps=16, batch_size=16, seed=0, device="cpu")
     obs, _ = env.reset(seed=0)
     assert obs["attacker"].sum() == 1
     for name, params in NASTY:

@@ -226,7 +226,11 @@ def test_intersection_env_smoke():
     env = gym.make("TrustComm/Intersection-v0")
     model = TrustCommPPO(MagicPolicy, env, n_steps=16, batch_size=16, seed=0, device="cpu")
     r = evaluate(model, "TrustComm/Intersection-v0", attack=("pgd", {"steps": 2}), n_episodes=1, seeds=[0])
-    assert r.episode_length_mean > 0 and r.attacked_fraction_mean is not None
+    assert r.episode_length_mean >= 1 and r.n_attackers == 1 and r.attack["name"] == "pgd"
+    # PGD with beta = 0 acts on every step where the attacker has a listener: it really ran on the scenario
+    assert 0.0 < r.attacked_fraction_mean <= 1.0 and r.comm_stats["attacked_frac"] > 0.0
+    assert 0.0 <= r.action_flip_rate_mean <= 1.0
+    assert r.detection is None  # MAGIC has no trust scores
 
 
 def test_comm_stats_are_recorded_per_step_means():

@@ -82,20 +82,27 @@ def _rollout(env_id: str, fast: bool, steps: int, seed: int):
     trace.append((_bits(obs), _bits(info), _env_state(env)))
     n = env.unwrapped.n_agents
     sc = env.unwrapped.scenario
+    checked = 0
     for _ in range(steps):
         action = rng.integers(7, size=n)
+        before = [v for v in sc.road.vehicles if isinstance(v, IDMVehicle)]  # holds them: ids stay unique
         obs, reward, terminated, truncated, info = env.step(action)
         trace.append((_bits(obs), _bits(reward), terminated, truncated, _bits(info), _env_state(env)))
         assert is_accelerated(sc.road) == fast
         assert all(is_fast_vehicle(v) == fast for v in sc.controlled_vehicles)
-        traffic = [v for v in sc.road.vehicles if isinstance(v, IDMVehicle)]  # spawned after road.act: swapped next act
-        assert not traffic or any(is_fast_vehicle(v) for v in traffic) == fast
+        # every traffic vehicle that lived through at least one road.act of this step is swapped (one spawned after
+        # the step's last road.act is swapped by the next one)
+        lived = {id(v) for v in before}
+        survivors = [v for v in sc.road.vehicles if isinstance(v, IDMVehicle) and id(v) in lived]
+        assert all(is_fast_vehicle(v) == fast for v in survivors), [type(v).__name__ for v in survivors]
+        checked += len(survivors)
         crashes += int(np.sum(info["crashed"]))
         if terminated or truncated:
             resets += 1
             obs, info = env.reset(seed=seed + 1000 * resets)
             trace.append((_bits(obs), _bits(info), _env_state(env)))
     env.close()
+    assert checked > 0, f"{env_id}: no traffic vehicle was checked"
     return trace, crashes, resets
 
 
