@@ -83,10 +83,11 @@ def _rollout(env_id: str, fast: bool, steps: int, seed: int):
     trace.append((_bits(obs), _bits(info), _env_state(env)))
     n = env.unwrapped.n_agents
     sc = env.unwrapped.scenario
-    checked = 0
+    checked, seen = 0, False
     for _ in range(steps):
         action = rng.integers(7, size=n)
         before = [v for v in sc.road.vehicles if isinstance(v, IDMVehicle)]  # holds them: ids stay unique
+        seen = seen or bool(before)
         obs, reward, terminated, truncated, info = env.step(action)
         trace.append((_bits(obs), _bits(reward), terminated, truncated, _bits(info), _env_state(env)))
         assert is_accelerated(sc.road) == fast
@@ -103,7 +104,8 @@ def _rollout(env_id: str, fast: bool, steps: int, seed: int):
             obs, info = env.reset(seed=seed + 1000 * resets)
             trace.append((_bits(obs), _bits(info), _env_state(env)))
     env.close()
-    assert checked > 0, f"{env_id}: no traffic vehicle was checked"
+    # not vacuous wherever the scenario has traffic (Intersection-v1 has none by design)
+    assert checked > 0 or not seen, f"{env_id}: no traffic vehicle was checked"
     return trace, crashes, resets
 
 
