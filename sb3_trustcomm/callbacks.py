@@ -3,7 +3,10 @@
 ``AttackCallback`` (paper protocol: pretrain clean, then expose the team to the attacker)::
 
     model = TrustCommPPO("TrustCommPolicy", env, n_steps=100, ...)        # 4 envs x 100 steps = 400 per rollout
-    model.learn(200_000, callback=[AttackCallback(make_attack("pgd"), start_timestep=4000), CommMetricsCallback()])
+    model.learn(200_000, callback=AttackCallback(make_attack("pgd"), start_timestep=4000))
+
+``CommMetricsCallback`` logs ``policy.last_stats`` as ``comm/<key>``; our algorithms add one themselves, plain SB3
+algorithms need it passed (``PPO(TrustCommPolicy, env).learn(n, callback=CommMetricsCallback())``).
 
 Why at a rollout boundary: SB3 collects a rollout under ``no_grad`` and recomputes every log-prob in ``train()``
 with the policy *as it is then*. If the attack flips on mid-rollout, the first part of the rollout was collected
@@ -27,7 +30,8 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_trustcomm.attacks.base import AttackStats, MessageAttack
-from sb3_trustcomm.attacks.registry import AttackSpec, resolve_attack
+from sb3_trustcomm.attacks.registry import AttackLike, resolve_attack
+from sb3_trustcomm.common.aux import CommMetricsCallback
 
 __all__ = ["AttackCallback", "CommMetricsCallback"]
 
@@ -64,7 +68,7 @@ class AttackCallback(BaseCallback):
 
     def __init__(
         self,
-        attack: AttackSpec,
+        attack: AttackLike,
         start_timestep: int = 4000,
         at_rollout_boundary: bool = True,
         verbose: int = 0,
@@ -149,30 +153,3 @@ class AttackCallback(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.attack.recording = True
-
-
-class CommMetricsCallback(BaseCallback):
-    """Log the means of ``policy.last_stats`` (detached floats from each forward) as ``comm/<key>``.
-
-    Reads ``last_stats`` after every env step (i.e. the rollout forward, not ``train()``'s), and averages with
-    ``logger.record_mean`` until the next dump. Non-scalar and non-finite entries are skipped.
-
-    :param prefix: logger key prefix.
-    :param keys: only these keys (default: all scalar keys).
-    """
-
-    def __init__(self, prefix: str = "comm", keys: Sequence[str] | None = None, verbose: int = 0) -> None:
-        super().__init__(verbose=verbose)
-        self.prefix = prefix
-        self.keys = None if keys is None else list(keys)
-
-    def _on_step(self) -> bool:
-        stats = getattr(self.model.policy, "last_stats", None) or {}
-        for key, value in stats.items():
-            if self.keys is not None and key not in self.keys:
-                continue
-            if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-                continue
-            if math.isfinite(float(value)):
-                self.logger.record_mean(f"{self.prefix}/{key}", float(value))
-        return True

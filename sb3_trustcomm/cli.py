@@ -38,7 +38,6 @@ from sb3_trustcomm.config import (
     load_config,
     parse_attack_spec,
 )
-from sb3_trustcomm.envs.config import ConfigError as EnvConfigError
 from sb3_trustcomm.training import (  # re-exported: the Python API behind the subcommands
     AtomicCheckpointCallback,
     CheckpointError,
@@ -436,7 +435,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     set_threads(args.threads)
     try:
         return int(args.func(args, parser) or 0)
-    except EnvConfigError as e:  # our YAML ConfigError is a subclass
+    except ConfigError as e:
         parser.error(f"config error: {e}")
     except (FileNotFoundError, CheckpointError) as e:
         parser.error(str(e))

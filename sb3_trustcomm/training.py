@@ -19,8 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_trustcomm.config import LEARNERS, AttackSpec, RunConfig
-from sb3_trustcomm.envs.config import ConfigError as EnvConfigError
+from sb3_trustcomm.config import LEARNERS, AttackSpec, ConfigError, RunConfig
 
 __all__ = [
     "AtomicCheckpointCallback",
@@ -224,7 +223,7 @@ def train(
             try:
                 model.set_parameters(str(init_from), exact_match=True, device=model.device)
             except (ValueError, RuntimeError, KeyError) as exc:
-                raise EnvConfigError(
+                raise ConfigError(
                     f"--init-from {str(init_from)!r}: its weights do not fit this config's policy "
                     f"({cfg.policy}, policy_kwargs={cfg.policy_kwargs}): {exc}"
                 ) from None

@@ -20,8 +20,6 @@ from sb3_trustcomm.attacks import (
     pgd_objective,
     policy_disparity,
     resolve_attack,
-    select_attackers,
-    validate_attackers,
     victim_mask,
 )
 
@@ -295,20 +293,6 @@ def test_shape_errors():
     messages, att, comm = _batch()
     with pytest.raises(ValueError, match="attacker_mask"):
         MessageAttack().perturb(messages, att[:, :2], FixedVictim(), comm)
-
-
-# ---------------------------------------------------------------------------------------------- attacker selection
-def test_select_attackers():
-    rng = np.random.default_rng(0)
-    assert select_attackers(4, None).sum() == 0
-    assert select_attackers(4, [1, 3]).tolist() == [0, 1, 0, 1]
-    drawn = select_attackers(4, 2, rng)
-    assert drawn.sum() == 2
-    assert np.array_equal(select_attackers(4, 2, np.random.default_rng(5)), select_attackers(4, 2, np.random.default_rng(5)))
-    with pytest.raises(ValueError, match="attackers=5"):
-        validate_attackers(5, 4)
-    with pytest.raises(ValueError, match="index 4"):
-        validate_attackers([0, 4], 4)
 
 
 # ---------------------------------------------------------------------------------------------- real policies

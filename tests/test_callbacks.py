@@ -162,6 +162,26 @@ def test_comm_metrics_callback_records_scalar_means(tmp_path):
     assert "comm/not_a_scalar" not in rows[-1]
 
 
+def test_our_algorithms_log_comm_metrics_once():
+    """TrustCommPPO adds one CommMetricsCallback, and none when the user passed one (no key recorded twice)."""
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from sb3_trustcomm.envs.toy import CommRelayEnv
+    from sb3_trustcomm.ppo_trustcomm import TrustCommPolicy, TrustCommPPO
+
+    model = TrustCommPPO(TrustCommPolicy, CommRelayEnv({"n_agents": 3}), n_steps=16, batch_size=16, device="cpu")
+
+    def count(callback) -> int:
+        cb = model._init_callback(callback)
+        assert isinstance(cb, CallbackList)
+        return sum(isinstance(c, CommMetricsCallback) for c in cb.callbacks)
+
+    assert count(None) == 1
+    assert count([AttackCallback("nan")]) == 1
+    assert count([AttackCallback("nan"), CommMetricsCallback(prefix="x")]) == 1
+    assert count(CallbackList([CommMetricsCallback()])) == 0  # the user's is inside their list
+
+
 # -------------------------------------------------------------------------------- with the real policies
 def test_pgd_training_under_attack_keeps_first_ratio_exactly_one(tmp_path):
     """PGD is deterministic, so train()'s recomputation reproduces the rollout's attacked messages."""

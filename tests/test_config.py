@@ -9,7 +9,7 @@ import pytest
 
 from sb3_trustcomm.config import (
     ConfigError,
-    LinearSchedule,
+    LinearDecay,
     load_config,
     load_zoo_file,
     parse_attack_spec,
@@ -74,7 +74,7 @@ def test_load_base_entry(tmp_path: Path) -> None:
     assert cfg.attack.to_dict() == {"name": "pgd", "epsilon": 0.5, "alpha": 0.1, "steps": 3, "beta": 0.3}
     assert cfg.attack_start == 128
     lr = cfg.algo_kwargs_resolved()["learning_rate"]
-    assert isinstance(lr, LinearSchedule) and lr(0.5) == pytest.approx(1.5e-4)
+    assert isinstance(lr, LinearDecay) and lr(0.5) == pytest.approx(1.5e-4)
 
 
 @pytest.mark.parametrize(

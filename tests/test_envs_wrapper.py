@@ -97,6 +97,24 @@ def test_comm_mask_at_59_and_61_metres():
     assert env.comm_mask()[0, 1] == env.comm_mask()[1, 0] == 0.0
 
 
+def test_one_attacker_draw_for_env_and_evaluation_wrapper():
+    """``draw_attackers`` is the only routine that draws attackers: CentralisedEnv and DrawAttackersWrapper use it."""
+    from sb3_trustcomm.envs.config import draw_attackers
+    from sb3_trustcomm.envs.toy import CommRelayEnv
+    from sb3_trustcomm.evaluation import DrawAttackersWrapper
+
+    assert draw_attackers(None, 4, np.random.default_rng(0)) == []
+    assert draw_attackers([1, 3], 4, np.random.default_rng(0)) == [1, 3]
+    for seed in range(20):
+        idx = draw_attackers(2, 5, np.random.default_rng(seed))
+        assert idx == sorted(set(idx)) and len(idx) == 2 and all(0 <= i < 5 for i in idx)
+        assert idx == draw_attackers(2, 5, np.random.default_rng(seed))
+    env = DrawAttackersWrapper(CommRelayEnv({"n_agents": 5}), n_attackers=2)
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        assert np.flatnonzero(obs["attacker"]).tolist() == draw_attackers(2, 5, np.random.default_rng([seed, 0xA77ACC]))
+
+
 def test_attackers_fixed_counted_and_resampled():
     env = CentralisedEnv("intersection", config={"attackers": [0, 2]})
     obs, info = env.reset(seed=0)

@@ -63,7 +63,7 @@ def test_legacy_zip_loads_and_predicts_the_same(name):
 
 def test_legacy_linear_schedule_unpickles_to_the_same_values():
     model = TrustCommPPO.load(FIXTURES / "legacy_ppo_trustcomm.zip", device="cpu")
-    assert callable(model.learning_rate)
+    assert type(model.learning_rate).__name__ == "LinearDecay"  # pickled as sb3_trustcomm.config.LinearSchedule
     for progress in (1.0, 0.5, 0.0):
         assert model.learning_rate(progress) == progress * 3e-4
     assert model.policy.eta_trust == 0.4

@@ -6,8 +6,6 @@ from sb3_trustcomm.attacks.base import (
     MessageAttack,
     VictimLogitsFn,
     attacker_mask_from_obs,
-    select_attackers,
-    validate_attackers,
     victim_mask,
 )
 from sb3_trustcomm.attacks.mimic import MimicAttack, SelectiveAttack
@@ -23,7 +21,7 @@ from sb3_trustcomm.attacks.noise import (
 from sb3_trustcomm.attacks.pgd import PGDAttack, pgd_objective, policy_disparity, project_linf
 from sb3_trustcomm.attacks.registry import (
     ATTACK_REGISTRY,
-    AttackSpec,
+    AttackLike,
     available_attacks,
     make_attack,
     register_attack,
@@ -33,7 +31,7 @@ from sb3_trustcomm.attacks.registry import (
 __all__ = [
     "ATTACK_REGISTRY",
     "AdaptivePGDAttack",
-    "AttackSpec",
+    "AttackLike",
     "AttackStats",
     "ConstantAttack",
     "GaussianNoiseAttack",
@@ -57,7 +55,5 @@ __all__ = [
     "project_linf",
     "register_attack",
     "resolve_attack",
-    "select_attackers",
-    "validate_attackers",
     "victim_mask",
 ]

@@ -25,7 +25,7 @@ Conventions shared by every attack in this package:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -40,8 +40,6 @@ __all__ = [
     "MessageAttack",
     "VictimLogitsFn",
     "attacker_mask_from_obs",
-    "select_attackers",
-    "validate_attackers",
     "victim_mask",
 ]
 
@@ -350,49 +348,3 @@ def attacker_mask_from_obs(obs: dict[str, Any] | Any, device: torch.device | str
     if t.dim() == 1:
         t = t[None]
     return (t.to(device) if device is not None else t) > 0.5
-
-
-def validate_attackers(attackers: int | Sequence[int] | None, n_agents: int) -> None:
-    """Check an ``attackers`` config value (None | list of indices | int count).
-
-    :raises ValueError: naming the bad value (negative or too large count, index out of range, duplicates).
-    :raises TypeError: for any other type.
-    """
-    if attackers is None:
-        return
-    if isinstance(attackers, bool) or not isinstance(attackers, int | np.integer | Sequence):
-        raise TypeError(f"attackers must be None, an int count or a list of agent indices, got {attackers!r}")
-    if isinstance(attackers, int | np.integer):
-        if not 0 <= int(attackers) <= n_agents:
-            raise ValueError(f"attackers={attackers} count must be in [0, n_agents={n_agents}]")
-        return
-    idx = list(attackers)
-    for i in idx:
-        if isinstance(i, bool) or not isinstance(i, int | np.integer) or not 0 <= int(i) < n_agents:
-            raise ValueError(f"attackers={idx!r}: index {i!r} is not an agent index in [0, {n_agents})")
-    if len(set(int(i) for i in idx)) != len(idx):
-        raise ValueError(f"attackers={idx!r} has duplicate indices")
-
-
-def select_attackers(
-    n_agents: int, attackers: int | Sequence[int] | None, rng: np.random.Generator | None = None
-) -> np.ndarray:
-    """``(N,)`` float32 0/1 attacker labels, as the env's ``attacker`` obs key.
-
-    :param attackers: ``None`` (nobody), a list of indices (fixed), or an int count drawn without replacement from
-        ``rng`` (the env's ``np_random``, so it is reproducible per episode seed).
-    :raises ValueError: see :func:`validate_attackers`; also when a count is given without ``rng``.
-    """
-    validate_attackers(attackers, n_agents)
-    out = np.zeros(n_agents, dtype=np.float32)
-    if attackers is None:
-        return out
-    if isinstance(attackers, int | np.integer):
-        if int(attackers) == 0:
-            return out
-        if rng is None:
-            raise ValueError(f"attackers={attackers} is a count: drawing it needs the env's rng")
-        out[rng.choice(n_agents, size=int(attackers), replace=False)] = 1.0
-        return out
-    out[list(attackers)] = 1.0
-    return out

@@ -40,7 +40,15 @@ from sb3_trustcomm.attacks.noise import (
 )
 from sb3_trustcomm.attacks.pgd import PGDAttack
 
-__all__ = ["ATTACK_REGISTRY", "AttackSpec", "available_attacks", "make_attack", "register_attack", "resolve_attack"]
+__all__ = [
+    "ATTACK_REGISTRY",
+    "NO_ATTACK",
+    "AttackLike",
+    "available_attacks",
+    "make_attack",
+    "register_attack",
+    "resolve_attack",
+]
 
 # name -> (class, default parameters applied before the user's)
 ATTACK_REGISTRY: dict[str, tuple[type[MessageAttack], dict[str, Any]]] = {
@@ -59,9 +67,10 @@ ATTACK_REGISTRY: dict[str, tuple[type[MessageAttack], dict[str, Any]]] = {
     "sign_flip": (SignFlipAttack, {}),
 }
 
-_NO_ATTACK = ("none", "clean")
+NO_ATTACK = ("none", "clean")
+"""Names that mean "no attack" (``resolve_attack`` returns None)."""
 
-AttackSpec = None | str | MessageAttack | tuple[str, Mapping[str, Any]] | Mapping[str, Any]
+AttackLike = None | str | MessageAttack | tuple[str, Mapping[str, Any]] | Mapping[str, Any]
 """What ``resolve_attack`` accepts: None, a name, an instance, ``(name, params)`` or ``{"name": ..., "params"/**}``."""
 
 
@@ -78,7 +87,7 @@ def register_attack(name: str, cls: type[MessageAttack], **defaults: Any) -> Non
     """
     if not (isinstance(cls, type) and issubclass(cls, MessageAttack)):
         raise TypeError(f"cls must be a MessageAttack subclass, got {cls!r}")
-    if name in ATTACK_REGISTRY or name in _NO_ATTACK:
+    if name in ATTACK_REGISTRY or name in NO_ATTACK:
         raise ValueError(f"attack name {name!r} is already registered")
     ATTACK_REGISTRY[name] = (cls, dict(defaults))
 
@@ -105,8 +114,8 @@ def make_attack(name: str, **params: Any) -> MessageAttack:
     return cls(**{**defaults, **params})
 
 
-def resolve_attack(spec: AttackSpec) -> MessageAttack | None:
-    """Turn any :data:`AttackSpec` into an attack instance (or ``None`` for no attack).
+def resolve_attack(spec: AttackLike) -> MessageAttack | None:
+    """Turn any :data:`AttackLike` into an attack instance (or ``None`` for no attack).
 
     Accepted: ``None``; ``"none"``/``"clean"``; a registered name; a :class:`MessageAttack` (returned as is);
     ``(name, params)``; a mapping ``{"name": name, "params": {...}}`` or ``{"name": name, **params}``.
@@ -118,10 +127,10 @@ def resolve_attack(spec: AttackSpec) -> MessageAttack | None:
     if isinstance(spec, MessageAttack):
         return spec
     if isinstance(spec, str):
-        return None if spec.lower() in _NO_ATTACK else make_attack(spec)
+        return None if spec.lower() in NO_ATTACK else make_attack(spec)
     if isinstance(spec, tuple) and len(spec) == 2 and isinstance(spec[0], str):
         name, params = spec
-        if spec[0].lower() in _NO_ATTACK:
+        if spec[0].lower() in NO_ATTACK:
             return None
         return make_attack(name, **dict(params or {}))
     if isinstance(spec, Mapping):
@@ -130,7 +139,7 @@ def resolve_attack(spec: AttackSpec) -> MessageAttack | None:
         rest = {k: v for k, v in spec.items() if k != "name"}
         params = dict(rest.pop("params", None) or {})
         params.update(rest)
-        if str(spec["name"]).lower() in _NO_ATTACK:
+        if str(spec["name"]).lower() in NO_ATTACK:
             return None
         return make_attack(spec["name"], **params)
     raise TypeError(

@@ -1,3 +1,3 @@
-from sb3_trustcomm.common.aux import AUX_TERMS, AuxLossMixin, CommStatsCallback
+from sb3_trustcomm.common.aux import AUX_COEFS, AuxLossMixin, CommMetricsCallback
 
-__all__ = ["AUX_TERMS", "AuxLossMixin", "CommStatsCallback"]
+__all__ = ["AUX_COEFS", "AuxLossMixin", "CommMetricsCallback"]

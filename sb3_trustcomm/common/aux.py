@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -32,23 +32,50 @@ from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import MaybeCallback
 
-__all__ = ["AUX_TERMS", "AuxLossMixin", "CommStatsCallback"]
+__all__ = ["AUX_COEFS", "AuxLossMixin", "CommMetricsCallback"]
 
-AUX_TERMS: dict[str, str] = {"tom_kl": "tom_coef", "trust_bce": "trust_coef", "recon_mse": "recon_coef"}
-"""Auxiliary-loss name (as returned by the policy) -> coefficient attribute of the algorithm."""
+AUX_COEFS: dict[str, str] = {"tom_kl": "tom_coef", "trust_bce": "trust_coef", "recon_mse": "recon_coef"}
+"""Auxiliary-loss name (as returned by the policy, :data:`~sb3_trustcomm.policies.networks.AUX_TERMS`) -> coefficient
+attribute of the algorithm."""
 
 
-class CommStatsCallback(BaseCallback):
-    """Internal callback: logs the policy's ``last_stats`` (detached floats from the last forward) as
-    ``comm/<name>``, averaged over the rollout steps until the next log dump. Added by :class:`AuxLossMixin`."""
+class CommMetricsCallback(BaseCallback):
+    """Log the means of ``policy.last_stats`` (detached floats from each forward) as ``<prefix>/<key>``.
+
+    Reads ``last_stats`` after every env step (i.e. the rollout forward, not ``train()``'s) and averages with
+    ``logger.record_mean`` until the next dump. Non-scalar and non-finite entries are skipped. TrustCommPPO /
+    TrustCommA2C add one with the defaults unless the user passed one; give it to plain SB3 algorithms yourself.
+
+    :param prefix: logger key prefix.
+    :param keys: only these keys (default: all scalar keys).
+    """
+
+    def __init__(self, prefix: str = "comm", keys: Sequence[str] | None = None, verbose: int = 0) -> None:
+        super().__init__(verbose=verbose)
+        self.prefix = prefix
+        self.keys = None if keys is None else list(keys)
 
     def _on_step(self) -> bool:
-        stats = getattr(self.model.policy, "last_stats", None)
-        if isinstance(stats, Mapping):
-            for name, value in stats.items():
-                if isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(float(value)):
-                    self.logger.record_mean(f"comm/{name}", float(value))
+        stats = getattr(self.model.policy, "last_stats", None) or {}
+        for key, value in stats.items():
+            if self.keys is not None and key not in self.keys:
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                continue
+            if math.isfinite(float(value)):
+                self.logger.record_mean(f"{self.prefix}/{key}", float(value))
         return True
+
+
+def _flatten(callbacks: list[BaseCallback]) -> list[BaseCallback]:
+    """The callbacks, with SB3's ``CallbackList`` / ``EveryNTimesteps``-style containers opened."""
+    out: list[BaseCallback] = []
+    for cb in callbacks:
+        out.append(cb)
+        out += _flatten(list(getattr(cb, "callbacks", []) or []))
+        if getattr(cb, "callback", None) is not None:
+            out += _flatten([cb.callback])
+    return out
 
 
 class AuxLossMixin:
@@ -80,7 +107,7 @@ class AuxLossMixin:
     @property
     def aux_coefs(self) -> dict[str, float]:
         """Coefficient of every auxiliary term, keyed by the term's name."""
-        return {name: float(getattr(self, attr)) for name, attr in AUX_TERMS.items()}
+        return {name: float(getattr(self, attr)) for name, attr in AUX_COEFS.items()}
 
     @property
     def active_aux_terms(self) -> frozenset[str]:
@@ -92,7 +119,7 @@ class AuxLossMixin:
         active = self.active_aux_terms
         policy = self.policy  # type: ignore[attr-defined]
         if active and not callable(getattr(policy, "evaluate_actions_with_aux", None)):
-            coefs = ", ".join(f"{AUX_TERMS[name]}={self.aux_coefs[name]}" for name in sorted(active))
+            coefs = ", ".join(f"{AUX_COEFS[name]}={self.aux_coefs[name]}" for name in sorted(active))
             raise TypeError(
                 f"{type(self).__name__} got {coefs} but the policy {type(policy).__name__} has no "
                 "evaluate_actions_with_aux(obs, actions, aux_terms); use a CommActorCriticPolicy "
@@ -121,15 +148,15 @@ class AuxLossMixin:
             values, log_prob, entropy = policy.evaluate_actions(observations, actions)
             return values, log_prob, entropy, None, {}
         values, log_prob, entropy, aux = policy.evaluate_actions_with_aux(observations, actions, set(requested))
-        unknown = set(aux) - set(AUX_TERMS)
+        unknown = set(aux) - set(AUX_COEFS)
         if unknown:
-            raise KeyError(f"policy returned unknown auxiliary term(s) {sorted(unknown)}; known: {sorted(AUX_TERMS)}")
+            raise KeyError(f"policy returned unknown auxiliary term(s) {sorted(unknown)}; known: {sorted(AUX_COEFS)}")
         missing = requested - set(aux)
         if missing and not getattr(self, "_warned_missing_aux", False):
             # the policy does not declare supported_aux_terms and silently skipped a requested term
             warnings.warn(
                 f"{type(policy).__name__} did not return auxiliary term(s) {sorted(missing)}; their "
-                f"coefficients ({', '.join(AUX_TERMS[m] for m in sorted(missing))}) have no effect",
+                f"coefficients ({', '.join(AUX_COEFS[m] for m in sorted(missing))}) have no effect",
                 stacklevel=2,
             )
             self._warned_missing_aux = True
@@ -146,7 +173,8 @@ class AuxLossMixin:
                 self.logger.record(f"train/aux_{name}", float(np.mean(values)))  # type: ignore[attr-defined]
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
-        """Append :class:`CommStatsCallback` to the user's callback(s)."""
+        """Append a :class:`CommMetricsCallback` to the user's callback(s) unless they hold one (each key is then
+        logged once per step)."""
         if callback is None:
             callbacks: list[BaseCallback] = []
         elif isinstance(callback, list):
@@ -155,7 +183,9 @@ class AuxLossMixin:
             callbacks = [callback]
         else:
             callbacks = [ConvertCallback(callback)]
-        return super()._init_callback([*callbacks, CommStatsCallback()], progress_bar)  # type: ignore[misc]
+        if not any(isinstance(cb, CommMetricsCallback) for cb in _flatten(callbacks)):
+            callbacks.append(CommMetricsCallback())
+        return super()._init_callback(callbacks, progress_bar)  # type: ignore[misc]
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_warned_missing_aux"]  # type: ignore[misc]

@@ -25,7 +25,7 @@ Modules (data flows down the list; this ``__init__`` only re-exports):
 * :mod:`~sb3_trustcomm.config.errors`: :class:`ConfigError`;
 * :mod:`~sb3_trustcomm.config.checks`: type predicates and per-key value checks;
 * :mod:`~sb3_trustcomm.config.registry`: methods, learners, zoo keys; algorithm / policy / attack / env introspection;
-* :mod:`~sb3_trustcomm.config.schedules`: :class:`LinearSchedule`;
+* :mod:`~sb3_trustcomm.config.schedules`: :class:`LinearDecay`;
 * :mod:`~sb3_trustcomm.config.attack_spec`: :class:`AttackSpec`, :func:`parse_attack_spec`;
 * :mod:`~sb3_trustcomm.config.run_config`: :class:`RunConfig`;
 * :mod:`~sb3_trustcomm.config.validation`: :func:`validate_entry`;
@@ -50,7 +50,7 @@ from sb3_trustcomm.config.registry import algo_class as algo_class
 from sb3_trustcomm.config.registry import env_default_config as env_default_config
 from sb3_trustcomm.config.registry import policy_class as policy_class
 from sb3_trustcomm.config.run_config import RunConfig
-from sb3_trustcomm.config.schedules import LinearSchedule as LinearSchedule
+from sb3_trustcomm.config.schedules import LinearDecay as LinearDecay
 from sb3_trustcomm.config.validation import validate_entry
 
 __all__ = [
@@ -65,3 +65,10 @@ __all__ = [
     "validate_entry",
     "validate_file",
 ]
+
+
+def __getattr__(name: str) -> type:
+    """``LinearSchedule``: the name under which zips saved before the rename pickled :class:`LinearDecay`."""
+    if name == "LinearSchedule":
+        return LinearDecay
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

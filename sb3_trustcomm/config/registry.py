@@ -8,8 +8,13 @@ from __future__ import annotations
 
 import importlib
 import inspect
-from collections.abc import Mapping
 from typing import Any
+
+from sb3_trustcomm.a2c_trustcomm import TrustCommA2C
+from sb3_trustcomm.attacks.registry import ATTACK_REGISTRY, NO_ATTACK
+from sb3_trustcomm.envs.toy import register_toy
+from sb3_trustcomm.policies import POLICY_ALIASES
+from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
 
 __all__ = [
     "ATTACK_CALLBACK_NAMES",
@@ -44,19 +49,6 @@ UNSUPPORTED_ZOO_KEYS = {"frame_stack", "env_wrapper", "vec_env_wrapper", "noise_
 #: constructor arguments a config may not set (the CLI owns them)
 RESERVED_ALGO_KEYS = {"self", "policy", "env", "seed", "tensorboard_log", "verbose", "_init_setup_model", "device"}
 
-# Known attack names and their parameters (used when sb3_trustcomm.attacks is not importable yet).
-_FALLBACK_ATTACKS: dict[str, set[str]] = {
-    "pgd": {"epsilon", "alpha", "steps", "beta", "random_start", "targets"},
-    "gaussian": {"sigma", "std", "clip"},
-    "uniform": {"epsilon", "low", "high"},
-    "constant": {"value"},
-    "huge": {"value", "scale"},
-    "nan": {"value", "kind"},
-    "inf": {"value", "sign"},
-    "replay": {"delay", "buffer_size", "lag"},
-    "sign_flip": {"scale"},
-}
-
 
 def _init_params(cls: type) -> set[str] | None:
     """Named ``__init__`` parameters along the MRO until one without ``**kwargs``; None if open-ended."""
@@ -79,44 +71,35 @@ def _init_params(cls: type) -> set[str] | None:
 def algo_class(learner: str) -> type:
     """The algorithm class for a learner name (``ppo`` or ``a2c``)."""
     if learner == "ppo":
-        from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
-
         return TrustCommPPO
     if learner == "a2c":
-        from sb3_trustcomm.a2c_trustcomm import TrustCommA2C
-
         return TrustCommA2C
     raise ValueError(f"unknown learner {learner!r}; expected one of {LEARNERS}")
 
 
 def _algo_keys(learner: str) -> set[str]:
-    try:
-        names = _init_params(algo_class(learner))
-    except ImportError:
-        names = None
-    if names is None:
-        from stable_baselines3 import A2C, PPO
-
-        names = (_init_params(PPO if learner == "ppo" else A2C) or set()) | {"tom_coef", "trust_coef", "recon_coef"}
+    """Constructor arguments of the learner's algorithm that a config may set."""
+    names = _init_params(algo_class(learner))
+    assert names is not None, f"{algo_class(learner).__name__}.__init__ must name its arguments"
     return names - RESERVED_ALGO_KEYS
 
 
-def policy_class(policy: str) -> type | None:
-    """Resolve a policy alias or dotted path; None if the policies module is not importable."""
+def policy_class(policy: str) -> type:
+    """Resolve a policy alias (``"TrustCommPolicy"``) or a dotted path.
+
+    :raises ImportError, AttributeError: for a dotted path that does not import
+    :raises ValueError: for an unknown alias
+    """
     if "." in policy:
         module, _, name = policy.rpartition(".")
         return getattr(importlib.import_module(module), name)
-    try:
-        policies = importlib.import_module("sb3_trustcomm.policies")
-    except ImportError:
-        return None
-    return getattr(policies, policy, None)
+    if policy not in POLICY_ALIASES:
+        raise ValueError(f"unknown policy {policy!r}; expected one of {sorted(POLICY_ALIASES)}")
+    return POLICY_ALIASES[policy]
 
 
-def _policy_params(pcls: type | None) -> tuple[set[str] | None, dict[str, Any]]:
+def _policy_params(pcls: type) -> tuple[set[str] | None, dict[str, Any]]:
     """Accepted policy kwargs (constructor args + the comm network's ``config_defaults``) and those defaults."""
-    if pcls is None:
-        return None, {}
     network = getattr(pcls, "network_class", None)
     defaults = dict(getattr(network, "config_defaults", {}) or {})
     names: set[str] = set(defaults)
@@ -134,40 +117,19 @@ def _policy_params(pcls: type | None) -> tuple[set[str] | None, dict[str, Any]]:
 
 
 def _attack_registry() -> dict[str, set[str] | None]:
-    """Attack name -> accepted parameter names (None = not introspectable)."""
-    try:
-        registry = importlib.import_module("sb3_trustcomm.attacks.registry")
-    except ImportError:
-        return dict(_FALLBACK_ATTACKS)
-    table = None
-    for attr in ("ATTACKS", "REGISTRY", "_REGISTRY", "ATTACK_REGISTRY"):
-        table = getattr(registry, attr, None)
-        if isinstance(table, Mapping):
-            break
-    if not isinstance(table, Mapping):
-        names = getattr(registry, "available_attacks", None)
-        if callable(names):
-            return dict.fromkeys(names(), None)
-        return dict(_FALLBACK_ATTACKS)
-    out: dict[str, set[str] | None] = {"none": set(), "clean": set()}
-    for name, value in table.items():
-        cls = value[0] if isinstance(value, tuple) else value
-        out[name] = _init_params(cls) if isinstance(cls, type) else None
+    """Attack name -> accepted parameter names (constructor arguments along the MRO; None = not introspectable)."""
+    out: dict[str, set[str] | None] = {name: set() for name in NO_ATTACK}
+    for name, (cls, _defaults) in ATTACK_REGISTRY.items():
+        out[name] = _init_params(cls)
     return out
 
 
 def _ensure_envs_registered() -> None:
-    for module in ("sb3_trustcomm.envs",):
-        try:
-            importlib.import_module(module)
-        except ImportError:
-            pass
-    try:
-        from sb3_trustcomm.envs.toy import register_toy
+    """Register the gymnasium ids (idempotent). Importing any ``sb3_trustcomm`` module already does: this is for
+    callers that look an id up right after a ``gym.registry`` reset, as tests do."""
+    import sb3_trustcomm.envs  # noqa: F401  (registers the TrustComm/* driving ids)
 
-        register_toy()
-    except ImportError:
-        pass
+    register_toy()
 
 
 def env_default_config(env_id: str) -> dict[str, Any] | None:

@@ -10,7 +10,7 @@ from typing import Any
 
 from sb3_trustcomm.config.attack_spec import AttackSpec, parse_attack_spec
 from sb3_trustcomm.config.registry import ATTACK_CALLBACK_NAMES, algo_class
-from sb3_trustcomm.config.schedules import LinearSchedule
+from sb3_trustcomm.config.schedules import LinearDecay
 
 __all__ = ["RunConfig"]
 
@@ -68,7 +68,7 @@ class RunConfig:
         for key in ("learning_rate", "clip_range", "clip_range_vf"):
             v = out.get(key)
             if isinstance(v, str) and v.startswith("lin_"):
-                out[key] = LinearSchedule(float(v[4:]))
+                out[key] = LinearDecay(float(v[4:]))
         return out
 
     def build_model(self, env: Any, seed: int | None = None, tensorboard_log: str | None = None, verbose: int = 0):

@@ -4,12 +4,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["LinearSchedule"]
+__all__ = ["LinearDecay"]
 
 
 @dataclass(frozen=True)
-class LinearSchedule:
-    """rl-zoo's ``lin_<x>``: ``progress_remaining * initial`` (picklable, unlike a closure)."""
+class LinearDecay:
+    """rl-zoo's ``lin_<x>``: ``progress_remaining * initial`` (picklable, unlike a closure).
+
+    Not SB3's ``LinearSchedule(start, end, end_fraction)``: that computes ``start + (1 - p) * (end - start)``, which
+    differs from ``p * initial`` in the last bits, and runs must stay bit-identical to rl-zoo's (and to our RESULTS).
+    Zips saved before the rename pickled this class as ``sb3_trustcomm.config.LinearSchedule``; that name still
+    resolves (to this class) for unpickling only.
+    """
 
     initial: float
 
@@ -17,5 +23,5 @@ class LinearSchedule:
         return progress_remaining * self.initial
 
 
-# Saved models pickle the schedule by reference: keep the pre-split path so model zips load on either side of the split.
-LinearSchedule.__module__ = "sb3_trustcomm.config"
+# Saved models pickle the schedule by reference: pickle it under the package path, which does not move.
+LinearDecay.__module__ = "sb3_trustcomm.config"

@@ -28,7 +28,15 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from sb3_trustcomm.envs.actions import N_ACTIONS
-from sb3_trustcomm.envs.config import ConfigError, check_choice, check_float, check_int, check_keys, resolve_attackers
+from sb3_trustcomm.envs.config import (
+    ConfigError,
+    check_choice,
+    check_float,
+    check_int,
+    check_keys,
+    draw_attackers,
+    resolve_attackers,
+)
 from sb3_trustcomm.envs.scenarios import MultiAgentScenarioMixin, get_scenario_class
 from sb3_trustcomm.envs.spaces import comm_observation_space
 
@@ -113,14 +121,10 @@ class CentralisedEnv(gym.Env):
     # ------------------------------------------------------------------ helpers
     def _draw_attackers(self) -> None:
         spec = self._attackers_spec
-        if spec is None:
-            idx: list[int] = []
-        elif isinstance(spec, list):
-            idx = spec
-        elif self._attackers_drawn and not self.config["attackers_resample"]:
+        if isinstance(spec, int) and self._attackers_drawn and not self.config["attackers_resample"]:
             idx = self.attacker_indices
         else:
-            idx = sorted(int(i) for i in self.np_random.choice(self.n_agents, size=spec, replace=False))
+            idx = draw_attackers(spec, self.n_agents, self.np_random)
         self._attackers_drawn = True
         self.attacker_indices = list(idx)
         self._attacker = np.zeros(self.n_agents, dtype=np.float32)

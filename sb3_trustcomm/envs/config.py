@@ -20,12 +20,36 @@ __all__ = [
     "check_keys",
     "check_polygons",
     "check_speed_grid",
+    "draw_attackers",
     "resolve_attackers",
 ]
 
 
 class ConfigError(ValueError):
-    """A configuration key has an unknown name or an invalid value."""
+    """A configuration key has an unknown name or an invalid value (env configs and YAML run configs alike).
+
+    Two forms: ``ConfigError(message)`` (env configs: the message names the key, the value and what is valid), or
+    ``ConfigError(source, key, value, reason)`` (config files), which also keeps the parts as attributes
+    ``source`` (file), ``key`` (dotted key path), ``value`` and ``reason`` and formats
+    ``"<source>: <key>=<value!r>: <reason>"``. In the first form they are None.
+    """
+
+    source: str | None
+    key: str | None
+    value: Any
+    reason: str | None
+
+    def __init__(self, *args: Any) -> None:
+        if len(args) == 4:
+            source, key, value, reason = args
+            self.source = str(source) if source is not None else "<config>"
+            self.key, self.value, self.reason = key, value, reason
+            super().__init__(f"{self.source}: {key}={value!r}: {reason}")
+        elif len(args) == 1:
+            self.source = self.key = self.value = self.reason = None
+            super().__init__(args[0])
+        else:
+            raise TypeError(f"ConfigError(message) or ConfigError(source, key, value, reason), got {len(args)} arguments")
 
 
 def _fmt(key: str, value: Any) -> str:
@@ -164,3 +188,17 @@ def resolve_attackers(value: Any, n_agents: int, key: str = "attackers") -> list
     raise ConfigError(
         f"{_fmt(key, value)} is invalid: must be None, an int count in [0, {n_agents}] or a list of agent indices"
     )
+
+
+def draw_attackers(spec: list[int] | int | None, n_agents: int, rng: np.random.Generator) -> list[int]:
+    """The attacker indices of one episode, sorted: the one routine every env and wrapper draws them with.
+
+    :param spec: what :func:`resolve_attackers` returned: None (nobody), a list of indices (returned as is) or a count
+        ``k`` drawn without replacement from ``rng`` (one ``rng.choice(n_agents, size=k, replace=False)`` call)
+    :param rng: the caller's generator (an env's ``np_random``, so the draw is reproducible per episode seed)
+    """
+    if spec is None:
+        return []
+    if isinstance(spec, list):
+        return list(spec)
+    return sorted(int(i) for i in rng.choice(n_agents, size=spec, replace=False))

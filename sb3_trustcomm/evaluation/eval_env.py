@@ -8,6 +8,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sb3_trustcomm.envs.config import draw_attackers
+
 __all__ = ["DrawAttackersWrapper", "EnvSpec", "make_eval_env"]
 
 EnvSpec = str | Callable[..., gym.Env]
@@ -39,7 +41,7 @@ class DrawAttackersWrapper(gym.Wrapper):
         if seed is not None:
             self._rng = np.random.default_rng([int(seed), 0xA77ACC])
         self._label = np.zeros(self.n_agents, dtype=np.float32)
-        self._label[self._rng.choice(self.n_agents, size=self.n_attackers, replace=False)] = 1.0
+        self._label[draw_attackers(self.n_attackers, self.n_agents, self._rng)] = 1.0
         obs, info = self.env.reset(seed=seed, options=options)
         return self._relabel(obs), info
 

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 from sb3_trustcomm.attacks.base import MessageAttack
-from sb3_trustcomm.attacks.registry import AttackSpec, resolve_attack
+from sb3_trustcomm.attacks.registry import AttackLike, resolve_attack
 from sb3_trustcomm.evaluation.eval_env import EnvSpec, _env_name, make_eval_env
 from sb3_trustcomm.evaluation.metrics import _mean_std, precision_recall, roc_auc
 from sb3_trustcomm.evaluation.policy_access import (
@@ -111,7 +111,7 @@ def _attackers_seen(blocks: list[dict[str, Any]], requested: int) -> int:
 def evaluate(
     model: Any,
     env_id: EnvSpec,
-    attack: AttackSpec = None,
+    attack: AttackLike = None,
     n_episodes: int = 100,
     seeds: Iterable[int] = (0, 1, 2),
     env_kwargs: Mapping[str, Any] | None = None,
@@ -206,6 +206,6 @@ def evaluate(
     return result
 
 
-def evaluate_many(model: Any, env_id: EnvSpec, attacks: Mapping[str, AttackSpec], **kwargs: Any) -> list[EvaluationResult]:
+def evaluate_many(model: Any, env_id: EnvSpec, attacks: Mapping[str, AttackLike], **kwargs: Any) -> list[EvaluationResult]:
     """:func:`evaluate` once per ``{label: attack}`` entry (same seeds, hence the same episodes)."""
     return [evaluate(model, env_id, attack=spec, label=name, **kwargs) for name, spec in attacks.items()]
