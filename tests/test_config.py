@@ -91,6 +91,8 @@ def test_load_base_entry(tmp_path: Path) -> None:
         ("eta_trust: 0.5", "eta_trust: 1.2", "policy_kwargs.eta_trust", "1.2"),
         ("msg_dim: 8", "msg_dim: 8.5", "policy_kwargs.msg_dim", "8.5"),
         ("msg_dim: 8", "msg_dmi: 8", "policy_kwargs.msg_dmi", "8"),
+        ("msg_dim: 8", "msg_dim: 8, gumbel_noise: gauss", "policy_kwargs.gumbel_noise", "'gauss'"),  # dataclass check
+        ("msg_dim: 8", "msg_dim: 8, gumbel_tau: 0", "policy_kwargs.gumbel_tau", "0"),
         ("policy: TrustCommPolicy", "policy: GreatPolicy", "policy", "'GreatPolicy'"),
         ("name: pgd", "name: pgdd", "attack.name", "'pgdd'"),
         ("start_timestep: 128", "start_timestep: -1", "start_timestep", "-1"),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from typing import Any
 
@@ -134,7 +135,7 @@ def test_eta_trust_controls_blocking() -> None:
 def test_constructor_parameters_are_json() -> None:
     policy = make_policy(TrustCommPolicy, eta_trust=0.3, gumbel_noise="none")
     data = policy._get_constructor_parameters()
-    comm = {k: data[k] for k in TrustCommPolicy.network_class.config_defaults}
+    comm = {f.name: data[f.name] for f in dataclasses.fields(TrustCommPolicy.network_class.config_class)}
     assert json.loads(json.dumps(comm)) == comm and comm["eta_trust"] == 0.3 and comm["gumbel_noise"] == "none"
 
 
@@ -369,3 +370,51 @@ def test_complete_graph_option_hears_every_agent_in_range():
         assert cls(n, 10, 4)(obs).adjacency.le(obs.comm_mask).all()
     with pytest.raises(ValueError, match="graph"):
         MagicNetwork(n, 10, 4, graph="full")
+
+
+# -- typed configs, the attack seam, one pipeline --------------------------------------------------------------------
+def test_network_configs_are_frozen_dataclasses_validated_in_one_place() -> None:
+    from sb3_trustcomm.policies.configs import MagicConfig, TrustCommConfig
+
+    cfg = TrustCommConfig.from_kwargs({"msg_dim": 8, "eta_trust": 1})
+    assert cfg.msg_dim == 8 and cfg.eta_trust == 1.0 and type(cfg.eta_trust) is float  # int accepted for a float
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.msg_dim = 4  # type: ignore[misc]
+    for bad, match in (
+        ({"eta_trust": 1.5}, r"'eta_trust' must be a float in \[0, 1\], got 1.5"),
+        ({"eta_trust": True}, r"'eta_trust' must be float"),
+        ({"msg_dim": 0}, r"'msg_dim' must be > 0"),
+        ({"msg_dim": 8.0}, r"'msg_dim' must be int"),
+        ({"gumbel_noise": "gauss"}, r"'gumbel_noise' must be one of"),
+        ({"activation": "swish"}, r"'activation' must be one of"),
+        ({"mgs_dim": 8}, r"unknown option\(s\) \['mgs_dim'\]"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            TrustCommConfig.from_kwargs(bad)
+    assert {f.name for f in dataclasses.fields(MagicConfig)} < {f.name for f in dataclasses.fields(TrustCommConfig)}
+    policy = make_policy(TrustCommPolicy, eta_trust=0.3)
+    assert isinstance(policy.mlp_extractor.config, TrustCommConfig) and policy.comm_config["eta_trust"] == 0.3
+    policy.eta_trust = 0.7  # a new validated config, seen by the saved constructor parameters
+    assert policy.mlp_extractor.config.eta_trust == 0.7 and policy._get_constructor_parameters()["eta_trust"] == 0.7
+
+
+def test_attack_seam_is_a_protocol_and_one_pipeline_serves_magic_and_trustcomm() -> None:
+    import ast
+    from pathlib import Path
+
+    import sb3_trustcomm.policies as policies_pkg
+    from sb3_trustcomm.attacks import make_attack
+    from sb3_trustcomm.policies.networks import MagicNetwork, MessageAttackLike, TrustCommNetwork
+
+    assert isinstance(make_attack("pgd"), MessageAttackLike) and isinstance(ConstantAttack(0.5), MessageAttackLike)
+    assert not isinstance(object(), MessageAttackLike)
+    for path in Path(policies_pkg.__file__).parent.glob("*.py"):  # the seam is typed without importing attacks/
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom | ast.Import):
+                names = [node.module or ""] if isinstance(node, ast.ImportFrom) else [a.name for a in node.names]
+                assert not any(n.startswith("sb3_trustcomm.attacks") for n in names), (path.name, names)
+    assert "communicate" in vars(MagicNetwork) and "communicate" not in vars(TrustCommNetwork)
+    magic = make_policy(MagicPolicy).mlp_extractor
+    assert magic.trust_net is None and magic.eta_trust is None
+    out = make_policy(MagicPolicy).comm_forward(random_obs())
+    assert out.trust is None and out.blocked is None and out.reconstructed is None and out.received is not None

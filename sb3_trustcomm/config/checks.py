@@ -57,16 +57,7 @@ ALGO_CHECKS: dict[str, _Check] = {
 }
 
 POLICY_KWARG_CHECKS: dict[str, _Check] = {
-    "eta_trust": (lambda v: _is_number(v) and 0.0 <= v <= 1.0, "a float in [0, 1]"),
-    "msg_dim": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "hidden_dim": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "n_heads": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "gat_heads": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "tom_hidden": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
-    "gumbel_tau": (lambda v: _is_number(v) and v > 0, "a float > 0"),
-    "init_trust": (lambda v: _is_number(v) and 0.0 < v < 1.0, "a float in (0, 1)"),
-    "p_corrupt": (lambda v: _is_number(v) and 0.0 <= v <= 1.0, "a probability in [0, 1]"),
-    "comm_passes": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+    # the networks' hyper-parameters are checked by their config dataclasses (sb3_trustcomm.policies.configs)
     "ortho_init": (lambda v: isinstance(v, bool), "a bool"),
 }
 

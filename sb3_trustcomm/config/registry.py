@@ -1,11 +1,12 @@
 """What a config may name: methods, learners, zoo keys, and the algorithms, policies, attacks and envs behind them.
 
 Also the introspection that turns those classes into the sets of accepted keyword arguments (constructor signatures along
-the MRO, a comm network's ``config_defaults``, the attack registry, an env's ``default_config()``).
+the MRO, a comm network's config dataclass, the attack registry, an env's ``default_config()``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
 from typing import Any
@@ -14,6 +15,7 @@ from sb3_trustcomm.a2c_trustcomm import TrustCommA2C
 from sb3_trustcomm.attacks.registry import ATTACK_REGISTRY, NO_ATTACK
 from sb3_trustcomm.envs.toy import register_toy
 from sb3_trustcomm.policies import POLICY_ALIASES
+from sb3_trustcomm.policies.configs import CommNetConfig
 from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
 
 __all__ = [
@@ -98,22 +100,22 @@ def policy_class(policy: str) -> type:
     return POLICY_ALIASES[policy]
 
 
-def _policy_params(pcls: type) -> tuple[set[str] | None, dict[str, Any]]:
-    """Accepted policy kwargs (constructor args + the comm network's ``config_defaults``) and those defaults."""
+def _policy_params(pcls: type) -> tuple[set[str] | None, type[CommNetConfig] | None]:
+    """Accepted policy kwargs (the network config's fields + the policy constructor's named arguments) and the
+    network's config dataclass, which validates the values; ``(None, None)`` for a policy that is not ours and takes
+    ``**kwargs`` (not introspectable)."""
     network = getattr(pcls, "network_class", None)
-    defaults = dict(getattr(network, "config_defaults", {}) or {})
-    names: set[str] = set(defaults)
+    config_class = getattr(network, "config_class", None)
+    names = {f.name for f in dataclasses.fields(config_class)} if config_class is not None else set()
     for klass in pcls.__mro__:
         if "__init__" in vars(klass):
             sig = inspect.signature(klass.__init__)
             names.update(p.name for p in sig.parameters.values() if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL))
             if not any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values()):
                 break
-    if not defaults and any(
-        p.kind == p.VAR_KEYWORD for p in inspect.signature(pcls.__init__).parameters.values()
-    ):  # open-ended and not introspectable
-        return None, {}
-    return names - {"self", "observation_space", "action_space", "lr_schedule"}, defaults
+    if config_class is None and any(p.kind == p.VAR_KEYWORD for p in inspect.signature(pcls.__init__).parameters.values()):
+        return None, None
+    return names - {"self", "observation_space", "action_space", "lr_schedule"}, config_class
 
 
 def _attack_registry() -> dict[str, set[str] | None]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 from collections.abc import Mapping
 from pathlib import Path
@@ -156,18 +157,19 @@ def _validate_policy(source: str, env_id: str, entry: Mapping[str, Any]) -> tupl
     policy_kwargs = entry.get("policy_kwargs", {}) or {}
     if not isinstance(policy_kwargs, Mapping):
         raise ConfigError(source, f"{env_id}.policy_kwargs", policy_kwargs, "expected a YAML mapping (not a string)")
-    accepted, defaults = _policy_params(pcls)
+    accepted, config_class = _policy_params(pcls)
+    fields = {f.name for f in dataclasses.fields(config_class)} if config_class is not None else set()
     for k, v in policy_kwargs.items():
         key = f"{env_id}.policy_kwargs.{k}"
         if accepted is not None and k not in accepted:
             raise ConfigError(source, key, v, f"unknown argument of {short}{_hint(k, accepted)}")
+        if k in fields:  # the network's own dataclass validates its hyper-parameters, one at a time to name the key
+            assert config_class is not None
+            try:
+                config_class.from_kwargs({k: v})
+            except ValueError as e:
+                raise ConfigError(source, key, v, str(e)) from None
         _check(POLICY_KWARG_CHECKS, source, f"{env_id}.policy_kwargs.", k, v)
-        if k in defaults:
-            default = defaults[k]
-            ok = isinstance(v, type(default)) and isinstance(v, bool) == isinstance(default, bool)
-            ok = ok or (isinstance(default, float) and _is_number(v))
-            if not ok:
-                raise ConfigError(source, key, v, f"expected {type(default).__name__} (default {default!r})")
     return policy, POLICY_TO_METHOD[short], dict(policy_kwargs)
 
 

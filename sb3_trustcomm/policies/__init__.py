@@ -1,11 +1,13 @@
 """SB3 policies over the communication networks (TrustComm, MAGIC, IC3Net, no-comm)."""
 
+from sb3_trustcomm.policies.configs import CommNetConfig, MagicConfig, TrustCommConfig
 from sb3_trustcomm.policies.networks import (
     CommNetwork,
     CommObs,
     CommOutput,
     IC3NetNetwork,
     MagicNetwork,
+    MessageAttackLike,
     NoCommNetwork,
     TrustCommNetwork,
 )
@@ -21,15 +23,19 @@ from sb3_trustcomm.policies.policies import (
 __all__ = [
     "POLICY_ALIASES",
     "CommActorCriticPolicy",
+    "CommNetConfig",
     "CommNetwork",
     "CommObs",
     "CommOutput",
     "IC3NetNetwork",
     "IC3NetPolicy",
+    "MagicConfig",
     "MagicNetwork",
     "MagicPolicy",
+    "MessageAttackLike",
     "NoCommNetwork",
     "NoCommPolicy",
+    "TrustCommConfig",
     "TrustCommNetwork",
     "TrustCommPolicy",
 ]

@@ -5,31 +5,35 @@
     encode        h_i = Enc(o_i, phi_i),  m_i = tanh(W h_i)            [+ m_ToM_j = f_ToM(pose history of j)]
     send          attacker rows of m replaced by attack.perturb(...)   (only when an attack is attached)
     sanitize      NaN / inf / out-of-range -> clamped, flagged invalid
-    verify        TrustComm only: eta_j = f_Trust(m_j, m_ToM_j); eq. 3 blocks eta_j < eta_trust (and invalid)
-                  and rebuilds the message per receiver with f_Rec(m_ToM_j, h_i)
+    trust         TrustComm only: eta_j = f_Trust(m_j, m_ToM_j), 0 for an invalid message
+    gate          TrustComm only, eq. 3: block eta_j < eta_trust (and invalid); per receiver i, a blocked sender's
+                  message is rebuilt as f_Rec(m_ToM_j, h_i)
     schedule      G = hard Gumbel-softmax(pair MLP) * comm_mask
-    process       2 rounds of GAT over G (MAGIC)         | IC3Net: gated mean of received messages
+    GAT           2 rounds of GAT over G (round 2 without blocked senders)   | IC3Net: gated mean of received messages
     heads         per-agent actor latent (B, N, L); centralised critic latent (B, Lv) (mean over alive agents)
 
-Composition: :class:`MagicNetwork` = encoder + scheduler + GAT; :class:`TrustCommNetwork` = MAGIC + ToM + TrustNet
-+ reconstruction (it only adds ``encode``'s ToM prediction and the ``verify`` step); :class:`IC3NetNetwork` =
-encoder + gated mean communication; :class:`NoCommNetwork` = encoder only.
+Composition: :meth:`MagicNetwork.communicate` is that pipeline, one line per box. :class:`MagicNetwork` is it without
+TrustNet (its trust and gate stages pass every message through); :class:`TrustCommNetwork` = MAGIC + ToM + TrustNet +
+reconstruction, it only builds those modules. :class:`IC3NetNetwork` = encoder + gated mean communication;
+:class:`NoCommNetwork` = encoder only.
 
 The attack hook (``docs/ARCHITECTURE.md``, attack contract) is called as
 ``attack.perturb(m, attacker_mask, victim_logits_fn, comm_mask)`` with ``m`` the clean messages ``(B, N, D)``,
 ``attacker_mask = obs["attacker"] > 0.5`` ``(B, N)``, ``comm_mask`` ``(B, N, N)`` and ``victim_logits_fn(m')``
 re-running everything downstream of the message head with messages ``m'`` and returning the per-agent action
 logits ``(B, N, A)`` (differentiable w.r.t. ``m'``; the encoding is reused, not recomputed). Only the attacker rows
-of what the attack returns are used. Hyper-parameters are JSON-able (ints, floats, strings): see
-``config_defaults`` of each class.
+of what the attack returns are used. The attack's type is :class:`MessageAttackLike` (a ``Protocol``, so this
+module does not import ``sb3_trustcomm.attacks``). Hyper-parameters: one frozen dataclass per network,
+:attr:`CommNetwork.config_class` (:mod:`sb3_trustcomm.policies.configs`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import torch
 import torch.nn.functional as F
@@ -46,6 +50,7 @@ from sb3_trustcomm.comm.scheduler import HardAttentionScheduler, observation_key
 from sb3_trustcomm.comm.tom import ToMPredictor
 from sb3_trustcomm.comm.trust import TrustNet
 from sb3_trustcomm.comm.view import GATE_MODES, CommView, MissingModuleError
+from sb3_trustcomm.policies.configs import CommNetConfig, MagicConfig, TrustCommConfig
 
 __all__ = [
     "AUX_TERMS",
@@ -55,14 +60,28 @@ __all__ = [
     "Encoded",
     "IC3NetNetwork",
     "MagicNetwork",
+    "MessageAttackLike",
     "NoCommNetwork",
     "TrustCommNetwork",
+    "Verified",
 ]
 
 AUX_TERMS = frozenset({"tom_kl", "trust_bce", "recon_mse"})
 """Names of the auxiliary losses a network may provide."""
 
 LogitsFn = Callable[[Tensor], Tensor]
+
+
+@runtime_checkable
+class MessageAttackLike(Protocol):
+    """What the networks call on an attack (``sb3_trustcomm.attacks.MessageAttack`` implements it).
+
+    ``perturb`` returns the sent messages ``(B, N, D)``; only the attacker rows are used. An attack whose ``perturb``
+    also takes ``view=`` receives the read-only :class:`~sb3_trustcomm.comm.view.CommView` of the pass; one with a
+    ``requires`` attribute (names of ``CommView`` fields) is refused by a network that lacks them.
+    """
+
+    def perturb(self, messages: Tensor, attacker_mask: Tensor, victim_logits_fn: LogitsFn, comm_mask: Tensor, /) -> Tensor: ...
 
 
 class CommObs(NamedTuple):
@@ -115,6 +134,15 @@ class CommOutput:
     reconstructed: Tensor | None = None  # (B, N, N, D) f_Rec output [receiver, sender]
 
 
+class Verified(NamedTuple):
+    """What the trust and gate stages hand to the scheduler (MAGIC: the received messages, the rest None)."""
+
+    used: Tensor  # (B, N, D) received messages, or (B, N, N, D) per receiver once the gate has rebuilt blocked ones
+    trust: Tensor | None  # (B, N) eta_j, 0 for invalid messages
+    blocked: Tensor | None  # (B, N) bool, eta_j < eta_trust or invalid
+    reconstructed: Tensor | None  # (B, N, N, D) f_Rec output [receiver, sender]
+
+
 def _masked_mean(x: Tensor, weight: Tensor) -> Tensor:
     """Mean of ``x`` ``(B, N, F)`` over agents with ``weight`` ``(B, N)``; zeros where the weight sums to 0."""
     w = weight.unsqueeze(-1)
@@ -127,54 +155,32 @@ class CommNetwork(nn.Module):
     :param n_agents: ``N``
     :param obs_dim: local observation size
     :param pose_dim: pose size ``P`` (4)
-    :param config: hyper-parameters, keys of :attr:`config_defaults` (unknown keys raise ``ValueError``)
+    :param config: hyper-parameters, the fields of :attr:`config_class` (an unknown name or a bad value raises
+        ``ValueError`` naming it)
     """
 
     uses_messages: ClassVar[bool] = True
-    config_defaults: ClassVar[dict[str, Any]] = {
-        "hidden_dim": 64,  # H, encoder output
-        "msg_dim": 16,  # D, message size
-        "latent_dim": 64,  # L, per-agent actor latent
-        "critic_dim": 64,  # Lv, critic latent
-        "activation": "relu",
-    }
+    config_class: ClassVar[type[CommNetConfig]] = CommNetConfig
+    config: CommNetConfig
 
     def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
         super().__init__()
-        self.config = self.resolve_config(config)
+        self.config = self.config_class.from_kwargs(config)
         cfg = self.config
         self.n_agents = n_agents
-        self.hidden_dim, self.msg_dim = int(cfg["hidden_dim"]), int(cfg["msg_dim"])
-        self.latent_dim_pi, self.latent_dim_vf = int(cfg["latent_dim"]), int(cfg["critic_dim"])
-        self.encoder = ObservationEncoder(obs_dim, pose_dim, self.hidden_dim, cfg["activation"])
+        self.hidden_dim, self.msg_dim = cfg.hidden_dim, cfg.msg_dim
+        self.latent_dim_pi, self.latent_dim_vf = cfg.latent_dim, cfg.critic_dim
+        self.encoder = ObservationEncoder(obs_dim, pose_dim, self.hidden_dim, cfg.activation)
         self.message_head = MessageHead(self.hidden_dim, self.msg_dim) if self.uses_messages else None
         self.set_attack(None)
 
-    @classmethod
-    def resolve_config(cls, config: dict[str, Any]) -> dict[str, Any]:
-        """Defaults merged with ``config``; unknown keys and wrongly typed values raise ``ValueError``."""
-        unknown = sorted(set(config) - set(cls.config_defaults))
-        if unknown:
-            raise ValueError(f"{cls.__name__}: unknown option(s) {unknown}; valid options: {sorted(cls.config_defaults)}")
-        out = dict(cls.config_defaults)
-        for key, value in config.items():
-            default = cls.config_defaults[key]
-            if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            if type(value) is not type(default):
-                raise ValueError(f"{cls.__name__}: option {key!r} must be {type(default).__name__}, got {value!r}")
-            if isinstance(value, int) and not isinstance(value, bool) and value <= 0:
-                raise ValueError(f"{cls.__name__}: option {key!r} must be > 0, got {value!r}")
-            out[key] = value
-        return out
-
     # -- attack hook (plain attribute: never in the state_dict) -------------------------------------------------
     @property
-    def attack(self) -> Any:
+    def attack(self) -> MessageAttackLike | None:
         """The attached message attack or None."""
         return self.__dict__["_attack"]
 
-    def set_attack(self, attack: Any) -> None:
+    def set_attack(self, attack: MessageAttackLike | None) -> None:
         """Attach (or with None detach) an attack implementing ``perturb``; stored outside the module tree.
 
         :raises MissingModuleError: when the attack declares ``requires`` (fields of :class:`CommView`, e.g.
@@ -248,6 +254,7 @@ class CommNetwork(nn.Module):
             return self.victim_logits(obs, enc, messages, action_logits)
 
         attacker_mask = obs.attacker > 0.5
+        assert self.attack is not None
         if self.__dict__.get("_attack_takes_view", False):
             view = self.view(obs, enc, action_logits)
             sent = self.attack.perturb(clean, attacker_mask, victim_logits_fn, obs.comm_mask, view=view)
@@ -270,7 +277,7 @@ class CommNetwork(nn.Module):
 
     # -- heads -----------------------------------------------------------------------------------------------------
     def _build_heads(self, feature_dim: int) -> None:
-        act = self.config["activation"]
+        act = self.config.activation
         self.actor = nn.Sequential(nn.Linear(feature_dim, self.latent_dim_pi), make_activation(act))
         self.critic = nn.Sequential(
             nn.Linear(feature_dim + 1, self.latent_dim_vf),
@@ -301,84 +308,115 @@ class CommNetwork(nn.Module):
 
 
 class MagicNetwork(CommNetwork):
-    """MAGIC: encoder + hard-attention scheduler + 2 rounds of GAT (Niu et al., AAMAS 2021)."""
+    """MAGIC: encoder + hard-attention scheduler + 2 rounds of GAT (Niu et al., AAMAS 2021).
 
-    config_defaults: ClassVar[dict[str, Any]] = {
-        **CommNetwork.config_defaults,
-        "sched_hidden": 32,
-        "gat_hidden": 32,  # per head, round 1
-        "gat_heads": 4,  # round 1 heads (concatenated); round 2 has 1 head
-        "gumbel_tau": 1.0,
-        "gumbel_noise": "obs_hash",  # or "none"
-        # "learned": the Gumbel scheduler picks G within comm_mask; "complete": G = comm_mask (every agent in range
-        # is heard; MAGIC's own setting on Traffic Junction, where its scheduler is disabled)
-        "graph": "learned",
-    }
+    :meth:`communicate` is the whole pipeline of Fig. 2 after the broadcast. Without TrustNet (``trust_net is
+    None``, MAGIC) its trust and gate stages pass every received message through; :class:`TrustCommNetwork` only
+    builds ``tom``, ``trust_net`` and ``reconstructor``.
+    """
+
+    config_class: ClassVar[type[CommNetConfig]] = MagicConfig
+    config: MagicConfig
 
     def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
         super().__init__(n_agents, obs_dim, pose_dim, **config)
         cfg, hid, d = self.config, self.hidden_dim, self.msg_dim
-        if cfg["graph"] not in ("learned", "complete"):
-            raise ValueError(f"{type(self).__name__}: option 'graph' must be 'learned' or 'complete', got {cfg['graph']!r}")
-        self.scheduler = HardAttentionScheduler(
-            hid, d, cfg["sched_hidden"], cfg["gumbel_tau"], cfg["gumbel_noise"], cfg["activation"]
-        )
+        # the trust stage's modules: None here (MAGIC), built by TrustCommNetwork (registered after the heads, so the
+        # parameter order, hence seeded initialisation and state_dict keys, are those of the earlier versions)
+        self.tom: ToMPredictor | None = None
+        self.trust_net: TrustNet | None = None
+        self.reconstructor: Reconstructor | None = None
+        self.scheduler = HardAttentionScheduler(hid, d, cfg.sched_hidden, cfg.gumbel_tau, cfg.gumbel_noise, cfg.activation)
         # round 1: receivers query with h_i, senders are the (received) messages, self-loop = own message
-        self.gat1 = GraphAttention(hid, cfg["gat_hidden"], cfg["gat_heads"], concat=True, self_loop=True, sender_dim=d)
+        self.gat1 = GraphAttention(hid, cfg.gat_hidden, cfg.gat_heads, concat=True, self_loop=True, sender_dim=d)
         # round 2: the round-1 outputs propagate once more over the graph
         self.gat2 = GraphAttention(self.gat1.output_dim, hid, 1, concat=False, self_loop=True)
         self._build_heads(2 * hid)
 
     def encode(self, obs: CommObs) -> Encoded:
+        """``h_i``, ``m_i``, the scheduler's observation key and (with a ToM predictor) ``m_ToM``; the ToM prediction
+        depends on poses only, so an attack's re-runs reuse it."""
         enc = super().encode(obs)
         if self.scheduler.gumbel_noise == "obs_hash":
             enc = enc._replace(key=observation_key([obs.obs, obs.pose]))
+        if self.tom is not None:
+            enc = enc._replace(predicted=self.tom(obs.pose_history))
         return enc
-
-    def verify(
-        self, obs: CommObs, enc: Encoded, received: Tensor, valid: Tensor, gate: str = "hard", temperature: float = 0.05
-    ) -> tuple[Tensor, Tensor | None, Tensor | None, Tensor | None]:
-        """Trust step; MAGIC trusts everything. :return: (messages used, trust, blocked, reconstructed)."""
-        return received, None, None, None
-
-    def schedule(self, obs: CommObs, enc: Encoded, used: Tensor) -> Tensor:
-        """Round-1 graph ``G`` ``(B, N, N)``: ``comm_mask`` (``graph="complete"``) or the Gumbel scheduler's."""
-        if self.config["graph"] == "complete":
-            return obs.comm_mask
-        return self.scheduler(enc.h, used, obs.comm_mask, enc.key)
-
-    def second_round_graph(self, obs: CommObs, adjacency: Tensor, blocked: Tensor | None) -> Tensor:
-        """Round-2 graph: ``G`` without blocked senders (their round-1 output is not reconstructed)."""
-        return adjacency if blocked is None else adjacency * (~blocked).unsqueeze(1).to(adjacency.dtype)
 
     def communicate(
         self, obs: CommObs, enc: Encoded, sent: Tensor | None, gate: str = "hard", temperature: float = 0.05
     ) -> CommOutput:
+        """Fig. 2 after the broadcast, one line per box; differentiable w.r.t. ``sent``. ``gate`` / ``temperature``:
+        how eq. 3's hard gate is differentiated (:func:`~sb3_trustcomm.comm.reconstruction.apply_trust_gate`)."""
         assert sent is not None and enc.messages is not None
         received, valid = sanitize_messages(sent)
-        used, trust, blocked, reconstructed = self.verify(obs, enc, received, valid, gate, temperature)
-        adjacency = self.schedule(obs, enc, used)
-        c = F.elu(self.gat1(enc.h, adjacency, senders=used, self_sender=enc.messages))
-        c = self.gat2(c, self.second_round_graph(obs, adjacency, blocked))
+        trust = self.trust_scores(received, valid, enc)
+        verified = self.gate(received, valid, trust, enc, gate, temperature)
+        adjacency = self.schedule(obs, enc, verified.used)
+        c = F.elu(self.gat1(enc.h, adjacency, senders=verified.used, self_sender=enc.messages))
+        c = self.gat2(c, self.second_round_graph(obs, adjacency, verified.blocked))
         latent_pi, latent_vf = self.heads(torch.cat([enc.h, c], dim=-1), obs.alive)
         return CommOutput(
-            latent_pi, latent_vf, enc.h, obs.alive, obs.comm_mask, enc.messages, sent, received, valid, adjacency,
-            enc.predicted, trust, blocked, reconstructed,
-        )  # fmt: skip
+            latent_pi=latent_pi,
+            latent_vf=latent_vf,
+            h=enc.h,
+            alive=obs.alive,
+            comm_mask=obs.comm_mask,
+            messages=enc.messages,
+            sent=sent,
+            received=received,
+            valid=valid,
+            adjacency=adjacency,
+            predicted=enc.predicted,
+            trust=verified.trust,
+            blocked=verified.blocked,
+            reconstructed=verified.reconstructed,
+        )
+
+    # -- the stages ------------------------------------------------------------------------------------------------
+    def trust_scores(self, received: Tensor, valid: Tensor, enc: Encoded) -> Tensor | None:
+        """TrustNet: ``eta_j = f_Trust(m_j, m_ToM_j)`` ``(B, N)``, 0 for an invalid message; None without TrustNet.
+        The same function scores messages for the forward pass and for the attacks' :class:`CommView`."""
+        if self.trust_net is None:
+            return None
+        assert enc.predicted is not None
+        return torch.where(valid, self.trust_net(received, enc.predicted), torch.zeros_like(valid, dtype=received.dtype))
+
+    def gate(
+        self, received: Tensor, valid: Tensor, trust: Tensor | None, enc: Encoded, gate: str, temperature: float
+    ) -> Verified:
+        """Eq. 3: block senders with ``eta_j < eta_trust`` (and invalid ones) and give every receiver ``i`` the
+        reconstruction ``f_Rec(m_ToM_j, h_i)`` in their place. ``f_Rec`` reads ``h_i`` where the paper writes
+        ``o_i``: the encoder's summary of ``o_i``, already computed. Without TrustNet every message is used as is."""
+        if trust is None:
+            return Verified(received, None, None, None)
+        assert self.reconstructor is not None and enc.predicted is not None
+        reconstructed = self.reconstructor(enc.predicted, enc.h)
+        used, blocked = apply_trust_gate(received, trust, reconstructed, self.eta_trust, valid, gate, temperature)
+        return Verified(used, trust, blocked, reconstructed)
+
+    def schedule(self, obs: CommObs, enc: Encoded, used: Tensor) -> Tensor:
+        """Round-1 graph ``G`` ``(B, N, N)``: ``comm_mask`` (``graph="complete"``) or the Gumbel scheduler's."""
+        if self.config.graph == "complete":
+            return obs.comm_mask
+        return self.scheduler(enc.h, used, obs.comm_mask, enc.key)
+
+    def second_round_graph(self, obs: CommObs, adjacency: Tensor, blocked: Tensor | None) -> Tensor:
+        """Round-2 graph: ``G`` without blocked senders (their round-1 output is not reconstructed, so a blocked
+        sender is not heard in round 2 either)."""
+        return adjacency if blocked is None else adjacency * (~blocked).unsqueeze(1).to(adjacency.dtype)
+
+    @property
+    def eta_trust(self) -> float | None:
+        """Trust threshold of eq. 3; None without TrustNet."""
+        return None
 
 
 class TrustCommNetwork(MagicNetwork):
     """TrustCommNet: MAGIC + ToM predictor + TrustNet + blocking/reconstruction (eq. 3)."""
 
-    config_defaults: ClassVar[dict[str, Any]] = {
-        **MagicNetwork.config_defaults,
-        "tom_hidden": 32,  # LSTM hidden size of f_ToM
-        "trust_hidden": 32,
-        "rec_hidden": 64,
-        "eta_trust": 0.5,  # trust threshold of eq. 3
-        "init_trust": 0.9,  # TrustNet's initial output
-        "p_corrupt": 0.3,  # share of messages corrupted in TrustNet's self-supervised side pass
-    }
+    config_class: ClassVar[type[CommNetConfig]] = TrustCommConfig
+    config: TrustCommConfig
 
     view_fields: ClassVar[frozenset[str]] = frozenset({"predicted", "trust", "trust_logits", "eta_trust"})
     gate_modes: ClassVar[tuple[str, ...]] = GATE_MODES
@@ -386,53 +424,39 @@ class TrustCommNetwork(MagicNetwork):
     def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
         super().__init__(n_agents, obs_dim, pose_dim, **config)
         cfg = self.config
-        self.eta_trust = cfg["eta_trust"]  # validated by the setter
-        self.tom = ToMPredictor(pose_dim, self.msg_dim, cfg["tom_hidden"])
-        self.trust_net = TrustNet(self.msg_dim, cfg["trust_hidden"], cfg["activation"], cfg["init_trust"])
-        self.reconstructor = Reconstructor(self.msg_dim, self.hidden_dim, cfg["rec_hidden"], cfg["activation"])
-        self.corruption = MessageCorruption(p_corrupt=cfg["p_corrupt"])
+        self.tom = ToMPredictor(pose_dim, self.msg_dim, cfg.tom_hidden)
+        self.trust_net = TrustNet(self.msg_dim, cfg.trust_hidden, cfg.activation, cfg.init_trust)
+        self.reconstructor = Reconstructor(self.msg_dim, self.hidden_dim, cfg.rec_hidden, cfg.activation)
+        self.corruption = MessageCorruption(p_corrupt=cfg.p_corrupt)
 
     @property
     def eta_trust(self) -> float:
-        """Trust threshold ``eta_trust`` in ``[0, 1]`` (eq. 3)."""
-        return self.config["eta_trust"]
+        """Trust threshold ``eta_trust`` in ``[0, 1]`` (eq. 3); settable (a new config is validated and stored)."""
+        return self.config.eta_trust
 
     @eta_trust.setter
     def eta_trust(self, value: float) -> None:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= float(value) <= 1.0:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"eta_trust must be a float in [0, 1], got {value!r}")
-        self.config["eta_trust"] = float(value)
-
-    def encode(self, obs: CommObs) -> Encoded:
-        """Adds the ToM prediction (it depends on poses only, so an attack's re-runs reuse it)."""
-        return super().encode(obs)._replace(predicted=self.tom(obs.pose_history))
-
-    def verify(
-        self, obs: CommObs, enc: Encoded, received: Tensor, valid: Tensor, gate: str = "hard", temperature: float = 0.05
-    ) -> tuple[Tensor, Tensor | None, Tensor | None, Tensor | None]:
-        """TrustNet, then eq. 3: per receiver, blocked senders' messages are replaced by ``f_Rec``."""
-        assert enc.predicted is not None
-        trust = torch.where(valid, self.trust_net(received, enc.predicted), torch.zeros_like(valid, dtype=received.dtype))
-        reconstructed = self.reconstructor(enc.predicted, enc.h)
-        used, blocked = apply_trust_gate(received, trust, reconstructed, self.eta_trust, valid, gate, temperature)
-        return used, trust, blocked, reconstructed
+        self.config = dataclasses.replace(self.config, eta_trust=float(value))
 
     def view(self, obs: CommObs, enc: Encoded, action_logits: LogitsFn) -> CommView:
         """Adds the ToM prediction, TrustNet (through sanitation, as the policy applies it) and ``eta_trust``."""
         assert enc.predicted is not None
-        predicted = enc.predicted.detach()
+        detached = enc._replace(predicted=enc.predicted.detach())
 
         def trust(messages: Tensor) -> Tensor:
-            received, valid = sanitize_messages(messages)
-            return torch.where(valid, self.trust_net(received, predicted), torch.zeros_like(valid, dtype=received.dtype))
+            scores = self.trust_scores(*sanitize_messages(messages), detached)
+            assert scores is not None
+            return scores
 
         def trust_logits(messages: Tensor) -> Tensor:
-            return self.trust_net.logits(sanitize_messages(messages)[0], predicted)
+            return self.trust_net.logits(sanitize_messages(messages)[0], detached.predicted)
 
         base = super().view(obs, enc, action_logits)
-        return CommView(
-            base.method, base.messages, base.comm_mask, base.victim_logits, predicted, trust, trust_logits,
-            self.eta_trust, self.gate_modes,
+        return dataclasses.replace(
+            base, predicted=detached.predicted, trust=trust, trust_logits=trust_logits, eta_trust=self.eta_trust,
+            gate_modes=self.gate_modes,
         )  # fmt: skip
 
     def reset_special_parameters(self) -> None:
@@ -465,18 +489,28 @@ class IC3NetNetwork(CommNetwork):
     def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
         super().__init__(n_agents, obs_dim, pose_dim, **config)
         self.comm = GatedMeanComm(self.hidden_dim, self.msg_dim)
-        self.comm_act = make_activation(self.config["activation"])
+        self.comm_act = make_activation(self.config.activation)
         self._build_heads(2 * self.hidden_dim)
 
     def communicate(
         self, obs: CommObs, enc: Encoded, sent: Tensor | None, gate: str = "hard", temperature: float = 0.05
     ) -> CommOutput:
+        """Sanitize, gated mean of the received messages, heads."""
         assert sent is not None
         received, valid = sanitize_messages(sent)
         h_comm, adjacency = self.comm(enc.h, received, obs.comm_mask)
         latent_pi, latent_vf = self.heads(torch.cat([enc.h, self.comm_act(h_comm)], dim=-1), obs.alive)
         return CommOutput(
-            latent_pi, latent_vf, enc.h, obs.alive, obs.comm_mask, enc.messages, sent, received, valid, adjacency
+            latent_pi=latent_pi,
+            latent_vf=latent_vf,
+            h=enc.h,
+            alive=obs.alive,
+            comm_mask=obs.comm_mask,
+            messages=enc.messages,
+            sent=sent,
+            received=received,
+            valid=valid,
+            adjacency=adjacency,
         )
 
 
@@ -492,8 +526,9 @@ class NoCommNetwork(CommNetwork):
     def communicate(
         self, obs: CommObs, enc: Encoded, sent: Tensor | None, gate: str = "hard", temperature: float = 0.05
     ) -> CommOutput:
+        """Heads on the own encoding."""
         latent_pi, latent_vf = self.heads(enc.h, obs.alive)
-        return CommOutput(latent_pi, latent_vf, enc.h, obs.alive, obs.comm_mask)
+        return CommOutput(latent_pi=latent_pi, latent_vf=latent_vf, h=enc.h, alive=obs.alive, comm_mask=obs.comm_mask)
 
 
 def comm_stats(out: CommOutput) -> dict[str, float]:

@@ -12,9 +12,10 @@ Determinism: nothing outside the action distribution is random in the forward pa
 is a hash of the observation, see :mod:`sb3_trustcomm.comm.scheduler`), so SB3's rollout pass (eval mode,
 ``no_grad``) and ``train()`` agree and the first PPO ratio is 1.
 
-Hyper-parameters are JSON-able keyword arguments (``policy_kwargs``), validated against the network's
-``config_defaults``. An attack is attached with :meth:`CommActorCriticPolicy.set_attack`; it is a plain attribute,
-not part of the state_dict, so a saved model always reloads clean.
+Hyper-parameters are JSON-able keyword arguments (``policy_kwargs``): the fields of the network's frozen config
+dataclass (``network_class.config_class``, :mod:`sb3_trustcomm.policies.configs`), validated there. An attack is
+attached with :meth:`CommActorCriticPolicy.set_attack`; it is a plain attribute, not part of the state_dict, so a
+saved model always reloads clean.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from sb3_trustcomm.policies.networks import (
     CommOutput,
     IC3NetNetwork,
     MagicNetwork,
+    MessageAttackLike,
     NoCommNetwork,
     TrustCommNetwork,
     comm_stats,
@@ -129,7 +131,7 @@ class CommActorCriticPolicy(ActorCriticPolicy):
     :param optimizer_class: optimizer class
     :param optimizer_kwargs: optimizer keyword arguments
     :param normalize_images: unused (no images), kept for SB3 compatibility
-    :param comm_config: network hyper-parameters, the keys of ``network_class.config_defaults`` (JSON-able)
+    :param comm_config: network hyper-parameters, the fields of ``network_class.config_class`` (JSON-able)
     """
 
     network_class: ClassVar[type[CommNetwork]] = CommNetwork
@@ -157,7 +159,7 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         self.n_agents, self.obs_dim, self.pose_dim, self.history, self.n_actions = _check_spaces(
             observation_space, action_space
         )
-        self.comm_config = self.network_class.resolve_config(comm_config)  # needed by _build (called by super)
+        self._net_config = self.network_class.config_class.from_kwargs(comm_config)  # validated before super() builds
         self.last_stats: dict[str, float] = {}
         self.last_comm: dict[str, Tensor] = {}
         super().__init__(
@@ -174,8 +176,7 @@ class CommActorCriticPolicy(ActorCriticPolicy):
     # -- construction ---------------------------------------------------------------------------------------------
     def _build(self, lr_schedule: Schedule) -> None:
         """Build network and heads, initialise, then the optimizer (so it sees every parameter)."""
-        self.mlp_extractor = self.network_class(self.n_agents, self.obs_dim, self.pose_dim, **self.comm_config)
-        self.comm_config = self.mlp_extractor.config  # the very dict the network reads (eta_trust updates)
+        self.mlp_extractor = self.network_class(self.n_agents, self.obs_dim, self.pose_dim, **self._net_config.to_dict())
         self.action_net = PerAgentActionHead(self.mlp_extractor.latent_dim_pi, self.n_actions)
         self.value_net = nn.Linear(self.mlp_extractor.latent_dim_vf, 1)
         if self.ortho_init:
@@ -200,13 +201,18 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         data.update(self.comm_config)
         return data
 
+    @property
+    def comm_config(self) -> dict[str, Any]:
+        """The network's hyper-parameters, ``{field: value}`` (current: ``eta_trust`` follows its setter)."""
+        return self.mlp_extractor.config.to_dict()
+
     # -- attack ---------------------------------------------------------------------------------------------------
     @property
-    def attack(self) -> Any:
+    def attack(self) -> MessageAttackLike | None:
         """The attached message attack, or None."""
         return self.mlp_extractor.attack
 
-    def set_attack(self, attack: Any) -> None:
+    def set_attack(self, attack: MessageAttackLike | None) -> None:
         """Attach an attack (``perturb(messages, attacker_mask, victim_logits_fn, comm_mask)``) or detach with None.
         Not saved with the model. A policy without messages (NoComm) ignores it.
 
