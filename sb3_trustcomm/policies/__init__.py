@@ -1,5 +1,6 @@
-"""SB3 policies over the communication networks (TrustComm, MAGIC, IC3Net, no-comm)."""
+"""SB3 policies over the communication networks (TrustComm, MAGIC, IC3Net, no-comm, AME)."""
 
+from sb3_trustcomm.policies.ame import AMEConfig, AMENetwork, certified_radius
 from sb3_trustcomm.policies.configs import CommNetConfig, MagicConfig, TrustCommConfig
 from sb3_trustcomm.policies.networks import (
     CommNetwork,
@@ -13,6 +14,7 @@ from sb3_trustcomm.policies.networks import (
 )
 from sb3_trustcomm.policies.policies import (
     POLICY_ALIASES,
+    AMEPolicy,
     CommActorCriticPolicy,
     IC3NetPolicy,
     MagicPolicy,
@@ -22,6 +24,9 @@ from sb3_trustcomm.policies.policies import (
 
 __all__ = [
     "POLICY_ALIASES",
+    "AMEConfig",
+    "AMENetwork",
+    "AMEPolicy",
     "CommActorCriticPolicy",
     "CommNetConfig",
     "CommNetwork",
@@ -38,4 +43,5 @@ __all__ = [
     "TrustCommConfig",
     "TrustCommNetwork",
     "TrustCommPolicy",
+    "certified_radius",
 ]
