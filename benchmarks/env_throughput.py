@@ -4,7 +4,7 @@ Variants per scenario (same random joint actions, resets counted in the time):
 
 * ``stock``        stock highway-env on the scenario's stock config, at its default frequencies (intersection 15 Hz);
 * ``stock@ours``   the same stock env at our simulation / policy frequencies (what the frequency choice alone buys);
-* ``stock+fast``   that env with :func:`sb3_trustcomm.envs.fast_road.accelerate_road` on its road: *identical*
+* ``stock+fast``   that env with :func:`sb3_trustcomm.envs.fastsim.accelerate_road` on its road: *identical*
                    trajectories to ``stock@ours`` (tested), so the ratio between the two is the code speed-up alone;
 * ``ours``         the project's ``TrustComm/...`` gym id (scenario + fast road + fast vehicle classes + vectorised ego
                    lidar + centralised wrapper), when :mod:`sb3_trustcomm.envs` imports; otherwise the row says why;
@@ -48,7 +48,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from sb3_trustcomm.envs.fast_road import accelerate_road
+from sb3_trustcomm.envs.fastsim import accelerate_road
 
 LIDAR = {"type": "MultiAgentObservation", "observation_config": {"type": "LidarObservation", "cells": 16, "maximum_range": 80}}
 

@@ -17,7 +17,7 @@ from highway_env.road.lane import StraightLane
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import Road, RoadNetwork
 
-from sb3_trustcomm.envs.fast_road import accelerate_road, is_accelerated
+from sb3_trustcomm.envs.fastsim import accelerate_road, is_accelerated
 
 STOCK_IDS = ["intersection-v0", "highway-fast-v0", "merge-v0"]
 
@@ -211,7 +211,7 @@ def test_idempotent_and_keeps_subclass_overrides() -> None:
 
 def test_batched_prediction_is_bit_identical() -> None:
     """The once-per-call trajectory prediction equals ``predict_trajectory_constant_speed`` float for float."""
-    from sb3_trustcomm.envs.fast_rules import _predict_constant_speed
+    from sb3_trustcomm.envs.fastsim.rules import _predict_constant_speed
 
     env = _stock_env("intersection-multi-agent-v0", MULTI_AGENT_CONFIG)
     times = np.arange(0.25, 3, 0.25)
@@ -236,7 +236,7 @@ def test_batched_prediction_is_bit_identical() -> None:
 
 def test_motion_bound_contains_stock_predictions_and_prunes() -> None:
     """Every stock predicted point lies in the pruning disc; far pairs are pruned, conflicts are kept (stock test)."""
-    from sb3_trustcomm.envs.fast_rules import _motion_bound, _prune_far_pairs, _yieldable_pairs
+    from sb3_trustcomm.envs.fastsim.rules import _motion_bound, _prune_far_pairs, _yieldable_pairs
 
     env = _stock_env("intersection-multi-agent-v0", MULTI_AGENT_CONFIG)
     times = np.arange(0.25, 3, 0.25)
@@ -267,7 +267,7 @@ def test_motion_bound_contains_stock_predictions_and_prunes() -> None:
 def test_coords_memo_is_keyed_by_exact_bits() -> None:
     from highway_env.road.lane import CircularLane, SineLane
 
-    from sb3_trustcomm.envs.fast_coords import local_coordinates
+    from sb3_trustcomm.envs.fastsim.coords import local_coordinates
 
     lanes = [
         StraightLane([0.0, 0.0], [100.0, 0.0]),
@@ -298,7 +298,7 @@ def test_coords_memo_is_keyed_by_exact_bits() -> None:
 def test_axis_aligned_lane_coordinates_are_bit_identical() -> None:
     from highway_env.road.lane import SineLane
 
-    from sb3_trustcomm.envs.fast_coords import axis_frame, local_coordinates
+    from sb3_trustcomm.envs.fastsim.coords import axis_frame, local_coordinates
 
     axis = [
         StraightLane([0.0, 4.0], [10000.0, 4.0]),  # the highway lanes
@@ -400,7 +400,7 @@ def _rectangle_cases(rng: np.random.Generator, n_random: int) -> list[tuple]:
 def test_rectangles_intersect_matches_stock_on_random_and_boundary_cases(monkeypatch) -> None:
     from highway_env import utils
 
-    from sb3_trustcomm.envs import fast_rules
+    from sb3_trustcomm.envs.fastsim import rules as fast_rules
 
     stock = utils.rotated_rectangles_intersect
     fallbacks = []
@@ -431,7 +431,7 @@ def test_surely_apart_only_skips_stock_no_ops() -> None:
     from highway_env.vehicle.kinematics import Vehicle
     from highway_env.vehicle.objects import Obstacle
 
-    from sb3_trustcomm.envs.fast_road import surely_apart
+    from sb3_trustcomm.envs.fastsim.collisions import surely_apart
 
     road = Road(network=RoadNetwork.straight_road_network(2), np_random=np.random.RandomState(0))
     rng = np.random.default_rng(3)
@@ -490,7 +490,7 @@ def test_yieldable_pairs_match_stock_respect_priorities() -> None:
     front-distance ties (vehicles moved onto each other) and equal lane priorities."""
     from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 
-    from sb3_trustcomm.envs.fast_rules import _yieldable_pairs
+    from sb3_trustcomm.envs.fastsim.rules import _yieldable_pairs
 
     def reference(vehicles):
         out = []

@@ -18,8 +18,8 @@ from highway_env.vehicle.controller import ControlledVehicle
 
 import sb3_trustcomm.envs  # noqa: F401  (registers the ids)
 from sb3_trustcomm.envs.actions import MDPVehicle7
-from sb3_trustcomm.envs.fast_road import accelerate_road, is_accelerated
-from sb3_trustcomm.envs.fast_vehicle import accelerate_vehicle, clip_scalar, fast_vehicle_class, is_fast_vehicle
+from sb3_trustcomm.envs.fastsim import accelerate_road, is_accelerated
+from sb3_trustcomm.envs.fastsim.vehicle import accelerate_vehicle, clip_scalar, fast_vehicle_class, is_fast_vehicle
 
 ENV_IDS = ["TrustComm/Intersection-v0", "TrustComm/Intersection8-v0", "TrustComm/Highway-v0", "TrustComm/LaneMerge-v0"]
 ENV_IDS += ["TrustComm/Intersection-v1", "TrustComm/Intersection8-v1", "TrustComm/LaneMerge-v1"]
@@ -253,7 +253,7 @@ def test_kinematic_step_is_bit_identical_to_stock() -> None:
 
 
 def test_trusted_act_tables_only_for_state_preserving_acts() -> None:
-    from sb3_trustcomm.envs.fast_vehicle import act_keeps_road_state
+    from sb3_trustcomm.envs.fastsim.vehicle import act_keeps_road_state
 
     road = Road(network=RoadNetwork.straight_road_network(3, speed_limit=30), np_random=np.random.default_rng(0))
     accelerate_road(road, vehicles=True)
@@ -292,3 +292,26 @@ def test_trusted_act_tables_only_for_state_preserving_acts() -> None:
     finally:
         type(road.vehicles[0]).act = original
     assert len(seen) == 4 and all(s is not None for s in seen)
+
+
+def test_a_changed_upstream_method_is_refused_with_the_version(monkeypatch) -> None:
+    """The fast paths copy highway-env 1.12 bodies: a highway-env whose copied methods changed is refused, loudly."""
+    import highway_env
+
+    from sb3_trustcomm.envs.fastsim import UpstreamChangedError, check_upstream, upstream
+
+    check_upstream.cache_clear()
+    check_upstream()  # the installed highway-env has the recorded bodies
+    assert all(upstream.fingerprint(name) != "missing" for name in upstream.STOCK_FINGERPRINTS)
+    changed = "highway_env.vehicle.behavior.IDMVehicle.act"
+    monkeypatch.setitem(upstream.STOCK_FINGERPRINTS, changed, "0" * 16)
+    check_upstream.cache_clear()
+    try:
+        with pytest.raises(UpstreamChangedError, match=rf"highway-env {highway_env.__version__}: 1 stock .*{changed}"):
+            gym.make("TrustComm/Intersection-v0")
+        env = gym.make("TrustComm/Intersection-v0", config={"fast_sim": False})  # the stock code still runs
+        env.reset(seed=0)
+        env.close()
+    finally:
+        monkeypatch.undo()
+        check_upstream.cache_clear()

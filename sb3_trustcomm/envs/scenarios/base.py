@@ -20,7 +20,6 @@ Subclasses implement ``_make_road`` / ``_make_vehicles`` (through ``_reset``), `
 
 from __future__ import annotations
 
-import warnings
 from typing import Any, ClassVar
 
 import numpy as np
@@ -36,11 +35,11 @@ from sb3_trustcomm.envs.config import (
     check_polygons,
     check_speed_grid,
 )
+from sb3_trustcomm.envs.fastsim import accelerate_road
 from sb3_trustcomm.envs.observations import MultiAgentLidarObservation
 
 __all__ = ["MultiAgentScenarioMixin"]
 
-_FAST_ROAD_WARNED = False
 
 # Stock keys that our define_spaces replaces: setting them would silently do nothing, so we refuse them.
 _REPLACED_KEYS = {
@@ -208,21 +207,7 @@ class MultiAgentScenarioMixin:
 
         ``fast_sim=False`` leaves the road, its network and every vehicle on stock highway-env code (the reference that
         ``tests/test_fast_vehicle.py`` compares whole episodes against)."""
-        global _FAST_ROAD_WARNED
         if not self.config["fast_sim"]:
-            return
-        try:
-            from sb3_trustcomm.envs.fast_road import accelerate_road
-        except ModuleNotFoundError as exc:
-            if exc.name != "sb3_trustcomm.envs.fast_road":
-                raise
-            if not _FAST_ROAD_WARNED:
-                warnings.warn(
-                    "sb3_trustcomm.envs.fast_road is not available yet: running the stock (slow) highway-env road",
-                    RuntimeWarning,
-                    stacklevel=2,
-                )
-                _FAST_ROAD_WARNED = True
             return
         accelerate_road(self.road, vehicles=True)
 

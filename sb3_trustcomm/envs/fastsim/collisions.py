@@ -1,7 +1,7 @@
-"""Exact early-out for the stock collision test of an accelerated road (:mod:`sb3_trustcomm.envs.fast_road`).
+"""Exact early-out for the stock collision test of an accelerated road (:mod:`sb3_trustcomm.envs.fastsim.install`).
 
 Stock ``Road.step`` calls ``handle_collisions`` on O(N^2) pairs. Pairs that are too far apart are pruned by the road
-mixin (:mod:`sb3_trustcomm.envs.fast_traffic`); for the remaining ones a cheap float re-computation,
+mixin (:mod:`sb3_trustcomm.envs.fastsim.traffic`); for the remaining ones a cheap float re-computation,
 :func:`surely_apart`, decides the stock separating-axis test, but only when it clears the decision boundary by a margin
 (:data:`COLLISION_MARGIN`) many orders of magnitude above the rounding difference; otherwise it defers to the stock call.
 """

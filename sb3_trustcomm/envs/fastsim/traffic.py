@@ -1,12 +1,12 @@
-"""Road overrides of an accelerated road (:mod:`sb3_trustcomm.envs.fast_road`): collisions and neighbours.
+"""Road overrides of an accelerated road (:mod:`sb3_trustcomm.envs.fastsim.install`): collisions and neighbours.
 
 Stock ``Road.step`` collision handling makes O(N^2) ``handle_collisions`` calls, and ``Road.neighbour_vehicles`` (IDM)
 makes O(N) lane projections per vehicle per frame. :class:`FastRoadMixin` returns **exactly** the stock results, in the
 stock order: it only skips pairs of vehicles that cannot collide (distance test, then
-:func:`~sb3_trustcomm.envs.fast_collisions.surely_apart`) and objects that cannot be on a searched lane (on-lane boxes
-from :mod:`sb3_trustcomm.envs.fast_lanes`, per-frame lane tables), and runs the stock code on what is left. The scan
+:func:`~sb3_trustcomm.envs.fastsim.collisions.surely_apart`) and objects that cannot be on a searched lane (on-lane boxes
+from :mod:`sb3_trustcomm.envs.fastsim.lanes`, per-frame lane tables), and runs the stock code on what is left. The scan
 helpers below are the stock ``neighbour_vehicles`` loops over those reduced inputs. Regulation (``RegulatedRoad``) lives
-in :mod:`sb3_trustcomm.envs.fast_rules`.
+in :mod:`sb3_trustcomm.envs.fastsim.rules`.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from highway_env.road.lane import AbstractLane
 from highway_env.road.road import LaneIndex, RoadNetwork
 from highway_env.vehicle.objects import Landmark
 
-from sb3_trustcomm.envs.fast_collisions import surely_apart
-from sb3_trustcomm.envs.fast_coords import BOUND_TOLERANCE, coords_memo, is_pure_lane, local_coordinates
-from sb3_trustcomm.envs.fast_lanes import _lane_on_lane_box
+from sb3_trustcomm.envs.fastsim.collisions import surely_apart
+from sb3_trustcomm.envs.fastsim.coords import BOUND_TOLERANCE, coords_memo, is_pure_lane, local_coordinates
+from sb3_trustcomm.envs.fastsim.lanes import _lane_on_lane_box
 
 __all__ = ["FastRoadMixin"]
 

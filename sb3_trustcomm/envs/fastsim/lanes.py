@@ -1,14 +1,14 @@
-"""Lane geometry for the fast lane lookup of an accelerated road (:mod:`sb3_trustcomm.envs.fast_road`).
+"""Lane geometry for the fast lane lookup of an accelerated road (:mod:`sb3_trustcomm.envs.fastsim.install`).
 
 Stock ``RoadNetwork.get_closest_lane_index`` has every vehicle scan *every* lane at every simulation frame.
 :class:`FastRoadNetworkMixin` returns **exactly** the stock result, bit for bit, evaluating only the lanes that can be
 the argmin: the candidates of a grid cell come from :class:`LaneGrid`, sorted by lower bounds of the stock
 ``distance_with_heading`` derived from the lane geometry. The bounds are shifted by a small tolerance
-(:data:`~sb3_trustcomm.envs.fast_coords.BOUND_TOLERANCE`, far above float rounding) so that rounding can only make the
+(:data:`~sb3_trustcomm.envs.fastsim.coords.BOUND_TOLERANCE`, far above float rounding) so that rounding can only make the
 pruning more conservative, never change a result.
 
 Also here: :func:`_lane_on_lane_box`, the axis-aligned box outside which ``lane.on_lane`` cannot be True (used by the
-neighbour search, :mod:`sb3_trustcomm.envs.fast_traffic`).
+neighbour search, :mod:`sb3_trustcomm.envs.fastsim.traffic`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 from highway_env.road.lane import AbstractLane, CircularLane, SineLane, StraightLane
 from highway_env.road.road import LaneIndex
 
-from sb3_trustcomm.envs.fast_coords import BOUND_TOLERANCE, coords_memo, distance_with_heading, has_stock_distance
+from sb3_trustcomm.envs.fastsim.coords import BOUND_TOLERANCE, coords_memo, distance_with_heading, has_stock_distance
 
 __all__ = ["CELL_SIZE", "FastRoadNetworkMixin", "LaneGrid"]
 
@@ -235,7 +235,7 @@ class FastRoadNetworkMixin:
 
 
 # --------------------------------------------------------------------------------------------------------------------
-# On-lane boxes (neighbour search: sb3_trustcomm.envs.fast_traffic)
+# On-lane boxes (neighbour search: sb3_trustcomm.envs.fastsim.traffic)
 # --------------------------------------------------------------------------------------------------------------------
 
 

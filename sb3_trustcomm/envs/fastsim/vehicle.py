@@ -1,6 +1,6 @@
 """Fast, exact replacements for highway-env's hot *vehicle* code paths (the per-vehicle, per-frame controllers).
 
-A profile of an accelerated road (:mod:`sb3_trustcomm.envs.fast_road`) is dominated by the vehicle controllers, and in
+A profile of an accelerated road (:mod:`sb3_trustcomm.envs.fastsim.install`) is dominated by the vehicle controllers, and in
 them by ``np.clip`` on Python / numpy *scalars*: ~4.5 us per call through numpy's Python-level dispatch
 (``fromnumeric.clip -> _wrapfunc -> _wrapit -> _methods._clip``), 7-8 calls per IDM vehicle per frame.
 
@@ -37,7 +37,8 @@ from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import RoadObject
 
 from sb3_trustcomm.envs.actions import _SPEED_STEPS, MDPVehicle7
-from sb3_trustcomm.envs.fast_coords import coords_memo, local_coordinates
+from sb3_trustcomm.envs.fastsim.coords import coords_memo, local_coordinates
+from sb3_trustcomm.envs.fastsim.upstream import check_upstream
 
 __all__ = [
     "accelerate_vehicle",
@@ -232,7 +233,7 @@ def _idm_acceleration(self: Any, ego_vehicle: Any, front_vehicle: Any = None, re
 
 def _lane_distance_to(ego: Any, other: Any) -> Any:
     """``ego.lane_distance_to(other)`` (stock ``RoadObject.lane_distance_to`` with the memoised, same-float
-    ``local_coordinates`` of :mod:`sb3_trustcomm.envs.fast_coords`; an overriding class keeps its own method)."""
+    ``local_coordinates`` of :mod:`sb3_trustcomm.envs.fastsim.coords`; an overriding class keeps its own method)."""
     road = ego.road
     if type(ego).lane_distance_to is not RoadObject.lane_distance_to or road is None:
         return ego.lane_distance_to(other)
@@ -292,7 +293,7 @@ def _step_chain(cls: type) -> tuple[type, ...]:
 # Per-instance class swap
 # --------------------------------------------------------------------------------------------------------------------
 
-_FAST_CLASSES: dict[type, type | None] = {}
+_VEHICLE_CLASSES: dict[type, type | None] = {}
 _FINAL: set[type] = set()  # classes with nothing (left) to swap: fast classes and classes without a fast version
 
 
@@ -305,10 +306,11 @@ def fast_vehicle_class(cls: type) -> type | None:
     """The fast subclass of vehicle class ``cls`` (cached), or None when no stock hot method of ``cls`` is left to
     replace. Only methods that ``cls`` inherits unchanged from highway-env (or from :class:`MDPVehicle7`) are replaced.
     """
-    if cls in _FAST_CLASSES:
-        return _FAST_CLASSES[cls]
+    if cls in _VEHICLE_CLASSES:
+        return _VEHICLE_CLASSES[cls]
+    check_upstream()
     if getattr(cls, "_tc_fast_vehicle", False):
-        _FAST_CLASSES[cls] = None
+        _VEHICLE_CLASSES[cls] = None
         _FINAL.add(cls)
         return None
     namespace: dict[str, Any] = {}
@@ -330,13 +332,13 @@ def fast_vehicle_class(cls: type) -> type | None:
         elif chain[:2] == (IDMVehicle, Vehicle):
             namespace["step"] = _idm_step
     if not namespace:
-        _FAST_CLASSES[cls] = None
+        _VEHICLE_CLASSES[cls] = None
         _FINAL.add(cls)
         return None
     namespace.update({"__module__": __name__, "__qualname__": f"Fast{cls.__qualname__}", "_tc_fast_vehicle": True})
     fast = type(f"Fast{cls.__name__}", (cls,), namespace)
-    _FAST_CLASSES[cls] = fast
-    _FAST_CLASSES[fast] = None
+    _VEHICLE_CLASSES[cls] = fast
+    _VEHICLE_CLASSES[fast] = None
     _FINAL.add(fast)
     return fast
 
@@ -372,7 +374,7 @@ def act_keeps_road_state(vehicles: list[Any]) -> bool:
     """True when every vehicle's ``act`` is one of our fast copies (:func:`_idm_act`, :func:`_controlled_act`,
     :func:`_mdp7_act`) over stock helpers: those only read positions, the road's vehicle / object lists and classes, and
     write actions, target lanes / speeds and timers, so the road's neighbour tables stay valid through a whole
-    ``Road.act`` loop (:func:`sb3_trustcomm.envs.fast_road._fast_road_act`)."""
+    ``Road.act`` loop (:func:`sb3_trustcomm.envs.fastsim.install._fast_road_act`)."""
     cache = _KEEPS_STATE
     for vehicle in vehicles:
         cls = vehicle.__class__
@@ -394,7 +396,7 @@ def is_fast_vehicle(vehicle: Any) -> bool:
 def accelerate_vehicle(vehicle: Any) -> None:
     """Swap this vehicle instance's class for its fast subclass (no-op when there is none; idempotent)."""
     cls = vehicle.__class__
-    fast = _FAST_CLASSES[cls] if cls in _FAST_CLASSES else fast_vehicle_class(cls)
+    fast = _VEHICLE_CLASSES[cls] if cls in _VEHICLE_CLASSES else fast_vehicle_class(cls)
     if fast is not None:
         vehicle.__class__ = fast
 

@@ -1,5 +1,5 @@
 """Fast, exact ``RegulatedRoad.enforce_road_rules`` (the intersection's yielding rules), used by
-:mod:`sb3_trustcomm.envs.fast_road` on an accelerated ``RegulatedRoad``.
+:mod:`sb3_trustcomm.envs.fastsim.install` on an accelerated ``RegulatedRoad``.
 
 Stock ``enforce_road_rules`` tests every vehicle pair with ``is_conflict_possible``, which re-predicts *both*
 trajectories (``predict_trajectory_constant_speed``, 11 times each) and, at every time the two predicted centres are
@@ -27,7 +27,7 @@ from highway_env.road.road import RoadNetwork
 from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 from highway_env.vehicle.objects import RoadObject
 
-from sb3_trustcomm.envs.fast_coords import BOUND_TOLERANCE, coords_memo, local_coordinates
+from sb3_trustcomm.envs.fastsim.coords import BOUND_TOLERANCE, coords_memo, local_coordinates
 
 __all__ = ["FastRegulatedRoadMixin", "rectangles_intersect"]
 
