@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -37,12 +37,15 @@ from sb3_trustcomm.config import (
     parse_attack_spec,
 )
 from sb3_trustcomm.envs.config import ConfigError as EnvConfigError
+from sb3_trustcomm.run_folder import RunFolderError
+from sb3_trustcomm.run_resolve import model_method, resolve_run
 from sb3_trustcomm.training import (  # re-exported: the Python API behind the subcommands
     AtomicCheckpointCallback,
     CheckpointError,
     _json_write,
     evaluate_model,
     load_model,
+    read_json_file,
     read_latest_checkpoint,
     train,
 )
@@ -73,6 +76,67 @@ def set_threads(n: int) -> None:
 def env_slug(env_id: str) -> str:
     """``TrustComm/Intersection-v0`` -> ``TrustComm-Intersection-v0`` (file-system friendly, like rl-zoo)."""
     return env_id.replace("/", "-")
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``--help`` shows every flag's default (a ``None`` / ``False`` default says nothing and is left out)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        help_text = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "%(default)" in help_text or not action.option_strings:
+            return help_text
+        return f"{help_text} (default: %(default)s)"
+
+
+def _unique(parser: argparse.ArgumentParser, flag: str, values: Sequence[Any] | None) -> None:
+    """Refuse a repeated value (``--seeds 0 0`` replays the same episodes and understates the spread)."""
+    values = list(values or [])
+    repeated = sorted({str(v) for i, v in enumerate(values) if v in values[:i]})
+    if repeated:
+        parser.error(f"{flag} {' '.join(map(str, values))}: repeated value(s) {repeated}; give each value once")
+
+
+def _nearest_existing(path: Path) -> Path:
+    path = path.absolute()
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def _check_output_file(parser: argparse.ArgumentParser, flag: str, path: str | os.PathLike) -> Path:
+    """Fail now (not after the work) if ``path`` cannot be written as a file."""
+    path = Path(path)
+    if path.is_dir():
+        parser.error(f"{flag} {str(path)!r} is a directory; give a file path (e.g. {str(path / 'eval.json')!r})")
+    base = _nearest_existing(path.parent)
+    if not base.is_dir():
+        parser.error(f"{flag} {str(path)!r}: {str(base)!r} is a file, not a directory")
+    if not os.access(base, os.W_OK | os.X_OK):
+        parser.error(f"{flag} {str(path)!r}: {str(base)!r} is not writable")
+    if path.exists() and not os.access(path, os.W_OK):
+        parser.error(f"{flag} {str(path)!r} is not writable")
+    return path
+
+
+def _check_output_dir(parser: argparse.ArgumentParser, flag: str, path: str | os.PathLike) -> Path:
+    """Fail now (not after the work) if ``path`` cannot be used as an output folder."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        parser.error(f"{flag} {str(path)!r} is a file, not a folder")
+    base = _nearest_existing(path)
+    if not base.is_dir():
+        parser.error(f"{flag} {str(path)!r}: {str(base)!r} is a file, not a directory")
+    if not os.access(base, os.W_OK | os.X_OK):
+        parser.error(f"{flag} {str(path)!r}: {str(base)!r} is not writable")
+    return path
+
+
+def _read_meta(parser: argparse.ArgumentParser, path: Path, required: Sequence[str] = ()) -> dict[str, Any]:
+    try:
+        return read_json_file(path, "run metadata", required)
+    except CheckpointError as exc:
+        parser.error(str(exc))
+        raise  # unreachable: parser.error exits
 
 
 def _registered_env(value: str) -> str:
@@ -121,13 +185,15 @@ def _nonneg_int(value: str) -> int:
 
 
 def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    if args.resume and args.force:
+        parser.error("--resume continues the run in --out, --force deletes it: give one of them")
     if args.resume:
         if args.out is None:
             parser.error("--resume needs --out RUN_DIR (the folder of the interrupted run)")
         run_json = Path(args.out) / "run.json"
         if not run_json.is_file():
             parser.error(f"--resume: {run_json} does not exist")
-        meta = json.loads(run_json.read_text())
+        meta = _read_meta(parser, run_json, ("env_id", "learner", "config", "seed", "n_timesteps", "checkpoint_freq"))
         cfg = load_config(Path(args.out) / "config.yml", meta["env_id"], meta["learner"])
         cfg.source = meta["config"]
         seed, total, freq = meta["seed"], meta["n_timesteps"], meta["checkpoint_freq"]
@@ -147,7 +213,8 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             if not init_path.is_file():
                 parser.error(f"--init-from {init_from!r} not found (give a model .zip or a run folder)")
             init_from = str(init_path)
-    out = Path(args.out or Path("runs") / f"{env_slug(cfg.env_id)}_{cfg.method}_{cfg.learner}_s{seed}")
+    default_out = Path("runs") / f"{env_slug(cfg.env_id)}_{cfg.method}_{cfg.learner}_s{seed}"
+    out = _check_output_dir(parser, "--out", args.out or default_out)
     t0 = time.perf_counter()
     model = train(
         cfg,
@@ -159,6 +226,7 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         resume=args.resume,
         verbose=args.verbose,
         init_from=init_from,
+        force=args.force,
     )
     wall = time.perf_counter() - t0
     print(f"trained {cfg.method}/{cfg.learner} on {cfg.env_id}: {model.num_timesteps} timesteps in {wall:.1f}s")
@@ -173,21 +241,15 @@ def _default_attacks(run_meta: dict[str, Any] | None) -> list[AttackSpec]:
 
 
 def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    model_path = Path(args.model)
-    if model_path.is_dir():
-        model_path = model_path / "model.zip"
-    if not model_path.is_file():
-        parser.error(f"model {str(args.model)!r} not found (give a .zip or a run folder)")
-    run_json = model_path.parent / "run.json"
-    meta = json.loads(run_json.read_text()) if run_json.is_file() else None
-    env_id = args.env or (meta or {}).get("env_id")
-    if env_id is None:
-        parser.error("--env is required when the model has no run.json next to it")
-    env_kwargs = None
-    if args.config or meta:
-        cfg_path = args.config or (model_path.parent / "config.yml")
-        if Path(cfg_path).is_file():
-            env_kwargs = load_config(cfg_path, env_id, (meta or {}).get("learner")).env_kwargs
+    _unique(parser, "--seeds", args.seeds)
+    _unique(parser, "--attackers", args.attackers)
+    _unique(parser, "--attack", [a.label() for a in args.attack or []])
+    run = resolve_run(args.model, args.env, args.config)
+    if run.error:
+        parser.error(run.error)
+    model_path, meta, env_id = run.model_path, run.meta, run.env_id
+    out = _check_output_file(parser, "--out", args.out or model_path.parent / "eval.json")
+    env_kwargs = run.env_kwargs
     if args.attackers is not None:
         env_kwargs = copy.deepcopy(env_kwargs or {})
         env_kwargs.setdefault("config", {})["attackers"] = args.attackers
@@ -195,14 +257,25 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         attacks: list[AttackSpec | None] = [None, *(parse_attack_spec(a) for a in DEFAULT_EVAL_ATTACKS)]
     else:
         attacks = [None, *(args.attack or _default_attacks(meta))]
-    model = load_model(model_path)
+    model = load_model(model_path, learner=run.learner)
+    method = model_method(model)
+    if meta and meta.get("method") and method and meta["method"] != method:
+        parser.error(
+            f"{model_path} holds a {type(model.policy).__name__} (method {method!r}) but {run.meta_path} says method "
+            f"{meta['method']!r}: the model was replaced or the folder mixes runs; evaluate the zip with --env instead"
+        )
     t0 = time.perf_counter()
-    results = evaluate_model(model, env_id, attacks, args.n_episodes, args.seeds, env_kwargs)
-    out = Path(args.out or model_path.parent / "eval.json")
+
+    def progress(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    results = evaluate_model(
+        model, env_id, attacks, args.n_episodes, args.seeds, env_kwargs, vec_normalize=run.vec_normalize, progress=progress
+    )
     payload = {
         "model": str(model_path),
         "env_id": env_id,
-        "method": (meta or {}).get("method"),
+        "method": method or (meta or {}).get("method"),
         "n_episodes": args.n_episodes,
         "seeds": list(args.seeds),
         "env_kwargs": env_kwargs,
@@ -221,12 +294,14 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
 def _cmd_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_trustcomm.plotting import write_report
 
+    _unique(parser, "report input", [str(Path(p).resolve()) for p in args.inputs])
     if not args.inputs and not args.storage:
         parser.error("report needs eval JSON files / run folders and/or --storage")
     inputs = [Path(p) for p in args.inputs]
     missing = [str(p) for p in inputs if not p.exists()]
     if missing:
         parser.error(f"report inputs not found: {', '.join(missing)}")
+    _check_output_dir(parser, "--out", args.out)
     path = write_report(inputs, args.out, storage=args.storage, study_name=args.study_name)
     print(f"report: {path}")
     return 0
@@ -236,22 +311,16 @@ def _cmd_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
 def _cmd_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_trustcomm.render import render_episode
 
-    model_path = Path(args.model)
-    if model_path.is_dir():
-        model_path = model_path / "model.zip"
-    if not model_path.is_file():
-        parser.error(f"model {str(args.model)!r} not found")
-    run_json = model_path.parent / "run.json"
-    meta = json.loads(run_json.read_text()) if run_json.is_file() else {}
-    env_id = args.env or meta.get("env_id")
-    if env_id is None:
-        parser.error("--env is required when the model has no run.json next to it")
-    config = {}
-    if (model_path.parent / "config.yml").is_file():
-        config = load_config(model_path.parent / "config.yml", env_id, meta.get("learner")).env_kwargs.get("config", {})
+    _unique(parser, "--attackers", args.attackers)
+    run = resolve_run(args.model, args.env)
+    if run.error:
+        parser.error(run.error)
+    _check_output_dir(parser, "--out", args.out)
+    model_path, env_id = run.model_path, run.env_id
+    config = dict((run.env_kwargs or {}).get("config") or {})
     if args.attackers is not None:
         config = {**config, "attackers": args.attackers}
-    model = load_model(model_path)
+    model = load_model(model_path, learner=run.learner)
     out = render_episode(
         model,
         env_id,
@@ -271,6 +340,7 @@ def _cmd_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
 def _cmd_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_trustcomm import tuning
 
+    _check_output_dir(parser, "--out", args.out)
     study_cfg = tuning.load_study_config(args.study) if args.study else tuning.StudyConfig()
     overrides = {
         k: v
@@ -325,7 +395,11 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``trustcomm`` argument parser."""
     from sb3_trustcomm import __version__
 
-    parser = argparse.ArgumentParser(prog="trustcomm", description="TrustCommNet on Stable-Baselines3: train, evaluate, tune")
+    parser = argparse.ArgumentParser(
+        prog="trustcomm",
+        description="TrustCommNet on Stable-Baselines3: train, evaluate, tune",
+        formatter_class=_HelpFormatter,
+    )
     parser.add_argument("--version", action="version", version=f"sb3-trustcomm {__version__}")
     parser.add_argument(
         "--threads",
@@ -334,26 +408,36 @@ def build_parser() -> argparse.ArgumentParser:
         help="torch threads (default 1: fastest for SB3 on small CPUs; 0 = torch default)",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="{train,evaluate,tune,report,render,demo}")
+    _add = sub.add_parser
+
+    def add_parser(name: str, **kwargs: Any) -> argparse.ArgumentParser:  # every verb shows its defaults
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        return _add(name, **kwargs)
+
+    sub.add_parser = add_parser  # type: ignore[method-assign]
 
     p = sub.add_parser("train", help="train a method on an env from a zoo config")
     p.add_argument("--env", type=_registered_env, help="gymnasium env id, e.g. TrustComm/Intersection-v0")
     p.add_argument("--method", choices=sorted(METHODS), help="communication method (default: the config's, else trustcomm)")
     p.add_argument("--algo", choices=LEARNERS, default="ppo", help="learner (default ppo)")
     p.add_argument("-c", "--config", help="zoo YAML (default zoo_configs/<method>_<algo>.yml)")
-    p.add_argument("--seed", type=_nonneg_int, default=0)
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the model and the training envs")
     p.add_argument("-n", "--n-timesteps", type=_positive_int, help="override the config's n_timesteps")
     p.add_argument("--out", help="run folder (default runs/<env>_<method>_<algo>_s<seed>)")
     p.add_argument("--checkpoint-freq", type=_positive_int, help="timesteps between checkpoints (default total/10)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--force", action="store_true", help="delete the run already in --out and start afresh")
     p.add_argument(
         "--init-from", help="start from this model's weights (zip or run folder): the paper's re-training under attack"
     )
-    p.add_argument("--progress-bar", action=argparse.BooleanOptionalAction, default=sys.stdout.isatty())
-    p.add_argument("-v", "--verbose", type=int, default=0, choices=[0, 1, 2])
+    p.add_argument(
+        "--progress-bar", action=argparse.BooleanOptionalAction, default=sys.stdout.isatty(), help="rich progress bar"
+    )
+    p.add_argument("-v", "--verbose", type=int, default=0, choices=[0, 1, 2], help="SB3 verbosity")
     p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("evaluate", help="evaluate a model clean and under attacks (JSON + table)")
-    p.add_argument("model", help="model .zip or a run folder")
+    p.add_argument("model", help="model .zip, a `trustcomm train` run folder or an rl-zoo run folder")
     p.add_argument("--env", type=_registered_env, help="env id (default: from the run's run.json)")
     p.add_argument("-c", "--config", help="zoo YAML whose env_kwargs to use (default: the run's config.yml)")
     p.add_argument(
@@ -362,28 +446,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--all-attacks", action="store_true", help=f"evaluate under {', '.join(DEFAULT_EVAL_ATTACKS)}")
     p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")
     p.add_argument("--n-episodes", type=_positive_int, default=100, help="episodes per seed")
-    p.add_argument("--seeds", type=_nonneg_int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--seeds", type=_nonneg_int, nargs="+", default=[0, 1, 2], help="one block of episodes per seed (distinct)")
     p.add_argument("--out", help="JSON path (default <run>/eval.json)")
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("tune", help="Optuna study over trust thresholds and learning hyper-parameters")
     p.add_argument("--study", help="study config YAML (tuning/*.yml)")
-    p.add_argument("--env", type=_registered_env)
-    p.add_argument("--method", choices=sorted(METHODS))
-    p.add_argument("--algo", choices=LEARNERS)
-    p.add_argument("-c", "--config")
+    p.add_argument("--env", type=_registered_env, help="env id (default: the study config's)")
+    p.add_argument("--method", choices=sorted(METHODS), help="method (default: the study config's)")
+    p.add_argument("--algo", choices=LEARNERS, help="learner (default: the study config's)")
+    p.add_argument("-c", "--config", help="zoo YAML of the trained entry (default: the shipped one of the method)")
     p.add_argument("-n", "--n-timesteps", type=_positive_int, help="training budget per trial")
     p.add_argument("--mode", choices=["defence", "attack"], help="defence: train per trial; attack: tune the attack")
     p.add_argument("--model", help="trained model attacked by an attack study")
     p.add_argument("--n-trials", type=_positive_int, default=10, help="trials run by this worker")
     p.add_argument("--max-total-trials", type=_positive_int, help="global budget over all workers")
     p.add_argument("--timeout", type=float, help="seconds for this worker")
-    p.add_argument("--study-name")
+    p.add_argument("--study-name", help="study name (default: the study config's)")
     p.add_argument("--storage", help="sqlite file/URL (default <out>/study.db), an RDB URL, or a .log journal file")
     p.add_argument("--worker-id", type=_nonneg_int, help="sampler seed = seed + worker id (default: the process id)")
-    p.add_argument("--seed", type=_nonneg_int, help="base sampler seed")
+    p.add_argument("--seed", type=_nonneg_int, help="base sampler seed (default: the study config's)")
     p.add_argument("--attack", type=_attack_arg, help="attack of the objective (default: the study config's)")
-    p.add_argument("--n-eval-episodes", type=_positive_int)
+    p.add_argument("--n-eval-episodes", type=_positive_int, help="episodes per evaluation (default: the study config's)")
     p.add_argument("--n-evaluations", type=_positive_int, help="intermediate evaluations (pruning points) per trial")
     p.add_argument("--min-clean-success", type=float, help="guard: trials below this clean success are penalised")
     p.add_argument("--out", default="tuning_runs", help="folder for the study DB, trial logs, plots")
@@ -391,30 +475,32 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="markdown tables + plots from eval JSON, run folders, an Optuna study")
     p.add_argument("inputs", nargs="*", help="eval JSON files and/or run folders")
-    p.add_argument("--out", default="report")
+    p.add_argument("--out", default="report", help="folder for report.md and the plots")
     p.add_argument("--storage", help="Optuna storage to plot (history, importances)")
-    p.add_argument("--study-name")
+    p.add_argument("--study-name", help="study in --storage (default: the only one)")
     p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("render", help="an episode as GIF/PNG frames with comm links and trust drawn")
     p.add_argument("model", help="model .zip or a run folder")
-    p.add_argument("--env", type=_registered_env)
-    p.add_argument("--attack", type=_attack_arg)
-    p.add_argument("--attackers", type=_nonneg_int, nargs="+")
-    p.add_argument("--seed", type=_nonneg_int, default=0)
-    p.add_argument("--max-steps", type=_positive_int, default=200)
-    p.add_argument("--fps", type=_positive_int, default=5)
+    p.add_argument("--env", type=_registered_env, help="env id (default: from the run's run.json)")
+    p.add_argument("--attack", type=_attack_arg, help="name[:k=v,...] (default: no attack)")
+    p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="episode seed")
+    p.add_argument("--max-steps", type=_positive_int, default=200, help="episode step limit")
+    p.add_argument("--fps", type=_positive_int, default=5, help="GIF frames per second")
     p.add_argument("--png-only", action="store_true", help="write PNG frames only, no GIF")
-    p.add_argument("--out", default="render")
+    p.add_argument("--out", default="render", help="output folder")
     p.set_defaults(func=_cmd_render)
 
     p = sub.add_parser("demo", help="short TrustComm run on Intersection: attack at 4000, eval, plot, GIF")
-    p.add_argument("--out", default="demo_output")
-    p.add_argument("--env", type=_registered_env, default=None)
-    p.add_argument("-n", "--n-timesteps", type=_positive_int, default=None)
-    p.add_argument("--n-episodes", type=_positive_int, default=None)
-    p.add_argument("--seed", type=_nonneg_int, default=0)
-    p.add_argument("--progress-bar", action=argparse.BooleanOptionalAction, default=sys.stdout.isatty())
+    p.add_argument("--out", default="demo_output", help="output folder (overwritten)")
+    p.add_argument("--env", type=_registered_env, default=None, help="env id (default: the demo's Intersection)")
+    p.add_argument("-n", "--n-timesteps", type=_positive_int, default=None, help="training steps (default: the demo's)")
+    p.add_argument("--n-episodes", type=_positive_int, default=None, help="evaluation episodes (default: the demo's)")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed")
+    p.add_argument(
+        "--progress-bar", action=argparse.BooleanOptionalAction, default=sys.stdout.isatty(), help="rich progress bar"
+    )
     p.set_defaults(func=_cmd_demo)
     return parser
 
@@ -428,7 +514,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args, parser) or 0)
     except EnvConfigError as e:  # our YAML ConfigError is a subclass
         parser.error(f"config error: {e}")
-    except (FileNotFoundError, CheckpointError) as e:
+    except (FileNotFoundError, CheckpointError, RunFolderError) as e:
         parser.error(str(e))
     return 0
 

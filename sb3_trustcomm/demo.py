@@ -85,7 +85,7 @@ def run_demo(
           f"{cfg.attack_start}, {cfg.n_envs} envs", flush=True)  # fmt: skip
 
     t0 = time.perf_counter()
-    model = train(cfg, run_dir, seed=seed, total_timesteps=total, checkpoint_freq=2048, progress_bar=progress_bar)
+    model = train(cfg, run_dir, seed=seed, total_timesteps=total, checkpoint_freq=2048, progress_bar=progress_bar, force=True)
     _stage("train", timings, t0)
 
     t0 = time.perf_counter()

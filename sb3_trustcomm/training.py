@@ -15,7 +15,7 @@ import json
 import os
 import time
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +28,8 @@ __all__ = [
     "detect_learner",
     "evaluate_model",
     "load_model",
+    "load_vec_normalize",
+    "read_json_file",
     "read_latest_checkpoint",
     "train",
 ]
@@ -51,11 +53,28 @@ class CheckpointError(ValueError):
     """A model / checkpoint file is missing pieces, corrupt, or of another algorithm."""
 
 
+def read_json_file(path: str | os.PathLike, what: str, required: Sequence[str] = ()) -> dict[str, Any]:
+    """A JSON object from ``path``; :class:`CheckpointError` naming the file when it is unreadable, truncated, not an
+    object or lacks one of ``required`` (``what`` says what the file is, e.g. ``"run metadata"``)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise CheckpointError(f"{what} {str(path)!r} cannot be read: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise CheckpointError(f"{what} {str(path)!r} is corrupt or truncated (not valid JSON: {exc})") from None
+    if not isinstance(data, dict):
+        raise CheckpointError(f"{what} {str(path)!r} is corrupt: expected a JSON object, got {type(data).__name__}")
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise CheckpointError(f"{what} {str(path)!r} is corrupt: missing key(s) {missing}")
+    return data
+
+
 def detect_learner(path: str | os.PathLike) -> str:
     """``ppo`` or ``a2c`` for a saved model: from ``run.json`` next to it, else from the zip's saved attributes."""
     run_json = Path(path).resolve().parent / "run.json"
     if run_json.is_file():
-        learner = json.loads(run_json.read_text()).get("learner")
+        learner = read_json_file(run_json, "run metadata").get("learner")
         if learner in LEARNERS:
             return learner
     try:
@@ -75,7 +94,9 @@ def load_model(path: str | os.PathLike, env: Any = None, learner: str | None = N
     cls = algo_class(learner or detect_learner(path))
     try:
         return cls.load(path, env=env, **kwargs)
-    except (zipfile.BadZipFile, KeyError, RuntimeError, ValueError, EOFError) as exc:
+    except (KeyboardInterrupt, MemoryError):
+        raise
+    except Exception as exc:  # a corrupt member (data, policy.pth, ...) surfaces as almost any exception type
         raise CheckpointError(f"cannot load {str(path)!r} with {cls.__name__}: {type(exc).__name__}: {exc}") from None
 
 
@@ -96,8 +117,16 @@ class AtomicCheckpointCallback(_sb3_callback_base()):  # type: ignore[misc]
     older zips are kept (0 = keep all).
     """
 
-    def __init__(self, save_freq: int, save_dir: str | os.PathLike, keep_last: int = 2, verbose: int = 0):
+    def __init__(
+        self,
+        save_freq: int,
+        save_dir: str | os.PathLike,
+        keep_last: int = 2,
+        verbose: int = 0,
+        monitor_dir: str | os.PathLike | None = None,
+    ):
         super().__init__(verbose)
+        self.monitor_dir = Path(monitor_dir) if monitor_dir is not None else None
         if save_freq < 1:
             raise ValueError(f"save_freq must be >= 1, got {save_freq}")
         self.save_freq = int(save_freq)
@@ -121,11 +150,19 @@ class AtomicCheckpointCallback(_sb3_callback_base()):  # type: ignore[misc]
     def save_now(self) -> Path:
         """Write a checkpoint for the model's current ``num_timesteps`` and update ``latest.json``."""
         from sb3_trustcomm.io import atomic_save_model
+        from sb3_trustcomm.run_folder import log_positions
 
         n = int(self.model.num_timesteps)
         path = self.save_dir / f"ckpt_{n}_steps.zip"
         atomic_save_model(self.model, path)
-        _json_write(self.save_dir / "latest.json", {"num_timesteps": n, "path": path.name, "time": time.time()})
+        pointer: dict[str, Any] = {"num_timesteps": n, "path": path.name, "time": time.time()}
+        vec_normalize = self.model.get_vec_normalize_env()
+        if vec_normalize is not None:
+            _save_vec_normalize(vec_normalize, self.save_dir / f"ckpt_{n}_steps.vecnormalize.pkl")
+            pointer["vecnormalize"] = f"ckpt_{n}_steps.vecnormalize.pkl"
+        if self.monitor_dir is not None:  # episode rows at this state: a resume cuts the monitors back to them
+            pointer["logs"] = {"monitor": log_positions(self.monitor_dir)}
+        _json_write(self.save_dir / "latest.json", pointer)
         self._last_saved = n
         if self.verbose:
             print(f"checkpoint: {path} (num_timesteps={n})")
@@ -133,6 +170,7 @@ class AtomicCheckpointCallback(_sb3_callback_base()):  # type: ignore[misc]
             ckpts = sorted(self.save_dir.glob("ckpt_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
             for old in ckpts[: -self.keep_last]:
                 old.unlink(missing_ok=True)
+                old.with_suffix(".vecnormalize.pkl").unlink(missing_ok=True)
         return path
 
 
@@ -141,26 +179,41 @@ def read_latest_checkpoint(save_dir: str | os.PathLike) -> dict[str, Any] | None
     pointer = Path(save_dir) / "latest.json"
     if not pointer.is_file():
         return None
-    info = json.loads(pointer.read_text())
+    info = read_json_file(pointer, "checkpoint pointer", required=("num_timesteps", "path"))
+    if not isinstance(info["num_timesteps"], int) or not isinstance(info["path"], str):
+        raise CheckpointError(f"checkpoint pointer {str(pointer)!r} is corrupt: {info!r}")
     if not (Path(save_dir) / info["path"]).is_file():
         return None
     return info
 
 
+def _save_vec_normalize(vec_normalize: Any, path: Path) -> None:
+    """VecNormalize statistics, written atomically (temp file + ``os.replace``)."""
+    import pickle
+
+    from sb3_trustcomm.io import atomic_write_bytes
+
+    venv, vec_normalize.venv = vec_normalize.venv, None  # VecNormalize.save does the same: the env is not pickled
+    try:
+        data = pickle.dumps(vec_normalize)
+    finally:
+        vec_normalize.venv = venv
+    atomic_write_bytes(path, data)
+
+
+def load_vec_normalize(path: str | os.PathLike, venv: Any) -> Any:
+    """``VecNormalize.load`` with a :class:`CheckpointError` naming a corrupt file; evaluation mode off."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    try:
+        return VecNormalize.load(str(path), venv)
+    except (KeyboardInterrupt, MemoryError):
+        raise
+    except Exception as exc:
+        raise CheckpointError(f"cannot load VecNormalize statistics {str(path)!r}: {type(exc).__name__}: {exc}") from None
+
+
 # -------------------------------------------------------------------------------------------------------------- train
-def _configure_logger(run_dir: Path, resume: bool, verbose: int):
-    from stable_baselines3.common.logger import configure
-
-    log_dir = run_dir
-    if resume and (log_dir / "progress.csv").is_file():
-        k = 1
-        while (log_dir / f"progress.{k}.csv").exists():
-            k += 1
-        os.replace(log_dir / "progress.csv", log_dir / f"progress.{k}.csv")  # SB3's CSV writer truncates
-    formats = ["csv", "tensorboard"] + (["stdout"] if verbose else [])
-    return configure(str(log_dir), formats)
-
-
 def train(
     cfg: RunConfig,
     out_dir: str | os.PathLike,
@@ -172,8 +225,12 @@ def train(
     verbose: int = 0,
     extra_callbacks: Sequence[Any] = (),
     init_from: str | os.PathLike | None = None,
+    force: bool = False,
 ):
     """Train ``cfg`` into ``out_dir`` (see the module docstring for the layout); returns the model.
+
+    The folder is locked for the whole run (a second process on it gets :class:`RunFolderError`), and a folder that
+    already holds a run is refused unless ``resume`` (continue it) or ``force`` (delete its run files first).
 
     With ``init_from`` (a model zip of the same method and architecture) the new run starts from those weights and
     optimizer state with its own step counter: the paper's adversarial re-training phase (Sec. V.B), where a pretrained
@@ -182,7 +239,29 @@ def train(
     With ``resume=True`` the last checkpoint in ``out_dir/checkpoints`` is loaded and training continues to the same
     total (``learn(total - num_timesteps, reset_num_timesteps=False)``).
     """
-    run_dir = Path(out_dir)
+    from sb3_trustcomm.run_folder import prepare_run_folder, run_folder_lock
+
+    with run_folder_lock(out_dir) as run_dir:
+        prepare_run_folder(run_dir, resume=resume, force=force)
+        return _train_locked(
+            cfg, run_dir, seed, total_timesteps, checkpoint_freq, progress_bar, resume, verbose, extra_callbacks, init_from
+        )
+
+
+def _train_locked(
+    cfg: RunConfig,
+    run_dir: Path,
+    seed: int,
+    total_timesteps: int | None,
+    checkpoint_freq: int | None,
+    progress_bar: bool,
+    resume: bool,
+    verbose: int,
+    extra_callbacks: Sequence[Any],
+    init_from: str | os.PathLike | None,
+):
+    from sb3_trustcomm.run_folder import cut_logs_to_checkpoint, make_logger, restore_monitor_clocks
+
     ckpt_dir = run_dir / "checkpoints"
     total = int(total_timesteps or cfg.n_timesteps)
     if checkpoint_freq is None:
@@ -191,7 +270,7 @@ def train(
     if resume and latest is None:
         raise FileNotFoundError(f"--resume: no checkpoint in {ckpt_dir}")
     start = int(latest["num_timesteps"]) if latest else 0
-    run_dir.mkdir(parents=True, exist_ok=True)
+    cut = cut_logs_to_checkpoint(run_dir, latest, cfg.n_envs) if latest else {"clocks": {}, "time_offset": 0.0}
     if not resume:
         _json_write(
             run_dir / "run.json",
@@ -215,6 +294,12 @@ def train(
     cfg.monitor_kwargs = {**cfg.monitor_kwargs, **monitor_kwargs}
     # new env seeds after a resume, so the continued run does not replay the first episodes
     env = cfg.make_env(seed=seed + start, monitor_dir=str(run_dir / "monitor"))
+    restore_monitor_clocks(env, cut["clocks"])
+    if latest and latest.get("vecnormalize") and cfg.normalize is not None:
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        inner = env.venv if isinstance(env, VecNormalize) else env
+        env = load_vec_normalize(ckpt_dir / latest["vecnormalize"], inner)
     if latest:
         model = load_model(ckpt_dir / latest["path"], env=env, learner=cfg.learner)
         model.set_random_seed(seed + start)
@@ -228,8 +313,8 @@ def train(
                     f"--init-from {str(init_from)!r}: its weights do not fit this config's policy "
                     f"({cfg.policy}, policy_kwargs={cfg.policy_kwargs}): {exc}"
                 ) from None
-    model.set_logger(_configure_logger(run_dir, resume, verbose))
-    ckpt = AtomicCheckpointCallback(checkpoint_freq, ckpt_dir, verbose=verbose)
+    model.set_logger(make_logger(run_dir, verbose, purge_step=start + 1 if latest else None, time_offset=cut["time_offset"]))
+    ckpt = AtomicCheckpointCallback(checkpoint_freq, ckpt_dir, verbose=verbose, monitor_dir=run_dir / "monitor")
     callbacks = [*cfg.build_callbacks(), ckpt, *extra_callbacks]
     remaining = total - model.num_timesteps
     if remaining > 0:
@@ -243,6 +328,9 @@ def train(
     ckpt.save_now()
     from sb3_trustcomm.io import atomic_save_model
 
+    vec_normalize = model.get_vec_normalize_env()
+    if vec_normalize is not None:
+        _save_vec_normalize(vec_normalize, run_dir / "vecnormalize.pkl")
     atomic_save_model(model, run_dir / "model.zip")
     env.close()
     return model
@@ -256,24 +344,64 @@ def evaluate_model(
     n_episodes: int = 100,
     seeds: Sequence[int] = (0,),
     env_kwargs: dict[str, Any] | None = None,
+    vec_normalize: Any = None,
+    progress: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run the evaluation harness clean (None) and under each attack (same seeds, so the same episodes).
 
-    Returns one ``EvaluationResult.to_dict()`` per condition, with ``attack_label`` added.
+    ``vec_normalize``: the run's VecNormalize statistics (an object or a ``vecnormalize.pkl`` path), applied to the
+    observations of a model trained with ``normalize``. ``progress``: called with one line per finished seed block
+    (condition, seed, success so far). Returns one ``EvaluationResult.to_dict()`` per condition, with ``attack_label``.
     """
+    if isinstance(vec_normalize, (str, os.PathLike)):
+        vec_normalize = read_vec_normalize(vec_normalize)
+    normalize_obs = vec_normalize.normalize_obs if vec_normalize is not None else None
     from sb3_trustcomm.evaluation import evaluate
 
+    seeds = [int(s) for s in seeds]
+    duplicates = sorted({s for i, s in enumerate(seeds) if s in seeds[:i]})
+    if duplicates:
+        raise ValueError(f"seeds={seeds} repeats {duplicates}: a repeated seed replays the same episodes")
     results = []
-    for spec in attacks:
+    for k, spec in enumerate(attacks):
         label = spec.label() if spec is not None else "clean"
+        t0 = time.perf_counter()
+
+        def on_block(blocks: list[dict[str, Any]], k: int = k, label: str = label, t0: float = t0) -> None:
+            done = [b["success_rate"] for b in blocks]
+            progress(  # type: ignore[misc]
+                f"[evaluate] {k + 1}/{len(attacks)} {label}: seed {blocks[-1]['seed']} done ({len(blocks)}/{len(seeds)}"
+                f" blocks of {n_episodes} episodes), success {done[-1]:.2f}, mean so far {sum(done) / len(done):.2f}"
+                f" ({time.perf_counter() - t0:.0f}s)"
+            )
+
         result = evaluate(
             model,
             env_id,
             attack=spec.to_dict() if spec is not None else None,
             n_episodes=n_episodes,
-            seeds=list(seeds),
+            seeds=seeds,
             env_kwargs=env_kwargs,
             label=label,
+            normalize_obs=normalize_obs,
+            on_block=on_block if progress is not None else None,
         )
         results.append({**result.to_dict(), "attack_label": label})
     return results
+
+
+def read_vec_normalize(path: str | os.PathLike) -> Any:
+    """The VecNormalize statistics of a run (``vecnormalize.pkl``), without an env (only ``normalize_obs`` is used)."""
+    import pickle
+
+    try:
+        with open(path, "rb") as f:
+            obj = pickle.load(f)
+    except (KeyboardInterrupt, MemoryError):
+        raise
+    except Exception as exc:
+        raise CheckpointError(f"VecNormalize statistics {str(path)!r} are corrupt: {type(exc).__name__}: {exc}") from None
+    if not callable(getattr(obj, "normalize_obs", None)):
+        raise CheckpointError(f"{str(path)!r} holds a {type(obj).__name__}, not VecNormalize statistics")
+    obj.training = False
+    return obj

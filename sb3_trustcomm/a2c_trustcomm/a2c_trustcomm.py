@@ -104,7 +104,7 @@ class TrustCommA2C(AuxLossMixin, A2C):
 
     def _setup_model(self) -> None:
         super()._setup_model()
-        self._check_policy_supports_aux()
+        self._check_setup()
 
     def train(self) -> None:
         """Update policy using the gathered rollout buffer, one gradient step (copy of SB3 2.9.2 ``A2C.train``)."""

@@ -32,10 +32,59 @@ from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import MaybeCallback
 
-__all__ = ["AUX_TERMS", "AuxLossMixin", "CommStatsCallback"]
+__all__ = ["AUX_TERMS", "BINARY_OBS_KEYS", "AuxLossMixin", "CommStatsCallback", "check_schedule", "check_vec_normalize"]
 
 AUX_TERMS: dict[str, str] = {"tom_kl": "tom_coef", "trust_bce": "trust_coef", "recon_mse": "recon_coef"}
 """Auxiliary-loss name (as returned by the policy) -> coefficient attribute of the algorithm."""
+
+
+#: observation keys holding 0/1 masks and labels; VecNormalize must leave them alone
+BINARY_OBS_KEYS = ("comm_mask", "alive", "attacker")
+SAFE_VEC_NORMALIZE = 'VecNormalize(venv, norm_obs_keys=["obs"])'
+
+
+def check_schedule(name: str, value: Any, allow_none: bool = False) -> None:
+    """Raise ``ValueError`` naming ``name`` unless ``value`` is a finite float > 0 or a schedule starting (progress 1)
+    at a finite value > 0 and finite at progress 0.5 and 0 (a ``learning_rate`` of 0 would silently never learn)."""
+    if value is None and allow_none:
+        return
+    if callable(value):
+        try:
+            values = [float(value(p)) for p in (1.0, 0.5, 0.0)]
+        except Exception as exc:
+            raise ValueError(f"{name}={value!r}: the schedule cannot be evaluated ({type(exc).__name__}: {exc})") from None
+        if not all(math.isfinite(v) for v in values) or values[0] <= 0 or min(values) < 0:
+            raise ValueError(
+                f"{name}={value!r}: a schedule must start > 0 and stay finite and >= 0, got {values} at progress 1, .5, 0"
+            )
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ValueError(f"{name}={value!r}: expected a float > 0 or a schedule callable")
+    if not (math.isfinite(float(value)) and float(value) > 0):
+        raise ValueError(f"{name}={value!r}: expected a finite float > 0")
+
+
+def check_vec_normalize(env: Any) -> None:
+    """Raise ``ValueError`` if ``env`` is wrapped in a VecNormalize that normalises a 0/1 key (mask or label).
+
+    SB3's default normalises every Dict key: ``attacker`` stops being 0/1 (the attack silently switches off) and the
+    thresholded ``comm_mask`` collapses. The safe form normalises only the continuous observation.
+    """
+    if env is None:
+        return
+    from stable_baselines3.common.vec_env import unwrap_vec_normalize
+
+    vec_normalize = unwrap_vec_normalize(env)
+    if vec_normalize is None or not vec_normalize.norm_obs:
+        return
+    keys = vec_normalize.norm_obs_keys or []
+    bad = [k for k in keys if k in BINARY_OBS_KEYS]
+    if bad:
+        raise ValueError(
+            f"VecNormalize normalises the 0/1 observation key(s) {bad} (norm_obs_keys={list(keys)}): the attacker labels "
+            f"and comm masks would stop being 0/1, switching the attack off and collapsing communication. "
+            f"Use {SAFE_VEC_NORMALIZE} (or norm_obs=False)"
+        )
 
 
 class CommStatsCallback(BaseCallback):
@@ -98,6 +147,21 @@ class AuxLossMixin:
                 "evaluate_actions_with_aux(obs, actions, aux_terms); use a CommActorCriticPolicy "
                 "(TrustCommPolicy, MagicPolicy, IC3NetPolicy, NoCommPolicy) or set tom_coef=trust_coef=recon_coef=0"
             )
+
+    def _check_setup(self) -> None:
+        """Checks run by ``_setup_model`` (creation and load): policy vs coefficients, schedules, VecNormalize."""
+        self._check_policy_supports_aux()
+        for attr in ("learning_rate", "clip_range", "clip_range_vf"):
+            if hasattr(self, attr):
+                check_schedule(attr, getattr(self, attr), allow_none=attr == "clip_range_vf")
+        check_vec_normalize(getattr(self, "env", None))
+        if hasattr(self.policy, "aux_trainer"):  # type: ignore[attr-defined]
+            self.policy.aux_trainer = True  # type: ignore[attr-defined]
+
+    def set_env(self, env: Any, force_reset: bool = True) -> None:
+        """SB3's ``set_env``, refusing a VecNormalize that normalises the mask / label keys."""
+        super().set_env(env, force_reset=force_reset)  # type: ignore[misc]
+        check_vec_normalize(self.env)  # type: ignore[attr-defined]
 
     def _requested_aux_terms(self) -> frozenset[str]:
         """Active terms the policy can provide: all active ones, restricted to ``policy.supported_aux_terms`` when

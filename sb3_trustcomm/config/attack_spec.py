@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -47,7 +48,7 @@ def parse_attack_spec(spec: Any, source: str = "<attack>", key: str = "attack") 
     if isinstance(spec, str):
         name, _, rest = spec.partition(":")
         params: dict[str, Any] = {}
-        for item in filter(None, (s.strip() for s in rest.split(","))):
+        for item in filter(None, (s.strip() for s in _split_top_level(rest))):
             k, sep, v = item.partition("=")
             if not sep or not k:
                 raise ConfigError(source, key, spec, f"cannot parse {item!r}; write name:key=value,key=value")
@@ -69,4 +70,40 @@ def parse_attack_spec(spec: Any, source: str = "<attack>", key: str = "attack") 
         _check(ATTACK_CHECKS, source, f"{key}.", k, v)
     if _is_number(params.get("alpha")) and _is_number(params.get("epsilon")) and params["alpha"] > 2 * params["epsilon"] > 0:
         raise ConfigError(source, f"{key}.alpha", params["alpha"], "step size alpha larger than the ball diameter 2*epsilon")
-    return AttackSpec(str(name), dict(params))
+    out = AttackSpec(str(name), dict(params))
+    _try_build(out, source, key)
+    return out
+
+
+def _split_top_level(text: str) -> list[str]:
+    """Split ``k=v,k=[1,2]`` on the commas outside brackets, so a list value reaches the value check whole."""
+    parts, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        if ch in "[{(":
+            depth += 1
+        elif ch in "]})":
+            depth = max(0, depth - 1)
+        elif ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    parts.append(text[start:])
+    return parts
+
+
+def _try_build(spec: AttackSpec, source: str, key: str) -> None:
+    """Build the attack once, so every constructor check (of any registered attack, including ones added later)
+    reports as a :class:`ConfigError` naming the parameter, before any env or model is built."""
+    if spec.name in ("none", "clean"):
+        return
+    try:
+        from sb3_trustcomm.attacks import make_attack
+    except ImportError:  # attacks not importable yet: the value checks above are all we can do
+        return
+    try:
+        make_attack(spec.name, **spec.params)
+    except (ValueError, TypeError) as exc:
+        message = str(exc)
+        bad = next((k for k in spec.params if re.search(rf"\b{re.escape(str(k))}\b", message)), None)
+        where = f"{key}.{bad}" if bad else key
+        value = spec.params[bad] if bad else spec.to_dict()
+        raise ConfigError(source, where, value, f"rejected by attack {spec.name!r}: {message}") from None

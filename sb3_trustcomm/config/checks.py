@@ -2,46 +2,60 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
 from sb3_trustcomm.config.errors import ConfigError
 
-__all__ = ["ALGO_CHECKS", "ATTACK_CHECKS", "POLICY_KWARG_CHECKS"]
+__all__ = ["ALGO_CHECKS", "ATTACK_CHECKS", "POLICY_KWARG_CHECKS", "SCHEDULE_PREFIXES", "schedule_initial"]
 
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    """A finite int or float (bools, NaN and infinities are not numbers here)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _is_int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def _schedule(v: Any) -> bool:
-    """A float or an rl-zoo linear schedule string ``lin_<float>``."""
+SCHEDULE_PREFIXES = ("lin_",)
+"""Schedule strings understood by rl-zoo (and :class:`~sb3_trustcomm.config.LinearSchedule`): ``lin_<initial>``."""
+
+
+def schedule_initial(v: Any) -> float | None:
+    """The value a schedule starts at (progress 1): the float itself, or ``x`` of ``lin_<x>``; None if unreadable."""
     if _is_number(v):
-        return True
-    if isinstance(v, str) and v.startswith("lin_"):
-        try:
-            float(v[4:])
-        except ValueError:
-            return False
-        return True
-    return False
+        return float(v)
+    if isinstance(v, str):
+        for prefix in SCHEDULE_PREFIXES:
+            if v.startswith(prefix):
+                try:
+                    x = float(v[len(prefix) :])
+                except ValueError:
+                    return None
+                return x if math.isfinite(x) else None
+    return None
+
+
+def _positive_schedule(v: Any) -> bool:
+    """A float > 0 or ``lin_<x>`` with a finite ``x > 0`` (``lin_0`` would train at rate 0 throughout)."""
+    initial = schedule_initial(v)
+    return initial is not None and initial > 0
 
 
 _Check = tuple[Callable[[Any], bool], str]
 
 ALGO_CHECKS: dict[str, _Check] = {
-    "learning_rate": (lambda v: _schedule(v) and (not _is_number(v) or v > 0), "a positive float or 'lin_<float>'"),
+    "learning_rate": (_positive_schedule, "a finite float > 0 or 'lin_<x>' with a finite x > 0"),
     "n_steps": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
     "batch_size": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
     "n_epochs": (lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
     "gamma": (lambda v: _is_number(v) and 0.0 <= v <= 1.0, "a float in [0, 1]"),
     "gae_lambda": (lambda v: _is_number(v) and 0.0 <= v <= 1.0, "a float in [0, 1]"),
-    "clip_range": (lambda v: _schedule(v) and (not _is_number(v) or v > 0), "a positive float or 'lin_<float>'"),
-    "clip_range_vf": (lambda v: v is None or _schedule(v), "null, a float or 'lin_<float>'"),
+    "clip_range": (_positive_schedule, "a finite float > 0 or 'lin_<x>' with a finite x > 0"),
+    "clip_range_vf": (lambda v: v is None or _positive_schedule(v), "null, a finite float > 0 or 'lin_<x>' with x > 0"),
     "normalize_advantage": (lambda v: isinstance(v, bool), "a bool"),
     "ent_coef": (lambda v: _is_number(v) and v >= 0, "a float >= 0"),
     "vf_coef": (lambda v: _is_number(v) and v >= 0, "a float >= 0"),
@@ -73,7 +87,7 @@ POLICY_KWARG_CHECKS: dict[str, _Check] = {
 ATTACK_CHECKS: dict[str, _Check] = {
     "epsilon": (lambda v: _is_number(v) and v >= 0, "a float >= 0 (l_inf budget in message units)"),
     "alpha": (lambda v: _is_number(v) and v >= 0, "a float >= 0"),
-    "steps": (lambda v: _is_int(v) and v >= 0, "an integer >= 0"),
+    "steps": (lambda v: _is_int(v) and v >= 1, "an integer >= 1 (PGD iterations)"),
     "beta": (lambda v: _is_number(v) and 0.0 <= v <= 1.0, "a float in [0, 1] (c = max pi - min pi lies in [0, 1])"),
     "sigma": (lambda v: _is_number(v) and v >= 0, "a float >= 0"),
     "std": (lambda v: _is_number(v) and v >= 0, "a float >= 0"),

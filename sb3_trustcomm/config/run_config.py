@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sb3_trustcomm.config.attack_spec import AttackSpec, parse_attack_spec
+from sb3_trustcomm.config.checks import schedule_initial
+from sb3_trustcomm.config.errors import ConfigError
 from sb3_trustcomm.config.registry import ATTACK_CALLBACK_NAMES, algo_class
 from sb3_trustcomm.config.schedules import LinearSchedule
 
@@ -32,6 +34,8 @@ class RunConfig:
     attack: AttackSpec | None = None
     attack_start: int | None = None
     monitor_kwargs: dict[str, Any] = field(default_factory=dict)
+    #: VecNormalize kwargs (the zoo's ``normalize`` mapping, validated safe) or None
+    normalize: dict[str, Any] | None = None
     source: str = "<config>"
     raw: dict[str, Any] = field(default_factory=dict)
 
@@ -53,7 +57,7 @@ class RunConfig:
         if overrides:
             env_kwargs.setdefault("config", {}).update(overrides)
         monitor_kwargs = {"info_keywords": ("is_success",), **self.monitor_kwargs}  # success per episode in the CSV
-        return make_vec_env(
+        venv = make_vec_env(
             self.env_id,
             n_envs=n_envs or self.n_envs,
             seed=seed,
@@ -61,14 +65,26 @@ class RunConfig:
             monitor_dir=monitor_dir,
             monitor_kwargs=monitor_kwargs,
         )
+        if self.normalize is not None:
+            import inspect
+
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            default_gamma = inspect.signature(algo_class(self.learner).__init__).parameters["gamma"].default
+            kwargs = {"gamma": self.algo_kwargs.get("gamma", default_gamma), **self.normalize}
+            venv = VecNormalize(venv, **kwargs)
+        return venv
 
     def algo_kwargs_resolved(self) -> dict[str, Any]:
         """Algorithm kwargs with ``lin_<x>`` schedules turned into callables."""
         out = dict(self.algo_kwargs)
         for key in ("learning_rate", "clip_range", "clip_range_vf"):
             v = out.get(key)
-            if isinstance(v, str) and v.startswith("lin_"):
-                out[key] = LinearSchedule(float(v[4:]))
+            if isinstance(v, str):
+                initial = schedule_initial(v)
+                if initial is None or initial <= 0:
+                    raise ConfigError(self.source, f"{self.env_id}.{key}", v, "expected 'lin_<x>' with a finite x > 0")
+                out[key] = LinearSchedule(initial)
         return out
 
     def build_model(self, env: Any, seed: int | None = None, tensorboard_log: str | None = None, verbose: int = 0):

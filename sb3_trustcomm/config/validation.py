@@ -123,12 +123,47 @@ def _validate_algo_keys(source: str, env_id: str, entry: Mapping[str, Any], lear
         if key not in algo_keys:
             raise ConfigError(source, f"{env_id}.{key}", value, f"unknown key for {learner}{_hint(key, algo_keys | ZOO_KEYS)}")
         _check(ALGO_CHECKS, source, f"{env_id}.", key, value)
-    if entry.get("normalize", False) not in (False, None):
-        raise ConfigError(source, f"{env_id}.normalize", entry["normalize"], "VecNormalize is not supported on Dict comm obs")
     if learner == "ppo":
         n_steps, batch, n_envs = entry.get("n_steps", 2048), entry.get("batch_size", 64), entry.get("n_envs", 1)
         if _is_int(n_steps) and _is_int(batch) and _is_int(n_envs) and batch > n_steps * n_envs:
             raise ConfigError(source, f"{env_id}.batch_size", batch, f"larger than n_steps * n_envs = {n_steps * n_envs}")
+
+
+#: VecNormalize arguments a config may set (``venv`` comes from the env; ``gamma`` defaults to the algorithm's)
+_VEC_NORMALIZE_KEYS = ("training", "norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon", "norm_obs_keys")
+_SAFE_NORMALIZE = "normalize: {norm_obs_keys: [obs]}"
+
+
+def _validate_normalize(source: str, env_id: str, value: Any) -> dict[str, Any] | None:
+    """The zoo's ``normalize`` key as VecNormalize kwargs (None = off). Only forms that leave the 0/1 keys
+    (``comm_mask``, ``alive``, ``attacker``) alone are accepted: SB3's default normalises every Dict key, which silently
+    switches the attack off and collapses communication."""
+    from sb3_trustcomm.common.aux import BINARY_OBS_KEYS
+
+    where = f"{env_id}.normalize"
+    if value is None or value is False:
+        return None
+    if value is True:
+        raise ConfigError(
+            source, where, value, f"normalises every Dict key, the 0/1 masks and attacker labels too; write {_SAFE_NORMALIZE}"
+        )
+    if isinstance(value, str):
+        raise ConfigError(source, where, value, f"write the VecNormalize kwargs as a YAML mapping, e.g. {_SAFE_NORMALIZE}")
+    if not isinstance(value, Mapping):
+        raise ConfigError(source, where, value, f"expected false or a mapping of VecNormalize kwargs, e.g. {_SAFE_NORMALIZE}")
+    for k, v in value.items():
+        if k not in _VEC_NORMALIZE_KEYS:
+            raise ConfigError(source, f"{where}.{k}", v, f"unknown VecNormalize argument{_hint(k, _VEC_NORMALIZE_KEYS)}")
+    if value.get("norm_obs", True):
+        keys = value.get("norm_obs_keys")
+        if not isinstance(keys, list) or not keys or not all(isinstance(k, str) for k in keys):
+            raise ConfigError(
+                source, f"{where}.norm_obs_keys", keys, f"needed with norm_obs (the default is every key); {_SAFE_NORMALIZE}"
+            )
+        bad = [k for k in keys if k in BINARY_OBS_KEYS]
+        if bad:
+            raise ConfigError(source, f"{where}.norm_obs_keys", keys, f"{bad} are 0/1 masks / labels; {_SAFE_NORMALIZE}")
+    return dict(value)
 
 
 def _validate_counts(source: str, env_id: str, entry: Mapping[str, Any]) -> tuple[int, int]:
@@ -207,6 +242,7 @@ def validate_entry(entry: Mapping[str, Any], env_id: str, source: str = "<config
     if not isinstance(monitor_kwargs, Mapping):
         raise ConfigError(source, f"{env_id}.monitor_kwargs", monitor_kwargs, "expected a mapping")
     callbacks, attack, attack_start = _validate_callbacks(source, env_id, entry)
+    normalize = _validate_normalize(source, env_id, entry.get("normalize"))
     return RunConfig(
         env_id=env_id,
         learner=learner,
@@ -221,6 +257,7 @@ def validate_entry(entry: Mapping[str, Any], env_id: str, source: str = "<config
         attack=attack,
         attack_start=attack_start,
         monitor_kwargs=dict(monitor_kwargs),
+        normalize=normalize,
         source=source,
         raw=copy.deepcopy(entry),
     )

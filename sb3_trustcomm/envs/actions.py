@@ -26,7 +26,16 @@ from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 if TYPE_CHECKING:
     from highway_env.envs.common.abstract import AbstractEnv
 
-__all__ = ["ACTIONS", "ACTION_INDEX", "N_ACTIONS", "DiscreteMetaAction7", "MDPVehicle7", "MultiAgentAction7"]
+__all__ = [
+    "ACTIONS",
+    "ACTION_INDEX",
+    "N_ACTIONS",
+    "DiscreteMetaAction7",
+    "MDPVehicle7",
+    "MultiAgentAction7",
+    "check_agent_action",
+    "check_joint_action",
+]
 
 ACTIONS: dict[int, str] = {
     0: "FASTER_MINOR",
@@ -43,6 +52,65 @@ ACTION_INDEX: dict[str, int] = {v: k for k, v in ACTIONS.items()}
 N_ACTIONS = len(ACTIONS)
 
 _SPEED_STEPS: dict[str, int] = {"FASTER_MINOR": 1, "FASTER_MAJOR": 2, "SLOWER_MINOR": -1, "SLOWER_MAJOR": -2}
+
+
+def _agent_name(i: int, names: Any) -> str:
+    return f"agent {i}" if names is None else repr(names[i])
+
+
+def check_agent_action(value: Any, agent: str = "agent") -> int:
+    """One agent's meta-action as an ``int`` in ``[0, 7)``.
+
+    Accepts Python / numpy integers and integral floats (``2.0``); anything else (``1.7``, NaN, inf, a bool, a string,
+    an array of more than one value, out of range) raises ``ValueError`` naming ``agent``: a silent ``int(1.7) == 1``
+    would train on actions the policy never chose.
+    """
+    a = np.asarray(value)
+    if a.size != 1:
+        raise ValueError(f"action of {agent} must be one integer in [0, {N_ACTIONS}), got {value!r}")
+    a = a.reshape(())
+    if a.dtype.kind in "iu":
+        v = int(a)
+    elif a.dtype.kind == "f" and np.isfinite(a) and float(a).is_integer():
+        v = int(a)
+    else:
+        raise ValueError(f"action of {agent} must be an integer in [0, {N_ACTIONS}), got {value!r}")
+    if not 0 <= v < N_ACTIONS:
+        raise ValueError(f"action {v} of {agent} is out of range, valid meta-actions are 0..{N_ACTIONS - 1}: {ACTIONS}")
+    return v
+
+
+def check_joint_action(action: Any, n_agents: int, names: Any = None) -> np.ndarray:
+    """A joint action ``(N,)`` as int64 in ``[0, 7)``; raises ``ValueError`` naming the first bad agent.
+
+    Same rules as :func:`check_agent_action` (integers or integral floats only), vectorised: a few microseconds per step.
+    ``names``: agent names for the message (default ``agent <i>``).
+    """
+    joint = np.asarray(action)
+    if joint.shape != (n_agents,):
+        raise ValueError(f"action must have shape ({n_agents},) (one meta-action per agent), got shape {joint.shape}")
+    if joint.dtype.kind in "iu":
+        ints = joint.astype(np.int64, copy=False)
+    elif joint.dtype.kind == "f":
+        bad = ~np.isfinite(joint)
+        bad[~bad] = joint[~bad] != np.round(joint[~bad])
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(
+                f"action of {_agent_name(i, names)} must be an integer in [0, {N_ACTIONS}), got {joint[i]!r} "
+                f"(non-integer / NaN actions are not truncated)"
+            )
+        ints = joint.astype(np.int64)
+    else:
+        raise ValueError(f"action must be integers in [0, {N_ACTIONS}), got dtype {joint.dtype}: {action!r}")
+    out = (ints < 0) | (ints >= N_ACTIONS)
+    if out.any():
+        i = int(np.flatnonzero(out)[0])
+        raise ValueError(
+            f"action {int(ints[i])} of {_agent_name(i, names)} is out of range, valid meta-actions are "
+            f"0..{N_ACTIONS - 1}: {ACTIONS}"
+        )
+    return ints
 
 
 class MDPVehicle7(MDPVehicle):
@@ -84,7 +152,7 @@ class DiscreteMetaAction7(ActionType):
         return functools.partial(MDPVehicle7, target_speeds=self.target_speeds)
 
     def act(self, action: int | np.integer | np.ndarray) -> None:
-        self.controlled_vehicle.act(ACTIONS[int(action)])
+        self.controlled_vehicle.act(ACTIONS[check_agent_action(action)])
 
     def get_available_actions(self) -> list[int]:
         """Indices that change something now (IDLE always; speed changes off the grid ends; reachable lane changes)."""
@@ -135,14 +203,12 @@ class MultiAgentAction7(ActionType):
         n = len(self.agents_action_types)
         if joint.shape[0] != n:
             raise ValueError(f"joint action has {joint.shape[0]} entries, expected one per agent ({n}): {action!r}")
+        joint = check_joint_action(joint, n)
         alive = getattr(self.env, "agent_alive", None)
         for i, action_type in enumerate(self.agents_action_types):
             if alive is not None and not alive[i]:
                 continue
-            a = int(joint[i])
-            if not 0 <= a < N_ACTIONS:
-                raise ValueError(f"action {a} of agent {i} is out of range, valid meta-actions are {ACTIONS}")
-            action_type.act(a)
+            action_type.act(int(joint[i]))
 
     def get_available_actions(self) -> list[list[int]]:
         """Per-agent lists of available meta-action indices."""

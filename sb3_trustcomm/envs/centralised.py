@@ -27,7 +27,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from sb3_trustcomm.envs.actions import N_ACTIONS
+from sb3_trustcomm.envs.actions import N_ACTIONS, check_joint_action
 from sb3_trustcomm.envs.config import ConfigError, check_choice, check_float, check_int, check_keys, resolve_attackers
 from sb3_trustcomm.envs.scenarios import MultiAgentScenarioMixin, get_scenario_class
 from sb3_trustcomm.envs.spaces import comm_observation_space
@@ -171,9 +171,7 @@ class CentralisedEnv(gym.Env):
                 "CentralisedEnv.step() called on a finished episode (or before the first reset): the previous step "
                 "returned terminated or truncated; call reset() before stepping again"
             )
-        joint = np.asarray(action)
-        if joint.shape != (self.n_agents,):
-            raise ValueError(f"action must have shape ({self.n_agents},) (one meta-action per agent), got {joint.shape}")
+        joint = check_joint_action(action, self.n_agents)
         obs, reward, terminated, truncated, info = self.scenario.step(joint)
         self._history[:, :-1] = self._history[:, 1:]
         self._history[:, -1] = self.scenario.agent_poses()

@@ -21,7 +21,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from sb3_trustcomm.envs.actions import ACTION_INDEX, N_ACTIONS
+from sb3_trustcomm.envs.actions import ACTION_INDEX, N_ACTIONS, check_agent_action
 from sb3_trustcomm.envs.centralised import CentralisedEnv
 
 __all__ = ["ParallelView"]
@@ -102,8 +102,10 @@ class ParallelView(ParallelEnv):
             raise RuntimeError("ParallelView.step() called with no live agents: call reset() first")
         joint = np.full(self.n_agents, ACTION_INDEX["IDLE"], dtype=np.int64)
         for agent, action in actions.items():
-            if agent in self._index and agent in self.agents:
-                joint[self._index[agent]] = int(action)
+            if agent not in self._index:
+                raise ValueError(f"action for unknown agent {agent!r}; agents are {self.possible_agents}")
+            if agent in self.agents:
+                joint[self._index[agent]] = check_agent_action(action, repr(agent))
         d, reward, terminated, truncated, info = self.env.step(joint)
         self._last = d
         live = self.agents

@@ -27,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from sb3_trustcomm.envs.actions import check_joint_action
 from sb3_trustcomm.envs.spaces import comm_observation_space
 
 __all__ = ["ENV_ID", "N_SYMBOLS", "CommRelayEnv", "register_toy"]
@@ -172,7 +173,7 @@ class CommRelayEnv(gym.Env):
         return self._observation(), {}
 
     def step(self, action: np.ndarray):
-        action = np.asarray(action).reshape(self.n_agents)
+        action = check_joint_action(np.asarray(action).reshape(-1), self.n_agents)
         correct = (action == self._symbol) & self._alive
         agents_rewards = correct.astype(np.float32)
         reward = float(agents_rewards[self._alive].mean())

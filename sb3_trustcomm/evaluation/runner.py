@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -41,6 +41,7 @@ def _run_block(
     attack: MessageAttack | None,
     n_agents: int,
     detect: list[tuple[np.ndarray, np.ndarray]] | None,
+    normalize_obs: Callable[[Any], Any] | None = None,
 ) -> dict[str, Any]:
     """``n_episodes`` episodes of one seed block; appends (labels, trust) samples to ``detect``."""
     if attack is not None:
@@ -60,7 +61,7 @@ def _run_block(
             attackers.append(int(np.sum(np.asarray(obs["attacker"]) > 0.5)))
         done, ep_return, ep_len, crashed, success = False, 0.0, 0, False, False
         while not done:
-            action, _ = model.predict(obs, deterministic=deterministic)
+            action, _ = model.predict(obs if normalize_obs is None else normalize_obs(obs), deterministic=deterministic)
             n_steps += 1
             for key, value in (getattr(policy, "last_stats", None) or {}).items():
                 if isinstance(value, (int, float)) and math.isfinite(value):
@@ -119,6 +120,8 @@ def evaluate(
     n_attackers: int = 1,
     eta_trust: float | None = None,
     label: str | None = None,
+    normalize_obs: Callable[[Any], Any] | None = None,
+    on_block: Callable[[list[dict[str, Any]]], None] | None = None,
 ) -> EvaluationResult:
     """Evaluate ``model`` on ``env_id`` (clean if ``attack`` is None) over seed blocks. See the module docstring.
 
@@ -133,6 +136,9 @@ def evaluate(
         fixed ``attackers`` indices wins; the result's ``n_attackers`` is the count the observations labelled.
     :param eta_trust: threshold for precision/recall; default: the policy's own ``eta_trust`` (0.5 if it has none).
     :param label: row name in tables (default: the attack name or ``"clean"``).
+    :param normalize_obs: applied to each observation before ``predict`` (e.g. a trained ``VecNormalize``'s
+        ``normalize_obs``, for a model trained with ``normalize``); detection reads the raw labels.
+    :param on_block: called after each seed block with the per-seed summaries so far (progress reports).
     :raises ValueError: for ``n_episodes < 1`` or an empty seed list.
     """
     seeds = [int(s) for s in seeds]
@@ -140,6 +146,12 @@ def evaluate(
         raise ValueError(f"n_episodes must be >= 1, got n_episodes={n_episodes!r}")
     if not seeds:
         raise ValueError("seeds must contain at least one seed, got an empty list")
+    duplicates = sorted({s for s in seeds if seeds.count(s) > 1})
+    if duplicates:
+        raise ValueError(
+            f"seeds={seeds} repeats seed(s) {duplicates}: a repeated block replays the same episodes "
+            "and understates the spread; give distinct seeds"
+        )
     attack_obj = resolve_attack(attack)
     policy = _policy_of(model)
     env = make_eval_env(env_id, env_kwargs, n_attackers)
@@ -151,9 +163,13 @@ def evaluate(
     start = time.perf_counter()
     try:
         _set_policy_attack(policy, attack_obj)
-        blocks = [
-            _run_block(model, policy, env, s, int(n_episodes), deterministic, attack_obj, n_agents, detect) for s in seeds
-        ]
+        blocks = []
+        for s in seeds:
+            blocks.append(
+                _run_block(model, policy, env, s, int(n_episodes), deterministic, attack_obj, n_agents, detect, normalize_obs)
+            )
+            if on_block is not None:
+                on_block(list(blocks))
     finally:
         _set_policy_attack(policy, previous)
         if attack_obj is not None:

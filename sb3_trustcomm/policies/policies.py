@@ -19,6 +19,7 @@ not part of the state_dict, so a saved model always reloads clean.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable
 from typing import Any, ClassVar
 
@@ -159,6 +160,9 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         self.comm_config = self.network_class.resolve_config(comm_config)  # needed by _build (called by super)
         self.last_stats: dict[str, float] = {}
         self.last_comm: dict[str, Tensor] = {}
+        #: set by TrustCommPPO / TrustCommA2C (AuxLossMixin); a plain SB3 trainer leaves it False and gets a warning
+        self.aux_trainer = False
+        self._warned_plain_trainer = False
         super().__init__(
             observation_space,
             action_space,
@@ -236,6 +240,17 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         return actions.reshape((-1, *self.action_space.shape)), self.value_net(out.latent_vf), log_prob  # type: ignore[misc]
 
     def evaluate_actions(self, obs: PyTorchObs, actions: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
+        if torch.is_grad_enabled() and not self.aux_trainer and not self._warned_plain_trainer:
+            # a plain SB3 algorithm (e.g. PPO.load of a TrustCommPPO zip) is taking a gradient step on this policy
+            self._warned_plain_trainer = True
+            warnings.warn(
+                f"{type(self).__name__} is being trained by an algorithm without the auxiliary losses (a plain SB3 "
+                "PPO/A2C, e.g. after PPO.load of a TrustCommPPO zip): tom_kl / trust_bce / recon_mse are not applied "
+                "and any tom_coef on the model has no effect. Load and train with TrustCommPPO.load / "
+                "TrustCommA2C.load (or ignore this for the deliberate no-auxiliary-loss ablation).",
+                UserWarning,
+                stacklevel=2,
+            )
         values, log_prob, entropy, _ = self.evaluate_actions_with_aux(obs, actions, ())
         return values, log_prob, entropy
 

@@ -121,7 +121,7 @@ class TrustCommPPO(AuxLossMixin, PPO):
 
     def _setup_model(self) -> None:
         super()._setup_model()
-        self._check_policy_supports_aux()
+        self._check_setup()
 
     def train(self) -> None:  # noqa: C901 (a copy of SB3 PPO.train, kept diffable)
         """Update policy using the currently gathered rollout buffer (copy of SB3 2.9.2 ``PPO.train``)."""
