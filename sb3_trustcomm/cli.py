@@ -302,6 +302,14 @@ def _cmd_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     if missing:
         parser.error(f"report inputs not found: {', '.join(missing)}")
     _check_output_dir(parser, "--out", args.out)
+    from sb3_trustcomm.plotting import check_eval_json
+
+    for p in [*inputs, *(q / "eval.json" for q in inputs if q.is_dir())]:
+        if p.suffix == ".json" and p.is_file():
+            try:
+                check_eval_json(p)
+            except ValueError as exc:
+                parser.error(str(exc))
     path = write_report(inputs, args.out, storage=args.storage, study_name=args.study_name)
     print(f"report: {path}")
     return 0

@@ -470,6 +470,21 @@ def _report_study(storage: str, study_name: str | None, out_dir: Path) -> list[s
     return md
 
 
+def check_eval_json(path: str | os.PathLike) -> None:
+    """Raise ``ValueError`` naming ``path`` unless it is a complete evaluation JSON (``{"results": [{...}, ...]}``)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"evaluation JSON {str(path)!r} is unreadable, corrupt or truncated: {exc}") from None
+    results = data.get("results") if isinstance(data, dict) else None
+    if not isinstance(results, list) or not all(isinstance(r, dict) for r in results):
+        raise ValueError(f"evaluation JSON {str(path)!r} has no 'results' list (not written by trustcomm evaluate?)")
+    for i, r in enumerate(results):
+        missing = [k for k in ("label", "success_rate_mean") if k not in r]
+        if missing:
+            raise ValueError(f"evaluation JSON {str(path)!r}: results[{i}] lacks {missing}")
+
+
 def write_report(
     inputs: Sequence[str | os.PathLike],
     out_dir: str | os.PathLike,
@@ -486,6 +501,9 @@ def write_report(
     run_dirs = [p for p in map(Path, inputs) if p.is_dir()]
     evals = [p for p in map(Path, inputs) if p.suffix == ".json" and p.is_file()]
     evals += [d / "eval.json" for d in run_dirs if (d / "eval.json").is_file()]
+    evals = list({p.resolve(): p for p in evals}.values())  # `report run run/eval.json` lists the evaluation once
+    for path in evals:
+        check_eval_json(path)
     if run_dirs:
         md += _report_runs(run_dirs, out_dir)
     md += _report_evals(evals, out_dir)

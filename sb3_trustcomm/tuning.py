@@ -370,6 +370,11 @@ class TrialEvalCallback(_trial_eval_callback_base()):  # type: ignore[misc]
         self._next += self.eval_freq
         self.last_value = success_under(self.model, self.cfg, self.attack, self.n_episodes, self.seeds)
         self.trial.report(self.last_value, step=int(self.model.num_timesteps))
+        print(
+            f"[tune] trial {self.trial.number} at {self.model.num_timesteps} steps: success under attack "
+            f"{self.last_value:.3f}",
+            flush=True,
+        )
         if self.trial.should_prune():
             self.is_pruned = True
             self._stop = True
@@ -377,6 +382,30 @@ class TrialEvalCallback(_trial_eval_callback_base()):  # type: ignore[misc]
 
 def _guarded(attacked: float, clean: float, guard: float) -> float:
     return attacked if clean >= guard else attacked - 1.0
+
+
+def check_search_space(cfg: StudyConfig, base_entry: Mapping[str, Any]) -> None:
+    """Apply one value of every search-space key to the zoo entry and validate it, before trial 0: a typo'd key
+    (``policy_kwargs.eta_trst``) is a :class:`ConfigError` naming ``search_space.<key>``, not a failed trial."""
+    for key, spec in cfg.space.items():
+        if spec["type"] == "categorical":
+            values = list(spec["choices"])
+        else:
+            values = [spec["low"], spec["high"]]
+            if spec["type"] == "int":
+                values = [int(v) for v in values]
+        for value in values:
+            entry, attack = apply_params(base_entry, {key: value})
+            try:
+                if attack:
+                    base = cfg.attack or {"name": "pgd"}
+                    parse_attack_spec({**base, **attack}, cfg.source, "attack")
+                else:
+                    validate_entry(entry, cfg.env_id, str(cfg.zoo_path()), cfg.learner)
+            except ConfigError as e:
+                raise ConfigError(
+                    cfg.source, f"search_space.{key}", value, f"does not fit {cfg.zoo_path()}: {e.key}: {e.reason}"
+                ) from None
 
 
 def _defence_objective(cfg: StudyConfig, trial: Any, base_entry: Mapping[str, Any]) -> float:
@@ -464,6 +493,7 @@ def run_study(
     if cfg.env_id not in data:
         raise ConfigError(str(cfg.zoo_path()), cfg.env_id, cfg.env_id, "no entry for the study's env id")
     base_entry = data[cfg.env_id]
+    check_search_space(cfg, base_entry)
     study = create_study(cfg, out_dir, worker_id)
     if "config" not in study.user_attrs:
         study.set_user_attr("config", {k: v for k, v in dataclasses.asdict(cfg).items() if k != "search_space"})
@@ -477,20 +507,42 @@ def run_study(
         run = validate_entry(base_entry, cfg.env_id, str(cfg.zoo_path()), cfg.learner)
         model = load_model(cfg.model)
 
-        def objective(trial: Any) -> float:
+        def inner(trial: Any) -> float:
             return _attack_objective(cfg, trial, run, model)
     else:
 
-        def objective(trial: Any) -> float:
+        def inner(trial: Any) -> float:
             return _defence_objective(cfg, trial, base_entry)
 
-    callbacks = []
+    from sb3_trustcomm.tuning_faults import TrialLog, WorkerHeartbeat, fail_dead_trials
+
+    failed = fail_dead_trials(study)
+    if failed:
+        print(f"[tune] marked {len(failed)} trial(s) of dead workers FAIL (retried once): {failed}", flush=True)
+    counted = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
     if max_total_trials is not None:
-        callbacks.append(
-            MaxTrialsCallback(max_total_trials, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING))
-        )
+        done = len(study.get_trials(deepcopy=False, states=counted))
+        if done >= max_total_trials:
+            print(f"[tune] --max-total-trials {max_total_trials} already reached ({done} trials): nothing to run")
+            return study
+    heartbeat = WorkerHeartbeat(study)
+    log = TrialLog(out_dir, cfg.direction)
+
+    def objective(trial: Any) -> float:
+        with heartbeat.beating(trial):
+            return inner(trial)
+
+    callbacks: list[Any] = [log, lambda study, trial: fail_dead_trials(study)]
+    if max_total_trials is not None:
+        callbacks.append(MaxTrialsCallback(max_total_trials, states=counted))
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    print(
+        f"[tune] study {cfg.study_name!r} ({cfg.direction}) on {cfg.env_id}: {n_trials} trial(s) in this worker, "
+        f"{len(study.trials)} in the study so far; trial log {log.csv_path}",
+        flush=True,
+    )
     study.optimize(objective, n_trials=n_trials, timeout=timeout, callbacks=callbacks, gc_after_trial=True)
+    log.plots(study)
     return study
 
 

@@ -103,6 +103,7 @@ class TrustCommA2C(AuxLossMixin, A2C):
         )
 
     def _setup_model(self) -> None:
+        self._check_schedules()  # before SB3 builds the optimizer from them
         super()._setup_model()
         self._check_setup()
 

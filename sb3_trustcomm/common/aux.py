@@ -151,12 +151,15 @@ class AuxLossMixin:
     def _check_setup(self) -> None:
         """Checks run by ``_setup_model`` (creation and load): policy vs coefficients, schedules, VecNormalize."""
         self._check_policy_supports_aux()
-        for attr in ("learning_rate", "clip_range", "clip_range_vf"):
-            if hasattr(self, attr):
-                check_schedule(attr, getattr(self, attr), allow_none=attr == "clip_range_vf")
         check_vec_normalize(getattr(self, "env", None))
         if hasattr(self.policy, "aux_trainer"):  # type: ignore[attr-defined]
             self.policy.aux_trainer = True  # type: ignore[attr-defined]
+
+    def _check_schedules(self) -> None:
+        """``learning_rate`` / ``clip_range`` / ``clip_range_vf``: finite and > 0 (or a schedule starting so)."""
+        for attr in ("learning_rate", "clip_range", "clip_range_vf"):
+            if hasattr(self, attr):
+                check_schedule(attr, getattr(self, attr), allow_none=attr == "clip_range_vf")
 
     def set_env(self, env: Any, force_reset: bool = True) -> None:
         """SB3's ``set_env``, refusing a VecNormalize that normalises the mask / label keys."""

@@ -55,8 +55,36 @@ def _parse_callbacks(source: str, env_id: str, value: Any) -> list[tuple[str, di
             raise ConfigError(
                 source, where, path, "callback must be a dotted path such as sb3_trustcomm.callbacks.AttackCallback"
             )
+        _check_callback_class(source, where, path, kwargs)
         out.append((path, dict(kwargs)))
     return out
+
+
+def _check_callback_class(source: str, where: str, path: str, kwargs: Mapping[str, Any]) -> None:
+    """Import ``path`` now (a typo must not wait until the envs are built) and check its keyword arguments."""
+    import importlib
+    import inspect
+
+    module_name, _, name = path.rpartition(".")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as e:
+        raise ConfigError(source, where, path, f"cannot import module {module_name!r}: {e}") from None
+    cls = getattr(module, name, None)
+    if cls is None:
+        names = [n for n in dir(module) if not n.startswith("_") and isinstance(getattr(module, n), type)]
+        raise ConfigError(source, where, path, f"module {module_name!r} has no {name!r}{_hint(name, names)}")
+    if not callable(cls):
+        raise ConfigError(source, where, path, "is not a callback class")
+    try:
+        params = inspect.signature(cls).parameters
+    except (TypeError, ValueError):
+        return
+    if any(p.kind == p.VAR_KEYWORD for p in params.values()):
+        return
+    for k, v in kwargs.items():
+        if k not in params:
+            raise ConfigError(source, f"{where}.{path}.{k}", v, f"unknown argument of {name}{_hint(k, params)}")
 
 
 def _hint(word: str, choices: Any) -> str:

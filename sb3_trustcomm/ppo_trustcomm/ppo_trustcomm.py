@@ -120,6 +120,7 @@ class TrustCommPPO(AuxLossMixin, PPO):
         )
 
     def _setup_model(self) -> None:
+        self._check_schedules()  # before SB3 builds the optimizer from them
         super()._setup_model()
         self._check_setup()
 
