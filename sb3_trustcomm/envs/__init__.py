@@ -9,6 +9,7 @@ id                                env
 ``TrustComm/Intersection-v1``     :class:`CentralisedEnv` over :class:`IntersectionV1Scenario` (occluded corners, 4)
 ``TrustComm/Intersection8-v1``    same, 8 agents
 ``TrustComm/LaneMerge-v0``        :class:`CentralisedEnv` over :class:`LaneMergeScenario`
+``TrustComm/LaneMerge-v1``        same over :class:`LaneMergeV1Scenario` (noise barrier, 60 m merge window)
 ================================  ==========================================================
 
 ``gym.make(id, config={...})`` passes wrapper and scenario overrides. The entry points are strings, so SubprocVecEnv
@@ -67,6 +68,7 @@ ENV_IDS: dict[str, dict] = {
     "TrustComm/LaneMerge-v0": {"scenario": "merge"},
     "TrustComm/Intersection-v1": {"scenario": "intersection_v1"},
     "TrustComm/Intersection8-v1": {"scenario": "intersection_v1", "base_config": {"n_agents": 8}},
+    "TrustComm/LaneMerge-v1": {"scenario": "merge_v1"},
 }
 """Registered id -> CentralisedEnv kwargs."""
 
