@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 __all__ = ["LinearDecay"]
@@ -18,6 +19,12 @@ class LinearDecay:
     """
 
     initial: float
+
+    def __post_init__(self) -> None:
+        if isinstance(self.initial, bool) or not isinstance(self.initial, (int, float)) or not math.isfinite(self.initial):
+            raise ValueError(f"LinearDecay(initial={self.initial!r}): initial must be a finite float > 0")
+        if self.initial <= 0:
+            raise ValueError(f"LinearDecay(initial={self.initial!r}): initial must be > 0 (0 would never learn)")
 
     def __call__(self, progress_remaining: float) -> float:
         return progress_remaining * self.initial
