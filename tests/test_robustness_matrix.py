@@ -79,4 +79,4 @@ def test_hardening_changes_only_trustnet(runs, tmp_path, monkeypatch):
     after = load_model(out / "model.zip").policy.state_dict()
     changed = {k for k in before if not torch.equal(before[k], after[k])}
     assert changed and all(k.startswith("mlp_extractor.trust_net.") for k in changed)
-    assert json.loads((out / "run.json").read_text())["hardening"]["rounds"] == 1
+    assert json.loads((out / "run.json").read_text())["hardening"]["rounds_done"] == 1

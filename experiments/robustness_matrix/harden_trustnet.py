@@ -124,12 +124,14 @@ def main() -> int:
         stats = finetune(policy.mlp_extractor, data, args.train_steps, args.lr, args.seed + r)
         log.append({"round": r, **before, **stats})
         print(f"round {r}: {log[-1]} ({time.perf_counter() - t0:.0f}s)", flush=True)
-    out.mkdir(parents=True, exist_ok=True)
-    model.save(out / "model.zip")
-    shutil.copy(run / "config.yml", out / "config.yml")
-    meta["hardening"] = {"kind": "adversarial TrustNet fine-tuning on adaptive_pgd", "from": str(run), **vars(args),
-                         "states": len(states), "log": log, "wall_s": time.perf_counter() - t0}  # fmt: skip
-    (out / "run.json").write_text(json.dumps(meta, indent=1))
+        # saved after every round, so an interrupted run keeps its last finished round
+        out.mkdir(parents=True, exist_ok=True)
+        model.save(out / "model.zip")
+        shutil.copy(run / "config.yml", out / "config.yml")
+        meta["hardening"] = {"kind": "adversarial TrustNet fine-tuning on adaptive_pgd", "from": str(run), **vars(args),
+                             "rounds_done": r + 1, "states": len(states), "log": log,
+                             "wall_s": time.perf_counter() - t0}  # fmt: skip
+        (out / "run.json").write_text(json.dumps(meta, indent=1))
     return 0
 
 

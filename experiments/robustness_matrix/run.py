@@ -17,7 +17,8 @@ them; the env id and env config come from there). Cells, per model:
 White-box attacks on a policy without TrustNet (MAGIC, IC3Net, AME) are recorded as ``n/a`` with the error text.
 ``--threat-model tom`` gives the white-box attacks the ball around the ToM prediction; the label then reads
 ``adaptive_pgd[tom]`` in every row. Results are written after every cell to ``<out>/matrix.json`` (rows) and
-``<out>/matrix.md`` (table); ``--resume`` skips the cells already in the JSON.
+``<out>/matrix.md`` (table); ``--resume`` skips the cells already in the JSON; ``--merge DIR ...`` only combines the
+rows of several such folders (cells run in parallel processes) into ``--out``.
 """
 
 from __future__ import annotations
@@ -129,7 +130,8 @@ def _write(out: Path, rows: list[dict[str, Any]], meta: dict[str, Any]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--model", action="append", required=True, help="label=run folder (repeatable)")
+    p.add_argument("--model", action="append", default=[], help="label=run folder (repeatable)")
+    p.add_argument("--merge", nargs="+", help="only combine the rows of these matrix folders into --out (no evaluation)")
     p.add_argument("--attacks", nargs="+", default=list(ALL_ATTACKS), choices=ALL_ATTACKS)
     p.add_argument("--epsilons", nargs="+", type=float, default=[0.5, 1.0])
     p.add_argument("--threat-model", choices=["message", "tom"], default="message")
@@ -139,6 +141,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True)
     p.add_argument("--resume", action="store_true")
     args = p.parse_args(argv)
+    if args.merge:
+        rows = [r for d in args.merge for r in json.loads((Path(d) / "matrix.json").read_text())["rows"]]
+        _write(Path(args.out), rows, {"merged": args.merge})
+        print(table(rows))
+        return 0
+    if not args.model:
+        p.error("give at least one --model label=<run folder> (or --merge)")
     for eps in args.epsilons:
         make_attack("adaptive_pgd", epsilon=eps)  # (0, 2] check before any model is loaded
     models = []

@@ -1,0 +1,57 @@
+# NoCommPolicy with the settings of magic_complete_ppo.yml (clean pretraining, no attack callback), for the robustness matrix
+# (experiments/robustness_matrix). NoCommPolicy has no scheduler, so there is no graph option.
+TrustComm/Intersection-v0:
+  policy: NoCommPolicy
+  n_timesteps: !!float 1.5e5
+  n_envs: 4
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {}
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+# Same settings on Highway-v0, same 1.5e5 steps: ENV=TrustComm/Highway-v0 in run.sh.
+TrustComm/Highway-v0:
+  policy: NoCommPolicy
+  n_timesteps: !!float 1.5e5
+  n_envs: 4
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {}
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+# Same settings on LaneMerge-v0, same 1.5e5 steps: ENV=TrustComm/LaneMerge-v0 in run.sh.
+TrustComm/LaneMerge-v0:
+  policy: NoCommPolicy
+  n_timesteps: !!float 1.5e5
+  n_envs: 4
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {}
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
