@@ -351,7 +351,12 @@ def _cmd_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_trustcomm import tuning
 
     _check_output_dir(parser, "--out", args.out)
-    study_cfg = tuning.load_study_config(args.study) if args.study else tuning.StudyConfig()
+    study_path = args.study
+    if study_path is not None and not Path(study_path).is_file():
+        from sb3_trustcomm.config.loading import shipped_study_path
+
+        study_path = shipped_study_path(study_path) or study_path  # a shipped study by name, from any folder
+    study_cfg = tuning.load_study_config(study_path) if study_path else tuning.StudyConfig()
     overrides = {
         k: v
         for k, v in {
@@ -465,7 +470,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("tune", help="Optuna study over trust thresholds and learning hyper-parameters")
-    p.add_argument("--study", help="study config YAML (tuning/*.yml)")
+    p.add_argument("--study", help="study config YAML, or the name of a shipped one (trustcomm_intersection, ...)")
     p.add_argument("--env", type=_registered_env, help="env id (default: the study config's)")
     p.add_argument("--method", choices=sorted(METHODS), help="method (default: the study config's)")
     p.add_argument("--algo", choices=LEARNERS, help="learner (default: the study config's)")

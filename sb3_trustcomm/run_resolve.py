@@ -100,8 +100,21 @@ def _resolve_zoo(folder: Path, model_path: Path | None, env_arg: str | None) -> 
     if isinstance(args.get("env_kwargs"), dict):  # --env-kwargs of the zoo command line win, as in the zoo
         env_kwargs = {**(env_kwargs or {}), **args["env_kwargs"]}
     vec = params / "vecnormalize.pkl"
-    meta = {"env_id": env_id, "learner": learner, "zoo_algo": algo, "method": None}
+    meta = {"env_id": env_id, "learner": learner, "zoo_algo": algo, "method": None, "attack": _zoo_attack(hyper)}
     return RunInfo(model_path, env_id, env_kwargs, learner, meta, params / "args.yml", vec if vec.is_file() else None, "zoo")
+
+
+def _zoo_attack(hyper: dict[str, Any]) -> Any:
+    """The attack of the zoo entry's AttackCallback (the default attack of ``evaluate``), or None."""
+    from sb3_trustcomm.config import ATTACK_CALLBACK_NAMES
+
+    callbacks = hyper.get("callback") or []
+    for item in callbacks if isinstance(callbacks, list) else [callbacks]:
+        if isinstance(item, dict):
+            for name, kwargs in item.items():
+                if name in ATTACK_CALLBACK_NAMES and isinstance(kwargs, dict):
+                    return kwargs.get("attack")
+    return None
 
 
 def resolve_run(model_arg: str | os.PathLike, env_arg: str | None = None, config_arg: str | None = None) -> RunInfo:

@@ -12,11 +12,21 @@ Zoo algorithm names are ``<method>_<learner>`` (``trustcomm_ppo``, ``magic_ppo``
 and the ``*_a2c`` variants), all aliases of :class:`TrustCommPPO` / :class:`TrustCommA2C`: the method is carried by the
 config's ``policy`` key, and the name keeps log folders and Optuna samplers apart per method.
 
-For ``-optimize`` we also register samplers. rl-zoo merges a sampler's output into the YAML hyper-parameters with a
-*shallow* ``dict.update``, so a sampler that returns ``policy_kwargs`` must return the complete mapping: ours take the
-zoo's PPO/A2C sampler, drop its ``net_arch`` / ``activation_fn`` (our networks are not MLP-shaped), and return
-``policy_kwargs = {**METHOD_POLICY_KWARGS[method], eta_trust: <sampled>}``. rl-zoo's objective is the mean eval reward,
-unseeded; ``trustcomm tune`` is the package's own study with a success-under-attack objective.
+The zoo's replay tools get our names too (rl-zoo's ``enjoy`` / ``record_video`` have frozen ``--algo`` choices)::
+
+    python -m sb3_trustcomm.zoo enjoy --algo trustcomm_ppo --env TrustComm/CommRelay-v0 -f logs -n 200 --no-render
+    python -m sb3_trustcomm.zoo record_video --algo trustcomm_ppo --env TrustComm/CommRelay-v0 -f logs -n 100
+    trustcomm evaluate logs/trustcomm_ppo/TrustComm-CommRelay-v0_1      # a zoo run folder, under attack
+
+Before training, the entry (``-conf`` + ``--env``) goes through the package's validator, so a typo or an unsafe
+``normalize`` is a config error naming the key before any env is built (rl-zoo would pass it on as a ``TypeError``).
+
+For ``-optimize`` we register samplers that draw exactly what the method uses, under ``trustcomm tune``'s names
+(:func:`zoo_search_space`: ``policy_kwargs.eta_trust``, ``learning_rate``, ``ent_coef``, ``tom_coef``, ``trust_coef``),
+so studies of both tuners are comparable and no dead parameter (the zoo's ``net_arch`` / ``activation_fn``) is stored.
+rl-zoo merges a sampler's output into the YAML hyper-parameters with a *shallow* ``dict.update``, so the sampler
+returns the entry's complete ``policy_kwargs`` with the sampled keys merged in. rl-zoo's objective is the mean eval
+reward, unseeded; ``trustcomm tune`` is the package's own study with a success-under-attack objective.
 """
 
 from __future__ import annotations
@@ -26,7 +36,7 @@ from typing import Any
 
 from sb3_trustcomm.config import METHODS
 
-__all__ = ["METHOD_POLICY_KWARGS", "ZOO_ALGOS", "main", "register"]
+__all__ = ["METHOD_POLICY_KWARGS", "ZOO_ALGOS", "main", "register", "zoo_search_space"]
 
 #: static policy kwargs re-added by the samplers (rl-zoo's shallow merge would drop the YAML's)
 METHOD_POLICY_KWARGS: dict[str, dict[str, Any]] = {
@@ -52,21 +62,56 @@ def _zoo_algos() -> dict[str, type]:
 ZOO_ALGOS = tuple(f"{m}_{learner}" for m in METHODS for learner in ("ppo", "a2c"))
 
 
+#: policy_kwargs of the YAML entry being trained (set by :func:`main` from ``-conf`` / ``--env``): the samplers
+#: return them whole, with the sampled keys merged in, because rl-zoo's merge is shallow
+_ENTRY_POLICY_KWARGS: dict[str, dict[str, Any]] = {}
+
+
+def zoo_search_space(method: str) -> dict[str, dict[str, Any]]:
+    """The part of ``trustcomm tune``'s default search space the method uses, under the same parameter names
+    (``policy_kwargs.eta_trust``, ``learning_rate``, ``ent_coef``, ``tom_coef``, ``trust_coef``): a policy kwarg
+    only if the method's network reads it, an auxiliary-loss weight only if the network has that loss."""
+    from sb3_trustcomm.common.aux import AUX_TERMS
+    from sb3_trustcomm.config import policy_class
+    from sb3_trustcomm.tuning import DEFAULT_SEARCH_SPACE
+
+    network = getattr(policy_class(METHODS[method]), "network_class", None)
+    kwargs = set(getattr(network, "config_defaults", {}) or {})
+    try:
+        aux = set(network.supported_aux_terms.fget(None))  # type: ignore[union-attr]
+    except Exception:  # no network, or a property that needs an instance: assume every term
+        aux = set(AUX_TERMS)
+    coefs = {AUX_TERMS[t] for t in aux if t in AUX_TERMS}
+    space = {}
+    for key, spec in DEFAULT_SEARCH_SPACE.items():
+        head, _, leaf = key.partition(".")
+        if head == "policy_kwargs" and leaf not in kwargs:
+            continue
+        if key in AUX_TERMS.values() and key not in coefs:
+            continue
+        space[key] = dict(spec)
+    return space
+
+
+def _nest(method: str, params: dict[str, Any]) -> dict[str, Any]:
+    """Flat tune-style names -> zoo hyper-parameters (``policy_kwargs`` complete, see ``_ENTRY_POLICY_KWARGS``)."""
+    out: dict[str, Any] = {}
+    policy_kwargs = dict(_ENTRY_POLICY_KWARGS.get(method, METHOD_POLICY_KWARGS[method]))
+    for key, value in params.items():
+        head, _, leaf = key.partition(".")
+        if head == "policy_kwargs" and leaf:
+            policy_kwargs[leaf] = value
+        else:
+            out[key] = value
+    out["policy_kwargs"] = policy_kwargs
+    return out
+
+
 def _make_sampler(method: str, learner: str):
     def sampler(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-        from rl_zoo3 import hyperparams_opt as hpo
+        from sb3_trustcomm.tuning import sample_params
 
-        base = (hpo.sample_ppo_params if learner == "ppo" else hpo.sample_a2c_params)(
-            trial, n_actions, n_envs, additional_args
-        )
-        base.pop("policy_kwargs", None)
-        policy_kwargs = dict(METHOD_POLICY_KWARGS[method])
-        if method == "trustcomm":
-            policy_kwargs["eta_trust"] = trial.suggest_float("eta_trust", 0.05, 0.95)
-            base["tom_coef"] = trial.suggest_float("tom_coef", 0.01, 1.0, log=True)
-            base["trust_coef"] = trial.suggest_float("trust_coef", 0.01, 1.0, log=True)
-        base["policy_kwargs"] = policy_kwargs
-        return base
+        return _nest(method, sample_params(trial, zoo_search_space(method)))
 
     sampler.__name__ = f"sample_{method}_{learner}_params"
     return sampler
@@ -74,20 +119,7 @@ def _make_sampler(method: str, learner: str):
 
 def _make_converter(method: str, learner: str):
     def converter(params: dict[str, Any]) -> dict[str, Any]:
-        from rl_zoo3 import hyperparams_opt as hpo
-
-        params = dict(params)
-        extra = {k: params.pop(k) for k in ("eta_trust", "tom_coef", "trust_coef") if k in params}
-        params.setdefault("net_arch", "small")
-        params.setdefault("activation_fn", "tanh")
-        out = hpo.convert_onpolicy_params(params)
-        out.pop("policy_kwargs", None)
-        policy_kwargs = dict(METHOD_POLICY_KWARGS[method])
-        if "eta_trust" in extra:
-            policy_kwargs["eta_trust"] = extra.pop("eta_trust")
-        out.update(extra)
-        out["policy_kwargs"] = policy_kwargs
-        return out
+        return _nest(method, dict(params))
 
     return converter
 
@@ -109,16 +141,56 @@ def register() -> list[str]:
     return list(ZOO_ALGOS)
 
 
-def main(argv: list[str] | None = None) -> None:
-    """``python -m sb3_trustcomm.zoo <rl_zoo3.train arguments>``: register, then run the zoo's trainer."""
-    if argv is not None:
-        sys.argv = [sys.argv[0], *argv]
-    if "--num-threads" not in sys.argv:  # 1 thread: ~5x faster SB3 on small CPUs (the zoo's default is torch's)
-        sys.argv += ["--num-threads", "1"]
-    register()
-    import rl_zoo3.train
+def _arg(argv: list[str], *names: str) -> str | None:
+    for i, a in enumerate(argv):
+        for name in names:
+            if a == name and i + 1 < len(argv):
+                return argv[i + 1]
+            if a.startswith(name + "="):
+                return a.split("=", 1)[1]
+    return None
 
-    rl_zoo3.train.train()
+
+def _precheck(argv: list[str]) -> None:
+    """Validate the YAML entry with the package's validator before the zoo builds anything (typos, ``normalize``
+    forms that would corrupt the 0/1 keys), and remember its ``policy_kwargs`` for the samplers."""
+    from sb3_trustcomm.config import ConfigError, load_config
+
+    conf, env_id, algo = _arg(argv, "-conf", "--conf-file"), _arg(argv, "--env"), _arg(argv, "--algo") or "ppo"
+    if conf is None or env_id is None or algo not in ZOO_ALGOS:
+        return
+    method, learner = algo.rsplit("_", 1)
+    try:
+        cfg = load_config(conf, env_id, learner)
+    except ConfigError as e:
+        sys.exit(f"sb3_trustcomm.zoo: config error: {e}")
+    _ENTRY_POLICY_KWARGS[method] = dict(cfg.policy_kwargs)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m sb3_trustcomm.zoo [train|enjoy|record_video] <rl_zoo3 arguments>``: register, then run the zoo's
+    trainer (default), its ``enjoy`` or its ``record_video`` with our algorithm names available."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = argv.pop(0) if argv and argv[0] in ("train", "enjoy", "record_video") else "train"
+    register()
+    if command == "train":
+        if "--num-threads" not in argv:  # 1 thread: ~5x faster SB3 on small CPUs (the zoo's default is torch's)
+            argv += ["--num-threads", "1"]
+        _precheck(argv)
+        sys.argv = [f"{sys.argv[0]} train", *argv]
+        import rl_zoo3.train
+
+        rl_zoo3.train.train()
+    elif command == "enjoy":
+        sys.argv = [f"{sys.argv[0]} enjoy", *argv]
+        import rl_zoo3.enjoy
+
+        rl_zoo3.enjoy.enjoy()
+    else:
+        import runpy
+
+        sys.argv = [f"{sys.argv[0]} record_video", *argv]
+        runpy.run_module("rl_zoo3.record_video", run_name="__main__", alter_sys=True)
 
 
 if __name__ == "__main__":

@@ -170,7 +170,7 @@ class TrustCommA2C(AuxLossMixin, A2C):
         total_timesteps: int,
         callback: MaybeCallback = None,
         log_interval: int = 100,
-        tb_log_name: str = "TrustCommA2C",
+        tb_log_name: str | None = None,
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfTrustCommA2C:
@@ -178,7 +178,7 @@ class TrustCommA2C(AuxLossMixin, A2C):
             total_timesteps=total_timesteps,
             callback=callback,
             log_interval=log_interval,
-            tb_log_name=tb_log_name,
+            tb_log_name=tb_log_name or self.default_tb_log_name(),
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )

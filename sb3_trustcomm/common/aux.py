@@ -22,6 +22,7 @@ continue training. Likewise ``PPO(TrustCommPolicy, env)`` runs, as the no-auxili
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -37,6 +38,8 @@ __all__ = ["AUX_TERMS", "BINARY_OBS_KEYS", "AuxLossMixin", "CommStatsCallback", 
 AUX_TERMS: dict[str, str] = {"tom_kl": "tom_coef", "trust_bce": "trust_coef", "recon_mse": "recon_coef"}
 """Auxiliary-loss name (as returned by the policy) -> coefficient attribute of the algorithm."""
 
+
+_LOADING = threading.local()  # inside AuxLossMixin.load (schedules are not re-checked there)
 
 #: observation keys holding 0/1 masks and labels; VecNormalize must leave them alone
 BINARY_OBS_KEYS = ("comm_mask", "alive", "attacker")
@@ -155,8 +158,32 @@ class AuxLossMixin:
         if hasattr(self.policy, "aux_trainer"):  # type: ignore[attr-defined]
             self.policy.aux_trainer = True  # type: ignore[attr-defined]
 
+    def default_tb_log_name(self) -> str:
+        """``<method>_<learner>_<Env-id>`` (e.g. ``magic_ppo_TrustComm-Intersection-v0``): TensorBoard run names that
+        tell methods and scenarios apart (SB3's default, the class name, is the same for every method)."""
+        from sb3_trustcomm.config import POLICY_TO_METHOD
+
+        method = next(
+            (POLICY_TO_METHOD[k.__name__] for k in type(self.policy).__mro__ if k.__name__ in POLICY_TO_METHOD),  # type: ignore[attr-defined]
+            type(self.policy).__name__,  # type: ignore[attr-defined]
+        )
+        learner = self.algorithm_family.replace("TrustComm", "").lower() or type(self).__name__
+        name = f"{method}_{learner}"
+        try:
+            spec = self.env.get_attr("spec", [0])[0]  # type: ignore[attr-defined]
+            if spec is not None:
+                name += "_" + str(spec.id).replace("/", "-")
+        except Exception:  # an env without a spec (a bare class instance)
+            pass
+        return name
+
     def _check_schedules(self) -> None:
-        """``learning_rate`` / ``clip_range`` / ``clip_range_vf``: finite and > 0 (or a schedule starting so)."""
+        """``learning_rate`` / ``clip_range`` / ``clip_range_vf``: finite and > 0 (or a schedule starting so).
+
+        Not on ``load``: a saved model was checked when it was built, and replay tools (rl-zoo's ``enjoy``) load with
+        ``custom_objects={"learning_rate": 0.0, ...}`` on purpose."""
+        if getattr(_LOADING, "depth", 0):
+            return
         for attr in ("learning_rate", "clip_range", "clip_range_vf"):
             if hasattr(self, attr):
                 check_schedule(attr, getattr(self, attr), allow_none=attr == "clip_range_vf")
@@ -252,4 +279,8 @@ class AuxLossMixin:
         TrustCommPPO), because the auxiliary losses and their coefficients would silently be wrong.
         """
         cls._check_saved_algorithm(path, kwargs.get("custom_objects"))
-        return super().load(path, env=env, device=device, **kwargs)  # type: ignore[misc]
+        _LOADING.depth = getattr(_LOADING, "depth", 0) + 1
+        try:
+            return super().load(path, env=env, device=device, **kwargs)  # type: ignore[misc]
+        finally:
+            _LOADING.depth -= 1

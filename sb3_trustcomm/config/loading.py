@@ -14,12 +14,31 @@ from sb3_trustcomm.config.errors import ConfigError
 from sb3_trustcomm.config.run_config import RunConfig
 from sb3_trustcomm.config.validation import validate_entry
 
-__all__ = ["default_config_path", "load_config", "load_zoo_file", "validate_file"]
+__all__ = ["default_config_path", "load_config", "load_zoo_file", "shipped_path", "shipped_study_path", "validate_file"]
+
+
+def shipped_path(*parts: str) -> Path:
+    """A file shipped with the package (``sb3_trustcomm/data/``: ``zoo_configs/``, ``tuning/``).
+
+    In a source checkout ``sb3_trustcomm/data/zoo_configs`` and ``.../tuning`` are symlinks to the top-level folders
+    (one copy of each file); a wheel (``pip install .``) holds real copies, so the defaults work from any folder.
+    """
+    return Path(__file__).resolve().parents[1] / "data" / Path(*parts)
 
 
 def default_config_path(method: str, learner: str = "ppo") -> Path:
-    """``zoo_configs/<method>_<learner>.yml`` next to the package (source checkout / editable install)."""
-    return Path(__file__).resolve().parents[2] / "zoo_configs" / f"{method}_{learner}.yml"
+    """The shipped ``zoo_configs/<method>_<learner>.yml`` (works in a checkout and after a non-editable install)."""
+    return shipped_path("zoo_configs", f"{method}_{learner}.yml")
+
+
+def shipped_study_path(name: str | os.PathLike) -> Path | None:
+    """A shipped study config by name (``trustcomm_intersection`` or ``tuning/trustcomm_intersection.yml``), or None."""
+    stem = Path(name).name
+    for candidate in (stem, f"{stem}.yml"):
+        path = shipped_path("tuning", candidate)
+        if path.is_file():
+            return path
+    return None
 
 
 def load_zoo_file(path: str | os.PathLike) -> dict[str, dict[str, Any]]:

@@ -253,7 +253,7 @@ class TrustCommPPO(AuxLossMixin, PPO):
         total_timesteps: int,
         callback: MaybeCallback = None,
         log_interval: int = 1,
-        tb_log_name: str = "TrustCommPPO",
+        tb_log_name: str | None = None,
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
     ) -> SelfTrustCommPPO:
@@ -261,7 +261,7 @@ class TrustCommPPO(AuxLossMixin, PPO):
             total_timesteps=total_timesteps,
             callback=callback,
             log_interval=log_interval,
-            tb_log_name=tb_log_name,
+            tb_log_name=tb_log_name or self.default_tb_log_name(),
             reset_num_timesteps=reset_num_timesteps,
             progress_bar=progress_bar,
         )

@@ -1,0 +1,97 @@
+"""Paths users take from SB3 / rl-zoo / TensorBoard (issue 10): zoo -optimize samples what is used under `trustcomm
+tune`'s names, the zoo entry is validated before anything is built, enjoy / record_video / `trustcomm evaluate` on a
+zoo run, TensorBoard run names carrying method and scenario."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import optuna
+import pytest
+
+from sb3_trustcomm.config import METHODS
+
+ROOT = Path(__file__).resolve().parent.parent
+TOY = "TrustComm/CommRelay-v0"
+
+
+@pytest.mark.parametrize("method", sorted(METHODS))
+def test_zoo_sampler_draws_only_used_params_under_tune_names(method: str) -> None:
+    import rl_zoo3.hyperparams_opt as hpo
+
+    from sb3_trustcomm.tuning import DEFAULT_SEARCH_SPACE
+    from sb3_trustcomm.zoo import register, zoo_search_space
+
+    register()
+    trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
+    params = hpo.HYPERPARAMS_SAMPLER[f"{method}_ppo"](trial, 7, 2, {})
+    assert set(trial.params) == set(zoo_search_space(method)) <= set(DEFAULT_SEARCH_SPACE)
+    assert not {"net_arch", "activation_fn", "eta_trust"} & set(trial.params)  # no dead or renamed parameters
+    assert "learning_rate" in trial.params
+    if method == "trustcomm":
+        assert {"policy_kwargs.eta_trust", "tom_coef", "trust_coef"} <= set(trial.params)
+        assert params["policy_kwargs"]["eta_trust"] == trial.params["policy_kwargs.eta_trust"]
+    if method == "nocomm":
+        assert not any(k.startswith("policy_kwargs.") for k in trial.params)
+    assert hpo.HYPERPARAMS_CONVERTER[f"{method}_ppo"](dict(trial.params)) == params
+
+
+@pytest.mark.parametrize(
+    ("entry_patch", "needle"),
+    [("  normalize: true\n", "normalize"), ("  n_step: 64\n", "n_step"), ("  learning_rate: lin_0\n", "learning_rate")],
+)
+def test_zoo_entry_is_validated_before_the_zoo_runs(tmp_path: Path, entry_patch: str, needle: str) -> None:
+    from sb3_trustcomm.zoo import main
+
+    text = (ROOT / "zoo_configs" / "trustcomm_ppo.yml").read_text()
+    head, sep, rest = text.partition(f"{TOY}:\n")
+    assert sep, "the shipped config has a CommRelay entry"
+    conf = tmp_path / "bad.yml"
+    conf.write_text(head + sep + entry_patch + rest)
+    with pytest.raises(SystemExit) as info:
+        main(["--algo", "trustcomm_ppo", "--env", TOY, "-conf", str(conf), "-f", str(tmp_path / "logs"), "-n", "64"])
+    assert needle in str(info.value) and str(conf) in str(info.value)
+    assert not (tmp_path / "logs").exists()  # nothing was built or written
+
+
+def test_tensorboard_run_names_carry_method_and_scenario(tmp_path: Path) -> None:
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_trustcomm import TrustCommA2C, TrustCommPPO
+
+    env = make_vec_env(TOY, n_envs=1, env_kwargs={"render_mode": None, "config": {"n_agents": 3}})
+    small = {"msg_dim": 4, "hidden_dim": 16, "latent_dim": 16, "critic_dim": 16}
+    TrustCommPPO(
+        "MagicPolicy", env, n_steps=16, batch_size=16, n_epochs=1, policy_kwargs=small, tensorboard_log=str(tmp_path)
+    ).learn(16)
+    TrustCommA2C("TrustCommPolicy", env, n_steps=8, policy_kwargs=small, tensorboard_log=str(tmp_path)).learn(8)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["magic_ppo_TrustComm-CommRelay-v0_1", "trustcomm_a2c_TrustComm-CommRelay-v0_1"]
+
+
+@pytest.mark.slow
+def test_zoo_run_replays_with_enjoy_record_video_and_trustcomm_evaluate(tmp_path: Path) -> None:
+    env_id = "TrustComm/Intersection-v0"
+    zoo = [sys.executable, "-m", "sb3_trustcomm.zoo"]
+    common = ["--algo", "trustcomm_ppo", "--env", env_id, "-f", str(tmp_path / "logs")]
+    train = [*zoo, *common, "-conf", str(ROOT / "zoo_configs" / "trustcomm_ppo.yml"), "-n", "64", "--eval-freq", "-1"]
+    train += ["--hyperparams", "n_envs:1", "n_steps:64", "batch_size:32", "n_epochs:1"]
+    subprocess.run(train, cwd=ROOT, check=True, capture_output=True, timeout=600)
+    run = tmp_path / "logs" / "trustcomm_ppo" / "TrustComm-Intersection-v0_1"
+    assert (run / "TrustComm-Intersection-v0.zip").is_file()
+    enjoy = subprocess.run([*zoo, "enjoy", *common, "-n", "30", "--no-render"], cwd=ROOT, capture_output=True, text=True)
+    assert enjoy.returncode == 0, enjoy.stderr[-2000:]
+    video = subprocess.run([*zoo, "record_video", *common, "-n", "20"], cwd=ROOT, capture_output=True, text=True)
+    assert video.returncode == 0, video.stderr[-2000:]
+    assert list(run.rglob("*.mp4")), "record_video wrote no video"
+    out = tmp_path / "eval.json"
+    cmd = [sys.executable, "-m", "sb3_trustcomm", "evaluate", str(run), "--n-episodes", "1", "--seeds", "0", "--out", str(out)]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    import json
+
+    payload = json.loads(out.read_text())
+    assert payload["env_id"] == env_id and payload["method"] == "trustcomm"
+    assert [r["attack_label"] for r in payload["results"]][0] == "clean" and "[evaluate]" in done.stderr
