@@ -94,4 +94,4 @@ def test_zoo_run_replays_with_enjoy_record_video_and_trustcomm_evaluate(tmp_path
 
     payload = json.loads(out.read_text())
     assert payload["env_id"] == env_id and payload["method"] == "trustcomm"
-    assert [r["attack_label"] for r in payload["results"]][0] == "clean" and "[evaluate]" in done.stderr
+    assert payload["results"][0]["attack_label"] == "clean" and "[evaluate]" in done.stderr
