@@ -179,7 +179,7 @@ def test_tensorboard_has_aux_and_trust_tags(tmp_path):
 
     model = TrustCommPPO(TrustCommPolicy, make_env(), tensorboard_log=str(tmp_path), **PPO_KW)
     model.learn(96)
-    (event_file,) = glob.glob(str(tmp_path / "TrustCommPPO_1" / "events.out.tfevents.*"))
+    (event_file,) = glob.glob(str(tmp_path / "trustcomm_ppo*_1" / "events.out.tfevents.*"))  # <method>_<learner>_<env>
     accumulator = EventAccumulator(event_file)
     accumulator.Reload()
     tags = set(accumulator.Tags()["scalars"])
