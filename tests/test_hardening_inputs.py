@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from sb3_trustcomm.cli import main
-from sb3_trustcomm.config import ConfigError, LinearSchedule, parse_attack_spec, validate_entry
+from sb3_trustcomm.config import ConfigError, LinearDecay, parse_attack_spec, validate_entry
 
 ROOT = Path(__file__).resolve().parent.parent
 TOY = "TrustComm/CommRelay-v0"
@@ -69,7 +69,7 @@ def test_algorithm_refuses_schedules_that_never_learn(value: object) -> None:
 @pytest.mark.parametrize("initial", [0, -1.0, math.nan, math.inf])
 def test_linear_schedule_refuses_bad_initial(initial: float) -> None:
     with pytest.raises(ValueError, match="initial"):
-        LinearSchedule(initial)
+        LinearDecay(initial)
 
 
 # --------------------------------------------------------------------------------------------------------- actions

@@ -10,6 +10,7 @@ from typing import Any
 
 import yaml
 
+from sb3_trustcomm.attacks import make_attack
 from sb3_trustcomm.config.checks import ATTACK_CHECKS, _check, _is_number
 from sb3_trustcomm.config.errors import ConfigError
 from sb3_trustcomm.config.registry import _attack_registry
@@ -94,10 +95,6 @@ def _try_build(spec: AttackSpec, source: str, key: str) -> None:
     """Build the attack once, so every constructor check (of any registered attack, including ones added later)
     reports as a :class:`ConfigError` naming the parameter, before any env or model is built."""
     if spec.name in ("none", "clean"):
-        return
-    try:
-        from sb3_trustcomm.attacks import make_attack
-    except ImportError:  # attacks not importable yet: the value checks above are all we can do
         return
     try:
         make_attack(spec.name, **spec.params)

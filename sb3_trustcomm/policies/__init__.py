@@ -1,12 +1,14 @@
 """SB3 policies over the communication networks (TrustComm, MAGIC, IC3Net, no-comm, AME)."""
 
-from sb3_trustcomm.policies.ame import AMENetwork, certified_radius
+from sb3_trustcomm.policies.ame import AMEConfig, AMENetwork, certified_radius
+from sb3_trustcomm.policies.configs import CommNetConfig, MagicConfig, TrustCommConfig
 from sb3_trustcomm.policies.networks import (
     CommNetwork,
     CommObs,
     CommOutput,
     IC3NetNetwork,
     MagicNetwork,
+    MessageAttackLike,
     NoCommNetwork,
     TrustCommNetwork,
 )
@@ -22,18 +24,23 @@ from sb3_trustcomm.policies.policies import (
 
 __all__ = [
     "POLICY_ALIASES",
+    "AMEConfig",
     "AMENetwork",
     "AMEPolicy",
     "CommActorCriticPolicy",
+    "CommNetConfig",
     "CommNetwork",
     "CommObs",
     "CommOutput",
     "IC3NetNetwork",
     "IC3NetPolicy",
+    "MagicConfig",
     "MagicNetwork",
     "MagicPolicy",
+    "MessageAttackLike",
     "NoCommNetwork",
     "NoCommPolicy",
+    "TrustCommConfig",
     "TrustCommNetwork",
     "TrustCommPolicy",
     "certified_radius",
