@@ -71,23 +71,25 @@ def zoo_search_space(method: str) -> dict[str, dict[str, Any]]:
     """The part of ``trustcomm tune``'s default search space the method uses, under the same parameter names
     (``policy_kwargs.eta_trust``, ``learning_rate``, ``ent_coef``, ``tom_coef``, ``trust_coef``): a policy kwarg
     only if the method's network reads it, an auxiliary-loss weight only if the network has that loss."""
-    from sb3_trustcomm.common.aux import AUX_TERMS
+    from sb3_trustcomm.common.aux import AUX_COEFS
     from sb3_trustcomm.config import policy_class
+    from sb3_trustcomm.config.registry import _policy_params
     from sb3_trustcomm.tuning import DEFAULT_SEARCH_SPACE
 
-    network = getattr(policy_class(METHODS[method]), "network_class", None)
-    kwargs = set(getattr(network, "config_defaults", {}) or {})
+    pcls = policy_class(METHODS[method])
+    kwargs = (_policy_params(pcls)[0] or set()) if pcls is not None else set()
+    network = getattr(pcls, "network_class", None)
     try:
         aux = set(network.supported_aux_terms.fget(None))  # type: ignore[union-attr]
     except Exception:  # no network, or a property that needs an instance: assume every term
-        aux = set(AUX_TERMS)
-    coefs = {AUX_TERMS[t] for t in aux if t in AUX_TERMS}
+        aux = set(AUX_COEFS)
+    coefs = {AUX_COEFS[t] for t in aux if t in AUX_COEFS}
     space = {}
     for key, spec in DEFAULT_SEARCH_SPACE.items():
         head, _, leaf = key.partition(".")
         if head == "policy_kwargs" and leaf not in kwargs:
             continue
-        if key in AUX_TERMS.values() and key not in coefs:
+        if key in AUX_COEFS.values() and key not in coefs:
             continue
         space[key] = dict(spec)
     return space

@@ -11,6 +11,24 @@ or with ``flat=True`` one ``Box`` of the three concatenated (``D + 4 + N``; what
 share (``info["agents_rewards"]``). An agent leaves ``agents`` when it crashes or arrives (``terminations`` True);
 everybody leaves when the episode terminates or is truncated. ``state()`` is the flattened global
 ``[obs, pose, alive]`` for centralised critics.
+
+SuperSuit / SB3 (``pad_dead=True``, usually with ``flat=True``): agents never leave before the episode ends. A dead
+agent (arrived or crashed) gets a zero observation, reward 0 and ``infos[a]["alive"] = False``, its actions are
+ignored, and at the end *every* agent gets ``terminations`` and ``truncations`` both True (the real cause is in
+``infos[a]["episode_end"]``: ``"terminated"`` or ``"truncated"``). This is what the standard recipe needs::
+
+    env = ParallelView("intersection", flat=True, pad_dead=True)
+    env = ss.black_death_v3(env)                       # optional here: nobody leaves
+    venv = ss.pettingzoo_env_to_vec_env_v1(env)
+    venv = ss.concat_vec_envs_v1(venv, 2, num_cpus=0, base_class="stable_baselines3")
+    PPO("MlpPolicy", venv).learn(...)                  # examples/supersuit_ppo.py
+
+Why both flags: SuperSuit 3.11's ``pettingzoo_env_to_vec_env_v1`` refuses a changing agent set unless
+``black_death=True``, and ``black_death_v3`` ends an episode only when ``(terminations & truncations).all()``; an env
+that ends with terminations alone (the default mode here, and every episode that ends by arrival or crash) is never
+seen to end, and the next step reaches a finished env. SuperSuit's SB3 wrapper ORs the two flags into ``dones``
+anyway, so both-True changes nothing for learning (no bootstrap either way). Black death also needs a ``Box``
+observation: use ``flat=True``.
 """
 
 from __future__ import annotations
@@ -36,6 +54,7 @@ class ParallelView(ParallelEnv):
     :param flat: per-agent ``Box`` observation instead of a ``Dict``
     :param shared_reward: give every live agent the team reward (True) or its own share (False)
     :param base_config: defaults under ``config``
+    :param pad_dead: keep dead agents until the episode ends, with zero observations (SuperSuit / SB3, see above)
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "name": "trustcomm_parallel_v0", "is_parallelizable": True}
@@ -48,10 +67,13 @@ class ParallelView(ParallelEnv):
         flat: bool = False,
         shared_reward: bool = True,
         base_config: dict[str, Any] | None = None,
+        pad_dead: bool = False,
     ) -> None:
         self.env = CentralisedEnv(scenario, config=config, render_mode=render_mode, base_config=base_config)
         self.render_mode = render_mode
         self.flat = bool(flat)
+        self.pad_dead = bool(pad_dead)
+        self._dead: set[str] = set()
         self.shared_reward = bool(shared_reward)
         n, d = self.env.n_agents, self.env.obs_dim
         self.n_agents = n
@@ -90,6 +112,7 @@ class ParallelView(ParallelEnv):
         d, _ = self.env.reset(seed=seed, options=options)
         self._last = d
         self.agents = list(self.possible_agents)
+        self._dead = set()
         obs = {a: self._agent_obs(d, i) for a, i in self._index.items()}
         infos = {a: {"attacker": bool(d["attacker"][i])} for a, i in self._index.items()}
         return obs, infos
@@ -108,6 +131,8 @@ class ParallelView(ParallelEnv):
                 joint[self._index[agent]] = check_agent_action(action, repr(agent))
         d, reward, terminated, truncated, info = self.env.step(joint)
         self._last = d
+        if self.pad_dead:
+            return self._padded_step(d, reward, terminated, truncated, info)
         live = self.agents
         obs, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
         for agent in live:
@@ -120,6 +145,36 @@ class ParallelView(ParallelEnv):
             if "is_success" in info:
                 infos[agent]["is_success"] = bool(info["is_success"])
         self.agents = [a for a in live if not (terms[a] or truncs[a])]
+        return obs, rewards, terms, truncs, infos
+
+    def _zero_obs(self, agent: str) -> Any:
+        space = self.observation_spaces[agent]
+        if isinstance(space, spaces.Dict):
+            return {k: np.zeros(s.shape, dtype=s.dtype) for k, s in space.spaces.items()}
+        return np.zeros(space.shape, dtype=space.dtype)
+
+    def _padded_step(
+        self, d: dict[str, np.ndarray], reward: float, terminated: bool, truncated: bool, info: dict[str, Any]
+    ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict]]:
+        """``pad_dead`` step: every agent reported, dead ones zeroed; both end flags for everybody at the end."""
+        end = bool(terminated or truncated)
+        obs, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
+        for agent in self.possible_agents:
+            i = self._index[agent]
+            was_dead = agent in self._dead
+            obs[agent] = self._zero_obs(agent) if was_dead else self._agent_obs(d, i)
+            own = float(reward) if self.shared_reward else float(info["agents_rewards"][i])
+            rewards[agent] = 0.0 if was_dead else own
+            terms[agent] = truncs[agent] = end
+            infos[agent] = {"arrived": bool(info["arrived"][i]), "crashed": bool(info["crashed"][i]), "alive": not was_dead}
+            if info["arrived"][i] or info["crashed"][i]:
+                self._dead.add(agent)
+            if end:
+                infos[agent]["episode_end"] = "terminated" if terminated else "truncated"
+                if "is_success" in info:
+                    infos[agent]["is_success"] = bool(info["is_success"])
+        if end:
+            self.agents = []
         return obs, rewards, terms, truncs, infos
 
     def state(self) -> np.ndarray:
