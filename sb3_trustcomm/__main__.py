@@ -2,7 +2,7 @@
 
 import sys
 
-from sb3_trustcomm.cli import main
+from sb3_trustcomm.experiment.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_trustcomm.campaign import load_spec
-from sb3_trustcomm.campaign.stats import bootstrap_difference, mean_std
-from sb3_trustcomm.campaign.worker import cell_states, format_status, open_study, run_worker, status
 from sb3_trustcomm.config import ConfigError
+from sb3_trustcomm.experiment.campaign import load_spec
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, mean_std
+from sb3_trustcomm.experiment.campaign.worker import cell_states, format_status, open_study, run_worker, status
 
 ROOT = Path(__file__).resolve().parents[1]
 ZOO = str(ROOT / "zoo_configs" / "trustcomm_ppo.yml")
@@ -95,7 +95,7 @@ def test_paper_spec_loads_and_names_only_known_methods_and_attacks():
     import gymnasium as gym
 
     if all(sc.env_id in gym.registry for sc in spec.scenarios):  # v1 ids registered: the whole spec must check
-        from sb3_trustcomm.campaign import check_spec
+        from sb3_trustcomm.experiment.campaign import check_spec
 
         check_spec(spec)
 
@@ -141,7 +141,7 @@ def test_ceiling_stops_pretraining_and_the_table_says_so(toy_campaign):
     assert done["stopped_by"] == "ceiling" and done["stopped_at"] == 128
     assert done["num_timesteps"] < spec.pretrain["budget"]
     assert _model_steps(cell_dir / "retrain" / "model.zip") == spec.retrain["n_timesteps"]
-    from sb3_trustcomm.campaign.report import collect_cells, markdown_report
+    from sb3_trustcomm.experiment.campaign.report import collect_cells, markdown_report
 
     text = markdown_report(collect_cells(spec))
     assert "| ceiling |" in text and "Table I, zero-shot" in text and "after adversarial re-training" in text
@@ -155,7 +155,7 @@ def test_ceiling_stops_pretraining_and_the_table_says_so(toy_campaign):
 # ------------------------------------------------------------------------------------- shipped checkpoints, reproduce
 @pytest.fixture()
 def shipped(toy_campaign, tmp_path):
-    from sb3_trustcomm.campaign.manifest import add_run
+    from sb3_trustcomm.experiment.campaign.manifest import add_run
 
     spec, _ = toy_campaign
     cell_dir = spec.cell_dir(spec.cells()[0])
@@ -165,8 +165,8 @@ def shipped(toy_campaign, tmp_path):
 
 
 def test_manifest_entries_and_sha_check(shipped):
-    from sb3_trustcomm.campaign.manifest import MANIFEST_KEYS, ManifestError, load_manifest
-    from sb3_trustcomm.training import load_model
+    from sb3_trustcomm.experiment.campaign.manifest import MANIFEST_KEYS, ManifestError, load_manifest
+    from sb3_trustcomm.experiment.training import load_model
 
     root, entries = shipped
     listed = load_manifest(root)
@@ -191,8 +191,8 @@ def test_manifest_entries_and_sha_check(shipped):
 
 
 def test_manifest_size_limit_and_cli_refusal(shipped, monkeypatch, capsys):
-    from sb3_trustcomm.campaign import manifest
-    from sb3_trustcomm.cli import main
+    from sb3_trustcomm.experiment.campaign import manifest
+    from sb3_trustcomm.experiment.cli import main
 
     root, entries = shipped
     assert main(["checkpoints", "verify", "--root", str(root)]) == 0
@@ -207,7 +207,7 @@ def test_manifest_size_limit_and_cli_refusal(shipped, monkeypatch, capsys):
 
 
 def test_reproduce_quick_reevaluates_every_shipped_checkpoint(shipped, tmp_path):
-    from sb3_trustcomm.campaign.reproduce import reproduce_quick
+    from sb3_trustcomm.experiment.campaign.reproduce import reproduce_quick
 
     root, entries = shipped
     report = reproduce_quick(root, tmp_path / "repro", n_episodes=2, log=lambda *_: None)

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from sb3_trustcomm.cli import main, read_latest_checkpoint, train
 from sb3_trustcomm.config import load_config
 from sb3_trustcomm.evaluation import load_results
-from sb3_trustcomm.plotting import read_progress
+from sb3_trustcomm.experiment.cli import main, read_latest_checkpoint, train
+from sb3_trustcomm.experiment.logs import read_progress
 
 ROOT = Path(__file__).resolve().parent.parent
 TOY = "TrustComm/CommRelay-v0"

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_trustcomm.cli import main
 from sb3_trustcomm.config import ConfigError, LinearDecay, parse_attack_spec, validate_entry
+from sb3_trustcomm.experiment.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 TOY = "TrustComm/CommRelay-v0"

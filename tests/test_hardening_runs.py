@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sb3_trustcomm.cli import main, read_latest_checkpoint, train
 from sb3_trustcomm.config import load_config
-from sb3_trustcomm.plotting import read_progress
-from sb3_trustcomm.run_folder import RunFolderError, run_folder_lock
+from sb3_trustcomm.experiment.cli import main, read_latest_checkpoint, train
+from sb3_trustcomm.experiment.logs import read_progress
+from sb3_trustcomm.experiment.run_folder import RunFolderError, run_folder_lock
 
 TOY = "TrustComm/CommRelay-v0"
 TINY = """

@@ -8,18 +8,16 @@ from pathlib import Path
 import numpy as np
 import optuna
 
-from sb3_trustcomm.plotting import (
+from sb3_trustcomm.experiment.figures import (
     plot_comm_graph,
     plot_learning_curves,
     plot_metric_vs_attackers,
     plot_optuna,
     plot_success_vs_attackers,
     plot_trust_heatmap,
-    read_monitor,
-    read_progress,
-    results_markdown_table,
-    write_report,
 )
+from sb3_trustcomm.experiment.logs import read_monitor, read_progress
+from sb3_trustcomm.experiment.report import results_markdown_table, write_report
 
 HEADER = "time/total_timesteps,rollout/success_rate,rollout/ep_rew_mean\n"
 
@@ -107,7 +105,7 @@ def test_report_with_attacker_counts_and_study(tmp_path: Path) -> None:
         evals.append(p)
     run = fake_run(tmp_path, "trustcomm", [1024, 2048], [0.2, 0.4])
     storage = str(tmp_path / "study.log")
-    from sb3_trustcomm.tuning import make_storage
+    from sb3_trustcomm.experiment.storage import make_storage
 
     study = optuna.create_study(study_name="s", storage=make_storage(storage), sampler=optuna.samplers.RandomSampler(seed=0))
     study.optimize(lambda t: t.suggest_float("eta_trust", 0, 1) + 0.1 * t.suggest_float("lr", 0, 1), n_trials=6)
@@ -144,7 +142,7 @@ def test_render_episode_on_the_toy_env(tmp_path: Path) -> None:
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_trustcomm import TrustCommPPO
-    from sb3_trustcomm.render import render_episode
+    from sb3_trustcomm.experiment.render import render_episode
 
     env = make_vec_env("TrustComm/CommRelay-v0", n_envs=1, env_kwargs={"render_mode": None})
     model = TrustCommPPO("TrustCommPolicy", env, n_steps=64, batch_size=64, seed=0)

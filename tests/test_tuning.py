@@ -11,17 +11,9 @@ import optuna
 import pytest
 
 from sb3_trustcomm.config import ConfigError
-from sb3_trustcomm.tuning import (
-    DEFAULT_SEARCH_SPACE,
-    StudyConfig,
-    apply_params,
-    create_study,
-    load_study_config,
-    make_sampler,
-    make_storage,
-    run_study,
-    sample_params,
-)
+from sb3_trustcomm.experiment.storage import create_study, make_sampler, make_storage
+from sb3_trustcomm.experiment.study import DEFAULT_SEARCH_SPACE, StudyConfig, apply_params, load_study_config, sample_params
+from sb3_trustcomm.experiment.tuning import run_study
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -117,7 +109,8 @@ def test_defence_trial_reports_and_records(tmp_path: Path) -> None:
 WORKER = textwrap.dedent(
     """
     import sys
-    from sb3_trustcomm.tuning import StudyConfig, create_study, sample_params, DEFAULT_SEARCH_SPACE
+    from sb3_trustcomm.experiment.storage import create_study
+    from sb3_trustcomm.experiment.study import DEFAULT_SEARCH_SPACE, StudyConfig, sample_params
     storage, worker = sys.argv[1], int(sys.argv[2])
     study = create_study(StudyConfig(study_name="two", storage=storage, seed=0), worker_id=worker)
     def objective(trial):

@@ -17,7 +17,7 @@ def test_register_adds_algorithms_samplers_converters() -> None:
     import rl_zoo3.utils as zoo_utils
 
     from sb3_trustcomm import TrustCommA2C, TrustCommPPO
-    from sb3_trustcomm.zoo import ZOO_ALGOS, register
+    from sb3_trustcomm.experiment.zoo import ZOO_ALGOS, register
 
     names = register()
     assert set(names) == set(ZOO_ALGOS) and "trustcomm_ppo" in names and "nocomm_a2c" in names
@@ -30,7 +30,7 @@ def test_register_adds_algorithms_samplers_converters() -> None:
 def test_sampler_returns_complete_policy_kwargs() -> None:
     import rl_zoo3.hyperparams_opt as hpo
 
-    from sb3_trustcomm.zoo import register
+    from sb3_trustcomm.experiment.zoo import register
 
     register()
     trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
@@ -45,7 +45,7 @@ def test_sampler_returns_complete_policy_kwargs() -> None:
 
 @pytest.mark.slow
 def test_zoo_trains_a_few_hundred_steps(tmp_path: Path) -> None:
-    cmd = [sys.executable, "-m", "sb3_trustcomm.zoo", "--algo", "trustcomm_ppo", "--env", "TrustComm/CommRelay-v0"]
+    cmd = [sys.executable, "-m", "sb3_trustcomm.experiment.zoo", "--algo", "trustcomm_ppo", "--env", "TrustComm/CommRelay-v0"]
     cmd += ["-conf", str(ROOT / "zoo_configs" / "trustcomm_ppo.yml"), "-n", "300", "-f", str(tmp_path), "--eval-freq", "-1"]
     subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, timeout=300)
     run = tmp_path / "trustcomm_ppo" / "TrustComm-CommRelay-v0_1"

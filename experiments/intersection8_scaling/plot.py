@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from sb3_trustcomm.evaluation import EvaluationResult, load_results
-from sb3_trustcomm.plotting import plot_metric_vs_attackers, plot_success_vs_attackers
+from sb3_trustcomm.experiment.figures import plot_metric_vs_attackers, plot_success_vs_attackers
 
 METHODS = ("trustcomm", "magic", "ic3net")
 Points = dict[str, list[tuple[int, float, float]]]

@@ -3,10 +3,10 @@
 File scheme (``zoo_configs/``): one file per *zoo algorithm*, named ``<method>_<learner>.yml``
 (``trustcomm_ppo.yml``, ``magic_ppo.yml``, ``ic3net_ppo.yml``, ``nocomm_ppo.yml``, ``trustcomm_a2c.yml``), each keyed by
 gymnasium env id exactly as rl-baselines3-zoo expects. In rl-zoo an entry is selected by ``(--algo, --env)`` only, so the
-communication method is part of the algorithm name: ``sb3_trustcomm.zoo`` registers ``trustcomm_ppo``, ``magic_ppo``,
-... as aliases of :class:`TrustCommPPO` (and ``*_a2c`` of :class:`TrustCommA2C`). This keeps every file loadable by the
-zoo's own trainer, keeps the zoo's log folders (``logs/<algo>/<env>_<n>``) apart per method, and gives each method its
-own Optuna sampler.
+communication method is part of the algorithm name: ``sb3_trustcomm.experiment.zoo`` registers ``trustcomm_ppo``,
+``magic_ppo``, ... as aliases of :class:`TrustCommPPO` (and ``*_a2c`` of :class:`TrustCommA2C`). This keeps every file
+loadable by the zoo's own trainer, keeps the zoo's log folders (``logs/<algo>/<env>_<n>``) apart per method, and gives
+each method its own Optuna sampler.
 
 An entry uses the zoo keys (``n_timesteps``, ``n_envs``, ``policy``, ``policy_kwargs`` as a YAML mapping, ``env_kwargs``,
 ``callback``, ``monitor_kwargs``); every other key goes to the algorithm constructor (``learning_rate``, ``tom_coef``...).

@@ -9,7 +9,7 @@ set-point and lane. Lane changes are stock highway-env: they only happen when th
 reachable, otherwise they are no-ops (e.g. everywhere in the one-lane intersection).
 
 highway-env's ``action_factory`` is a closed if/elif chain, so these types are not reachable through the ``"type"``
-string; scenarios install them with :class:`CustomSpacesMixin.define_spaces` (research note section 1.3).
+string; scenarios install them with :class:`CustomSpacesMixin.define_spaces`.
 """
 
 from __future__ import annotations

@@ -55,8 +55,10 @@ from sb3_trustcomm.evaluation.eval_env import DrawAttackersWrapper, make_eval_en
 from sb3_trustcomm.evaluation.eval_env import EnvSpec as EnvSpec
 from sb3_trustcomm.evaluation.metrics import precision_recall, roc_auc
 from sb3_trustcomm.evaluation.policy_access import get_policy_attack, policy_eta_trust, policy_trust_scores
+from sb3_trustcomm.evaluation.results import SUCCESS_KEYS as SUCCESS_KEYS
 from sb3_trustcomm.evaluation.results import DetectionResult, EvaluationResult
 from sb3_trustcomm.evaluation.results import Results as Results
+from sb3_trustcomm.evaluation.results import metric as metric
 from sb3_trustcomm.evaluation.runner import evaluate, evaluate_many
 from sb3_trustcomm.evaluation.seeding import ATTACK_STREAM, derive_seed
 from sb3_trustcomm.evaluation.storage import load_results, save_results

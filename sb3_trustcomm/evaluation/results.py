@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-__all__ = ["DetectionResult", "EvaluationResult", "Results"]
+__all__ = ["SUCCESS_KEYS", "SUCCESS_STD_KEYS", "DetectionResult", "EvaluationResult", "Results", "metric"]
 
 
 @dataclass
@@ -87,3 +87,23 @@ def _as_list(results: Results) -> list[EvaluationResult]:
     if isinstance(results, Mapping):
         return list(results.values())
     return list(results)
+
+
+# --------------------------------------------------------------------------------------- reading result dicts by name
+SUCCESS_KEYS = ("success_rate_mean", "success_mean", "success_rate", "success")
+"""Names under which a result dict (ours, a JSON of an earlier version, a campaign cell) holds the success rate."""
+SUCCESS_STD_KEYS = ("success_rate_std", "success_std")
+
+
+def metric(d: Mapping[str, Any], names: Sequence[str], default: float = math.nan) -> float:
+    """First of ``names`` present in the result dict ``d`` (also under ``d['metrics']`` / ``d['detection']``, and a
+    ``{"mean": ...}`` value) as a float; ``default`` if none is."""
+    nested = [d.get(k) for k in ("metrics", "detection") if isinstance(d.get(k), Mapping)]
+    for src in (d, *nested):
+        for n in names:
+            v = src.get(n)
+            if isinstance(v, Mapping) and "mean" in v:
+                v = v["mean"]
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                return float(v)
+    return default

@@ -3,10 +3,11 @@
 :class:`MultiAgentScenarioMixin` goes first in the bases of a scenario, e.g.
 ``class IntersectionScenario(MultiAgentScenarioMixin, IntersectionEnv)``, and provides:
 
-* the 7-action joint action and the ego-frame lidar observation (``define_spaces`` override, research note 1.3);
+* the 7-action joint action and the ego-frame lidar observation (``define_spaces`` override);
 * per-agent ``agent_crashed`` / ``agent_arrived`` / ``agent_alive`` flags; an arrived car is removed from
   ``road.vehicles`` (so it is no obstacle any more) but kept in ``controlled_vehicles`` (fixed agent order);
-* one cooperative team reward built for learnability (research/learnability.md): per agent ``+arrival_reward`` once on
+* one cooperative team reward built for learnability (the stock intersection reward never led to a success in a
+  probe training run; README, design decisions): per agent ``+arrival_reward`` once on
   arrival, ``collision_reward`` once on crash, ``time_penalty`` per alive agent per step, ``speed_reward`` x speed in
   ``reward_speed_range`` mapped to [0, 1] per alive agent, plus scenario terms (merge bonus); team = sum (or mean);
 * ``remove_wrecks``: crashed vehicles (agents included) leave ``road.vehicles`` at the end of the step they crash in;

@@ -1,6 +1,6 @@
 """Multi-agent highway (highway-fast-like): N agents in a cluster behind slower traffic on a straight road.
 
-Fixes over stock ``highway-v0`` (research/highway_env.md section 1.1): reward and termination look at *every* agent
+Fixes over stock ``highway-v0``: reward and termination look at *every* agent
 (stock: agent 0 only); 'arrival' = driving ``arrival_distance`` metres from the agent's own start; agents spawn as a
 cluster (``agent_gap`` apart on round-robin lanes, so they are within communication range of their neighbours)
 instead of being scattered between the traffic; few traffic cars (``vehicles_count``), traffic-traffic collisions

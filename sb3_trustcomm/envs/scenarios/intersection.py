@@ -1,6 +1,6 @@
 """Four-way intersection with N connected automated vehicles (4 by default, 8 for the scaling study).
 
-Fixes over stock ``intersection-multi-agent`` (research/highway_env.md):
+Fixes over stock ``intersection-multi-agent``:
 
 * staggered spawn: agent ``i`` starts on approach ``i % 4`` in slot ``i // 4``; slot ``k`` is ``spawn_gap`` metres
   behind slot ``k - 1`` (uniform jitter ``spawn_jitter``), so 8 agents never spawn on top of each other (stock: 95/100

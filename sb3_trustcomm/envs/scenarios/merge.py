@@ -1,6 +1,6 @@
 """Multi-agent lane merge: agents on the two-lane main road and on the on-ramp must let the ramp agents in.
 
-Stock ``merge-v0`` has one ego, agent-0 reward, no time limit (research/highway_env.md 1.1). Here: ``n_agents`` agents,
+Stock ``merge-v0`` has one ego, agent-0 reward, no time limit. Here: ``n_agents`` agents,
 ``n_ramp_agents`` of them (default ``n_agents // 2``) start on the ramp, the others on the main road, interleaved with
 ``vehicles_count`` IDM cars (private :class:`MergeIDMVehicle` class). A ramp agent *merges* when its lane becomes a
 main-road lane; the team gets ``merge_reward`` once per merged ramp agent if nobody has crashed so far (the cooperative

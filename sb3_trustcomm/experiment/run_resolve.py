@@ -1,5 +1,5 @@
 """What a user points ``trustcomm evaluate`` / ``render`` at: a model zip, a ``trustcomm train`` run folder, or an
-rl-zoo run folder (``logs/<algo>/<Env>_<n>/`` written by ``python -m sb3_trustcomm.zoo``).
+rl-zoo run folder (``logs/<algo>/<Env>_<n>/`` written by ``python -m sb3_trustcomm.experiment.zoo``).
 
 :func:`resolve_run` finds the model file, the env id, the env kwargs of the config the model was trained with, the
 learner and the VecNormalize statistics, from whichever layout it finds; every problem comes back as one message
@@ -106,7 +106,7 @@ def _resolve_zoo(folder: Path, model_path: Path | None, env_arg: str | None) -> 
 
 def resolve_run(model_arg: str | os.PathLike, env_arg: str | None = None, config_arg: str | None = None) -> RunInfo:
     """Resolve a model argument (see the module docstring). ``env_arg`` / ``config_arg`` override what is found."""
-    from sb3_trustcomm.training import CheckpointError, read_json_file
+    from sb3_trustcomm.experiment.training import CheckpointError, read_json_file
 
     path = Path(model_arg)
     if path.is_dir():

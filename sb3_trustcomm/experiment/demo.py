@@ -66,10 +66,11 @@ def run_demo(
     """Run the demo (see the module docstring); returns a summary dict (also written to ``<out>/summary.json``)."""
     from sb3_trustcomm.config import parse_attack_spec, validate_entry
     from sb3_trustcomm.evaluation import EvaluationResult, format_table
+    from sb3_trustcomm.experiment.figures import plot_learning_curves
+    from sb3_trustcomm.experiment.render import render_episode
+    from sb3_trustcomm.experiment.report import write_report
+    from sb3_trustcomm.experiment.training import evaluate_model, train
     from sb3_trustcomm.io import atomic_write_json
-    from sb3_trustcomm.plotting import plot_learning_curves, write_report
-    from sb3_trustcomm.render import render_episode
-    from sb3_trustcomm.training import evaluate_model, train
 
     env_id = env_id or DEMO_ENV
     total = int(n_timesteps or DEMO_TIMESTEPS)
@@ -80,7 +81,7 @@ def run_demo(
     t_all = time.perf_counter()
     entry = copy.deepcopy(DEMO_ENTRY)
     entry["n_timesteps"] = float(total)
-    cfg = validate_entry(entry, env_id, "sb3_trustcomm/demo.py:DEMO_ENTRY", "ppo")
+    cfg = validate_entry(entry, env_id, "sb3_trustcomm/experiment/demo.py:DEMO_ENTRY", "ppo")
     print(f"[demo] training {cfg.method} ({cfg.learner}) on {env_id} for {total} steps, attack {cfg.attack.label()} from step "
           f"{cfg.attack_start}, {cfg.n_envs} envs", flush=True)  # fmt: skip
 

@@ -4,8 +4,9 @@
 ``--gym-packages``; the zoo's documented way (its SBX guide) is a wrapper that adds entries to ``rl_zoo3.utils.ALGOS``
 (one dict object shared by ``train.py`` and ``exp_manager.py``) before calling ``rl_zoo3.train.train()``::
 
-    python -m sb3_trustcomm.zoo --algo trustcomm_ppo --env TrustComm/CommRelay-v0 -conf zoo_configs/trustcomm_ppo.yml -n 300
-    python -m sb3_trustcomm.zoo --algo magic_ppo --env TrustComm/Intersection-v0 -conf zoo_configs/magic_ppo.yml \\
+    python -m sb3_trustcomm.experiment.zoo --algo trustcomm_ppo --env TrustComm/CommRelay-v0 \\
+        -conf zoo_configs/trustcomm_ppo.yml -n 300
+    python -m sb3_trustcomm.experiment.zoo --algo magic_ppo --env TrustComm/Intersection-v0 -conf zoo_configs/magic_ppo.yml \\
         -optimize --n-trials 10 --storage logs/study.log --study-name magic
 
 Zoo algorithm names are ``<method>_<learner>`` (``trustcomm_ppo``, ``magic_ppo``, ``ic3net_ppo``, ``nocomm_ppo``
@@ -110,7 +111,7 @@ def register() -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m sb3_trustcomm.zoo <rl_zoo3.train arguments>``: register, then run the zoo's trainer."""
+    """``python -m sb3_trustcomm.experiment.zoo <rl_zoo3.train arguments>``: register, then run the zoo's trainer."""
     if argv is not None:
         sys.argv = [sys.argv[0], *argv]
     if "--num-threads" not in sys.argv:  # 1 thread: ~5x faster SB3 on small CPUs (the zoo's default is torch's)

@@ -24,7 +24,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from sb3_trustcomm.plotting import draw_comm_graph, plot_trust_heatmap
+from sb3_trustcomm.experiment.figures import draw_comm_graph, plot_trust_heatmap
 
 __all__ = ["occluder_pixels", "render_episode", "world_to_pixels"]
 

@@ -2,7 +2,7 @@
 
 Any number of ``trustcomm campaign run`` processes (on any number of machines sharing the storage and the ``out``
 folder) loop: take the next open cell (a queued retry first, else the sampler's next unvisited grid point), run its
-missing stages (:func:`~sb3_trustcomm.campaign.cells.run_cell`), repeat until every cell is done or failed.
+missing stages (:func:`~sb3_trustcomm.experiment.campaign.cells.run_cell`), repeat until every cell is done or failed.
 
 Exclusivity and liveness. A worker holds an OS file lock (``flock``) on ``<cell>/.lock`` for as long as it runs the
 cell; the lock, not the Optuna state, decides who trains: a trial that cannot take its cell's lock ends as a PRUNED
@@ -28,7 +28,7 @@ from collections import Counter
 from collections.abc import Iterator
 from typing import Any
 
-from sb3_trustcomm.campaign.spec import CampaignSpec, Cell, check_spec
+from sb3_trustcomm.experiment.campaign.spec import CampaignSpec, Cell, check_spec
 
 __all__ = ["cell_lock", "cell_states", "open_study", "reap_stale", "run_worker", "status"]
 
@@ -40,7 +40,7 @@ def open_study(spec: CampaignSpec, worker_id: int = 0) -> Any:
     """Create or join the campaign's study on ``spec.storage`` (default ``<out>/campaign.db``)."""
     import optuna
 
-    from sb3_trustcomm.tuning import make_storage
+    from sb3_trustcomm.experiment.storage import make_storage
 
     storage = make_storage(spec.storage_url(), spec.out)
     sampler = optuna.samplers.GridSampler({PARAM: [c.key for c in spec.cells()]}, seed=worker_id)
@@ -155,7 +155,7 @@ def reap_stale(spec: CampaignSpec, study: Any) -> list[int]:
 def _objective(spec: CampaignSpec, command: str, log: Any):
     import optuna
 
-    from sb3_trustcomm.campaign.cells import run_cell
+    from sb3_trustcomm.experiment.campaign.cells import run_cell
 
     keys = [c.key for c in spec.cells()]
 
@@ -230,7 +230,7 @@ def run_worker(
 # ----------------------------------------------------------------------------------------------------------- status
 def status(spec: CampaignSpec) -> dict[str, Any]:
     """Cells by state with their progress and the estimated time left (``campaign status``)."""
-    from sb3_trustcomm.campaign.cells import cell_progress
+    from sb3_trustcomm.experiment.campaign.cells import cell_progress
 
     study = open_study(spec)
     states = cell_states(spec, study)

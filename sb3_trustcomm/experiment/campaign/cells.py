@@ -10,7 +10,7 @@ Layout of a cell folder (``<out>/<env-slug>/<method>/s<seed>/``)::
     retrain/  retrain/done.json  retrain_eval.json
 
 A stage whose marker exists is skipped; a training stage with a checkpoint resumes from it
-(:func:`sb3_trustcomm.training.train` with ``resume=True``), so a cell killed anywhere reaches the same number of
+(:func:`sb3_trustcomm.experiment.training.train` with ``resume=True``), so a cell killed anywhere reaches the same number of
 timesteps as a clean run.
 """
 
@@ -24,7 +24,7 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_trustcomm.campaign.spec import CampaignSpec, Cell
+from sb3_trustcomm.experiment.campaign.spec import CampaignSpec, Cell
 from sb3_trustcomm.io import atomic_write_json
 
 __all__ = ["CeilingStopCallback", "cell_progress", "git_commit", "run_cell", "training_wall_s"]
@@ -86,13 +86,13 @@ class CeilingStopCallback(BaseCallback):
         done = [e["timesteps"] for e in self.state["evals"]]
         if n == 0 or n < (max(done, default=0) // self.eval_freq + 1) * self.eval_freq:
             return
-        from sb3_trustcomm.tuning import success_under
+        from sb3_trustcomm.experiment.tuning import success_under
 
         t0 = time.perf_counter()
         success = success_under(self.model, self.cfg, None, self.n_episodes, tuple(self.seeds))
         self.state["evals"].append({"timesteps": n, "success": success, "wall_s": time.perf_counter() - t0})
         if self.target is not None and success >= self.target:
-            from sb3_trustcomm.training import AtomicCheckpointCallback
+            from sb3_trustcomm.experiment.training import AtomicCheckpointCallback
 
             saver = AtomicCheckpointCallback(1, self.state_path.parent / "checkpoints")
             saver.model = self.model
@@ -108,7 +108,7 @@ class CeilingStopCallback(BaseCallback):
 
 
 def _train_stage(spec: CampaignSpec, cell: Cell, stage: str, run_dir: Path, init_from: Path | None) -> dict[str, Any]:
-    from sb3_trustcomm.training import read_latest_checkpoint, train
+    from sb3_trustcomm.experiment.training import read_latest_checkpoint, train
 
     cfg = spec.run_config(cell, stage)
     latest = read_latest_checkpoint(run_dir / "checkpoints")
@@ -172,7 +172,7 @@ def _eval_stage(spec: CampaignSpec, cell: Cell, model_path: Path) -> dict[str, A
     import copy
 
     from sb3_trustcomm.evaluation import evaluate
-    from sb3_trustcomm.training import load_model
+    from sb3_trustcomm.experiment.training import load_model
 
     cfg = spec.run_config(cell, "pretrain")
     env_kwargs = copy.deepcopy(cfg.env_kwargs)
@@ -259,7 +259,7 @@ def run_cell(spec: CampaignSpec, cell: Cell, command: str | None = None, log: An
 
 def cell_progress(spec: CampaignSpec, cell: Cell) -> dict[str, Any]:
     """What a cell folder says now: finished stages, the stage in progress and its latest checkpoint's timesteps."""
-    from sb3_trustcomm.training import read_latest_checkpoint
+    from sb3_trustcomm.experiment.training import read_latest_checkpoint
 
     cell_dir = spec.cell_dir(cell)
     summary = _read(cell_dir / "cell.json") or {"stages": {}}

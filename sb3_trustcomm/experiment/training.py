@@ -4,7 +4,7 @@
 keyed by env id so rl-zoo can read it), ``progress.csv`` + TensorBoard events, ``monitor/`` (episode CSVs),
 ``checkpoints/ckpt_<steps>_steps.zip`` with ``checkpoints/latest.json`` (written atomically, temp file +
 ``os.replace``) and the final ``model.zip``. Checkpoints are taken at rollout boundaries, so ``resume=True`` continues
-from exactly that state and reaches the same total number of timesteps. :mod:`sb3_trustcomm.cli`, the demo and the
+from exactly that state and reaches the same total number of timesteps. :mod:`sb3_trustcomm.experiment.cli`, the demo and the
 Optuna objective all call into this module (the library never imports the command line).
 """
 
@@ -18,6 +18,8 @@ import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_trustcomm.config import LEARNERS, AttackSpec, ConfigError, RunConfig
 
@@ -100,13 +102,7 @@ def load_model(path: str | os.PathLike, env: Any = None, learner: str | None = N
 
 
 # ------------------------------------------------------------------------------------------------------ checkpointing
-def _sb3_callback_base():
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    return BaseCallback
-
-
-class AtomicCheckpointCallback(_sb3_callback_base()):  # type: ignore[misc]
+class AtomicCheckpointCallback(BaseCallback):
     """Save the model every ``save_freq`` timesteps, atomically, at a rollout boundary.
 
     The save happens in ``on_rollout_start``, i.e. after the previous policy update and before any new env step, so a
@@ -148,8 +144,8 @@ class AtomicCheckpointCallback(_sb3_callback_base()):  # type: ignore[misc]
 
     def save_now(self) -> Path:
         """Write a checkpoint for the model's current ``num_timesteps`` and update ``latest.json``."""
+        from sb3_trustcomm.experiment.run_folder import log_positions
         from sb3_trustcomm.io import atomic_save_model
-        from sb3_trustcomm.run_folder import log_positions
 
         n = int(self.model.num_timesteps)
         path = self.save_dir / f"ckpt_{n}_steps.zip"
@@ -238,7 +234,7 @@ def train(
     With ``resume=True`` the last checkpoint in ``out_dir/checkpoints`` is loaded and training continues to the same
     total (``learn(total - num_timesteps, reset_num_timesteps=False)``).
     """
-    from sb3_trustcomm.run_folder import prepare_run_folder, run_folder_lock
+    from sb3_trustcomm.experiment.run_folder import prepare_run_folder, run_folder_lock
 
     with run_folder_lock(out_dir) as run_dir:
         prepare_run_folder(run_dir, resume=resume, force=force)
@@ -259,7 +255,7 @@ def _train_locked(
     extra_callbacks: Sequence[Any],
     init_from: str | os.PathLike | None,
 ):
-    from sb3_trustcomm.run_folder import cut_logs_to_checkpoint, make_logger, restore_monitor_clocks
+    from sb3_trustcomm.experiment.run_folder import cut_logs_to_checkpoint, make_logger, restore_monitor_clocks
 
     ckpt_dir = run_dir / "checkpoints"
     total = int(total_timesteps or cfg.n_timesteps)

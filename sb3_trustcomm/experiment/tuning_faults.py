@@ -175,7 +175,7 @@ class TrialLog:
 
     def plots(self, study: Any) -> list[Path]:
         """Optimisation history, intermediate values and importances into ``<out>/plots/`` (when enough trials)."""
-        from sb3_trustcomm.plotting import plot_optuna
+        from sb3_trustcomm.experiment.figures import plot_optuna
 
         figures = plot_optuna(study, self.out_dir / "plots", prefix="optuna")
         if figures:

@@ -9,10 +9,10 @@ Subcommands::
     trustcomm report   runs/x results/eval.json ... --out report/
     trustcomm render   runs/x/model.zip --env TrustComm/Intersection-v0 --attack pgd --out render/
     trustcomm demo     [--out demo_output]
-    trustcomm campaign run|status|report --spec experiments/paper/campaign.yml   (see sb3_trustcomm.campaign.cli)
+    trustcomm campaign run|status|report --spec experiments/paper/campaign.yml   (see sb3_trustcomm.experiment.campaign.cli)
     trustcomm checkpoints add|verify      trustcomm reproduce --quick|--full
 
-The run-folder layout and the resume semantics are documented in :mod:`sb3_trustcomm.training`, which holds the
+The run-folder layout and the resume semantics are documented in :mod:`sb3_trustcomm.experiment.training`, which holds the
 Python API these subcommands call (``train``, ``evaluate_model``, ``load_model``).
 
 Bad input (unknown env id, bad attack spec, config errors) ends as an argparse error naming the value, exit code 2.
@@ -38,9 +38,9 @@ from sb3_trustcomm.config import (
     load_config,
     parse_attack_spec,
 )
-from sb3_trustcomm.run_folder import RunFolderError
-from sb3_trustcomm.run_resolve import model_method, resolve_run
-from sb3_trustcomm.training import (  # re-exported: the Python API behind the subcommands
+from sb3_trustcomm.experiment.run_folder import RunFolderError
+from sb3_trustcomm.experiment.run_resolve import model_method, resolve_run
+from sb3_trustcomm.experiment.training import (  # re-exported: the Python API behind the subcommands
     AtomicCheckpointCallback,
     CheckpointError,
     _json_write,
@@ -293,7 +293,7 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
 
 # ------------------------------------------------------------------------------------------------------------- report
 def _cmd_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm.plotting import write_report
+    from sb3_trustcomm.experiment.report import write_report
 
     _unique(parser, "report input", [str(Path(p).resolve()) for p in args.inputs])
     if not args.inputs and not args.storage:
@@ -303,7 +303,7 @@ def _cmd_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     if missing:
         parser.error(f"report inputs not found: {', '.join(missing)}")
     _check_output_dir(parser, "--out", args.out)
-    from sb3_trustcomm.plotting import check_eval_json
+    from sb3_trustcomm.experiment.report import check_eval_json
 
     for p in [*inputs, *(q / "eval.json" for q in inputs if q.is_dir())]:
         if p.suffix == ".json" and p.is_file():
@@ -318,7 +318,7 @@ def _cmd_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
 
 # ------------------------------------------------------------------------------------------------------------- render
 def _cmd_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm.render import render_episode
+    from sb3_trustcomm.experiment.render import render_episode
 
     _unique(parser, "--attackers", args.attackers)
     run = resolve_run(args.model, args.env)
@@ -347,10 +347,11 @@ def _cmd_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
 
 # --------------------------------------------------------------------------------------------------------------- tune
 def _cmd_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm import tuning
+    from sb3_trustcomm.experiment import tuning
+    from sb3_trustcomm.experiment.study import StudyConfig, load_study_config
 
     _check_output_dir(parser, "--out", args.out)
-    study_cfg = tuning.load_study_config(args.study) if args.study else tuning.StudyConfig()
+    study_cfg = load_study_config(args.study) if args.study else StudyConfig()
     overrides = {
         k: v
         for k, v in {
@@ -386,7 +387,7 @@ def _cmd_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm.demo import run_demo
+    from sb3_trustcomm.experiment.demo import run_demo
 
     run_demo(
         out_dir=args.out,
@@ -516,7 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=_cmd_demo)
 
-    from sb3_trustcomm.campaign.cli import add_subcommands  # campaign, checkpoints, reproduce
+    from sb3_trustcomm.experiment.campaign.cli import add_subcommands  # campaign, checkpoints, reproduce
 
     add_subcommands(sub, _positive_int, _nonneg_int)
     return parser

@@ -1,5 +1,5 @@
 """The ``campaign``, ``checkpoints`` and ``reproduce`` subcommands of ``trustcomm`` (registered by
-:func:`add_subcommands` from :mod:`sb3_trustcomm.cli`)::
+:func:`add_subcommands` from :mod:`sb3_trustcomm.experiment.cli`)::
 
     trustcomm campaign run    --spec experiments/paper/campaign.yml [--worker-id 1] [--max-cells 2] [--no-wait]
     trustcomm campaign status --spec experiments/paper/campaign.yml [--json]
@@ -25,8 +25,8 @@ DEFAULT_SPEC = "experiments/paper/campaign.yml"
 
 
 def _campaign_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm.campaign.spec import load_spec
-    from sb3_trustcomm.campaign.worker import run_worker
+    from sb3_trustcomm.experiment.campaign.spec import load_spec
+    from sb3_trustcomm.experiment.campaign.worker import run_worker
 
     spec = load_spec(args.spec)
     counts = run_worker(spec, worker_id=args.worker_id, max_cells=args.max_cells, poll_s=args.poll, wait=not args.no_wait)
@@ -35,8 +35,8 @@ def _campaign_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
 
 
 def _campaign_status(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm.campaign.spec import load_spec
-    from sb3_trustcomm.campaign.worker import format_status, status
+    from sb3_trustcomm.experiment.campaign.spec import load_spec
+    from sb3_trustcomm.experiment.campaign.worker import format_status, status
 
     st = status(load_spec(args.spec))
     print(json.dumps(st, indent=2, default=str) if args.json else format_status(st))
@@ -46,8 +46,8 @@ def _campaign_status(args: argparse.Namespace, parser: argparse.ArgumentParser) 
 def _campaign_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from pathlib import Path
 
-    from sb3_trustcomm.campaign.report import collect_cells, write_report
-    from sb3_trustcomm.campaign.spec import load_spec
+    from sb3_trustcomm.experiment.campaign.report import collect_cells, write_report
+    from sb3_trustcomm.experiment.campaign.spec import load_spec
 
     spec = load_spec(args.spec)
     records = collect_cells(spec)
@@ -62,7 +62,7 @@ def _campaign_report(args: argparse.Namespace, parser: argparse.ArgumentParser) 
 
 
 def _checkpoints_add(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm.campaign.manifest import ManifestError, add_run
+    from sb3_trustcomm.experiment.campaign.manifest import ManifestError, add_run
 
     try:
         entry = add_run(
@@ -80,7 +80,7 @@ def _checkpoints_add(args: argparse.Namespace, parser: argparse.ArgumentParser) 
 
 
 def _checkpoints_verify(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm.campaign.manifest import ManifestError, load_manifest
+    from sb3_trustcomm.experiment.campaign.manifest import ManifestError, load_manifest
 
     try:
         entries = load_manifest(args.root, verify=True)
@@ -91,8 +91,8 @@ def _checkpoints_verify(args: argparse.Namespace, parser: argparse.ArgumentParse
 
 
 def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm.campaign.manifest import ManifestError
-    from sb3_trustcomm.campaign.reproduce import reproduce_full, reproduce_quick
+    from sb3_trustcomm.experiment.campaign.manifest import ManifestError
+    from sb3_trustcomm.experiment.campaign.reproduce import reproduce_full, reproduce_quick
 
     try:
         if args.full:

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sb3_trustcomm.campaign.manifest import load_manifest
+from sb3_trustcomm.experiment.campaign.manifest import load_manifest
 from sb3_trustcomm.io import atomic_write_json
 
 __all__ = ["QUICK_EPISODES", "reproduce_full", "reproduce_quick"]
@@ -47,9 +47,9 @@ def reproduce_quick(
     log: Any = print,
 ) -> Path:
     """Re-evaluate every shipped checkpoint and write ``report.md`` + figures into ``out_dir``; returns the report."""
-    from sb3_trustcomm.campaign.report import write_report
     from sb3_trustcomm.evaluation import evaluate
-    from sb3_trustcomm.training import load_model
+    from sb3_trustcomm.experiment.campaign.report import write_report
+    from sb3_trustcomm.experiment.training import load_model
 
     root = Path(root)
     t0 = time.perf_counter()
@@ -105,9 +105,9 @@ def reproduce_quick(
 
 def reproduce_full(spec_path: str | Path, out_dir: str | Path | None = None, worker_id: int = 0, log: Any = print) -> Path:
     """Run (or join) the whole campaign of ``spec_path``, then write its report."""
-    from sb3_trustcomm.campaign.report import collect_cells, write_report
-    from sb3_trustcomm.campaign.spec import load_spec
-    from sb3_trustcomm.campaign.worker import run_worker
+    from sb3_trustcomm.experiment.campaign.report import collect_cells, write_report
+    from sb3_trustcomm.experiment.campaign.spec import load_spec
+    from sb3_trustcomm.experiment.campaign.worker import run_worker
 
     spec = load_spec(spec_path)
     counts = run_worker(spec, worker_id=worker_id, log=log)

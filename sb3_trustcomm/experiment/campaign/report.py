@@ -3,8 +3,8 @@ differences with their bootstrap intervals, Table II (success by number of attac
 
 Input is a list of *records*, one per evaluated model: ``{"env", "method", "seed", "stage", "results": [rows],
 "run_dir": retrain run folder or None, "pretrain": pretraining summary or None}``. :func:`collect_cells` builds them
-from a campaign's cell folders; :mod:`sb3_trustcomm.campaign.reproduce` from re-evaluated shipped checkpoints, so both
-paths print the same tables.
+from a campaign's cell folders; :mod:`~sb3_trustcomm.experiment.campaign.reproduce` from re-evaluated shipped
+checkpoints, so both paths print the same tables.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_trustcomm.campaign.spec import CampaignSpec
-from sb3_trustcomm.campaign.stats import bootstrap_difference, mean_std
 from sb3_trustcomm.config import METHODS
+from sb3_trustcomm.experiment.campaign.spec import CampaignSpec
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, mean_std
 from sb3_trustcomm.io import atomic_write_json, atomic_write_text
 
 __all__ = ["collect_cells", "markdown_report", "success_table", "write_report"]
@@ -166,7 +166,7 @@ def markdown_report(records: Sequence[Mapping[str, Any]], note: str = "") -> str
 
 def write_report(records: Sequence[Mapping[str, Any]], out_dir: str | Path, note: str = "") -> Path:
     """``report.md``, ``summary.json`` and the figures (Fig. 5 per scenario, success vs attackers) into ``out_dir``."""
-    from sb3_trustcomm.plotting import plot_learning_curves, plot_success_vs_attackers
+    from sb3_trustcomm.experiment.figures import plot_learning_curves, plot_success_vs_attackers
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,169 @@
+"""The ``trustcomm report`` command: ``report.md`` with learning curves and a table of the run folders, a
+markdown table per evaluation JSON (:func:`results_markdown_table`), success vs number of attackers, and Optuna plots."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_trustcomm.evaluation.results import SUCCESS_KEYS, SUCCESS_STD_KEYS, metric
+from sb3_trustcomm.experiment.figures import plot_learning_curves, plot_optuna, plot_success_vs_attackers
+from sb3_trustcomm.experiment.logs import learning_curve, read_run_meta
+
+__all__ = ["check_eval_json", "results_markdown_table", "write_report"]
+
+
+def _fmt(v: float, pct: bool = False) -> str:
+    if not np.isfinite(v):
+        return "-"
+    return f"{100 * v:.1f}" if pct else f"{v:.3g}"
+
+
+def results_markdown_table(payload: Mapping[str, Any]) -> str:
+    """Markdown table of an ``evaluate`` JSON payload (``{"results": [...]}``) or a list of result dicts."""
+    results = payload.get("results", []) if isinstance(payload, Mapping) else list(payload)
+    head = "| attack | success % | +- | team return | collision % | steps attacked % | trust ROC AUC | precision | recall |"
+    lines = [head, "|" + "---|" * 9]
+    for r in results:
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    str(r.get("attack_label") or r.get("attack") or "clean"),
+                    _fmt(metric(r, SUCCESS_KEYS), True),
+                    _fmt(metric(r, SUCCESS_STD_KEYS), True),
+                    _fmt(metric(r, ("team_return_mean", "return_mean", "team_return", "mean_return"))),
+                    _fmt(metric(r, ("collision_rate_mean", "collision_rate", "collisions")), True),
+                    _fmt(metric(r, ("attacked_fraction_mean", "steps_attacked", "attack_rate", "fraction_attacked")), True),
+                    _fmt(metric(r, ("roc_auc", "trust_auc"))),
+                    _fmt(metric(r, ("trust_precision", "precision"))),
+                    _fmt(metric(r, ("trust_recall", "recall"))),
+                ]
+            )
+            + " |"
+        )
+    return "\n".join(lines)
+
+
+def _attack_count(payload: Mapping[str, Any]) -> int | None:
+    cfg = ((payload.get("env_kwargs") or {}).get("config") or {}) if isinstance(payload.get("env_kwargs"), Mapping) else {}
+    attackers = cfg.get("attackers", payload.get("n_attackers"))
+    if isinstance(attackers, int):
+        return attackers
+    if isinstance(attackers, (list, tuple)):
+        return len(attackers)
+    return None
+
+
+def _report_runs(run_dirs: list[Path], out_dir: Path) -> list[str]:
+    labels: dict[str, list[Path]] = {}
+    for d in run_dirs:
+        meta = read_run_meta(d)
+        labels.setdefault(f"{meta.get('method', d.name)} ({meta.get('env_id', '?')})", []).append(d)
+    md: list[str] = []
+    for metric_name in ("success", "return"):
+        fig = plot_learning_curves(labels, out_dir / f"learning_curves_{metric_name}.png", metric_name)
+        md += [f"![learning curves ({metric_name})]({fig.name})", ""]
+    md += ["## Runs", "", "| run | method | env | timesteps | final success % |", "|---|---|---|---|---|"]
+    for d in run_dirs:
+        meta = read_run_meta(d)
+        x, y = learning_curve(d, "success")
+        steps = int(x[-1]) if len(x) else "-"
+        final = _fmt(float(y[-1]) if len(y) else math.nan, True)
+        md.append(f"| {d} | {meta.get('method', '-')} | {meta.get('env_id', '-')} | {steps} | {final} |")
+    return [*md, ""]
+
+
+def _report_evals(evals: list[Path], out_dir: Path) -> list[str]:
+    md: list[str] = []
+    by_attackers: dict[str, list[tuple[int, float, float]]] = {}
+    for e in evals:
+        payload = json.loads(Path(e).read_text())
+        title = f"{payload.get('method') or ''} {payload.get('env_id') or ''}".strip() or str(e)
+        episodes = f"{payload.get('n_episodes', '?')} episodes x seeds {payload.get('seeds', '?')}"
+        md += [f"## Evaluation: {title}", "", f"`{e}`, {episodes}", "", results_markdown_table(payload), ""]
+        n_att = _attack_count(payload)
+        if n_att is None:
+            continue
+        for r in payload.get("results", []):
+            label = r.get("attack_label") or r.get("attack") or "clean"
+            if label == "clean" and n_att > 0:
+                continue
+            by_attackers.setdefault(f"{payload.get('method') or 'model'} / {label}", []).append(
+                (n_att, metric(r, SUCCESS_KEYS), float(np.nan_to_num(metric(r, SUCCESS_STD_KEYS))))
+            )
+    if any(len({p[0] for p in pts}) > 1 for pts in by_attackers.values()):
+        fig = plot_success_vs_attackers(by_attackers, out_dir / "success_vs_attackers.png")
+        md += ["## Success vs number of attackers", "", f"![success vs attackers]({fig.name})", ""]
+    return md
+
+
+def _report_study(storage: str, study_name: str | None, out_dir: Path) -> list[str]:
+    import optuna
+
+    from sb3_trustcomm.experiment.storage import make_storage
+
+    st = make_storage(storage)
+    names = [study_name] if study_name else [s.study_name for s in optuna.get_all_study_summaries(st)]
+    md: list[str] = []
+    for name in names:
+        study = optuna.load_study(study_name=name, storage=st)
+        md += [f"## Optuna study `{name}`", ""]
+        try:
+            best = study.best_trial
+            md += [f"best value {best.value:.4g} (trial {best.number}): `{best.params}`", ""]
+        except ValueError:
+            md += ["no completed trial yet", ""]
+        for fig in plot_optuna(study, out_dir, prefix=f"optuna_{name}"):
+            md += [f"![{fig.stem}]({fig.name})", ""]
+    return md
+
+
+def check_eval_json(path: str | os.PathLike) -> None:
+    """Raise ``ValueError`` naming ``path`` unless it is a complete evaluation JSON (``{"results": [{...}, ...]}``)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"evaluation JSON {str(path)!r} is unreadable, corrupt or truncated: {exc}") from None
+    results = data.get("results") if isinstance(data, dict) else None
+    if not isinstance(results, list) or not all(isinstance(r, dict) for r in results):
+        raise ValueError(f"evaluation JSON {str(path)!r} has no 'results' list (not written by trustcomm evaluate?)")
+    for i, r in enumerate(results):
+        missing = [k for k in ("label", "success_rate_mean") if k not in r]
+        if missing:
+            raise ValueError(f"evaluation JSON {str(path)!r}: results[{i}] lacks {missing}")
+
+
+def write_report(
+    inputs: Sequence[str | os.PathLike],
+    out_dir: str | os.PathLike,
+    storage: str | None = None,
+    study_name: str | None = None,
+) -> Path:
+    """``trustcomm report``: ``report.md`` with learning curves and a table of the run folders, a table per evaluation
+    JSON, success vs number of attackers when the JSONs differ in attacker count, and Optuna plots for a storage."""
+    from sb3_trustcomm.io import atomic_write_text
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    md = ["# sb3-trustcomm report", ""]
+    run_dirs = [p for p in map(Path, inputs) if p.is_dir()]
+    evals = [p for p in map(Path, inputs) if p.suffix == ".json" and p.is_file()]
+    evals += [d / "eval.json" for d in run_dirs if (d / "eval.json").is_file()]
+    evals = list({p.resolve(): p for p in evals}.values())  # `report run run/eval.json` lists the evaluation once
+    for path in evals:
+        check_eval_json(path)
+    if run_dirs:
+        md += _report_runs(run_dirs, out_dir)
+    md += _report_evals(evals, out_dir)
+    if storage:
+        md += _report_study(storage, study_name, out_dir)
+    report = out_dir / "report.md"
+    atomic_write_text(report, "\n".join(md))
+    return report
