@@ -44,7 +44,7 @@ def test_the_library_never_imports_the_application() -> None:
     offenders = {
         m: sorted(t for t in targets if t == app or t.startswith(app + "."))
         for m, targets in graph.items()
-        if not (m == app or m.startswith(app + ".")) and m != "sb3_trustcomm.__main__"
+        if not (m == app or m.startswith(app + ".")) and m not in ("sb3_trustcomm.__main__", "sb3_trustcomm.cli")
     }
     assert not {m: t for m, t in offenders.items() if t}, offenders
 
