@@ -21,8 +21,8 @@ TOY = "TrustComm/CommRelay-v0"
 def test_zoo_sampler_draws_only_used_params_under_tune_names(method: str) -> None:
     import rl_zoo3.hyperparams_opt as hpo
 
-    from sb3_trustcomm.tuning import DEFAULT_SEARCH_SPACE
-    from sb3_trustcomm.zoo import register, zoo_search_space
+    from sb3_trustcomm.experiment.study import DEFAULT_SEARCH_SPACE
+    from sb3_trustcomm.experiment.zoo import register, zoo_search_space
 
     register()
     trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
@@ -43,7 +43,7 @@ def test_zoo_sampler_draws_only_used_params_under_tune_names(method: str) -> Non
     [("  normalize: true\n", "normalize"), ("  n_step: 64\n", "n_step"), ("  learning_rate: lin_0\n", "learning_rate")],
 )
 def test_zoo_entry_is_validated_before_the_zoo_runs(tmp_path: Path, entry_patch: str, needle: str) -> None:
-    from sb3_trustcomm.zoo import main
+    from sb3_trustcomm.experiment.zoo import main
 
     text = (ROOT / "zoo_configs" / "trustcomm_ppo.yml").read_text()
     head, sep, rest = text.partition(f"{TOY}:\n")
@@ -74,7 +74,7 @@ def test_tensorboard_run_names_carry_method_and_scenario(tmp_path: Path) -> None
 @pytest.mark.slow
 def test_zoo_run_replays_with_enjoy_record_video_and_trustcomm_evaluate(tmp_path: Path) -> None:
     env_id = "TrustComm/Intersection-v0"
-    zoo = [sys.executable, "-m", "sb3_trustcomm.zoo"]
+    zoo = [sys.executable, "-m", "sb3_trustcomm.experiment.zoo"]
     common = ["--algo", "trustcomm_ppo", "--env", env_id, "-f", str(tmp_path / "logs")]
     train = [*zoo, *common, "-conf", str(ROOT / "zoo_configs" / "trustcomm_ppo.yml"), "-n", "64", "--eval-freq", "-1"]
     train += ["--hyperparams", "n_envs:1", "n_steps:64", "batch_size:32", "n_epochs:1"]

@@ -77,7 +77,7 @@ def _monitor_rows(run: Path) -> dict[str, list[dict[str, str]]]:
 
 
 def test_kill_then_resume_cuts_the_logs(tmp_path: Path, tiny: Path) -> None:
-    from sb3_trustcomm.training import read_latest_checkpoint
+    from sb3_trustcomm.experiment.training import read_latest_checkpoint
 
     run = tmp_path / "run"
     cmd = [*CLI, "train", "--env", TOY, "-c", str(tiny), "-n", "4096", "--out", str(run), "--checkpoint-freq", "512"]
@@ -103,7 +103,7 @@ def test_kill_then_resume_cuts_the_logs(tmp_path: Path, tiny: Path) -> None:
         assert steps <= 4096 // 2, f"{name}: {steps} logged env steps > the 2048 each env played in the kept history"
         t = [float(r["t"]) for r in rows]
         assert t == sorted(t), f"{name}: the time column jumps back"
-    from sb3_trustcomm.plotting import read_progress
+    from sb3_trustcomm.experiment.logs import read_progress
 
     steps = list(read_progress(run)["time/total_timesteps"])
     assert steps == sorted(set(steps)) and steps[-1] == 4096
@@ -114,7 +114,7 @@ def test_killed_trial_fails_and_does_not_count(tmp_path: Path, storage: str) -> 
     import optuna
     from optuna.trial import TrialState
 
-    from sb3_trustcomm.tuning import make_storage
+    from sb3_trustcomm.experiment.storage import make_storage
 
     url = str(tmp_path / storage)
     base = [*CLI, "tune", "--env", TOY, "-n", "1024", "--n-eval-episodes", "1", "--n-evaluations", "2"]

@@ -4,8 +4,9 @@
 ``--gym-packages``; the zoo's documented way (its SBX guide) is a wrapper that adds entries to ``rl_zoo3.utils.ALGOS``
 (one dict object shared by ``train.py`` and ``exp_manager.py``) before calling ``rl_zoo3.train.train()``::
 
-    python -m sb3_trustcomm.zoo --algo trustcomm_ppo --env TrustComm/CommRelay-v0 -conf zoo_configs/trustcomm_ppo.yml -n 300
-    python -m sb3_trustcomm.zoo --algo magic_ppo --env TrustComm/Intersection-v0 -conf zoo_configs/magic_ppo.yml \\
+    python -m sb3_trustcomm.experiment.zoo --algo trustcomm_ppo --env TrustComm/CommRelay-v0 \\
+        -conf zoo_configs/trustcomm_ppo.yml -n 300
+    python -m sb3_trustcomm.experiment.zoo --algo magic_ppo --env TrustComm/Intersection-v0 -conf zoo_configs/magic_ppo.yml \\
         -optimize --n-trials 10 --storage logs/study.log --study-name magic
 
 Zoo algorithm names are ``<method>_<learner>`` (``trustcomm_ppo``, ``magic_ppo``, ``ic3net_ppo``, ``nocomm_ppo``
@@ -14,8 +15,8 @@ config's ``policy`` key, and the name keeps log folders and Optuna samplers apar
 
 The zoo's replay tools get our names too (rl-zoo's ``enjoy`` / ``record_video`` have frozen ``--algo`` choices)::
 
-    python -m sb3_trustcomm.zoo enjoy --algo trustcomm_ppo --env TrustComm/CommRelay-v0 -f logs -n 200 --no-render
-    python -m sb3_trustcomm.zoo record_video --algo trustcomm_ppo --env TrustComm/CommRelay-v0 -f logs -n 100
+    python -m sb3_trustcomm.experiment.zoo enjoy --algo trustcomm_ppo --env TrustComm/CommRelay-v0 -f logs -n 200 --no-render
+    python -m sb3_trustcomm.experiment.zoo record_video --algo trustcomm_ppo --env TrustComm/CommRelay-v0 -f logs -n 100
     trustcomm evaluate logs/trustcomm_ppo/TrustComm-CommRelay-v0_1      # a zoo run folder, under attack
 
 Before training, the entry (``-conf`` + ``--env``) goes through the package's validator, so a typo or an unsafe
@@ -74,7 +75,7 @@ def zoo_search_space(method: str) -> dict[str, dict[str, Any]]:
     from sb3_trustcomm.common.aux import AUX_COEFS
     from sb3_trustcomm.config import policy_class
     from sb3_trustcomm.config.registry import _policy_params
-    from sb3_trustcomm.tuning import DEFAULT_SEARCH_SPACE
+    from sb3_trustcomm.experiment.study import DEFAULT_SEARCH_SPACE
 
     pcls = policy_class(METHODS[method])
     kwargs = (_policy_params(pcls)[0] or set()) if pcls is not None else set()
@@ -111,7 +112,7 @@ def _nest(method: str, params: dict[str, Any]) -> dict[str, Any]:
 
 def _make_sampler(method: str, learner: str):
     def sampler(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-        from sb3_trustcomm.tuning import sample_params
+        from sb3_trustcomm.experiment.study import sample_params
 
         return _nest(method, sample_params(trial, zoo_search_space(method)))
 
@@ -165,12 +166,12 @@ def _precheck(argv: list[str]) -> None:
     try:
         cfg = load_config(conf, env_id, learner)
     except ConfigError as e:
-        sys.exit(f"sb3_trustcomm.zoo: config error: {e}")
+        sys.exit(f"sb3_trustcomm.experiment.zoo: config error: {e}")
     _ENTRY_POLICY_KWARGS[method] = dict(cfg.policy_kwargs)
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m sb3_trustcomm.zoo [train|enjoy|record_video] <rl_zoo3 arguments>``: register, then run the zoo's
+    """``python -m sb3_trustcomm.experiment.zoo [train|enjoy|record_video] <rl_zoo3 arguments>``: register, then run the zoo's
     trainer (default), its ``enjoy`` or its ``record_video`` with our algorithm names available."""
     argv = list(sys.argv[1:] if argv is None else argv)
     command = argv.pop(0) if argv and argv[0] in ("train", "enjoy", "record_video") else "train"
