@@ -33,6 +33,8 @@ from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import MaybeCallback
 
+from sb3_trustcomm.envs.spaces import BINARY_OBS_KEYS
+
 __all__ = ["AUX_COEFS", "BINARY_OBS_KEYS", "AuxLossMixin", "CommMetricsCallback", "check_schedule", "check_vec_normalize"]
 
 AUX_COEFS: dict[str, str] = {"tom_kl": "tom_coef", "trust_bce": "trust_coef", "recon_mse": "recon_coef"}
@@ -42,8 +44,6 @@ attribute of the algorithm."""
 
 _LOADING = threading.local()  # inside AuxLossMixin.load (schedules are not re-checked there)
 
-#: observation keys holding 0/1 masks and labels; VecNormalize must leave them alone
-BINARY_OBS_KEYS = ("comm_mask", "alive", "attacker")
 SAFE_VEC_NORMALIZE = 'VecNormalize(venv, norm_obs_keys=["obs"])'
 
 
@@ -188,12 +188,9 @@ class AuxLossMixin:
     def default_tb_log_name(self) -> str:
         """``<method>_<learner>_<Env-id>`` (e.g. ``magic_ppo_TrustComm-Intersection-v0``): TensorBoard run names that
         tell methods and scenarios apart (SB3's default, the class name, is the same for every method)."""
-        from sb3_trustcomm.config import POLICY_TO_METHOD
-
-        method = next(
-            (POLICY_TO_METHOD[k.__name__] for k in type(self.policy).__mro__ if k.__name__ in POLICY_TO_METHOD),  # type: ignore[attr-defined]
-            type(self.policy).__name__,  # type: ignore[attr-defined]
-        )
+        # the method from the policy class name (TrustCommPolicy -> trustcomm, MagicPolicy -> magic, ...), which is how
+        # config.METHODS names them; no import of sb3_trustcomm.config here (it imports the algorithms)
+        method = type(self.policy).__name__.removesuffix("Policy").lower()  # type: ignore[attr-defined]
         learner = self.algorithm_family.replace("TrustComm", "").lower() or type(self).__name__
         name = f"{method}_{learner}"
         try:

@@ -167,7 +167,7 @@ def _validate_normalize(source: str, env_id: str, value: Any) -> dict[str, Any] 
     """The zoo's ``normalize`` key as VecNormalize kwargs (None = off). Only forms that leave the 0/1 keys
     (``comm_mask``, ``alive``, ``attacker``) alone are accepted: SB3's default normalises every Dict key, which silently
     switches the attack off and collapses communication."""
-    from sb3_trustcomm.common.aux import BINARY_OBS_KEYS
+    from sb3_trustcomm.envs.spaces import BINARY_OBS_KEYS
 
     where = f"{env_id}.normalize"
     if value is None or value is False:

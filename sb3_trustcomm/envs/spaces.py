@@ -10,7 +10,11 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["POSE_DIM", "comm_observation_space"]
+__all__ = ["BINARY_OBS_KEYS", "POSE_DIM", "comm_observation_space"]
+
+#: observation keys holding 0/1 masks and labels (``VecNormalize`` must leave them alone: the attack reads
+#: ``attacker`` and the scheduler thresholds ``comm_mask``)
+BINARY_OBS_KEYS = ("comm_mask", "alive", "attacker")
 
 POSE_DIM = 4
 """``[x, y, heading, speed]``, normalised."""
