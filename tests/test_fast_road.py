@@ -18,6 +18,7 @@ from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import Road, RoadNetwork
 
 from sb3_trustcomm.envs.fastsim import accelerate_road, is_accelerated
+from sb3_trustcomm.envs.fastsim.state import network_state
 
 STOCK_IDS = ["intersection-v0", "highway-fast-v0", "merge-v0"]
 
@@ -546,7 +547,7 @@ def test_direct_neighbour_scan_matches_stock_on_intersection() -> None:
             road.objects.append(Landmark(road, v.position - 8.0 * v.direction))
         road.objects.append(Landmark(road, vehicles[2].position + rng.normal(0, 3, 2)))
         road.objects.append(Obstacle(road, vehicles[2].position + rng.normal(0, 3, 2)))
-        lane_indexes = list(road.network._tc_indexes)
+        lane_indexes = list(network_state(road.network).indexes)
         assert len(lane_indexes) > len(vehicles) + len(road.objects)  # the direct scan, not the lane tables
         for step in range(25):
             for v in vehicles:

@@ -253,6 +253,7 @@ def test_kinematic_step_is_bit_identical_to_stock() -> None:
 
 
 def test_trusted_act_tables_only_for_state_preserving_acts() -> None:
+    from sb3_trustcomm.envs.fastsim.state import road_state
     from sb3_trustcomm.envs.fastsim.vehicle import act_keeps_road_state
 
     road = Road(network=RoadNetwork.straight_road_network(3, speed_limit=30), np_random=np.random.default_rng(0))
@@ -261,7 +262,7 @@ def test_trusted_act_tables_only_for_state_preserving_acts() -> None:
     for k in range(4):
         road.vehicles.append(IDMVehicle(road, lane.position(20.0 * k, 0.0), lane.heading_at(0.0), 25.0))
     road.act()  # swaps the classes
-    assert act_keeps_road_state(road.vehicles) and road.__dict__.get("_tc_trusted") is None  # cleared after the loop
+    assert act_keeps_road_state(road.vehicles) and road_state(road).trusted is None  # cleared after the loop
 
     class Moving(IDMVehicle):  # an act that moves a vehicle: the tables must be re-validated inside the loop
         def act(self, action=None):
@@ -275,7 +276,7 @@ def test_trusted_act_tables_only_for_state_preserving_acts() -> None:
     original = type(road.vehicles[0]).act
 
     def spy(self, action=None):
-        seen.append(road.__dict__.get("_tc_trusted"))
+        seen.append(road_state(road).trusted)
         original(self, action)
 
     type(road.vehicles[0]).act = spy  # on the fast class only (a private dynamic subclass), restored below
@@ -315,3 +316,21 @@ def test_a_changed_upstream_method_is_refused_with_the_version(monkeypatch) -> N
     finally:
         monkeypatch.undo()
         check_upstream.cache_clear()
+
+
+@pytest.mark.parametrize("env_id", ["TrustComm/Intersection-v0", "TrustComm/Highway-v0"])
+def test_one_state_slot_per_highway_env_object(env_id: str) -> None:
+    """The fast paths keep their state in one ``_fastsim`` slot per road / network / lane, nothing else."""
+    from sb3_trustcomm.envs.fastsim.state import SLOT, NetworkState, RoadState
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step(env.action_space.sample())
+    road = env.unwrapped.scenario.road
+    lanes = [lane for to in road.network.graph.values() for ls in to.values() for lane in ls]
+    for obj in [road, road.network, *lanes, *road.vehicles]:
+        ours = [k for k in vars(obj) if k.startswith(("_tc", "tc_", SLOT))]
+        assert ours in ([], [SLOT]), (type(obj).__name__, ours)
+    assert isinstance(vars(road)[SLOT], RoadState) and isinstance(vars(road.network)[SLOT], NetworkState)
+    env.close()

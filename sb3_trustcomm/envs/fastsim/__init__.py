@@ -7,6 +7,7 @@ result, then runs the stock operations on what is left (whole episodes are compa
 Modules (data flows down the list; this ``__init__`` only re-exports):
 
 * :mod:`~sb3_trustcomm.envs.fastsim.upstream`: the guard, refuses a highway-env whose copied methods changed;
+* :mod:`~sb3_trustcomm.envs.fastsim.state`: the one ``_fastsim`` state slot kept on a road, a network or a lane;
 * :mod:`~sb3_trustcomm.envs.fastsim.coords`: memoised / direct lane-coordinate conversions;
 * :mod:`~sb3_trustcomm.envs.fastsim.collisions`: exact early-out of the separating-axis collision test;
 * :mod:`~sb3_trustcomm.envs.fastsim.lanes`: grid-pruned closest-lane lookup (``LaneGrid``, ``FastRoadNetworkMixin``);

@@ -32,6 +32,8 @@ import numpy as np
 from highway_env import utils
 from highway_env.road.lane import AbstractLane, CircularLane, SineLane, StraightLane
 
+from sb3_trustcomm.envs.fastsim.state import SLOT, network_state
+
 __all__ = [
     "BOUND_TOLERANCE",
     "MAX_ENTRIES",
@@ -58,11 +60,9 @@ _PURE = frozenset({StraightLane, SineLane, CircularLane})  # exact classes whose
 
 
 def coords_memo(network: Any) -> dict:
-    """The memo dict of this network instance (created on first use)."""
-    memo = network.__dict__.get("_tc_coords")
-    if memo is None:
-        memo = network.__dict__["_tc_coords"] = {}
-    return memo
+    """The memo dict of this network instance (in its state slot, created on first use)."""
+    state = network.__dict__.get(SLOT)
+    return (state if state is not None else network_state(network)).coords
 
 
 def axis_frame(lane: Any) -> tuple:
@@ -70,15 +70,15 @@ def axis_frame(lane: Any) -> tuple:
     2-vector ``start`` / ``direction`` / ``direction_lateral``, ``direction`` exactly ``(±1, 0)`` (``swapped`` False) or
     ``(0, ±1)`` (True) and ``direction_lateral`` along the other axis: its stock local coordinates are then
     ``(sign_long * dx, sign_lat * dy)`` (or ``(sign_long * dy, sign_lat * dx)``) with ``(dx, dy) = position - start``,
-    up to the cases :func:`local_coordinates` hands to the stock call; else ``()``. Cached on the lane (highway-env never
-    changes a lane's geometry after ``__init__``)."""
+    up to the cases :func:`local_coordinates` hands to the stock call; else ``()``. Cached in the lane's state slot
+    (highway-env never changes a lane's geometry after ``__init__``)."""
     try:
         state = lane.__dict__
     except AttributeError:
         return _NOT_AXIS
-    frame = state.get("_tc_axis")
+    frame = state.get(SLOT)
     if frame is None:
-        frame = state["_tc_axis"] = _axis_frame(lane)
+        frame = state[SLOT] = _axis_frame(lane)
     return frame
 
 
@@ -109,7 +109,7 @@ def local_coordinates(memo: dict, lane: Any, position: Any) -> Any:
     docstring) and otherwise once per exact (lane, position bits)."""
     if type(position) is np.ndarray and position.dtype is _F64 and position.shape == _SHAPE:
         try:
-            frame = lane.__dict__.get("_tc_axis")
+            frame = lane.__dict__.get(SLOT)
         except AttributeError:
             frame = _NOT_AXIS
         if frame is None:

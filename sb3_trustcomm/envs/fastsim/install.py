@@ -36,6 +36,7 @@ from highway_env.road.road import Road, RoadNetwork
 
 from sb3_trustcomm.envs.fastsim.lanes import FastRoadNetworkMixin
 from sb3_trustcomm.envs.fastsim.rules import FastRegulatedRoadMixin
+from sb3_trustcomm.envs.fastsim.state import road_state
 from sb3_trustcomm.envs.fastsim.traffic import FastRoadMixin
 from sb3_trustcomm.envs.fastsim.upstream import check_upstream
 
@@ -78,7 +79,6 @@ def _fast_class(cls: type, kind: str) -> type:
             mixins.append(FastRegulatedRoadMixin)
         if cls.act is Road.act:
             namespace["act"] = _fast_road_act
-            namespace["_tc_vehicles"] = False
         if cls.step is Road.step:
             namespace["step"] = _fast_road_step
         elif regulated and cls.step is RegulatedRoad.step:
@@ -97,21 +97,21 @@ def _fast_road_act(self: Any) -> None:
     (:func:`~sb3_trustcomm.envs.fastsim.vehicle.act_keeps_road_state`), the neighbour-table snapshot is validated once
     before the loop and trusted inside it, instead of being re-validated on every ``neighbour_vehicles`` query."""
     vehicles = self.vehicles
-    if not self._tc_vehicles:
+    state = road_state(self)
+    if not state.vehicles:
         for vehicle in vehicles:
             vehicle.act()
         return
     from sb3_trustcomm.envs.fastsim.vehicle import accelerate_vehicles, act_keeps_road_state
 
     accelerate_vehicles(vehicles)
-    state = self.__dict__
     if isinstance(self, FastRoadMixin) and act_keeps_road_state(vehicles):
-        state["_tc_trusted"] = self._tc_lane_tables()
+        state.trusted = self._tc_lane_tables()
     try:
         for vehicle in vehicles:
             vehicle.act()
     finally:
-        state["_tc_trusted"] = None
+        state.trusted = None
 
 
 def _fast_road_step(self: Any, dt: float) -> None:
@@ -154,5 +154,5 @@ def accelerate_road(road: Road, vehicles: bool = False) -> None:
     if vehicles:
         from sb3_trustcomm.envs.fastsim.vehicle import accelerate_vehicles
 
-        road._tc_vehicles = True  # read by the fast ``act``
+        road_state(road).vehicles = True  # read by the fast ``act``
         accelerate_vehicles(road.vehicles)

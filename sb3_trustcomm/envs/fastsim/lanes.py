@@ -21,7 +21,8 @@ import numpy as np
 from highway_env.road.lane import AbstractLane, CircularLane, SineLane, StraightLane
 from highway_env.road.road import LaneIndex
 
-from sb3_trustcomm.envs.fastsim.coords import BOUND_TOLERANCE, coords_memo, distance_with_heading, has_stock_distance
+from sb3_trustcomm.envs.fastsim.coords import BOUND_TOLERANCE, distance_with_heading, has_stock_distance
+from sb3_trustcomm.envs.fastsim.state import network_state
 
 __all__ = ["CELL_SIZE", "FastRoadNetworkMixin", "LaneGrid"]
 
@@ -186,10 +187,6 @@ class FastRoadNetworkMixin:
     """``RoadNetwork`` override: grid-pruned ``get_closest_lane_index`` with the stock result (see :class:`LaneGrid`)."""
 
     graph: dict[str, dict[str, list[AbstractLane]]]
-    _tc_lanes: list[AbstractLane]
-    _tc_indexes: list[LaneIndex]
-    _tc_grid: LaneGrid
-    _tc_stock_distance: list[bool]
 
     def tc_rebuild_index(self) -> None:
         """(Re)build the lane index from ``self.graph`` (in the stock iteration order)."""
@@ -199,9 +196,10 @@ class FastRoadNetworkMixin:
                 for _id, lane in enumerate(lanes_):
                     lanes.append(lane)
                     indexes.append((_from, _to, _id))
-        self._tc_lanes, self._tc_indexes = lanes, indexes
-        self._tc_stock_distance = [has_stock_distance(lane) for lane in lanes]
-        self._tc_grid = _grid_for(lanes)
+        state = network_state(self)
+        state.lanes, state.indexes = lanes, indexes
+        state.stock_distance = [has_stock_distance(lane) for lane in lanes]
+        state.grid = _grid_for(lanes)
 
     def add_lane(self, _from: str, _to: str, lane: AbstractLane) -> None:
         """Stock ``add_lane``, then rebuild the index so that it never goes stale."""
@@ -213,10 +211,8 @@ class FastRoadNetworkMixin:
         x, y = float(position[0]), float(position[1])
         if not (math.isfinite(x) and math.isfinite(y)) or (heading is not None and not math.isfinite(heading)):
             return super().get_closest_lane_index(position, heading)  # type: ignore[misc]  # NaN semantics of np.argmin
-        grid = self._tc_grid
-        lanes = self._tc_lanes
-        stock_distance = self._tc_stock_distance
-        memo = coords_memo(self)
+        state = network_state(self)
+        grid, lanes, stock_distance, memo = state.grid, state.lanes, state.stock_distance, state.coords
         best, best_order = math.inf, -1
         for bound, order, psi, slack in grid.cell((math.floor(x * grid.inv_cell), math.floor(y * grid.inv_cell))):
             if bound > best:
@@ -231,7 +227,7 @@ class FastRoadNetworkMixin:
                 best, best_order = distance, order
         if best_order < 0:  # only possible with a NaN distance: defer to the stock semantics
             return super().get_closest_lane_index(position, heading)  # type: ignore[misc]
-        return self._tc_indexes[best_order]
+        return state.indexes[best_order]
 
 
 # --------------------------------------------------------------------------------------------------------------------

@@ -28,6 +28,7 @@ from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
 from highway_env.vehicle.objects import RoadObject
 
 from sb3_trustcomm.envs.fastsim.coords import BOUND_TOLERANCE, coords_memo, local_coordinates
+from sb3_trustcomm.envs.fastsim.state import network_state
 
 __all__ = ["FastRegulatedRoadMixin", "rectangles_intersect"]
 
@@ -84,7 +85,7 @@ def _motion_bound(vehicle: Any, horizon: float, heads: list[AbstractLane] | None
     if heads is None:
         heads = _route_heads(vehicle, network)
     # (lipschitz, gaps) per route; an entry holds its lanes, so their ids cannot be reused while it exists
-    cache = network.__dict__.setdefault("_tc_route_bounds", {})
+    cache = network_state(network).route_bounds
     route_key = tuple(map(id, heads))
     lip_gaps = cache.get(route_key)
     if lip_gaps is None:

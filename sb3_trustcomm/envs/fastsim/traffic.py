@@ -21,12 +21,19 @@ from highway_env.vehicle.objects import Landmark
 from sb3_trustcomm.envs.fastsim.collisions import surely_apart
 from sb3_trustcomm.envs.fastsim.coords import BOUND_TOLERANCE, coords_memo, is_pure_lane, local_coordinates
 from sb3_trustcomm.envs.fastsim.lanes import _lane_on_lane_box
+from sb3_trustcomm.envs.fastsim.state import SLOT, road_state
 
 __all__ = ["FastRoadMixin"]
 
 
 _F64 = np.dtype(np.float64)
 _SHAPE2 = (2,)
+
+
+def _indexed_lanes(network: Any) -> list[Any]:
+    """The lanes of an accelerated network's index (none for a network that is not accelerated)."""
+    state = network.__dict__.get(SLOT)
+    return state.lanes if state is not None else []
 
 
 class FastRoadMixin:
@@ -36,10 +43,9 @@ class FastRoadMixin:
     objects: list[Any]
     network: RoadNetwork
     neighbour_vehicles_connected_lanes: bool
-    _tc_boxes: dict[int, tuple[float, float, float, float] | None]
 
     def _tc_lane_box(self, lane: AbstractLane) -> tuple[float, float, float, float] | None:
-        boxes = self.__dict__.setdefault("_tc_boxes", {})
+        boxes = road_state(self).boxes
         key = id(lane)
         if key not in boxes:
             box = _lane_on_lane_box(lane, margin=1.0)
@@ -94,7 +100,8 @@ class FastRoadMixin:
         cannot be reused), classes and the position bits of float64 2-vectors -- and is rebuilt whenever any of it
         differs (in practice once per simulation frame). None (no tables) for positions of any other kind.
         """
-        trusted = self.__dict__.get("_tc_trusted")
+        state = road_state(self)
+        trusted = state.trusted
         if trusted is not None:  # inside a state-preserving act loop (_fast_road_act)
             return trusted
         everything = self.vehicles + self.objects
@@ -106,11 +113,11 @@ class FastRoadMixin:
             bits.append(p.tobytes())
         ids = list(map(id, everything))
         types = list(map(type, everything))
-        snapshot = self.__dict__.get("_tc_tables")
+        snapshot = state.tables
         if snapshot is not None and snapshot[0] == bits and snapshot[1] == ids and snapshot[2] == types:
             return everything, snapshot[4]
         tables: dict[AbstractLane, list[tuple[Any, Any]]] = {}
-        self.__dict__["_tc_tables"] = (bits, ids, types, everything, tables)
+        state.tables = (bits, ids, types, everything, tables)
         return everything, tables
 
     def _tc_lane_table(self, lane: AbstractLane, everything: list[Any], memo: dict) -> list[tuple[Any, Any]]:
@@ -148,7 +155,7 @@ class FastRoadMixin:
         if (
             not self.neighbour_vehicles_connected_lanes
             and is_pure_lane(lane)
-            and len(getattr(self.network, "_tc_lanes", ())) <= len(self.vehicles) + len(self.objects)
+            and len(_indexed_lanes(self.network)) <= len(self.vehicles) + len(self.objects)
         ):  # both paths are exact; tables only pay off with several queries per lane (highway, merge; not intersection)
             everything, tables = self._tc_lane_tables()
             if tables is not None:
