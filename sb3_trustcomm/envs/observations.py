@@ -45,6 +45,7 @@ if TYPE_CHECKING:
 __all__ = [
     "EgoLidarObservation",
     "MultiAgentLidarObservation",
+    "lidar_nearest",
     "lidar_scan",
     "obstacle_arrays",
     "occluder_ray_distances",
@@ -144,7 +145,8 @@ def lidar_scan(
     exclude: np.ndarray | None = None,
     occluders: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Raw (unnormalised) ego-frame lidar for N observers against M obstacles.
+    """Raw (unnormalised) ego-frame lidar for N observers against M obstacles (:func:`lidar_nearest` without the
+    ``nearest`` output).
 
     :param origins: observer positions ``(N, 2)``
     :param headings: observer headings ``(N,)`` [rad]
@@ -156,16 +158,48 @@ def lidar_scan(
     :param occluders: static occluder edges ``(E, 2, 2)`` (:func:`occluder_segments`); None or empty: none
     :return: ``distance (N, cells)`` in [0, maximum_range] and ``closing_speed (N, cells)`` [m/s]
     """
+    dist, speed, _ = lidar_nearest(
+        origins, headings, velocities, obs_pos, obs_heading, obs_vel, obs_half_length, obs_half_width,
+        cells, maximum_range, exclude, occluders,
+    )  # fmt: skip
+    return dist, speed
+
+
+def lidar_nearest(
+    origins: np.ndarray,
+    headings: np.ndarray,
+    velocities: np.ndarray,
+    obs_pos: np.ndarray,
+    obs_heading: np.ndarray,
+    obs_vel: np.ndarray,
+    obs_half_length: np.ndarray,
+    obs_half_width: np.ndarray,
+    cells: int,
+    maximum_range: float,
+    exclude: np.ndarray | None = None,
+    occluders: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Raw (unnormalised) ego-frame lidar for N observers against M obstacles, with the obstacle each ray shows.
+
+    :param origins: observer positions ``(N, 2)``
+    :param headings: observer headings ``(N,)`` [rad]
+    :param velocities: observer velocities ``(N, 2)``
+    :param obs_pos: obstacle centres ``(M, 2)``; the other ``obs_*`` arrays are ``(M,)`` / ``(M, 2)``
+    :param cells: number of rays
+    :param maximum_range: range [m]
+    :param exclude: bool ``(N, M)``, True where obstacle m must be ignored by observer n (itself)
+    :param occluders: static occluder edges ``(E, 2, 2)`` (:func:`occluder_segments`); None or empty: none
+    :return: ``distance (N, cells)`` in [0, maximum_range], ``closing_speed (N, cells)`` [m/s] and ``nearest
+        (N, cells)`` int: the obstacle each ray shows (-1: nothing or an occluder)
+    """
     n, m = origins.shape[0], obs_pos.shape[0]
     if occluders is not None and occluders.shape[0] > 0 and n > 0:
         return _occluded_scan(
             origins, headings, velocities, obs_pos, obs_heading, obs_vel, obs_half_length, obs_half_width,
             cells, maximum_range, exclude, occluders,
         )  # fmt: skip
-    dist_out = np.full((n, cells), float(maximum_range))
-    speed_out = np.zeros((n, cells))
     if n == 0 or m == 0:
-        return dist_out, speed_out
+        return np.full((n, cells), float(maximum_range)), np.zeros((n, cells)), np.full((n, cells), -1, dtype=np.int64)
     dirs = _ray_directions(headings, cells)
     return _obstacle_scan(
         origins, headings, velocities, obs_pos, obs_heading, obs_vel, obs_half_length, obs_half_width,
@@ -192,22 +226,23 @@ def _occluded_scan(
     maximum_range: float,
     exclude: np.ndarray | None,
     occluders: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`lidar_scan` with occluders (rules 3 and 4 of the module doc)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`lidar_nearest` with occluders (rules 3 and 4 of the module doc)."""
     dirs = _ray_directions(headings, cells)
     occ = occluder_ray_distances(origins, dirs, occluders)  # (N, C), inf = no occluder on the ray
     if obs_pos.shape[0] > 0:
         hidden = sight_blocked(origins, obs_pos, occluders)  # (N, M): centre rule off
-        dist, speed = _obstacle_scan(
+        dist, speed, nearest = _obstacle_scan(
             origins, headings, velocities, obs_pos, obs_heading, obs_vel, obs_half_length, obs_half_width,
             cells, maximum_range, exclude, dirs, hidden,
         )  # fmt: skip
     else:
         dist = np.full(occ.shape, float(maximum_range))
         speed = np.zeros(occ.shape)
+        nearest = np.full(occ.shape, -1, dtype=np.int64)
     wall = (occ < dist) & (occ <= maximum_range)
     static_closing = np.einsum("nk,nck->nc", velocities, dirs)  # a static obstacle: v_ego . ray
-    return np.where(wall, occ, dist), np.where(wall, static_closing, speed)
+    return np.where(wall, occ, dist), np.where(wall, static_closing, speed), np.where(wall, -1, nearest)
 
 
 def _obstacle_scan(
@@ -224,7 +259,7 @@ def _obstacle_scan(
     exclude: np.ndarray | None,
     dirs: np.ndarray,
     centre_hidden: np.ndarray | None,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rules 1 and 2 against vehicles/objects; ``centre_hidden (N, M)`` switches the centre rule off per pair."""
     sector = 2 * np.pi / cells
 
@@ -271,7 +306,7 @@ def _obstacle_scan(
     closing = np.einsum("nck,nck->nc", rel_v, dirs)
     dist_out = np.where(seen, best, maximum_range)
     speed_out = np.where(seen, closing, 0.0)
-    return dist_out, speed_out
+    return dist_out, speed_out, np.where(seen, nearest, -1)
 
 
 class MultiAgentLidarObservation(ObservationType):
@@ -310,23 +345,36 @@ class MultiAgentLidarObservation(ObservationType):
         n = max(len(self.env.controlled_vehicles), 1)
         return spaces.Box(low=-1.0, high=1.0, shape=(n, self.obs_dim), dtype=np.float32)
 
-    def lidar(self, observers: list[Vehicle]) -> np.ndarray:
-        """Normalised lidar for the given observers, shape ``(len(observers), cells, 2)`` float32."""
+    def _raw(self, observers: list[Vehicle]) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[Any]]:
+        """Unnormalised ``distance, closing_speed, nearest`` ``(k, cells)`` and the obstacle list ``nearest`` indexes."""
         road = self.env.road
         obstacles = [o for o in road.vehicles if o.solid] + [o for o in road.objects if o.solid]
         k = len(observers)
-        if k == 0:
-            return np.zeros((0, self.cells, 2), dtype=np.float32)
         origins = np.array([v.position for v in observers], dtype=float).reshape(k, 2)
         headings = np.array([v.heading for v in observers], dtype=float)
         velocities = np.array([v.velocity for v in observers], dtype=float).reshape(k, 2)
         pos, head, vel, hl, hw = obstacle_arrays(obstacles)
         ids = np.array([id(o) for o in obstacles], dtype=np.int64)
         exclude = np.array([id(v) for v in observers], dtype=np.int64)[:, None] == ids[None, :]
-        dist, closing = lidar_scan(
+        dist, closing, nearest = lidar_nearest(
             origins, headings, velocities, pos, head, vel, hl, hw, self.cells, self.maximum_range, exclude,
             self.occluder_edges,
         )  # fmt: skip
+        return dist, closing, nearest, obstacles
+
+    def visible(self, observers: list[Vehicle]) -> list[list[Any]]:
+        """For each observer, the obstacles (vehicles / objects) its lidar shows: nearest on at least one ray."""
+        if not observers:
+            return []
+        _, _, nearest, obstacles = self._raw(observers)
+        return [[obstacles[m] for m in np.unique(row[row >= 0])] for row in nearest]
+
+    def lidar(self, observers: list[Vehicle]) -> np.ndarray:
+        """Normalised lidar for the given observers, shape ``(len(observers), cells, 2)`` float32."""
+        k = len(observers)
+        if k == 0:
+            return np.zeros((0, self.cells, 2), dtype=np.float32)
+        dist, closing, _, _ = self._raw(observers)
         out = np.empty((k, self.cells, 2), dtype=np.float32)
         out[..., 0] = dist / self.maximum_range
         out[..., 1] = np.clip(closing / self.closing_speed_scale, -1.0, 1.0)
