@@ -12,46 +12,14 @@ from __future__ import annotations
 
 import argparse
 import time
-import warnings
 
 import gymnasium as gym
-import numpy as np
 
 import sb3_trustcomm.envs  # noqa: F401  (registers the ids)
 from sb3_trustcomm.envs import ENV_IDS
-from sb3_trustcomm.planners import make_planner, planner_names
+from sb3_trustcomm.planners import evaluate_planner, planner_names
 
 DEFAULT_PLANNERS = ["full_info", "sensor_only", "random", "idle"]
-
-
-def run(env_id: str, planner_name: str, episodes: int) -> dict[str, float]:
-    """Success / crash / timeout rates [%] and times [s] of ``planner_name`` on ``env_id`` over seeds 0..episodes-1."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        env = gym.make(env_id)
-    planner = make_planner(planner_name, env)
-    dt = 1.0 / float(env.unwrapped.scenario.config["policy_frequency"])
-    counts = {"success": 0, "crash": 0, "timeout": 0}
-    lengths, success_times = [], []
-    for seed in range(episodes):
-        obs, _ = env.reset(seed=seed)
-        planner.reset(seed=seed)
-        steps, done = 0, False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(planner.act(obs))
-            steps += 1
-            done = terminated or truncated
-        outcome = "success" if info["is_success"] else ("crash" if np.any(info["crashed"]) else "timeout")
-        counts[outcome] += 1
-        lengths.append(steps * dt)
-        if outcome == "success":
-            success_times.append(steps * dt)
-    env.close()
-    row = {k: 100.0 * v / episodes for k, v in counts.items()}
-    row["mean_s"] = float(np.mean(lengths))
-    row["p95_success_s"] = float(np.percentile(success_times, 95)) if success_times else float("nan")
-    row["max_success_s"] = float(np.max(success_times)) if success_times else float("nan")
-    return row
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -76,7 +44,7 @@ def main(argv: list[str] | None = None) -> None:
                 print(f"{env_id:<30} {name:<12} (no such planner for this scenario; available: {available})")
                 continue
             t0 = time.perf_counter()
-            r = run(env_id, name, args.episodes)
+            r = evaluate_planner(env_id, name, args.episodes)
             print(
                 f"{env_id:<30} {name:<12} {r['success']:9.1f} {r['crash']:8.1f} {r['timeout']:9.1f} {r['mean_s']:7.1f} "
                 f"{r['p95_success_s']:10.1f} {r['max_success_s']:10.1f} {time.perf_counter() - t0:7.1f}",

@@ -24,6 +24,7 @@ from sb3_trustcomm.planners.base import (
     visible_agents,
 )
 from sb3_trustcomm.planners.intersection import IntersectionPlanner, SensorOnlyIntersectionPlanner
+from sb3_trustcomm.planners.rollout import evaluate_planner
 
 __all__ = [
     "PLANNERS",
@@ -32,6 +33,7 @@ __all__ = [
     "Planner",
     "RandomPlanner",
     "SensorOnlyIntersectionPlanner",
+    "evaluate_planner",
     "make_planner",
     "planner_names",
     "register_planner",
