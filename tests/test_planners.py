@@ -107,4 +107,4 @@ def test_planner_ceilings_on_a_fixed_seed_set():
         sensor = evaluate_planner(env_id, "sensor_only", 40)
         assert full["success"] >= 95.0, (env_id, full)
         assert sensor["success"] <= min(sensor_max, full["success"] - 10.0), (env_id, sensor)
-        assert full["max_success_s"] <= 35.0, (env_id, full)  # the 40 s duration keeps a margin
+        assert full["max_success_s"] <= 40.0, (env_id, full)  # the 45 s duration keeps a margin

@@ -20,8 +20,8 @@ The rules, explicitly (what a re-implementation must reproduce):
 * **Spawn jitter**: agent ``i`` on approach ``i % 4``, slot ``i // 4``, at ``60 - 25 * slot + U(-8, 8)`` metres along
   the approach (v0: +-3 m) with an initial speed ``U(4.5, 9)`` m/s, so the arrival order at the junction varies per
   episode and no fixed timing convention solves it.
-* **Duration** 40 s (v0: 25 s): the full-information reference planner needs at most 31 s (Intersection8-v1, 200
-  seeds, ``benchmarks/scenario_ceiling.py``); 40 s leaves the learners a margin.
+* **Duration** 45 s (v0: 25 s): the full-information reference planner needs at most 37 s (p95 33 s) with 8 agents
+  and 24 s with 4 (200 seeds, ``benchmarks/scenario_ceiling.py``); 45 s leaves the learners a margin.
 * Frequencies as v0 (simulation 5 Hz, policy 1 Hz), 16-ray 80 m lidar, 60 m communication range. With traffic switched
   on, ``simulation_frequency`` must be a multiple of the road's 2 Hz right-of-way regulation (stock highway-env runs
   it every ``int(simulation_frequency / 2)`` frames: 2.5 Hz at 5 Hz, which v0 keeps for bit-identity).
@@ -53,7 +53,7 @@ def corner_buildings(inner: float = 7.0, size: float = 40.0) -> list[list[tuple[
 
 
 class IntersectionV1Scenario(IntersectionScenario):
-    """Intersection v1: occluded corners, no traffic, no wrecks, wider spawn jitter, 40 s (see the module doc)."""
+    """Intersection v1: occluded corners, no traffic, no wrecks, wider spawn jitter, 45 s (see the module doc)."""
 
     SCENARIO_NAME: ClassVar[str] = "intersection_v1"
 
@@ -62,7 +62,7 @@ class IntersectionV1Scenario(IntersectionScenario):
         config = super().default_config()
         config.update(
             {
-                "duration": 40.0,  # [s] full-information planner: <= 31 s with 8 agents
+                "duration": 45.0,  # [s] full-information planner: <= 37 s with 8 agents (200 seeds)
                 "initial_vehicle_count": 0,
                 "spawn_probability": 0.0,
                 "challenger": False,
