@@ -97,8 +97,9 @@ class TrustCommA2C(AuxLossMixin, A2C):
         )
 
     def _setup_model(self) -> None:
+        self._check_schedules()  # before SB3 builds the optimizer from them
         super()._setup_model()
-        self._check_policy_supports_aux()
+        self._check_setup()
 
     def train(self) -> None:
         """Update policy using the gathered rollout buffer, one gradient step (copy of SB3 2.9.2 ``A2C.train``)."""

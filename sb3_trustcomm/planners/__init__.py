@@ -1,45 +1,53 @@
-"""Reference planners: scripted team policies acting through the 7 meta-actions (issue 9's scenario ceilings).
+"""Reference planners for the v1 scenarios (issue 9, item 5): interface, baselines and per-scenario planners.
 
-``make_planner(name, env)`` returns the planner ``name`` for the env's scenario; ``planner_names(env)`` lists them.
-Every scenario has ``random`` and ``idle``; scenario modules add ``full_info`` (perfect communication: every agent's
-state and plan) and ``sensor_only`` (the same logic, own state + own lidar only). ``benchmarks/scenario_ceiling.py``
-runs them. Library layer: imports :mod:`sb3_trustcomm.envs` only.
+``PLANNERS[env_id][name]`` is a factory (no arguments) of a :class:`Planner`; ``"random"`` and ``"idle"`` exist for every
+id. Run them with :func:`evaluate_planner` or ``python benchmarks/scenario_ceiling.py``.
 """
 
 from __future__ import annotations
 
-from sb3_trustcomm.planners import intersection as _intersection  # noqa: F401  (registers its planners)
-from sb3_trustcomm.planners.base import (
-    PLANNERS,
-    IdlePlanner,
-    Planner,
-    RandomPlanner,
-    make_planner,
-    planner_names,
-    register_planner,
-    scenario_of,
-    speed_action,
-    speed_outcomes,
-    stop_distance,
-    visible_agents,
-)
-from sb3_trustcomm.planners.intersection import IntersectionPlanner, SensorOnlyIntersectionPlanner
-from sb3_trustcomm.planners.rollout import evaluate_planner
+from collections.abc import Callable
+
+from sb3_trustcomm.envs.config import ConfigError
+from sb3_trustcomm.planners.base import IdlePlanner, Planner, RandomPlanner, evaluate_planner, scenario_of
+from sb3_trustcomm.planners.intersection import IntersectionPlanner
+from sb3_trustcomm.planners.road import LaneMergePlanner
 
 __all__ = [
     "PLANNERS",
     "IdlePlanner",
     "IntersectionPlanner",
+    "LaneMergePlanner",
     "Planner",
     "RandomPlanner",
-    "SensorOnlyIntersectionPlanner",
     "evaluate_planner",
     "make_planner",
-    "planner_names",
-    "register_planner",
     "scenario_of",
-    "speed_action",
-    "speed_outcomes",
-    "stop_distance",
-    "visible_agents",
 ]
+
+PLANNERS: dict[str, dict[str, Callable[[], Planner]]] = {
+    **{
+        env_id: {"full": lambda: IntersectionPlanner("full"), "sensor": lambda: IntersectionPlanner("sensor")}
+        for env_id in (
+            "TrustComm/Intersection-v1",
+            "TrustComm/Intersection8-v1",
+            "TrustComm/Intersection-v0",
+            "TrustComm/Intersection8-v0",
+        )
+    },
+    "TrustComm/LaneMerge-v1": {
+        "full": lambda: LaneMergePlanner("full"),
+        "sensor": lambda: LaneMergePlanner("sensor"),
+    },
+}
+"""env id -> planner name -> factory (``"random"`` and ``"idle"`` are added by :func:`make_planner` for any id)."""
+
+_GENERIC: dict[str, Callable[[], Planner]] = {"random": RandomPlanner, "idle": IdlePlanner}
+
+
+def make_planner(env_id: str, name: str) -> Planner:
+    """Planner ``name`` for ``env_id``; :class:`ConfigError` naming the valid names otherwise."""
+    table = {**PLANNERS.get(env_id, {}), **_GENERIC}
+    if name not in table:
+        raise ConfigError(f"planner {name!r} is not available for {env_id!r}: valid planners are {sorted(table)}")
+    return table[name]()

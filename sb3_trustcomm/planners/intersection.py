@@ -17,21 +17,23 @@ Rule, per agent ``i`` and step (every agent applies it to the agents it *knows*)
    when it may not cross, and behind the car ahead on its lane (assuming that car brakes the same way); an agent past
    the stop line crosses.
 
-Information: ``full_info`` knows every alive agent and its route (what perfect communication of pose and plan
-gives); ``sensor_only`` knows only the agents its own lidar shows this step (occluders included) and infers their
-possible routes from their position and heading (every route from their approach until they turn).
+Information (``IntersectionPlanner(sensing)``): ``"full"`` knows every alive agent and its route (what perfect
+communication of pose and plan gives); ``"sensor"`` knows only the agents its own lidar shows this step (nearest
+obstacle on at least one ray, occluders included: :func:`visible_agents`) and infers their possible routes from their
+position and heading (every route from their approach until they turn). Both know the map and their own route.
 """
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 
 from sb3_trustcomm.envs.actions import ACTION_INDEX
-from sb3_trustcomm.planners.base import Planner, register_planner, speed_outcomes, stop_distance, visible_agents
+from sb3_trustcomm.planners.base import Planner, scenario_of
+from sb3_trustcomm.planners.kinematics import speed_outcomes, stop_distance
 
-__all__ = ["IntersectionPlanner", "SensorOnlyIntersectionPlanner", "route_geometry"]
+__all__ = ["IntersectionPlanner", "route_geometry", "visible_agents"]
 
 SAMPLE = 0.5  # [m] spacing of the route samples
 HALF_LENGTH, HALF_WIDTH = 3.5, 1.5  # [m] inflated footprint (car: 2.5 x 1)
@@ -123,15 +125,26 @@ def _project(route: tuple, position: np.ndarray, heading: float) -> tuple[float,
     return float(u[i] + np.clip(along, -SAMPLE, SAMPLE)), bool(d2[i] <= MATCH_DISTANCE**2 and dh <= MATCH_HEADING)
 
 
-@register_planner("full_info", scenarios=("intersection", "intersection_v1"))
+def visible_agents(scenario: Any, index: int) -> list[int]:
+    """Indices of the other alive agents that agent ``index``'s own lidar shows now (nearest obstacle on >= 1 ray,
+    the observation's rays, range and occluders)."""
+    vehicles = scenario.controlled_vehicles
+    shown = {id(v) for v in scenario.observation_type.visible([vehicles[index]])[0]}
+    return [j for j, v in enumerate(vehicles) if j != index and scenario.agent_alive[j] and id(v) in shown]
+
+
 class IntersectionPlanner(Planner):
-    """Conflict-zone reservation with full information (see the module doc)."""
+    """Conflict-zone reservation (see the module doc). :param sensing: ``"full"`` or ``"sensor"``"""
 
-    information: ClassVar[str] = "full"
+    def __init__(self, sensing: str = "full") -> None:
+        if sensing not in ("full", "sensor"):
+            raise ValueError(f"sensing={sensing!r} is invalid: must be 'full' or 'sensor'")
+        self.sensing = sensing
+        self.name = sensing
+        self.scenario: Any = None
 
-    def reset(self, seed: int | None = None) -> None:
-        super().reset(seed)
-        sc = self.scenario
+    def reset(self, env: Any) -> None:
+        sc = self.scenario = scenario_of(env)
         self.geometry = route_geometry(sc.road.network, float(sc.config["exit_distance"]) + 10.0)
         self.frames = int(sc.config["simulation_frequency"] // sc.config["policy_frequency"])
         self.dt = 1.0 / float(sc.config["simulation_frequency"])
@@ -139,17 +152,30 @@ class IntersectionPlanner(Planner):
         self.grid = np.asarray(vehicle.target_speeds, dtype=float)
         self.kp = float(vehicle.KP_A)
 
+    @property
+    def n_agents(self) -> int:
+        return len(self.scenario.controlled_vehicles)
+
     # -------------------------------------------------------------- knowledge
     def known(self, i: int) -> list[int]:
         """Agents ``i`` knows about this step."""
         sc = self.scenario
+        if self.sensing == "sensor":
+            return visible_agents(sc, i)
         return [j for j in range(self.n_agents) if j != i and sc.agent_alive[j]]
 
     def candidate_routes(self, j: int, observer: int) -> list[tuple[tuple, float]]:
         """``(route, u)`` pairs agent ``observer`` considers for agent ``j``."""
         sc = self.scenario
-        route = (sc.agent_corners[j], sc.agent_destinations[j])
         v = sc.controlled_vehicles[j]
+        if self.sensing == "sensor":
+            out = []
+            for route, samples in self.geometry["routes"].items():
+                u, on = _project(samples, v.position, v.heading)
+                if on:
+                    out.append((route, u))
+            return out
+        route = (sc.agent_corners[j], sc.agent_destinations[j])
         return [(route, _project(self.geometry["routes"][route], v.position, v.heading)[0])]
 
     # -------------------------------------------------------------- rule
@@ -165,7 +191,9 @@ class IntersectionPlanner(Planner):
             return 0, -u
         return 1, -u / max(speed, 1.0)
 
-    def act(self, obs: Any = None) -> np.ndarray:
+    def act(self, env: Any) -> np.ndarray:
+        if self.scenario is not scenario_of(env):
+            self.reset(env)
         sc = self.scenario
         actions = np.full(self.n_agents, ACTION_INDEX["IDLE"], dtype=np.int64)
         regions, routes = self.geometry["regions"], self.geometry["routes"]
@@ -210,22 +238,3 @@ class IntersectionPlanner(Planner):
                 if best is None or speed > best[1]:
                     best = (label, speed)
         return ACTION_INDEX[best[0] if best is not None else "SLOWER_MAJOR"]
-
-
-@register_planner("sensor_only", scenarios=("intersection", "intersection_v1"))
-class SensorOnlyIntersectionPlanner(IntersectionPlanner):
-    """The same rule, knowing only the agents the own lidar shows now and guessing their routes."""
-
-    information: ClassVar[str] = "sensor"
-
-    def known(self, i: int) -> list[int]:
-        return visible_agents(self.scenario, i)
-
-    def candidate_routes(self, j: int, observer: int) -> list[tuple[tuple, float]]:
-        v = self.scenario.controlled_vehicles[j]
-        out = []
-        for route, samples in self.geometry["routes"].items():
-            u, on = _project(samples, v.position, v.heading)
-            if on:
-                out.append((route, u))
-        return out
