@@ -233,3 +233,30 @@ def test_v1_ids_are_v0_plus_documented_differences():
     env = gym.make("TrustComm/Intersection-v1")
     env.reset(seed=0)
     assert not [v for v in env.unwrapped.scenario.road.vehicles if v not in env.unwrapped.scenario.controlled_vehicles]
+
+
+def test_render_draws_the_buildings_over_the_road(monkeypatch):
+    from matplotlib.path import Path
+
+    from sb3_trustcomm.render import _draw_frame, occluder_pixels, world_to_pixels
+
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    env = gym.make("TrustComm/Intersection-v1", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    polygons = occluder_pixels(env)
+    assert len(polygons) == 4
+    pix = world_to_pixels(env, env.unwrapped.scenario.agent_positions())
+    img = _draw_frame(frame, pix, {}, [], 0, None, polygons)
+    assert img.shape == frame.shape
+    h, w = frame.shape[:2]
+    checked = 0
+    for polygon in polygons:
+        lo, hi = np.maximum(polygon.min(0), 0), np.minimum(polygon.max(0), [w - 1, h - 1])
+        x, y = ((lo + hi) / 2).astype(int)
+        if (hi > lo + 4).all() and Path(polygon).contains_point((x, y)):
+            r, _, b = img[y, x].astype(int)
+            r0, _, b0 = frame[y, x].astype(int)
+            assert r - b > 40 and abs(r0 - b0) < 20, (img[y, x], frame[y, x])  # brown building over the grey ground
+            checked += 1
+    assert checked >= 1

@@ -15,8 +15,9 @@ The rules, explicitly (what a re-implementation must reproduce):
   an arrived one); the observation of the crash step still shows it.
 * **Occluders** (``occluders``): four square buildings, one per junction corner, ``[7, 47] m`` in ``|x|`` and ``|y|``
   (inner corner ``(+-7, +-7)``, 1.3 m off the kerb of the right-turn arcs, so no lane touches one). They block the lidar
-  rays (:mod:`sb3_trustcomm.envs.observations`, rules 3-4): an agent on a crossing arm is hidden until both are a few
-  metres from the stop lines, while its message (pose, pose history) still arrives (``comm_range`` is not occluded).
+  rays (:mod:`sb3_trustcomm.envs.observations`, rules 3-4): two agents at equal distances before their stop lines on
+  adjacent arms have a clear sight line between their centres only within 2 m of the lines, while their messages
+  (pose, pose history) still arrive (``comm_range`` is not occluded).
 * **Spawn jitter**: agent ``i`` on approach ``i % 4``, slot ``i // 4``, at ``60 - 25 * slot + U(-8, 8)`` metres along
   the approach (v0: +-3 m) with an initial speed ``U(4.5, 9)`` m/s, so the arrival order at the junction varies per
   episode and no fixed timing convention solves it.
