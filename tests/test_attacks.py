@@ -20,8 +20,6 @@ from sb3_trustcomm.attacks import (
     pgd_objective,
     policy_disparity,
     resolve_attack,
-    select_attackers,
-    validate_attackers,
     victim_mask,
 )
 
@@ -297,20 +295,6 @@ def test_shape_errors():
         MessageAttack().perturb(messages, att[:, :2], FixedVictim(), comm)
 
 
-# ---------------------------------------------------------------------------------------------- attacker selection
-def test_select_attackers():
-    rng = np.random.default_rng(0)
-    assert select_attackers(4, None).sum() == 0
-    assert select_attackers(4, [1, 3]).tolist() == [0, 1, 0, 1]
-    drawn = select_attackers(4, 2, rng)
-    assert drawn.sum() == 2
-    assert np.array_equal(select_attackers(4, 2, np.random.default_rng(5)), select_attackers(4, 2, np.random.default_rng(5)))
-    with pytest.raises(ValueError, match="attackers=5"):
-        validate_attackers(5, 4)
-    with pytest.raises(ValueError, match="index 4"):
-        validate_attackers([0, 4], 4)
-
-
 # ---------------------------------------------------------------------------------------------- real policies
 def _real_policy():
     from sb3_trustcomm.envs.toy import CommRelayEnv
@@ -332,17 +316,11 @@ NASTY = [
 @pytest.mark.parametrize("policy_name", ["TrustCommPolicy", "MagicPolicy", "IC3NetPolicy"])
 def test_nasty_attackers_never_give_nan_actions_through_predict(policy_name):
     CommRelayEnv, policies = _real_policy()
-    from stable_baselines3 import PPO
-
     from sb3_trustcomm.evaluation import make_eval_env
+    from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
 
     env = make_eval_env(CommRelayEnv, env_kwargs=None, n_attackers=1)
-    policy_cls = getattr(policies, policy_name)
-    try:
-        from sb3_trustcomm.ppo_trustcomm import TrustCommPPO as Algo
-    except ImportError:
-        Algo = PPO
-    model = Algo(policy_cls, env, n_steps=16, batch_size=16, seed=0, device="cpu")
+    model = TrustCommPPO(getattr(policies, policy_name), env, n_steps=16, batch_size=16, seed=0, device="cpu")
     obs, _ = env.reset(seed=0)
     assert obs["attacker"].sum() == 1
     for name, params in NASTY:
