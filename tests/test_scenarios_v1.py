@@ -238,7 +238,7 @@ def test_v1_ids_are_v0_plus_documented_differences():
 def test_render_draws_the_buildings_over_the_road(monkeypatch):
     from matplotlib.path import Path
 
-    from sb3_trustcomm.render import _draw_frame, occluder_pixels, world_to_pixels
+    from sb3_trustcomm.experiment.render import _draw_frame, occluder_pixels, world_to_pixels
 
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     env = gym.make("TrustComm/Intersection-v1", render_mode="rgb_array")
