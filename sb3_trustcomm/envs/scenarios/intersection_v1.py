@@ -15,13 +15,14 @@ The rules, explicitly (what a re-implementation must reproduce):
   an arrived one); the observation of the crash step still shows it.
 * **Occluders** (``occluders``): four square buildings, one per junction corner, ``[7, 47] m`` in ``|x|`` and ``|y|``
   (inner corner ``(+-7, +-7)``, 1.3 m off the kerb of the right-turn arcs, so no lane touches one). They block the lidar
-  rays (:mod:`sb3_trustcomm.envs.observations`, rules 3-4): an agent on a crossing arm is hidden until both are a few
-  metres from the stop lines, while its message (pose, pose history) still arrives (``comm_range`` is not occluded).
+  rays (:mod:`sb3_trustcomm.envs.observations`, rules 3-4): two agents at equal distances before their stop lines on
+  adjacent arms have a clear sight line between their centres only within 2 m of the lines, while their messages
+  (pose, pose history) still arrive (``comm_range`` is not occluded).
 * **Spawn jitter**: agent ``i`` on approach ``i % 4``, slot ``i // 4``, at ``60 - 25 * slot + U(-8, 8)`` metres along
   the approach (v0: +-3 m) with an initial speed ``U(4.5, 9)`` m/s, so the arrival order at the junction varies per
   episode and no fixed timing convention solves it.
-* **Duration** 40 s (v0: 25 s): the full-information reference planner needs at most 31 s (Intersection8-v1, 200
-  seeds, ``benchmarks/scenario_ceiling.py``); 40 s leaves the learners a margin.
+* **Duration** 45 s (v0: 25 s): the full-information reference planner needs at most 37 s (p95 33 s) with 8 agents
+  and 24 s with 4 (200 seeds, ``benchmarks/scenario_ceiling.py``); 45 s leaves the learners a margin.
 * Frequencies as v0 (simulation 5 Hz, policy 1 Hz), 16-ray 80 m lidar, 60 m communication range. With traffic switched
   on, ``simulation_frequency`` must be a multiple of the road's 2 Hz right-of-way regulation (stock highway-env runs
   it every ``int(simulation_frequency / 2)`` frames: 2.5 Hz at 5 Hz, which v0 keeps for bit-identity).
@@ -53,7 +54,7 @@ def corner_buildings(inner: float = 7.0, size: float = 40.0) -> list[list[tuple[
 
 
 class IntersectionV1Scenario(IntersectionScenario):
-    """Intersection v1: occluded corners, no traffic, no wrecks, wider spawn jitter, 40 s (see the module doc)."""
+    """Intersection v1: occluded corners, no traffic, no wrecks, wider spawn jitter, 45 s (see the module doc)."""
 
     SCENARIO_NAME: ClassVar[str] = "intersection_v1"
 
@@ -62,7 +63,7 @@ class IntersectionV1Scenario(IntersectionScenario):
         config = super().default_config()
         config.update(
             {
-                "duration": 40.0,  # [s] full-information planner: <= 31 s with 8 agents
+                "duration": 45.0,  # [s] full-information planner: <= 37 s with 8 agents (200 seeds)
                 "initial_vehicle_count": 0,
                 "spawn_probability": 0.0,
                 "challenger": False,
