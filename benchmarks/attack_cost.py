@@ -42,7 +42,7 @@ def main() -> None:
     torch.set_num_threads(1)
     env = gym.make(args.env, config={"attackers": [0]})
     if args.model:
-        from sb3_trustcomm.training import load_model
+        from sb3_trustcomm.experiment.training import load_model
 
         policy = load_model(args.model).policy
     else:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from sb3_trustcomm.cli import main as cli
+from sb3_trustcomm.experiment.cli import main as cli
 
 ROOT = Path(__file__).resolve().parent.parent
 TOY = "TrustComm/CommRelay-v0"
@@ -67,7 +67,7 @@ def test_tom_threat_model_is_labelled(runs, tmp_path):
 def test_hardening_changes_only_trustnet(runs, tmp_path, monkeypatch):
     import torch
 
-    from sb3_trustcomm.training import load_model
+    from sb3_trustcomm.experiment.training import load_model
 
     harden = _load("harden_trustnet")
     out = tmp_path / "hard"

@@ -30,7 +30,7 @@ import torch.nn.functional as F
 from sb3_trustcomm.attacks import make_attack
 from sb3_trustcomm.comm.losses import trust_bce
 from sb3_trustcomm.config import load_config
-from sb3_trustcomm.training import load_model
+from sb3_trustcomm.experiment.training import load_model
 
 
 def collect_states(model, env, episodes: int, seed0: int = 10_000) -> list[dict]:

@@ -38,7 +38,7 @@ from sb3_trustcomm.attacks import make_attack
 from sb3_trustcomm.comm.view import MissingModuleError
 from sb3_trustcomm.config import load_config
 from sb3_trustcomm.evaluation import evaluate
-from sb3_trustcomm.training import load_model
+from sb3_trustcomm.experiment.training import load_model
 
 WHITE_BOX = ("adaptive_pgd", "mimic", "selective")
 NO_BUDGET = ("none", "nan", "replay")
