@@ -148,6 +148,12 @@ def test_resume_cuts_every_log_back_to_the_checkpoint(tmp_path: Path) -> None:
         row for p in run.glob("progress*.csv") for row in csv.DictReader(open(p)) if row["time/total_timesteps"] == "384"
     ]
     assert len(rows_384) == 1  # the lost segment's row is gone, only the resumed run's remains
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(run))  # every event file of the run; the resumed writer purged steps > 256
+    events.Reload()
+    steps = [e.step for e in events.Scalars("rollout/ep_rew_mean")]
+    assert steps == sorted(set(steps)) and steps[-1] == 512, steps  # no step twice: the lost 384 is hidden
 
 
 # ------------------------------------------------------------------------------------------------- corrupt files

@@ -102,6 +102,12 @@ class StudyConfig:
             v = getattr(self, key)
             if not isinstance(v, int) or v < 1:
                 raise ConfigError(src, key, v, "expected an integer >= 1")
+        seeds = list(self.eval_seeds)
+        if not seeds or not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds):
+            raise ConfigError(src, "eval_seeds", self.eval_seeds, "expected a non-empty list of integers >= 0")
+        repeated = sorted({x for i, x in enumerate(seeds) if x in seeds[:i]})
+        if repeated:
+            raise ConfigError(src, "eval_seeds", self.eval_seeds, f"repeats {repeated}: give each seed once")
         if not 0.0 <= float(self.min_clean_success) <= 1.0:
             raise ConfigError(src, "min_clean_success", self.min_clean_success, "expected a success rate in [0, 1]")
         if self.attack is not None:

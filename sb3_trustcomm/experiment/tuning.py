@@ -53,7 +53,8 @@ def success_under(model: Any, cfg: RunConfig, attack: Any, n_episodes: int, seed
     previous = get_policy_attack(model.policy)
     training = model.policy.training
     try:
-        [result] = evaluate_model(model, cfg.env_id, [attack], n_episodes, seeds, cfg.env_kwargs)
+        vec_normalize = model.get_vec_normalize_env()  # a `normalize` entry: evaluate on normalised observations too
+        [result] = evaluate_model(model, cfg.env_id, [attack], n_episodes, seeds, cfg.env_kwargs, vec_normalize=vec_normalize)
     finally:
         if hasattr(model.policy, "set_attack"):
             model.policy.set_attack(previous)
