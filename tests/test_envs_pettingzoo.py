@@ -12,7 +12,14 @@ from sb3_trustcomm.envs.actions import ACTION_INDEX
 
 @pytest.mark.parametrize(
     ("scenario", "flat"),
-    [("intersection", False), ("intersection_v1", False), ("merge", True), ("merge_v1", False), ("highway", False)],
+    [
+        ("intersection", False),
+        ("intersection_v1", False),
+        ("merge", True),
+        ("merge_v1", False),
+        ("highway", False),
+        ("highway_v1", True),
+    ],
 )
 def test_parallel_api(scenario, flat):
     env = ParallelView(scenario, flat=flat)

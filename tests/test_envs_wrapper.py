@@ -51,7 +51,7 @@ def rollout(env, seed, steps=12, action_seed=0):
     return seq, rewards
 
 
-@pytest.mark.parametrize("scenario", ["intersection", "intersection_v1", "highway", "merge", "merge_v1"])
+@pytest.mark.parametrize("scenario", ["intersection", "intersection_v1", "highway", "merge", "merge_v1", "highway_v1"])
 def test_same_seed_same_observations_and_rewards(scenario):
     env_a = CentralisedEnv(scenario, config={"attackers": 1})
     env_b = CentralisedEnv(scenario, config={"attackers": 1})

@@ -22,7 +22,7 @@ from sb3_trustcomm.envs.fast_road import accelerate_road, is_accelerated
 from sb3_trustcomm.envs.fast_vehicle import accelerate_vehicle, clip_scalar, fast_vehicle_class, is_fast_vehicle
 
 ENV_IDS = ["TrustComm/Intersection-v0", "TrustComm/Intersection8-v0", "TrustComm/Highway-v0", "TrustComm/LaneMerge-v0"]
-ENV_IDS += ["TrustComm/Intersection-v1", "TrustComm/Intersection8-v1", "TrustComm/LaneMerge-v1"]
+ENV_IDS += ["TrustComm/Intersection-v1", "TrustComm/Intersection8-v1", "TrustComm/LaneMerge-v1", "TrustComm/Highway-v1"]
 
 
 def _bits(x):

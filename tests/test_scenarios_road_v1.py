@@ -8,12 +8,12 @@ import pytest
 from highway_env.vehicle.kinematics import Vehicle
 
 import sb3_trustcomm.envs  # noqa: F401  (registers the ids)
-from sb3_trustcomm.envs import ConfigError, LaneMergeScenario
+from sb3_trustcomm.envs import ConfigError, HighwayScenario, HighwayV1Scenario, LaneMergeScenario
 from sb3_trustcomm.envs.scenarios.merge_v1 import NOISE_BARRIER, LaneMergeV1Scenario
 from sb3_trustcomm.planners import PLANNERS, IdlePlanner, RandomPlanner, evaluate_planner, make_planner
 from sb3_trustcomm.planners.road import known_vehicles, visible_mask
 
-ROAD_V1 = ["TrustComm/LaneMerge-v1"]
+ROAD_V1 = ["TrustComm/LaneMerge-v1", "TrustComm/Highway-v1"]
 
 
 # ---------------------------------------------------------------- rules
@@ -34,6 +34,22 @@ def test_lane_merge_v1_rules_and_v0_untouched():
     assert all(v.lane_index == ("j", "k", 0) for v in sc.controlled_vehicles[sc.n_main_agents :])
 
 
+def test_highway_v1_rules_and_v0_untouched():
+    assert HighwayScenario().config["occluders"] == []
+    env = gym.make("TrustComm/Highway-v1")
+    env.reset(seed=0)
+    sc = env.unwrapped.scenario
+    net = sc.road.network
+    assert sc.config["occluders"] == [NOISE_BARRIER]
+    assert len(net.graph["b"]["c"]) == 3 and len(net.graph["a"]["b"]) == len(net.graph["c"]["d"]) == 2
+    right = net.get_lane(("j", "k", 0))
+    assert right.position(0, 0)[1] == right.position(right.length, 0)[1] == 8.0  # straight, beside the middle lane
+    assert all(lane.speed_limit == 30.0 for lanes in net.graph["a"].values() for lane in lanes)
+    np.testing.assert_array_equal(sc.road.objects[0].position, [sc.config["merge_end"], 8.0])
+    assert sc.config["target_speeds"][-1] == 35.0
+    assert isinstance(sc, HighwayV1Scenario)
+
+
 @pytest.mark.parametrize(
     ("cfg", "key"),
     [
@@ -47,16 +63,17 @@ def test_lane_merge_v1_rules_and_v0_untouched():
         ({"main_fronnt": 100.0}, "main_fronnt"),
     ],
 )
-def test_lane_merge_v1_bad_config_names_key(cfg, key):
+@pytest.mark.parametrize("env_id", ROAD_V1)
+def test_road_v1_bad_config_names_key(env_id, cfg, key):
     with pytest.raises(ConfigError, match=key) as exc:
-        gym.make("TrustComm/LaneMerge-v1", config=cfg)
+        gym.make(env_id, config=cfg)
     assert repr(next(iter(cfg.values()))) in str(exc.value)
 
 
 # ---------------------------------------------------------------- occlusion in the merge geometry
-def _hand_placed(occluders, agent_xy, car_xy):
-    """A LaneMerge-v1 scene with one agent and one car placed by hand; returns (scenario, agent, car)."""
-    sc = LaneMergeV1Scenario(config={"occluders": occluders, "vehicles_count": 0, "left_vehicles_count": 0})
+def _hand_placed(occluders, agent_xy, car_xy, cls=LaneMergeV1Scenario):
+    """A v1 road scene with one agent and one car placed by hand; returns (scenario, agent, car)."""
+    sc = cls(config={"occluders": occluders, "vehicles_count": 0, "left_vehicles_count": 0})
     sc.reset(seed=0)
     agent = sc.controlled_vehicles[-1]
     for v in list(sc.road.vehicles):
@@ -73,27 +90,30 @@ def _scan(sc, agent):
     return sc.observation_type.lidar([agent])[0]
 
 
+@pytest.mark.parametrize(("cls", "y"), [(LaneMergeV1Scenario, 14.5), (HighwayV1Scenario, 8.0)])
 @pytest.mark.parametrize("x", [40.0, 120.0, 200.0])
-def test_noise_barrier_hides_the_main_road_from_the_ramp(x):
-    sc, agent, car = _hand_placed([NOISE_BARRIER], (x, 14.5), (x + 5.0, 4.0))
+def test_barrier_hides_the_main_road_from_the_ramp_or_right_lane(cls, y, x):
+    sc, agent, car = _hand_placed([NOISE_BARRIER], (x, y), (x + 5.0, 4.0), cls)
     with_car = _scan(sc, agent)
     sc.road.vehicles.remove(car)
     np.testing.assert_array_equal(with_car, _scan(sc, agent))  # the car changes nothing: hidden
     assert not visible_mask(sc, [agent], [car]).any()
-    sc_open, agent_open, car_open = _hand_placed([], (x, 14.5), (x + 5.0, 4.0))
+    sc_open, agent_open, car_open = _hand_placed([], (x, y), (x + 5.0, 4.0), cls)
     assert visible_mask(sc_open, [agent_open], [car_open]).all()  # without the barrier the same car is seen
     assert np.min(_scan(sc_open, agent_open)[:, 0]) * sc.config["lidar_range"] < 12.0
 
 
-def test_barrier_ends_before_the_merge_lane():
-    sc, agent, car = _hand_placed([NOISE_BARRIER], (240.0, 8.0), (250.0, 4.0))
+@pytest.mark.parametrize("cls", [LaneMergeV1Scenario, HighwayV1Scenario])
+def test_barrier_ends_before_the_merge_lane(cls):
+    sc, agent, car = _hand_placed([NOISE_BARRIER], (240.0, 8.0), (250.0, 4.0), cls)
     assert visible_mask(sc, [agent], [car]).all()
     rays = _scan(sc, agent)
     assert rays[:, 0].min() * sc.config["lidar_range"] < 12.0
 
 
-def test_sensor_knowledge_is_a_subset_of_full_knowledge():
-    env = gym.make("TrustComm/LaneMerge-v1")
+@pytest.mark.parametrize("env_id", ROAD_V1)
+def test_sensor_knowledge_is_a_subset_of_full_knowledge(env_id):
+    env = gym.make(env_id)
     env.reset(seed=1)
     sc = env.unwrapped.scenario
     hidden = 0

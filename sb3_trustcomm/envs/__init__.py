@@ -4,6 +4,7 @@
 id                                env
 ================================  ==========================================================
 ``TrustComm/Highway-v0``          :class:`CentralisedEnv` over :class:`HighwayScenario`
+``TrustComm/Highway-v1``          same over :class:`HighwayV1Scenario` (right lane behind a barrier, then dropped)
 ``TrustComm/Intersection-v0``     :class:`CentralisedEnv` over :class:`IntersectionScenario` (4 agents)
 ``TrustComm/Intersection8-v0``    same, 8 agents (scaling study)
 ``TrustComm/Intersection-v1``     :class:`CentralisedEnv` over :class:`IntersectionV1Scenario` (occluded corners, 4)
@@ -28,9 +29,11 @@ from sb3_trustcomm.envs.pettingzoo_env import ParallelView
 from sb3_trustcomm.envs.scenarios import (
     SCENARIOS,
     HighwayScenario,
+    HighwayV1Scenario,
     IntersectionScenario,
     IntersectionV1Scenario,
     LaneMergeScenario,
+    LaneMergeV1Scenario,
     MultiAgentScenarioMixin,
     get_scenario_class,
     make_scenario,
@@ -47,9 +50,11 @@ __all__ = [
     "DiscreteMetaAction7",
     "EgoLidarObservation",
     "HighwayScenario",
+    "HighwayV1Scenario",
     "IntersectionScenario",
     "IntersectionV1Scenario",
     "LaneMergeScenario",
+    "LaneMergeV1Scenario",
     "MDPVehicle7",
     "MultiAgentAction7",
     "MultiAgentLidarObservation",
@@ -63,6 +68,7 @@ __all__ = [
 
 ENV_IDS: dict[str, dict] = {
     "TrustComm/Highway-v0": {"scenario": "highway"},
+    "TrustComm/Highway-v1": {"scenario": "highway_v1"},
     "TrustComm/Intersection-v0": {"scenario": "intersection"},
     "TrustComm/Intersection8-v0": {"scenario": "intersection", "base_config": {"n_agents": 8}},
     "TrustComm/LaneMerge-v0": {"scenario": "merge"},

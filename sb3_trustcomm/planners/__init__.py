@@ -24,6 +24,10 @@ __all__ = [
 ]
 
 PLANNERS: dict[str, dict[str, Callable[[], Planner]]] = {
+    "TrustComm/Highway-v1": {
+        "full": lambda: LaneMergePlanner("full", cruise=30.0, ramp_cruise=25.0),
+        "sensor": lambda: LaneMergePlanner("sensor", cruise=30.0, ramp_cruise=25.0),
+    },
     "TrustComm/LaneMerge-v1": {
         "full": lambda: LaneMergePlanner("full"),
         "sensor": lambda: LaneMergePlanner("sensor"),

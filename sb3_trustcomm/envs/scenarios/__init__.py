@@ -7,6 +7,7 @@ from typing import Any
 from sb3_trustcomm.envs.config import ConfigError
 from sb3_trustcomm.envs.scenarios.base import MultiAgentScenarioMixin
 from sb3_trustcomm.envs.scenarios.highway import HighwayScenario
+from sb3_trustcomm.envs.scenarios.highway_v1 import HighwayV1Scenario
 from sb3_trustcomm.envs.scenarios.intersection import IntersectionScenario
 from sb3_trustcomm.envs.scenarios.intersection_v1 import IntersectionV1Scenario
 from sb3_trustcomm.envs.scenarios.merge import LaneMergeScenario
@@ -15,6 +16,7 @@ from sb3_trustcomm.envs.scenarios.merge_v1 import LaneMergeV1Scenario
 __all__ = [
     "SCENARIOS",
     "HighwayScenario",
+    "HighwayV1Scenario",
     "IntersectionScenario",
     "IntersectionV1Scenario",
     "LaneMergeScenario",
@@ -31,6 +33,7 @@ SCENARIOS: dict[str, type] = {
     "merge": LaneMergeScenario,
     "lane_merge": LaneMergeScenario,
     "merge_v1": LaneMergeV1Scenario,
+    "highway_v1": HighwayV1Scenario,
 }
 """Scenario name -> class ("lane_merge" is an alias of "merge")."""
 
