@@ -140,6 +140,7 @@ def _train_stage(spec: CampaignSpec, cell: Cell, stage: str, run_dir: Path, init
         total_timesteps=cfg.n_timesteps,
         checkpoint_freq=spec.checkpoint_freq,
         resume=resume,
+        force=not resume,  # a cell killed before its first checkpoint starts afresh (train refuses reuse otherwise)
         extra_callbacks=extra,
         init_from=None if resume else init_from,
     )
