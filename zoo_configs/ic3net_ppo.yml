@@ -3,8 +3,8 @@
 #
 # Scheme: one file per zoo algorithm "<method>_<learner>" (trustcomm_ppo, magic_ppo, ic3net_ppo, nocomm_ppo,
 # trustcomm_a2c), each keyed by env id like the zoo's own hyperparams/*.yml. Run with
-#   trustcomm train --method ic3net --env TrustComm/Intersection-v0          (our CLI, this file by default)
-#   python -m sb3_trustcomm.zoo --algo ic3net_ppo --env TrustComm/Intersection-v0 -conf zoo_configs/ic3net_ppo.yml
+#   trustcomm train --method ic3net --env TrustComm/Intersection-v1          (our CLI, this file by default)
+#   python -m sb3_trustcomm.zoo --algo ic3net_ppo --env TrustComm/Intersection-v1 -conf zoo_configs/ic3net_ppo.yml
 # Protocol of the paper (Sec. V.B): the attack switches on at timestep 4000 (AttackCallback, at a rollout boundary);
 # the attacker agents are set in env_kwargs.config.attackers. The attack itself lives in the callback's kwargs, since
 # rl-zoo passes any other top-level key to the algorithm constructor.
@@ -33,6 +33,34 @@ _common: &ppo_common
         start_timestep: 4000
         attack: {name: pgd, epsilon: 0.5, alpha: 0.1, steps: 10, beta: 0.3}
 
+# v1 scenarios (issue 9, the default from now on): same hyperparameters as their v0 entries below, which stay
+# for RESULTS.md's commands.
+
+TrustComm/Intersection-v1:
+  <<: *ppo_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+TrustComm/Intersection8-v1:
+  <<: *ppo_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 8, attackers: [0]}
+
+TrustComm/Highway-v1:
+  <<: *ppo_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+TrustComm/LaneMerge-v1:
+  <<: *ppo_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+# v0 scenarios (RESULTS.md reproducibility).
 TrustComm/Intersection-v0:
   <<: *ppo_common
   n_timesteps: !!float 2e5

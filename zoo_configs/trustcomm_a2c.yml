@@ -1,7 +1,7 @@
 # rl-baselines3-zoo hyperparameters for TrustCommA2C + TrustCommPolicy (zoo algorithm "trustcomm_a2c").
 # Same scheme as trustcomm_ppo.yml (one file per "<method>_<learner>", keyed by env id).
-#   trustcomm train --method trustcomm --algo a2c --env TrustComm/Intersection-v0
-#   python -m sb3_trustcomm.zoo --algo trustcomm_a2c --env TrustComm/Intersection-v0 -conf zoo_configs/trustcomm_a2c.yml
+#   trustcomm train --method trustcomm --algo a2c --env TrustComm/Intersection-v1
+#   python -m sb3_trustcomm.zoo --algo trustcomm_a2c --env TrustComm/Intersection-v1 -conf zoo_configs/trustcomm_a2c.yml
 
 _common: &a2c_common
   policy: TrustCommPolicy
@@ -24,6 +24,34 @@ _common: &a2c_common
         start_timestep: 4000
         attack: {name: pgd, epsilon: 0.5, alpha: 0.1, steps: 10, beta: 0.3}
 
+# v1 scenarios (issue 9, the default from now on): same hyperparameters as their v0 entries below, which stay
+# for RESULTS.md's commands.
+
+TrustComm/Intersection-v1:
+  <<: *a2c_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+TrustComm/Intersection8-v1:
+  <<: *a2c_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 8, attackers: [0]}
+
+TrustComm/Highway-v1:
+  <<: *a2c_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+TrustComm/LaneMerge-v1:
+  <<: *a2c_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+
+# v0 scenarios (RESULTS.md reproducibility).
 TrustComm/Intersection-v0:
   <<: *a2c_common
   n_timesteps: !!float 2e5
