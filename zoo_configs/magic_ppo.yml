@@ -3,13 +3,8 @@
 #
 # Scheme: one file per zoo algorithm "<method>_<learner>" (trustcomm_ppo, magic_ppo, ic3net_ppo, nocomm_ppo,
 # trustcomm_a2c), each keyed by env id like the zoo's own hyperparams/*.yml. Run with
-<<<<<<< HEAD
-#   trustcomm train --method magic --env TrustComm/Intersection-v1          (our CLI, this file by default)
-#   python -m sb3_trustcomm.zoo --algo magic_ppo --env TrustComm/Intersection-v1 -conf zoo_configs/magic_ppo.yml
-=======
 #   trustcomm train --method magic --env TrustComm/Intersection-v1          (our CLI, this file by default)
 #   python -m sb3_trustcomm.experiment.zoo --algo magic_ppo --env TrustComm/Intersection-v1 -conf zoo_configs/magic_ppo.yml
->>>>>>> main
 # Protocol of the paper (Sec. V.B): the attack switches on at timestep 4000 (AttackCallback, at a rollout boundary);
 # the attacker agents are set in env_kwargs.config.attackers. The attack itself lives in the callback's kwargs, since
 # rl-zoo passes any other top-level key to the algorithm constructor.

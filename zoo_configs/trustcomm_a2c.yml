@@ -1,12 +1,7 @@
 # rl-baselines3-zoo hyperparameters for TrustCommA2C + TrustCommPolicy (zoo algorithm "trustcomm_a2c").
 # Same scheme as trustcomm_ppo.yml (one file per "<method>_<learner>", keyed by env id).
-<<<<<<< HEAD
-#   trustcomm train --method trustcomm --algo a2c --env TrustComm/Intersection-v1
-#   python -m sb3_trustcomm.zoo --algo trustcomm_a2c --env TrustComm/Intersection-v1 -conf zoo_configs/trustcomm_a2c.yml
-=======
 #   trustcomm train --method trustcomm --algo a2c --env TrustComm/Intersection-v1
 #   python -m sb3_trustcomm.experiment.zoo --algo trustcomm_a2c --env TrustComm/Intersection-v1 -conf zoo_configs/trustcomm_a2c.yml
->>>>>>> main
 
 _common: &a2c_common
   policy: TrustCommPolicy
