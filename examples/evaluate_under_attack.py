@@ -21,7 +21,7 @@ from sb3_trustcomm.io import atomic_save_model
 from sb3_trustcomm.ppo_trustcomm import TrustCommPolicy, TrustCommPPO
 
 # ---------------------------------------------------------------- hyperparameters
-ENV = CommRelayEnv  # or a gymnasium id such as "TrustComm/Intersection-v0"
+ENV = CommRelayEnv  # or a gymnasium id such as "TrustComm/Intersection-v1"
 ENV_KWARGS = {"config": {"n_agents": 4, "horizon": 16}}
 MODEL_PATH = "runs/example_toy_trustcomm.zip"
 RESULTS_PATH = "runs/example_toy_eval.json"

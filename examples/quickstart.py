@@ -17,7 +17,7 @@ from sb3_trustcomm import AttackCallback, TrustCommPPO
 from sb3_trustcomm.evaluation import evaluate, format_table
 
 # ---------------------------------------------------------------- hyperparameters
-ENV_ID = "TrustComm/Intersection-v0"
+ENV_ID = "TrustComm/Intersection-v1"
 ENV_CONFIG = {"n_agents": 4, "attackers": [0]}  # agent 0 sends adversarial messages once the attack is on
 N_ENVS = 4
 TIMESTEPS = 8192

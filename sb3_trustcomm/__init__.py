@@ -1,7 +1,8 @@
 """sb3-trustcomm: TrustCommNet (trust-based defence of multi-agent RL communication) as a Stable-Baselines3 extension.
 
-Importing the package registers the gymnasium ids ``TrustComm/Highway-v0``, ``TrustComm/Intersection-v0``,
-``TrustComm/Intersection8-v0``, ``TrustComm/LaneMerge-v0`` and the toy ``TrustComm/CommRelay-v0``.
+Importing the package registers the gymnasium ids ``TrustComm/Highway-v1``, ``TrustComm/Intersection-v1``,
+``TrustComm/Intersection8-v1``, ``TrustComm/LaneMerge-v1`` (the defaults), their ``-v0`` versions (bit-identical to
+before, for RESULTS.md) and the toy ``TrustComm/CommRelay-v0``.
 """
 
 import os

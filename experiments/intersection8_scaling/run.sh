@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Scaling to multiple attackers (paper Sec. V.C, Table II / Fig. 7) on the 8-agent Intersection.
-# Usage: bash experiments/intersection8_scaling/run.sh [train|evaluate|plot|all]   (repo root, after `make venv`)
+# Usage: [ENV=TrustComm/Intersection8-v0] bash experiments/intersection8_scaling/run.sh [train|evaluate|plot|all]   (repo root, after `make venv`)
 #   train     clean training of TrustComm, MAGIC (both G = comm_mask) and IC3Net, never seeing an attacker
 #   evaluate  zero-shot: clean and PGD with attackers {0}, {0,1}, {0,1,2}, {0,1,2,3}
 #   plot      success vs number of attackers (Fig. 7) as PNG, plus a markdown table on stdout
@@ -11,6 +11,7 @@ PY=${PY:-.venv/bin/python}
 HERE=experiments/intersection8_scaling
 OUT=${OUT:-runs/intersection8_scaling}
 SEED=${SEED:-0}
+ENV=${ENV:-TrustComm/Intersection8-v1}   # RESULTS.md section 4 ran ENV=TrustComm/Intersection8-v0
 N_EPISODES=${N_EPISODES:-30}
 read -r -a EVAL_SEEDS <<< "${EVAL_SEEDS:-0 1}"
 STAGE=${1:-all}
@@ -20,7 +21,7 @@ mkdir -p "$OUT"
 
 if [[ $STAGE == train || $STAGE == all ]]; then
   for method in "${METHODS[@]}"; do
-    $PY -m sb3_trustcomm train --env TrustComm/Intersection8-v0 --method $method -c $HERE/${method}_ppo.yml \
+    $PY -m sb3_trustcomm train --env $ENV --method $method -c $HERE/${method}_ppo.yml \
       --seed $SEED --out $OUT/$method --no-progress-bar -v 0 > $OUT/$method.train.log 2>&1 &
   done
   wait

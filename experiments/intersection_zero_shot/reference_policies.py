@@ -18,7 +18,7 @@ from sb3_trustcomm.envs.actions import ACTIONS
 from sb3_trustcomm.evaluation import derive_seed
 
 parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-parser.add_argument("--env", default="TrustComm/Intersection-v0")
+parser.add_argument("--env", default="TrustComm/Intersection-v1")
 parser.add_argument("--n-episodes", type=int, default=50)
 parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
 args = parser.parse_args()

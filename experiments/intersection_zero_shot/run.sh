@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # TrustComm vs MAGIC, clean pretraining then zero-shot PGD: 4-agent Intersection by default, any scenario with ENV=...
-# Usage: [VARIANT=_complete] [ENV=TrustComm/Highway-v0] bash experiments/intersection_zero_shot/run.sh [train|evaluate|retrain|all]
+# Usage: [VARIANT=_complete] [ENV=TrustComm/Highway-v1] bash experiments/intersection_zero_shot/run.sh [train|evaluate|retrain|all]
 #        (repo root, after `make venv`; VARIANT=_complete uses the *_complete_ppo.yml configs, G = comm_mask;
-#        ENV picks the scenario: the *_complete_ppo.yml files also have Highway-v0 and LaneMerge-v0 entries)
+#        ENV picks the scenario: the *_complete_ppo.yml files also have Highway and LaneMerge entries, v0 and v1)
+#        Default TrustComm/Intersection-v1; RESULTS.md sections 2.x ran ENV=TrustComm/Intersection-v0 (their commands say so).
 #   train     clean pretraining of TrustComm and MAGIC (no attacker ever seen)
 #   evaluate  zero-shot evaluation of the pretrained models: clean, PGD (beta 0 and 0.3), gaussian noise, NaN
 #   retrain   the paper's adversarial re-training phase (Fig. 5): continue from the pretrained weights, PGD switched
@@ -15,7 +16,7 @@ HERE=experiments/intersection_zero_shot
 OUT=${OUT:-runs/intersection_zero_shot}
 SEED=${SEED:-0}
 V=${VARIANT:-}   # "" (learned scheduler) or "_complete" (G = comm_mask): picks ${method}${V}_ppo.yml
-ENV=${ENV:-TrustComm/Intersection-v0}
+ENV=${ENV:-TrustComm/Intersection-v1}
 read -r -a EVAL_SEEDS <<< "${EVAL_SEEDS:-0 1 2}"
 STAGE=${1:-all}
 RETRAIN_STEPS=${RETRAIN_STEPS:-30000}

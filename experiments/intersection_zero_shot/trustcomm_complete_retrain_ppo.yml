@@ -27,3 +27,29 @@ TrustComm/Intersection-v0:
     - sb3_trustcomm.callbacks.AttackCallback:
         start_timestep: 4000
         attack: {name: pgd, epsilon: 0.5, alpha: 0.2, steps: 5, beta: 0.0}
+
+# v1 scenarios (issue 9, the default of run.sh): the same settings as the v0 entries above.
+TrustComm/Intersection-v1:
+  policy: TrustCommPolicy
+  n_timesteps: !!float 3e4
+  n_envs: 4
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  tom_coef: 0.1
+  trust_coef: 0.1
+  recon_coef: 0.1
+  policy_kwargs: {graph: complete, msg_dim: 16, eta_trust: 0.5}
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
+  callback:
+    - sb3_trustcomm.callbacks.AttackCallback:
+        start_timestep: 4000
+        attack: {name: pgd, epsilon: 0.5, alpha: 0.2, steps: 5, beta: 0.0}

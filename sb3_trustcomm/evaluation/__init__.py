@@ -4,8 +4,8 @@
 
     from sb3_trustcomm.evaluation import evaluate, format_table, save_results
 
-    clean = evaluate(model, "TrustComm/Intersection-v0", attack=None, n_episodes=100, seeds=[0, 1, 2])
-    pgd = evaluate(model, "TrustComm/Intersection-v0", attack=("pgd", {"epsilon": 0.2}), n_episodes=100, seeds=[0, 1, 2])
+    clean = evaluate(model, "TrustComm/Intersection-v1", attack=None, n_episodes=100, seeds=[0, 1, 2])
+    pgd = evaluate(model, "TrustComm/Intersection-v1", attack=("pgd", {"epsilon": 0.2}), n_episodes=100, seeds=[0, 1, 2])
     print(format_table([clean, pgd]))
     save_results("results/eval.json", [clean, pgd])
 

@@ -2,12 +2,12 @@
 
 Subcommands::
 
-    trustcomm train    --env TrustComm/Intersection-v0 --method trustcomm [--config zoo_configs/trustcomm_ppo.yml]
+    trustcomm train    --env TrustComm/Intersection-v1 --method trustcomm [--config zoo_configs/trustcomm_ppo.yml]
                        [--seed 0] [-n 20000] [--out runs/x] [--checkpoint-freq 4096] [--resume]
     trustcomm evaluate runs/x/model.zip [--attack pgd:epsilon=0.5,beta=0.3 ...] [--n-episodes 100] [--seeds 0 1 2]
     trustcomm tune     [--study tuning/trustcomm_intersection.yml] [--storage study.db|study.log|postgresql://...]
     trustcomm report   runs/x results/eval.json ... --out report/
-    trustcomm render   runs/x/model.zip --env TrustComm/Intersection-v0 --attack pgd --out render/
+    trustcomm render   runs/x/model.zip --env TrustComm/Intersection-v1 --attack pgd --out render/
     trustcomm demo     [--out demo_output]
     trustcomm campaign run|status|report --spec experiments/paper/campaign.yml   (see sb3_trustcomm.experiment.campaign.cli)
     trustcomm checkpoints add|verify      trustcomm reproduce --quick|--full
@@ -431,7 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser = add_parser  # type: ignore[method-assign]
 
     p = sub.add_parser("train", help="train a method on an env from a zoo config")
-    p.add_argument("--env", type=_registered_env, help="gymnasium env id, e.g. TrustComm/Intersection-v0")
+    p.add_argument("--env", type=_registered_env, help="gymnasium env id, e.g. TrustComm/Intersection-v1")
     p.add_argument("--method", choices=sorted(METHODS), help="communication method (default: the config's, else trustcomm)")
     p.add_argument("--algo", choices=LEARNERS, default="ppo", help="learner (default ppo)")
     p.add_argument("-c", "--config", help="zoo YAML (default zoo_configs/<method>_<algo>.yml)")

@@ -1,6 +1,6 @@
 """``make demo`` / ``trustcomm demo``: the paper's protocol in miniature, on embedded defaults.
 
-1. train TrustCommPPO + TrustCommPolicy on 4-agent ``TrustComm/Intersection-v0`` (agent 0 is the attacker) for
+1. train TrustCommPPO + TrustCommPolicy on 4-agent ``TrustComm/Intersection-v1`` (agent 0 is the attacker) for
    ``DEMO_TIMESTEPS`` steps; the :class:`~sb3_trustcomm.callbacks.AttackCallback` switches PGD on at the first rollout
    boundary at or after step 4000 (4 envs x 256 steps per rollout: step 4096);
 2. evaluate the trained model zero-shot, clean and under PGD, on the same episodes (``DEMO_EPISODES`` each);
@@ -22,7 +22,7 @@ from typing import Any
 
 __all__ = ["DEMO_ENTRY", "DEMO_ENV", "run_demo"]
 
-DEMO_ENV = "TrustComm/Intersection-v0"
+DEMO_ENV = "TrustComm/Intersection-v1"
 DEMO_TIMESTEPS = 6144
 DEMO_EPISODES = 10
 # beta (eq. 2) is 0 here, not the zoo configs' 0.3: a policy trained for a few thousand steps is never "decisive"

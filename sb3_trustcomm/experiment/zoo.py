@@ -6,7 +6,7 @@
 
     python -m sb3_trustcomm.experiment.zoo --algo trustcomm_ppo --env TrustComm/CommRelay-v0 \\
         -conf zoo_configs/trustcomm_ppo.yml -n 300
-    python -m sb3_trustcomm.experiment.zoo --algo magic_ppo --env TrustComm/Intersection-v0 -conf zoo_configs/magic_ppo.yml \\
+    python -m sb3_trustcomm.experiment.zoo --algo magic_ppo --env TrustComm/Intersection-v1 -conf zoo_configs/magic_ppo.yml \\
         -optimize --n-trials 10 --storage logs/study.log --study-name magic
 
 Zoo algorithm names are ``<method>_<learner>`` (``trustcomm_ppo``, ``magic_ppo``, ``ic3net_ppo``, ``nocomm_ppo``
