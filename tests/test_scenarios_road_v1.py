@@ -129,6 +129,19 @@ def test_sensor_knowledge_is_a_subset_of_full_knowledge(env_id):
     assert all(v.position[1] > 6.0 for v in sensor.vehicles)  # at the start a ramp agent sees only the ramp
 
 
+@pytest.mark.parametrize("env_id", ROAD_V1)
+def test_barrier_is_rendered(env_id):
+    from sb3_trustcomm.experiment.render import occluder_pixels
+
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame is not None and frame.ndim == 3
+    (polygon,) = occluder_pixels(env)
+    assert polygon.shape == (4, 2)
+    env.close()
+
+
 # ---------------------------------------------------------------- planners
 def test_planner_registry_and_baselines():
     for env_id in ROAD_V1:

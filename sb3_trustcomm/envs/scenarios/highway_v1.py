@@ -12,7 +12,9 @@ Rules (everything else as in :mod:`.merge_v1`):
 * **Median barrier**: the LaneMerge-v1 occluder (:data:`~.merge_v1.NOISE_BARRIER`, y in [5.8, 6.2] m, x in
   [0, 225] m) between the middle and the right lane: right-lane agents and middle-lane vehicles cannot see each other
   until the zipper zone, although they drive side by side for 200 m; a partner's pose history predicts where it will be.
-* **Traffic**: 4 IDM cars (no lane changes) among the middle-lane agents, 3 on the left lane, 24 to 26 m/s.
+* **Traffic**: 4 IDM cars (:class:`~.merge_v1.MergeV1IDMVehicle`, no lane changes) shuffled with the 2 middle-lane
+  agents, the front one at 200 m, each next one U(28, 40) m behind; 3 on the left lane at 210, 165 and 120 m; initial
+  speeds U(24, 26) m/s (their IDM target speed).
 * **Speeds**: set-points 15 to 35 m/s; middle-lane agents start at 24 to 26 m/s, right-lane agents at 23 to 27 m/s.
 * **Time**: ``duration`` 17 s; arrival at x >= 400 m on the left or middle lane.
 """

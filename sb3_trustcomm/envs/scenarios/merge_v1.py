@@ -8,12 +8,16 @@ Rules (all in :meth:`LaneMergeV1Scenario.default_config`, so a re-implementation
 * **Noise barrier**: one static occluder (config ``occluders``, honoured by the lidar) between the right main lane and
   the ramp, y in [5.8, 6.2] m, from x = 0 to 225 m (:data:`NOISE_BARRIER`). Ramp agents and main-road vehicles cannot see each
   other until the ramp reaches the merge lane; their poses arrive only by message.
-* **Right lane**: ``n_main_agents`` agents and ``vehicles_count`` IDM cars in random order on lane 1, the front one at
-  ``main_front`` (150 m), consecutive ones ``main_gap_range`` (uniform) apart; ``left_vehicles_count`` IDM cars on
-  lane 0, ``left_gap`` apart from ``main_front``. Traffic never changes lane (``traffic_lane_changes``).
+* **Right lane**: ``n_main_agents`` (2) agents and ``vehicles_count`` (4) IDM cars in random order on lane 1, the
+  front one at ``main_front`` (180 m), each next one ``U(main_gap_range)`` = U(24, 36) m behind; ``left_vehicles_count``
+  (2) IDM cars on lane 0 at ``main_front + 10 - k * left_gap`` (190 and 150 m). Traffic is :class:`MergeV1IDMVehicle`
+  (stock IDM with jam distance 4 m and time gap 0.8 s, target speed = its initial speed clipped to the road's 20 m/s
+  limit) and never changes lane (``traffic_lane_changes``).
 * **Ramp**: ``n_ramp_agents`` agents, the front one at ``ramp_start`` along the ramp, then ``ramp_gap`` apart, each
   with uniform jitter ``ramp_jitter`` (which gap of the right lane is free at the merge point varies per episode).
-* **Speeds**: set-points 10 to 30 m/s (a ramp agent cannot stop to wait, so it must plan its gap before it sees it).
+* **Speeds**: set-points 10 to 30 m/s (a ramp agent cannot stop to wait, so it must plan its gap before it sees it);
+  initial speeds U(19, 21) m/s (main-road agents and traffic), U(18, 22) m/s (ramp agents).
+* **Time**: ``duration`` 20 s, policy 1 Hz, simulation 5 Hz.
 * **Wrecks**: crashed vehicles leave the road at the end of the step (``remove_wrecks``).
 * Arrival, merge bonus, rewards and success as in v0.
 """
