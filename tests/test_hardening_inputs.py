@@ -241,7 +241,7 @@ def test_config_normalize_forms(value: object, needle: str) -> None:
     assert "normalize" in info.value.key and needle in str(info.value)
 
 
-def test_config_normalize_safe_form_trains_and_evaluates(tmp_path: Path) -> None:
+def test_config_normalize_safe_form_trains_and_evaluates(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     cfg_path = tmp_path / "trustcomm_ppo.yml"
     entry = {**ENTRY, "normalize": {"norm_obs_keys": ["obs"], "norm_reward": True}}
     cfg_path.write_text(yaml.safe_dump({TOY: entry}))
@@ -251,6 +251,10 @@ def test_config_normalize_safe_form_trains_and_evaluates(tmp_path: Path) -> None
     out = tmp_path / "eval.json"
     assert main(["evaluate", str(run), "--n-episodes", "1", "--seeds", "0", "--attack", "pgd", "--out", str(out)]) == 0
     assert out.is_file()
+    (run / "vecnormalize.pkl").write_bytes(b"\x80\x04truncated")
+    with pytest.raises(SystemExit):
+        main(["evaluate", str(run), "--n-episodes", "1", "--seeds", "0", "--out", str(out)])
+    assert "vecnormalize.pkl" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------------------------- cross-loading
