@@ -251,6 +251,8 @@ def test_config_normalize_safe_form_trains_and_evaluates(tmp_path: Path, capsys:
     out = tmp_path / "eval.json"
     assert main(["evaluate", str(run), "--n-episodes", "1", "--seeds", "0", "--attack", "pgd", "--out", str(out)]) == 0
     assert out.is_file()
+    assert main(["render", str(run), "--max-steps", "3", "--png-only", "--out", str(tmp_path / "render")]) == 0
+    assert list((tmp_path / "render").glob("*.png"))
     (run / "vecnormalize.pkl").write_bytes(b"\x80\x04truncated")
     with pytest.raises(SystemExit):
         main(["evaluate", str(run), "--n-episodes", "1", "--seeds", "0", "--out", str(out)])

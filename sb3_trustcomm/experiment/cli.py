@@ -48,6 +48,7 @@ from sb3_trustcomm.experiment.training import (  # re-exported: the Python API b
     load_model,
     read_json_file,
     read_latest_checkpoint,
+    read_vec_normalize,
     train,
 )
 
@@ -340,6 +341,7 @@ def _cmd_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         max_steps=args.max_steps,
         gif=not args.png_only,
         fps=args.fps,
+        normalize_obs=read_vec_normalize(run.vec_normalize).normalize_obs if run.vec_normalize else None,
     )
     print(f"render: {out}")
     return 0

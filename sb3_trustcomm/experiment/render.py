@@ -123,10 +123,12 @@ def render_episode(
     gif: bool = True,
     fps: int = 5,
     png_every: int = 1,
+    normalize_obs: Any = None,
 ) -> Path:
     """Play one deterministic episode of ``model`` on ``env_id`` and write the annotated frames (see module doc).
 
     :param attack: None, an :class:`~sb3_trustcomm.config.AttackSpec`, a registry spec or a ``MessageAttack``
+    :param normalize_obs: applied to each observation before ``predict`` (a model trained with ``normalize``)
     :returns: the GIF path (or the folder when ``gif=False``)
     """
     import gymnasium as gym
@@ -159,7 +161,7 @@ def render_episode(
         obs, _ = env.reset(seed=seed)
         attackers = [int(i) for i in np.flatnonzero(obs.get("attacker", np.zeros(0)) > 0.5)]
         for t in range(max_steps):
-            action, _ = model.predict(obs, deterministic=True)
+            action, _ = model.predict(obs if normalize_obs is None else normalize_obs(obs), deterministic=True)
             comm = {k: _first_row(v) for k, v in getattr(policy, "last_comm", {}).items()}
             frame = env.render() if can_render else None
             scenario = _scenario(env)
