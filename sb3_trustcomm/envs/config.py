@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "BATCHED_ONLY_KEYS",
     "ConfigError",
     "check_choice",
     "check_float",
@@ -25,6 +26,12 @@ __all__ = [
 
 class ConfigError(ValueError):
     """A configuration key has an unknown name or an invalid value."""
+
+
+BATCHED_ONLY_KEYS: dict[str, tuple[Any, str]] = {
+    "traffic_slots": (24, "traffic capacity per world of the batched simulator"),
+}
+"""Config keys only the batched backend (:func:`sb3_trustcomm.make_batched_vec_env`) supports: default, meaning."""
 
 
 def _fmt(key: str, value: Any) -> str:
@@ -42,6 +49,11 @@ def check_keys(config: Mapping[str, Any] | None, valid: Iterable[str], where: st
         return
     valid = sorted(valid)
     for key in config:
+        if key not in valid and key in BATCHED_ONLY_KEYS:
+            raise ConfigError(
+                f"config[{key!r}] = {config[key]!r} is only supported by the batched backend "
+                f"({BATCHED_ONLY_KEYS[key][1]}): use sb3_trustcomm.make_batched_vec_env or 'backend: batched'"
+            )
         if key not in valid:
             close = difflib.get_close_matches(str(key), valid, n=3)
             hint = f" Did you mean {close}?" if close else ""

@@ -1,0 +1,179 @@
+"""Vehicle models of highway-env 1.12, vectorised over worlds and vehicles.
+
+* :func:`act`: ``ControlledVehicle.follow_road`` (next lane along the route), ``steering_control`` (pursuit point +
+  lateral and heading P loops + slip angle), the agents' ``speed_control`` and the traffic's ``IDMVehicle.act``
+  (IDM on the current lane and, while the target lane differs, on the target lane; ``neighbour_vehicles`` front search
+  with ``on_lane(margin=1)``);
+* :func:`step`: ``Vehicle.step`` (``clip_actions``, kinematic bicycle with slip angle, pending impacts, closest lane).
+
+Every formula follows the highway-env source term by term; only the evaluation order of floating-point sums differs,
+so results agree to ~1e-12, not bit for bit. Hand-written (not a library) because this is the simulator's inner loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sb3_trustcomm.batched.geometry import VEHICLE_LENGTH, LaneArrays, wrap_to_pi
+from sb3_trustcomm.batched.state import VehicleState
+
+__all__ = ["IDMParams", "act", "front_vehicles", "not_zero", "step"]
+
+LENGTH, WIDTH = 5.0, 2.0  # Vehicle.LENGTH / WIDTH
+TAU_PURSUIT = 0.5 * 0.2  # ControlledVehicle.TAU_PURSUIT
+KP_A = 1 / 0.6
+KP_HEADING = 1 / 0.2
+KP_LATERAL = 1 / 0.6
+MAX_STEERING_ANGLE = np.pi / 3
+MAX_SPEED, MIN_SPEED = 40.0, -40.0
+
+
+@dataclass(frozen=True)
+class IDMParams:
+    """IDM constants of the traffic class (``IntersectionIDMVehicle``: 7 m jam distance, +6 / -3 m/s2)."""
+
+    distance_wanted: float = 5.0 + LENGTH
+    comfort_acc_max: float = 3.0
+    comfort_acc_min: float = -5.0
+    time_wanted: float = 1.5
+    acc_max: float = 6.0
+
+    @classmethod
+    def from_class(cls, vehicle_class: type) -> IDMParams:
+        return cls(
+            float(vehicle_class.DISTANCE_WANTED),
+            float(vehicle_class.COMFORT_ACC_MAX),
+            float(vehicle_class.COMFORT_ACC_MIN),
+            float(vehicle_class.TIME_WANTED),
+            float(vehicle_class.ACC_MAX),
+        )
+
+
+def not_zero(x: np.ndarray, eps: float = 1e-2) -> np.ndarray:
+    """highway_env.utils.not_zero, elementwise."""
+    return np.where(np.abs(x) > eps, x, np.where(x >= 0, eps, -eps))
+
+
+def _next_lane(st: VehicleState, geo: LaneArrays, w: np.ndarray, v: np.ndarray) -> None:
+    """``RoadNetwork.next_lane`` for the (world, slot) pairs ``(w, v)``: pop the finished route entry, follow the route
+    when it continues from the lane's end node, else the successor closest to the projected position (stay if none).
+    One-lane roads only need ``next_id = id``; route entries are stored as lane ids."""
+    cur = st.target_lane[w, v]
+    head, length = st.route_head[w, v], st.route_len[w, v]
+    has = head < length
+    first = st.route[w, v, np.minimum(head, st.route.shape[2] - 1)]
+    pop = has & (geo.from_node[first] == geo.from_node[cur]) & (geo.to_node[first] == geo.to_node[cur])
+    head = head + pop
+    has = head < length
+    nxt = st.route[w, v, np.minimum(head, st.route.shape[2] - 1)]
+    follow = has & (geo.from_node[nxt] == geo.to_node[cur])
+    new = np.where(follow, nxt, cur)
+    free = ~follow
+    if free.any():
+        s, _ = geo.local(cur[free], st.pos[w[free], v[free]])
+        proj = geo.position(cur[free], s, 0.0)
+        for k, (lane, p) in enumerate(zip(cur[free], proj, strict=True)):
+            cands = np.nonzero(geo.from_node == geo.to_node[lane])[0]
+            if cands.size == 0:
+                continue
+            cs, cr = geo.local(cands, np.broadcast_to(p, (cands.size, 2)))
+            dist = np.abs(cr) + np.maximum(cs - geo.length[cands], 0) + np.maximum(0 - cs, 0)
+            new[np.nonzero(free)[0][k]] = cands[np.argmin(dist)]
+    st.route_head[w, v] = head
+    st.target_lane[w, v] = new
+
+
+def front_vehicles(st: VehicleState, geo: LaneArrays, lane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``Road.neighbour_vehicles(ego, lane)[0]`` for every slot: the present vehicle ahead on ``lane (B, V)``.
+
+    :return: front slot ``(B, V)`` (-1: none), ``s_ego (B, V)`` and ``s_other (B, V, V)`` (coordinates on ``lane``)
+    """
+    b, n = lane.shape
+    idx = np.broadcast_to(lane[:, None, :], (b, n, n))  # [b, j, i] = lane of ego i
+    s_o = np.take_along_axis(st.s_all, idx, axis=2).transpose(0, 2, 1)  # [b, i, j]: vehicle j on ego i's lane
+    r_o = np.take_along_axis(st.r_all, idx, axis=2).transpose(0, 2, 1)
+    s_e = np.diagonal(s_o, axis1=1, axis2=2)
+    half = (geo.width[lane] / 2 + 1)[:, :, None]
+    length = geo.length[lane][:, :, None]
+    on = (np.abs(r_o) <= half) & (-VEHICLE_LENGTH <= s_o) & (s_o < length + VEHICLE_LENGTH)
+    cand = on & st.present[:, None, :] & ~np.eye(n, dtype=bool)[None] & (s_o >= s_e[:, :, None])
+    key = np.where(cand, s_o, np.inf)
+    rev = key[:, :, ::-1]  # ties: the later vehicle in the road's list wins (``s_v <= s_front``)
+    front = n - 1 - np.argmin(rev, axis=2)
+    front = np.where(np.isfinite(key.min(axis=2)), front, -1)
+    return front, s_e, s_o
+
+
+def _idm(st: VehicleState, geo: LaneArrays, p: IDMParams, front: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """``IDMVehicle.acceleration(ego, front)`` for every slot; ``d`` = ``lane_distance_to(front)`` on the current lane."""
+    ts = np.clip(st.target_speed, 0, geo.speed_limit[st.lane])
+    acc = p.comfort_acc_max * (1 - np.power(np.maximum(st.speed, 0) / np.abs(not_zero(ts)), st.delta))
+    has = front >= 0
+    f = np.maximum(front, 0)
+    cos_e, sin_e = np.cos(st.heading), np.sin(st.heading)
+    fs = np.take_along_axis(st.speed, f, axis=1)
+    fh = np.take_along_axis(st.heading, f, axis=1)
+    dvx = st.speed * cos_e - fs * np.cos(fh)
+    dvy = st.speed * sin_e - fs * np.sin(fh)
+    dv = dvx * cos_e + dvy * sin_e
+    ab = -p.comfort_acc_max * p.comfort_acc_min
+    d_star = p.distance_wanted + st.speed * p.time_wanted + st.speed * dv / (2 * np.sqrt(ab))
+    return np.where(has, acc - p.comfort_acc_max * np.power(d_star / not_zero(d), 2), acc)
+
+
+def act(st: VehicleState, geo: LaneArrays, idm: IDMParams) -> tuple[np.ndarray, np.ndarray]:
+    """``road.act()``: steering and acceleration commands ``(B, V)`` of every present vehicle (updates target lanes)."""
+    active = st.present & ~(st.idm & st.crashed)  # a crashed IDMVehicle returns before deciding anything
+    s_t, _ = st.on(st.target_lane)
+    switch = active & (s_t > geo.length[st.target_lane] - VEHICLE_LENGTH / 2)
+    if switch.any():
+        w, v = np.nonzero(switch)
+        _next_lane(st, geo, w, v)
+    tl = st.target_lane
+    s_t, r_t = st.on(tl)
+    fut = geo.heading_at(tl, s_t + st.speed * TAU_PURSUIT)
+    nz = not_zero(st.speed)
+    heading_cmd = np.arcsin(np.clip(-KP_LATERAL * r_t / nz, -1, 1))
+    heading_ref = fut + np.clip(heading_cmd, -np.pi / 4, np.pi / 4)
+    rate = KP_HEADING * wrap_to_pi(heading_ref - st.heading)
+    slip = np.arcsin(np.clip(LENGTH / 2 / nz * rate, -1, 1))
+    steer = np.clip(np.arctan(2 * np.tan(slip)), -MAX_STEERING_ANGLE, MAX_STEERING_ANGLE)
+
+    acc = KP_A * (st.target_speed - st.speed)
+    traffic = active & st.idm
+    if traffic.any():
+        front, s_e, s_o = front_vehicles(st, geo, st.lane)
+        d = np.take_along_axis(s_o, np.maximum(front, 0)[:, :, None], axis=2)[:, :, 0] - s_e
+        a_idm = _idm(st, geo, idm, front, d)
+        other = traffic & (st.lane != st.target_lane)
+        if other.any():
+            front_t, _, _ = front_vehicles(st, geo, st.target_lane)
+            d_t = np.take_along_axis(s_o, np.maximum(front_t, 0)[:, :, None], axis=2)[:, :, 0] - s_e
+            a_idm = np.where(other, np.minimum(a_idm, _idm(st, geo, idm, front_t, d_t)), a_idm)
+        acc = np.where(st.idm, np.clip(a_idm, -idm.acc_max, idm.acc_max), acc)
+    return steer, acc
+
+
+def step(st: VehicleState, geo: LaneArrays, steer: np.ndarray, acc: np.ndarray, dt: float) -> None:
+    """``Vehicle.step(dt)`` of every present vehicle, in place (then ``on_state_update``: closest lane)."""
+    m = st.present
+    steer = np.where(st.crashed, 0.0, steer)
+    acc = np.where(st.crashed, -1.0 * st.speed, acc)
+    acc = np.where(st.speed > MAX_SPEED, np.minimum(acc, MAX_SPEED - st.speed), acc)
+    acc = np.where(st.speed < MIN_SPEED, np.maximum(acc, MIN_SPEED - st.speed), acc)
+    beta = np.arctan(0.5 * np.tan(steer))
+    ang = st.heading + beta
+    new_pos = st.pos + (st.speed[..., None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)) * dt
+    hit = m & st.has_impact
+    new_pos = np.where(hit[..., None], new_pos + st.impact, new_pos)
+    st.pos = np.where(m[..., None], new_pos, st.pos)
+    st.crashed = st.crashed | hit
+    st.has_impact = st.has_impact & ~m
+    st.impact = np.where(m[..., None], 0.0, st.impact)
+    st.heading = np.where(m, st.heading + st.speed * np.sin(beta) / (LENGTH / 2) * dt, st.heading)
+    st.speed = np.where(m, st.speed + acc * dt, st.speed)
+    st.timer = np.where(m & st.idm, st.timer + dt, st.timer)
+    st.refresh(geo)
+    st.lane = np.where(m, geo.closest_from(st.s_all, st.r_all, st.heading), st.lane)

@@ -1,0 +1,196 @@
+"""Equivalence checks between the batched backend and the highway-env backend (issue 12 item 3).
+
+Stated equivalence (bit-identity is impossible: the array code sums in another order):
+
+1. **One decision step** (:func:`one_step_report`): states sampled from highway-env episodes (random joint actions) are
+   copied into a batched world; both backends then take the same joint action for one policy step (all frames, rules,
+   collisions, arrival, despawn; the spawn try is switched off on both sides for that step). Every vehicle must agree
+   within 1e-6 m (position), 1e-8 rad (heading), 1e-6 m/s (speed), the observation within 1e-6, the reward within
+   1e-9, and every discrete outcome (lane, target lane, yielding, crashed, present, arrived) must be identical, except
+   in states *flagged as near-ties*: states where the batched backend's own discrete outcome changes when the
+   positions are jittered by ``jitter`` metres. Flagged states must stay under 0.5 %.
+2. **Replay** (:func:`replay_report`): a recorded highway-env episode (actions + the vehicles it spawned) is replayed
+   in a batched world from the same start; trajectories must stay within 1e-3 m until the first flagged near-tie.
+3. **Closed loop**: success / crash rates of both backends under the same policy (benchmarks/batched_equivalence.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sb3_trustcomm.batched.convert import from_highway_env
+from sb3_trustcomm.batched.factory import make_batched_vec_env, reference_env
+
+__all__ = ["StepReport", "one_step_report", "replay_report"]
+
+TOL = {"pos": 1e-6, "heading": 1e-8, "speed": 1e-6, "obs": 1e-6, "reward": 1e-9}
+
+
+@dataclass
+class StepReport:
+    """Outcome of :func:`one_step_report`. ``mismatches``: (state, message) of unflagged states that disagree."""
+
+    n_states: int = 0
+    n_flagged: int = 0
+    max_err: dict[str, float] = field(default_factory=lambda: {k: 0.0 for k in TOL})
+    mismatches: list[tuple[int, str]] = field(default_factory=list)
+
+    @property
+    def flagged_fraction(self) -> float:
+        return self.n_flagged / max(self.n_states, 1)
+
+
+def _discrete(sim: Any, w: int) -> tuple:
+    st, ag = sim.state, sim.agents
+    p = st.present[w]
+    return (
+        tuple(p),
+        tuple(np.where(p, st.lane[w], -1)),
+        tuple(np.where(p, st.target_lane[w], -1)),
+        tuple(st.yielding[w] & p),
+        tuple(st.crashed[w] & p),
+        tuple(ag.arrived[w]),
+        tuple(ag.crashed[w]),
+    )
+
+
+def _hw_discrete(scenario: Any, slots: list[Any], geo: Any) -> tuple:
+    on_road = {id(v) for v in scenario.road.vehicles}
+    p = [v is not None and id(v) in on_road for v in slots]
+    lane = [geo.lane_id(v.lane_index) if q else -1 for v, q in zip(slots, p, strict=True)]
+    tl = [geo.lane_id(v.target_lane_index) if q else -1 for v, q in zip(slots, p, strict=True)]
+    yl = [q and bool(getattr(v, "is_yielding", False)) for v, q in zip(slots, p, strict=True)]
+    cr = [q and bool(v.crashed) for v, q in zip(slots, p, strict=True)]
+    return (tuple(p), tuple(lane), tuple(tl), tuple(yl), tuple(cr), tuple(scenario.agent_arrived), tuple(scenario.agent_crashed))
+
+
+def one_step_report(
+    env_id: str = "TrustComm/Intersection-v0",
+    n_states: int = 200,
+    seed: int = 0,
+    config: dict[str, Any] | None = None,
+    jitter: float = 1e-6,
+    n_jitter: int = 4,
+) -> StepReport:
+    """Check ``n_states`` one-step transitions (see the module docstring). Random joint actions, seeded."""
+    ref = reference_env(env_id, config)
+    venv = make_batched_vec_env(env_id, n_envs=1 + n_jitter, seed=seed, config=config, render=False)
+    sim, geo, scen = venv.sim, venv.sim.geo, ref.scenario
+    rng = np.random.default_rng(seed)
+    rep = StepReport()
+    spawn_p = scen.config["spawn_probability"]
+    sim.config = {**sim.config, "spawn_probability": 0.0}
+    obs, _ = ref.reset(seed=seed)
+    episode_seed = seed
+    while rep.n_states < n_states:
+        action = rng.integers(0, 7, size=ref.n_agents)
+        compare = bool(rng.uniform() < 0.5)
+        if not compare:
+            scen.config["spawn_probability"] = spawn_p
+            _, _, term, trunc, _ = ref.step(action)
+        else:
+            scen.config["spawn_probability"] = 0.0
+            slots = None
+            for w in range(sim.n_worlds):
+                slots = from_highway_env(scen, sim, w)
+            for w in range(1, sim.n_worlds):
+                present = sim.state.present[w]
+                sim.state.pos[w, present] += rng.uniform(-jitter, jitter, size=(int(present.sum()), 2))
+            sim.state.refresh(geo)
+            out = sim.step(np.tile(action, (sim.n_worlds, 1)))
+            hw_obs, hw_rew, term, trunc, _ = ref.step(action)
+            rep.n_states += 1
+            base = _discrete(sim, 0)
+            flagged = any(_discrete(sim, w) != base for w in range(1, sim.n_worlds))
+            rep.n_flagged += flagged
+            if not flagged:
+                msg = _compare(sim, scen, slots, geo, out, hw_obs, hw_rew, term, trunc, rep)
+                if msg:
+                    rep.mismatches.append((rep.n_states - 1, msg))
+        if term or trunc:
+            episode_seed += 1
+            ref.reset(seed=episode_seed)
+    ref.close()
+    return rep
+
+
+def _compare(sim, scen, slots, geo, out, hw_obs, hw_rew, term, trunc, rep: StepReport) -> str:
+    st = sim.state
+    if _discrete(sim, 0) != _hw_discrete(scen, slots, geo):
+        return f"discrete outcome differs: batched {_discrete(sim, 0)} vs highway-env {_hw_discrete(scen, slots, geo)}"
+    errs = {"pos": 0.0, "heading": 0.0, "speed": 0.0}
+    for k, v in enumerate(slots):
+        if v is None or not (st.present[0, k] or k < sim.n_agents):
+            continue
+        errs["pos"] = max(errs["pos"], float(np.abs(st.pos[0, k] - v.position).max()))
+        errs["heading"] = max(errs["heading"], abs(float(st.heading[0, k] - v.heading)))
+        errs["speed"] = max(errs["speed"], abs(float(st.speed[0, k] - v.speed)))
+    errs["obs"] = float(np.abs(out["obs"][0] - hw_obs["obs"]).max())
+    errs["reward"] = abs(float(out["reward"][0]) - float(hw_rew))
+    for k, e in errs.items():
+        rep.max_err[k] = max(rep.max_err[k], e)
+    bad = [f"{k} error {e:.3g} > {TOL[k]:g}" for k, e in errs.items() if e > TOL[k]]
+    if bool(out["terminated"][0]) != bool(term) or bool(out["truncated"][0]) != bool(trunc):
+        bad.append("termination differs")
+    return "; ".join(bad)
+
+
+def replay_report(
+    env_id: str = "TrustComm/Intersection-v0", n_episodes: int = 5, seed: int = 0, config: dict[str, Any] | None = None
+) -> list[tuple[int, int, float]]:
+    """Replay ``n_episodes`` highway-env episodes (random actions) in a batched world, injecting the vehicles
+    highway-env spawned. :return: per episode ``(steps compared, episode length, max position error [m])``; the
+    comparison stops at the first step the batched world flags as a near-tie (jitter test) or a discrete mismatch."""
+    ref = reference_env(env_id, config)
+    venv = make_batched_vec_env(env_id, n_envs=1, seed=seed, config=config, render=False)
+    sim, scen = venv.sim, ref.scenario
+    sim.config = {**sim.config, "spawn_probability": 0.0}
+    rng = np.random.default_rng(seed)
+    results = []
+    for ep in range(n_episodes):
+        ref.reset(seed=seed + ep)
+        slots = from_highway_env(scen, sim, 0)
+        known = {id(v) for v in slots if v is not None}
+        steps, err, length, done = 0, 0.0, 0, False
+        diverged = False
+        while not done:
+            action = rng.integers(0, 7, size=ref.n_agents)
+            sim.step(action[None])
+            _, _, term, trunc, _ = ref.step(action)
+            length += 1
+            done = term or trunc
+            if diverged:
+                continue
+            if _discrete(sim, 0)[:5] != _hw_discrete(scen, slots, sim.geo)[:5]:
+                diverged = True
+                continue
+            for k, v in enumerate(slots):
+                if v is not None and sim.state.present[0, k]:
+                    err = max(err, float(np.abs(sim.state.pos[0, k] - v.position).max()))
+            steps += 1
+            for v in scen.road.vehicles:  # inject highway-env's spawns into free slots
+                if id(v) not in known:
+                    free = [k for k in range(sim.n_agents, sim.n_slots) if not sim.state.present[0, k]]
+                    k = free[0]
+                    _load_vehicle(sim, k, v)
+                    slots[k] = v
+                    known.add(id(v))
+            # despawned slots keep their object; a removed vehicle is simply not present any more
+        results.append((steps, length, err))
+    ref.close()
+    return results
+
+
+def _load_vehicle(sim: Any, k: int, v: Any) -> None:
+    st, geo = sim.state, sim.geo
+    st.pos[0, k], st.heading[0, k], st.speed[0, k] = v.position, v.heading, v.speed
+    st.lane[0, k], st.target_lane[0, k] = geo.lane_id(v.lane_index), geo.lane_id(v.target_lane_index)
+    route = [geo.lane_id(r) for r in (v.route or [])]
+    st.route[0, k, : len(route)] = route
+    st.route_head[0, k], st.route_len[0, k] = 0, len(route)
+    st.target_speed[0, k], st.delta[0, k], st.timer[0, k] = v.target_speed, getattr(v, "DELTA", 4.0), v.timer
+    st.present[0, k], st.yielding[0, k], st.crashed[0, k], st.has_impact[0, k] = True, False, False, False
+    st.s_all[0, k], st.r_all[0, k] = geo.local_all(st.pos[0, k])

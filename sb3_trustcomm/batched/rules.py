@@ -1,0 +1,162 @@
+"""Regulated-intersection priorities and vehicle collisions of highway-env 1.12, vectorised over worlds.
+
+* :func:`enforce_road_rules` = ``RegulatedRoad.enforce_road_rules``: release last period's yielders (target speed back
+  to the lane's limit), then for every pair whose constant-speed route predictions (``times = 0.25 .. 2.75 s``) come
+  within ``LENGTH`` and whose 1.5 x 0.9 inflated rectangles intersect (``utils.rotated_rectangles_intersect``, corners
+  + centre + mid-points, with highway-env's rotation convention kept as it is), the lower-priority vehicle (equal
+  priority: the one behind) yields if it is IDM traffic (target speed 0). The result does not depend on pair order.
+* :func:`handle_collisions` = ``Road.step``'s pair loop with ``RoadObject._is_colliding`` (circle prefilter, then the
+  swept separating-axis test of ``utils.are_polygons_intersecting``): intersecting pairs crash, pairs that will
+  intersect get half the translation each as a pending impact (the last pair in list order wins, as in highway-env).
+
+Near-ties (a corner within rounding of a rectangle edge, equal priorities at equal front distances) are the only
+places where the two backends can decide differently (tests/test_batched_equivalence.py flags them by jittering).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sb3_trustcomm.batched.dynamics import LENGTH, WIDTH
+from sb3_trustcomm.batched.geometry import LaneArrays
+from sb3_trustcomm.batched.state import VehicleState
+
+__all__ = ["enforce_road_rules", "handle_collisions", "predict_constant_speed", "rectangles_intersect"]
+
+TIMES = np.arange(0.25, 3, 0.25)  # is_conflict_possible(horizon=3, step=0.25)
+_CORNERS = np.array([[-1, -1], [-1, 1], [1, 1], [1, -1], [0, 0], [-1, 0], [1, 0], [0, -1], [0, 1]], dtype=float)
+_DIAG = np.sqrt(LENGTH**2 + WIDTH**2)
+
+
+def predict_constant_speed(st: VehicleState, geo: LaneArrays) -> tuple[np.ndarray, np.ndarray]:
+    """``ControlledVehicle.predict_trajectory_constant_speed(TIMES)`` for every slot: ``(B, V, T, 2)``, ``(B, V, T)``."""
+    s0, _ = st.on(st.lane)
+    lon = s0[..., None] + st.speed[..., None] * TIMES  # (B, V, T)
+    r = st.route.shape[2]
+    has = st.route_head < st.route_len
+    k = np.broadcast_to(st.route_head[..., None], lon.shape).copy()
+    last = np.broadcast_to((st.route_len - 1)[..., None], lon.shape)
+    route = np.broadcast_to(st.route[:, :, None, :], lon.shape + (r,))
+    for _ in range(r - 1):
+        lane_k = np.take_along_axis(route, np.minimum(k, r - 1)[..., None], axis=-1)[..., 0]
+        go = (k < last) & (lon > geo.length[lane_k])
+        lon = np.where(go, lon - geo.length[lane_k], lon)
+        k = k + go
+    lane_k = np.take_along_axis(route, np.minimum(k, r - 1)[..., None], axis=-1)[..., 0]
+    lane_k = np.where(has[..., None], lane_k, st.lane[..., None])
+    return geo.position(lane_k, lon, 0.0), geo.heading_at(lane_k, lon)
+
+
+def _corner_inside(p1: np.ndarray, h1: np.ndarray, p2: np.ndarray, h2: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """``utils.has_corner_inside(rect1, rect2)`` for K pairs of equal rectangles of half-size ``half (2,)``."""
+    c = _CORNERS * half  # (9, 2)
+    c1, s1 = np.cos(h1)[:, None], np.sin(h1)[:, None]
+    px = c[:, 0] * c1 - c[:, 1] * s1 + p1[:, 0:1]  # (K, 9)
+    py = c[:, 0] * s1 + c[:, 1] * c1 + p1[:, 1:2]
+    dx, dy = px - p2[:, 0:1], py - p2[:, 1:2]
+    c2, s2 = np.cos(h2)[:, None], np.sin(h2)[:, None]
+    ux = c2 * dx - s2 * dy  # highway-env rotates by +angle here (point_in_rotated_rectangle)
+    uy = s2 * dx + c2 * dy
+    inside = (-half[0] <= ux) & (ux <= half[0]) & (-half[1] <= uy) & (uy <= half[1])
+    return inside.any(axis=1)
+
+
+def rectangles_intersect(p1: np.ndarray, h1: np.ndarray, p2: np.ndarray, h2: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """``utils.rotated_rectangles_intersect`` for K pairs ``p (K, 2)``, ``h (K,)``."""
+    return _corner_inside(p1, h1, p2, h2, half) | _corner_inside(p2, h2, p1, h1, half)
+
+
+def enforce_road_rules(st: VehicleState, geo: LaneArrays, worlds: np.ndarray) -> None:
+    """``RegulatedRoad.enforce_road_rules`` in the worlds flagged by ``worlds (B,)``, in place."""
+    release = st.yielding & st.present & worlds[:, None]
+    st.target_speed = np.where(release, geo.speed_limit[st.lane], st.target_speed)
+    st.yielding = st.yielding & ~release
+    pos, head = predict_constant_speed(st, geo)
+    n = st.n_slots
+    pair = st.present[:, :, None] & st.present[:, None, :] & np.triu(np.ones((n, n), dtype=bool), 1)[None]
+    pair &= worlds[:, None, None] & (st.idm[:, :, None] | st.idm[:, None, :])  # only an IDM loser yields
+    b, i, j = np.nonzero(pair)
+    if b.size == 0:
+        return
+    d = pos[b, j] - pos[b, i]  # (K, T, 2)
+    close = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) <= LENGTH
+    k, t = np.nonzero(close)
+    conflict = np.zeros(b.size, dtype=bool)
+    if k.size:
+        half = np.array([1.5 * LENGTH / 2, 0.9 * WIDTH / 2])
+        hit = rectangles_intersect(pos[b[k], i[k], t], head[b[k], i[k], t], pos[b[k], j[k], t], head[b[k], j[k], t], half)
+        conflict[k[hit]] = True
+    b, i, j = b[conflict], i[conflict], j[conflict]
+    if b.size == 0:
+        return
+    pi, pj = geo.priority[st.lane[b, i]], geo.priority[st.lane[b, j]]
+    dij = st.pos[b, j] - st.pos[b, i]
+    fd_ij = np.cos(st.heading[b, i]) * dij[:, 0] + np.sin(st.heading[b, i]) * dij[:, 1]
+    fd_ji = -(np.cos(st.heading[b, j]) * dij[:, 0] + np.sin(st.heading[b, j]) * dij[:, 1])
+    i_yields = (pi < pj) | ((pi == pj) & (fd_ij > fd_ji))
+    loser = np.where(i_yields, i, j)
+    y = st.idm[b, loser]
+    st.target_speed[b[y], loser[y]] = 0.0
+    st.yielding[b[y], loser[y]] = True
+
+
+def _polygon(pos: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """``RoadObject.polygon()`` without the closing point: ``(K, 4, 2)``."""
+    pts = np.array([[-LENGTH / 2, -WIDTH / 2], [-LENGTH / 2, WIDTH / 2], [LENGTH / 2, WIDTH / 2], [LENGTH / 2, -WIDTH / 2]])
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    x = c * pts[:, 0] - s * pts[:, 1] + pos[:, 0:1]
+    y = s * pts[:, 0] + c * pts[:, 1] + pos[:, 1:2]
+    return np.stack([x, y], axis=-1)
+
+
+def _interval_distance(min_a, max_a, min_b, max_b):
+    return np.where(min_a < min_b, min_b - max_a, min_a - max_b)
+
+
+def polygons_intersecting(a: np.ndarray, b: np.ndarray, da: np.ndarray, db: np.ndarray):
+    """``utils.are_polygons_intersecting`` for K rectangle pairs ``(K, 4, 2)`` with displacements ``(K, 2)``.
+
+    :return: ``intersecting (K,)``, ``will_intersect (K,)``, ``translation (K, 2)``
+    """
+    edges = np.concatenate([np.roll(a, -1, axis=1) - a, np.roll(b, -1, axis=1) - b], axis=1)  # (K, 8, 2)
+    normal = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
+    normal = normal / np.sqrt(normal[..., 0] ** 2 + normal[..., 1] ** 2)[..., None]
+    pa = np.einsum("kpd,knd->knp", a, normal)
+    pb = np.einsum("kpd,knd->knp", b, normal)
+    min_a, max_a, min_b, max_b = pa.min(-1), pa.max(-1), pb.min(-1), pb.max(-1)
+    static = _interval_distance(min_a, max_a, min_b, max_b)
+    vp = np.einsum("knd,kd->kn", normal, da - db)
+    min_a = np.where(vp < 0, min_a + vp, min_a)
+    max_a = np.where(vp < 0, max_a, max_a + vp)
+    swept = _interval_distance(min_a, max_a, min_b, max_b)
+    intersecting = np.all(static <= 0, axis=1)
+    will = np.all(swept <= 0, axis=1)
+    best = np.argmin(np.abs(swept), axis=1)
+    axis = normal[np.arange(a.shape[0]), best]
+    centre = a.mean(axis=1) - b.mean(axis=1)
+    sign = np.where(np.einsum("kd,kd->k", centre, axis) > 0, 1.0, -1.0)
+    translation = np.abs(swept[np.arange(a.shape[0]), best])[:, None] * sign[:, None] * axis
+    return intersecting, will, translation
+
+
+def handle_collisions(st: VehicleState, dt: float) -> None:
+    """Every present pair ``i < j`` of each world: ``vehicle_i.handle_collisions(vehicle_j, dt)``, in place."""
+    n = st.n_slots
+    pair = st.present[:, :, None] & st.present[:, None, :] & np.triu(np.ones((n, n), dtype=bool), 1)[None]
+    d = st.pos[:, None, :, :] - st.pos[:, :, None, :]
+    dist = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
+    pair &= dist <= _DIAG + st.speed[:, :, None] * dt
+    b, i, j = np.nonzero(pair)
+    if b.size == 0:
+        return
+    vel = st.speed[..., None] * np.stack([np.cos(st.heading), np.sin(st.heading)], axis=-1)
+    inter, will, trans = polygons_intersecting(
+        _polygon(st.pos[b, i], st.heading[b, i]), _polygon(st.pos[b, j], st.heading[b, j]), vel[b, i] * dt, vel[b, j] * dt
+    )
+    st.crashed[b[inter], i[inter]] = True
+    st.crashed[b[inter], j[inter]] = True
+    for k in np.nonzero(will)[0]:  # few per step; list order: the last pair touching a vehicle sets its impact
+        st.impact[b[k], i[k]] = trans[k] / 2
+        st.impact[b[k], j[k]] = -trans[k] / 2
+        st.has_impact[b[k], i[k]] = True
+        st.has_impact[b[k], j[k]] = True
