@@ -32,7 +32,7 @@ def from_highway_env(scenario: Any, sim: BatchedIntersection, w: int) -> list[An
     traffic = traffic_order(scenario)
     if len(traffic) > sim.n_slots - n:
         raise ValueError(f"{len(traffic)} traffic vehicles do not fit in {sim.n_slots - n} slots")
-    on_road = {id(v) for v in scenario.road.vehicles}
+    on_road = {id(v): k for k, v in enumerate(scenario.road.vehicles)}
     slots: list[Any] = list(scenario.controlled_vehicles) + traffic + [None] * (sim.n_slots - n - len(traffic))
     st.present[w] = False
     for k, v in enumerate(slots):
@@ -51,11 +51,13 @@ def from_highway_env(scenario: Any, sim: BatchedIntersection, w: int) -> list[An
         st.delta[w, k] = getattr(v, "DELTA", 4.0)
         st.timer[w, k] = getattr(v, "timer", 0.0)
         st.present[w, k] = id(v) in on_road
+        st.order[w, k] = on_road.get(id(v), -1)
         st.yielding[w, k] = bool(getattr(v, "is_yielding", False))
         st.crashed[w, k] = bool(v.crashed)
         st.has_impact[w, k] = v.impact is not None
         st.impact[w, k] = v.impact if v.impact is not None else 0.0
     st.road_steps[w] = scenario.road.steps
+    st.next_order[w] = len(scenario.road.vehicles)
     st.refresh(geo)
     ag.dest[w] = scenario.agent_destinations
     ag.corner[w] = scenario.agent_corners

@@ -100,9 +100,10 @@ def front_vehicles(st: VehicleState, geo: LaneArrays, lane: np.ndarray) -> tuple
     on = (np.abs(r_o) <= half) & (-VEHICLE_LENGTH <= s_o) & (s_o < length + VEHICLE_LENGTH)
     cand = on & st.present[:, None, :] & ~np.eye(n, dtype=bool)[None] & (s_o >= s_e[:, :, None])
     key = np.where(cand, s_o, np.inf)
-    rev = key[:, :, ::-1]  # ties: the later vehicle in the road's list wins (``s_v <= s_front``)
-    front = n - 1 - np.argmin(rev, axis=2)
-    front = np.where(np.isfinite(key.min(axis=2)), front, -1)
+    best = key.min(axis=2)
+    tie = key == best[:, :, None]  # ties: the later vehicle in the road's list wins (``s_v <= s_front``)
+    front = np.argmax(np.where(tie, st.order[:, None, :], -1), axis=2)
+    front = np.where(np.isfinite(best), front, -1)
     return front, s_e, s_o
 
 

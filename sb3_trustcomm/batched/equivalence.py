@@ -64,7 +64,15 @@ def _hw_discrete(scenario: Any, slots: list[Any], geo: Any) -> tuple:
     tl = [geo.lane_id(v.target_lane_index) if q else -1 for v, q in zip(slots, p, strict=True)]
     yl = [q and bool(getattr(v, "is_yielding", False)) for v, q in zip(slots, p, strict=True)]
     cr = [q and bool(v.crashed) for v, q in zip(slots, p, strict=True)]
-    return (tuple(p), tuple(lane), tuple(tl), tuple(yl), tuple(cr), tuple(scenario.agent_arrived), tuple(scenario.agent_crashed))
+    return (
+        tuple(p),
+        tuple(lane),
+        tuple(tl),
+        tuple(yl),
+        tuple(cr),
+        tuple(scenario.agent_arrived),
+        tuple(scenario.agent_crashed),
+    )
 
 
 def one_step_report(
@@ -83,7 +91,7 @@ def one_step_report(
     rep = StepReport()
     spawn_p = scen.config["spawn_probability"]
     sim.config = {**sim.config, "spawn_probability": 0.0}
-    obs, _ = ref.reset(seed=seed)
+    _obs, _ = ref.reset(seed=seed)
     episode_seed = seed
     while rep.n_states < n_states:
         action = rng.integers(0, 7, size=ref.n_agents)
@@ -193,4 +201,6 @@ def _load_vehicle(sim: Any, k: int, v: Any) -> None:
     st.route_head[0, k], st.route_len[0, k] = 0, len(route)
     st.target_speed[0, k], st.delta[0, k], st.timer[0, k] = v.target_speed, getattr(v, "DELTA", 4.0), v.timer
     st.present[0, k], st.yielding[0, k], st.crashed[0, k], st.has_impact[0, k] = True, False, False, False
+    st.order[0, k] = st.next_order[0]
+    st.next_order[0] += 1
     st.s_all[0, k], st.r_all[0, k] = geo.local_all(st.pos[0, k])

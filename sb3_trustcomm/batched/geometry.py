@@ -147,7 +147,7 @@ class LaneArrays:
     def local_all(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(longitudinal, lateral)`` of ``pos (*S, 2)`` on every lane: two ``(*S, L)`` arrays."""
         x, y = pos[..., 0:1], pos[..., 1:2]
-        s = np.empty(pos.shape[:-1] + (self.n_lanes,))
+        s = np.empty((*pos.shape[:-1], self.n_lanes))
         r = np.empty_like(s)
         k = self._straight
         dx, dy = x - self.start[k, 0], y - self.start[k, 1]

@@ -136,6 +136,8 @@ class BatchedIntersection:
         st.delta[w, v] = delta[go]
         st.timer[w, v] = (pos[go].sum(axis=1) * np.pi) % 1.0
         st.present[w, v] = True
+        st.order[w, v] = st.next_order[w]
+        st.next_order[w] += 1
         st.yielding[w, v] = st.crashed[w, v] = st.has_impact[w, v] = False
         st.impact[w, v] = 0.0
         st.s_all[w, v], st.r_all[w, v] = self.geo.local_all(pos[go])
@@ -175,6 +177,8 @@ class BatchedIntersection:
             self._plan(st, idx, np.full(k, i), np.full(k, corner), dest)
             st.target_speed[:, i] = self.grid[self.speed_to_index(speed)]
             st.present[:, i] = True
+            st.order[:, i] = st.next_order
+            st.next_order += 1
             ag.dest[:, i], ag.corner[:, i] = dest, corner
             d = st.pos - pos[:, None, :]
             near = st.idm & (np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) < 20)

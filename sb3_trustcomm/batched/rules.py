@@ -36,7 +36,7 @@ def predict_constant_speed(st: VehicleState, geo: LaneArrays) -> tuple[np.ndarra
     has = st.route_head < st.route_len
     k = np.broadcast_to(st.route_head[..., None], lon.shape).copy()
     last = np.broadcast_to((st.route_len - 1)[..., None], lon.shape)
-    route = np.broadcast_to(st.route[:, :, None, :], lon.shape + (r,))
+    route = np.broadcast_to(st.route[:, :, None, :], (*lon.shape, r))
     for _ in range(r - 1):
         lane_k = np.take_along_axis(route, np.minimum(k, r - 1)[..., None], axis=-1)[..., 0]
         go = (k < last) & (lon > geo.length[lane_k])
@@ -89,6 +89,8 @@ def enforce_road_rules(st: VehicleState, geo: LaneArrays, worlds: np.ndarray) ->
     b, i, j = b[conflict], i[conflict], j[conflict]
     if b.size == 0:
         return
+    swap = st.order[b, i] > st.order[b, j]  # v1 = the earlier vehicle in the road's list
+    i, j = np.where(swap, j, i), np.where(swap, i, j)
     pi, pj = geo.priority[st.lane[b, i]], geo.priority[st.lane[b, j]]
     dij = st.pos[b, j] - st.pos[b, i]
     fd_ij = np.cos(st.heading[b, i]) * dij[:, 0] + np.sin(st.heading[b, i]) * dij[:, 1]
@@ -140,15 +142,18 @@ def polygons_intersecting(a: np.ndarray, b: np.ndarray, da: np.ndarray, db: np.n
 
 
 def handle_collisions(st: VehicleState, dt: float) -> None:
-    """Every present pair ``i < j`` of each world: ``vehicle_i.handle_collisions(vehicle_j, dt)``, in place."""
-    n = st.n_slots
-    pair = st.present[:, :, None] & st.present[:, None, :] & np.triu(np.ones((n, n), dtype=bool), 1)[None]
+    """Every present pair of each world, in ``road.vehicles`` order (``order``): ``first.handle_collisions(second, dt)``
+    (the prefilter uses the first vehicle's speed), in place."""
+    first = st.order[:, :, None] < st.order[:, None, :]  # [b, i, j]: i comes before j in the road's list
+    pair = st.present[:, :, None] & st.present[:, None, :] & first
     d = st.pos[:, None, :, :] - st.pos[:, :, None, :]
     dist = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
     pair &= dist <= _DIAG + st.speed[:, :, None] * dt
     b, i, j = np.nonzero(pair)
     if b.size == 0:
         return
+    sort = np.lexsort((st.order[b, j], st.order[b, i], b))
+    b, i, j = b[sort], i[sort], j[sort]
     vel = st.speed[..., None] * np.stack([np.cos(st.heading), np.sin(st.heading)], axis=-1)
     inter, will, trans = polygons_intersecting(
         _polygon(st.pos[b, i], st.heading[b, i]), _polygon(st.pos[b, j], st.heading[b, j]), vel[b, i] * dt, vel[b, j] * dt

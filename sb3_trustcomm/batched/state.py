@@ -26,6 +26,8 @@ class VehicleState:
     :ivar target_speed: cruise set-point [m/s]; ``delta``: IDM exponent (``randomize_behavior``); ``timer``: IDM timer
     :ivar idm: slot is IDM traffic (False: an agent, ``MDPVehicle``); ``present``: on the road
     :ivar yielding: ``is_yielding`` of the regulated road; ``crashed``; ``impact`` ``(B, V, 2)`` + ``has_impact``
+    :ivar order: position in highway-env's ``road.vehicles`` list (insertion counter; ``next_order (B,)``): it decides
+        who is ``self`` in a collision check, who is ``v1`` in a priority tie and which vehicle wins a front-search tie
     :ivar road_steps: ``(B,)`` ``RegulatedRoad.steps`` (frames since the road was built)
     :ivar s_all, r_all: ``(B, V, L)`` cache: every slot's coordinates on every lane (valid for present slots; refreshed
         by :meth:`refresh` whenever positions change)
@@ -48,6 +50,8 @@ class VehicleState:
     crashed: np.ndarray
     impact: np.ndarray
     has_impact: np.ndarray
+    order: np.ndarray
+    next_order: np.ndarray
     road_steps: np.ndarray
     s_all: np.ndarray
     r_all: np.ndarray
@@ -75,6 +79,8 @@ class VehicleState:
             crashed=np.zeros((b, v), dtype=bool),
             impact=np.zeros((b, v, 2)),
             has_impact=np.zeros((b, v), dtype=bool),
+            order=np.zeros((b, v), dtype=np.int64),
+            next_order=np.zeros(b, dtype=np.int64),
             road_steps=np.zeros(b, dtype=np.int64),
             s_all=np.zeros((b, v, n_lanes)),
             r_all=np.zeros((b, v, n_lanes)),
@@ -105,8 +111,8 @@ class VehicleState:
     def put_slots(self, other: VehicleState) -> None:
         stop = other.pos.shape[1]
         for f in fields(self):
-            if f.name == "road_steps":
-                self.road_steps = other.road_steps
+            if f.name in ("road_steps", "next_order"):
+                setattr(self, f.name, getattr(other, f.name))
             else:
                 getattr(self, f.name)[:, :stop] = getattr(other, f.name)
 

@@ -141,7 +141,9 @@ class BatchedVecEnv(VecEnv):
         bad = (ai < 0) | (ai >= N_ACTIONS)
         if bad.any():
             w, i = (int(x[0]) for x in np.nonzero(bad))
-            raise ValueError(f"action {ai[w, i]} of agent {i} in world {w} is out of range, valid meta-actions are 0..{N_ACTIONS - 1}")
+            raise ValueError(
+                f"action {ai[w, i]} of agent {i} in world {w} is out of range, valid meta-actions are 0..{N_ACTIONS - 1}"
+            )
         return ai
 
     def step_wait(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, list[dict]]:
@@ -172,7 +174,11 @@ class BatchedVecEnv(VecEnv):
                 info["is_success"] = bool(ag.arrived[w].all() and not ag.crashed[w].any())
                 info["TimeLimit.truncated"] = bool(trunc[w] and not term[w])
                 info["terminal_observation"] = {k: v[w].copy() for k, v in obs.items()}
-                info["episode"] = {"r": float(self._ep_return[w]), "l": int(self._ep_len[w]), "t": round(time.time() - self._t0, 6)}
+                info["episode"] = {
+                    "r": float(self._ep_return[w]),
+                    "l": int(self._ep_len[w]),
+                    "t": round(time.time() - self._t0, 6),
+                }
             infos.append(info)
         if dones.any():
             worlds = np.nonzero(dones)[0]
@@ -209,7 +215,9 @@ class BatchedVecEnv(VecEnv):
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         setattr(self, attr_name, value)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
         method = getattr(self, method_name)
         return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]
 

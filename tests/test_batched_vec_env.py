@@ -1,0 +1,154 @@
+"""The batched backend's VecEnv contract: spaces, observations, infos, auto-reset, SB3 training, bad input, render."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import sb3_trustcomm
+from sb3_trustcomm.batched import HIGHWAY_ENV_ONLY_KEYS, BatchedVecEnv, make_batched_vec_env
+from sb3_trustcomm.envs import ConfigError
+
+ID4, ID8 = "TrustComm/Intersection-v0", "TrustComm/Intersection8-v0"
+IDLE = 4
+
+
+def _run(env: BatchedVecEnv, steps: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(steps):
+        out.append(env.step(rng.integers(0, 7, size=(env.num_envs, env.n_agents))))
+    return out
+
+
+@pytest.mark.parametrize("env_id", [ID4, ID8])
+def test_spaces_match_the_gym_env(env_id):
+    venv = make_batched_vec_env(env_id, n_envs=3, seed=0, render=False)
+    ref = gym.make(env_id)
+    assert venv.observation_space == ref.observation_space
+    assert venv.action_space == ref.action_space
+    obs = venv.reset()
+    for key, space in ref.observation_space.spaces.items():
+        assert obs[key].shape == (3, *space.shape) and obs[key].dtype == np.float32
+        assert all(space.contains(obs[key][w]) for w in range(3)), key
+    assert (obs["alive"] == 1).all() and (obs["pose_history"] == obs["pose"][:, :, None]).all()
+
+
+def test_step_contract_infos_and_auto_reset():
+    venv = make_batched_vec_env(ID4, n_envs=8, seed=1, config={"attackers": [0]}, render=False)
+    venv.reset()
+    finished = 0
+    for obs, rew, dones, infos in _run(venv, 40):
+        assert rew.shape == (8,) and dones.shape == (8,) and len(infos) == 8
+        assert (obs["attacker"][:, 0] == 1).all() and (obs["attacker"][:, 1:] == 0).all()
+        for w, info in enumerate(infos):
+            assert set(info) >= {"agents_rewards", "arrived", "crashed", "alive", "reward_components"}
+            assert np.isclose(sum(info["reward_components"].values()), rew[w], atol=1e-5)
+            if dones[w]:
+                finished += 1
+                term = info["terminal_observation"]
+                assert isinstance(info["is_success"], bool) and set(term) == set(obs)
+                assert info["is_success"] == bool(info["arrived"].all())
+                assert info["episode"]["l"] >= 1
+                assert (obs["alive"][w] == 1).all(), "auto-reset: a fresh episode starts with every agent alive"
+                assert (term["alive"] == info["alive"]).all()
+            else:
+                assert "terminal_observation" not in info
+            mask = obs["comm_mask"][w]
+            assert (np.diag(mask) == 0).all() and (mask == mask.T).all()
+            dead = obs["alive"][w] == 0
+            assert (obs["obs"][w][dead] == 0).all() and (mask[dead] == 0).all()
+    assert finished > 0
+
+
+def test_same_seed_same_episodes_and_seed_changes_them():
+    def trace(seed):
+        venv = make_batched_vec_env(ID4, n_envs=4, seed=seed, render=False)
+        first = venv.reset()["pose"].copy()
+        return first, [r[1].copy() for r in _run(venv, 15)]
+
+    a, b, c = trace(3), trace(3), trace(4)
+    assert np.array_equal(a[0], b[0]) and all(np.array_equal(x, y) for x, y in zip(a[1], b[1], strict=True))
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_sb3_learns_and_logs_rollout_stats(tmp_path):
+    from stable_baselines3.common.logger import configure
+
+    venv = make_batched_vec_env(ID4, n_envs=8, seed=0, render=False)
+    model = sb3_trustcomm.TrustCommPPO(
+        "TrustCommPolicy", venv, n_steps=16, batch_size=64, n_epochs=1, seed=0, device="cpu", policy_kwargs={"msg_dim": 8}
+    )
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(256)
+    log = (tmp_path / "progress.csv").read_text()
+    assert "rollout/ep_rew_mean" in log and "rollout/success_rate" in log
+    act, _ = model.predict(venv.reset(), deterministic=True)
+    assert act.shape == (8, 4)
+
+
+@pytest.mark.parametrize("bad", [np.nan, 7, -1, 2.5])
+def test_bad_actions_name_agent_and_world(bad):
+    venv = make_batched_vec_env(ID4, n_envs=3, seed=0, render=False)
+    venv.reset()
+    actions = np.full((3, 4), IDLE, dtype=float)
+    actions[2, 1] = bad
+    with pytest.raises(ValueError, match=r"agent 1 in world 2"):
+        venv.step(actions)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((3, 5), dtype=int))
+
+
+@pytest.mark.parametrize(
+    "config",
+    [
+        {"n_agnets": 4},
+        {"n_agents": 0},
+        {"comm_range": -1.0},
+        {"attackers": [4]},
+        {"lidar_cells": 0},
+        {"destination": "o7"},
+        {"simulation_frequency": 1},
+        {"observation": {"type": "Kinematics"}},
+        {"spawn_probability": 1.5},
+    ],
+)
+def test_config_errors_are_the_gym_envs(config):
+    with pytest.raises(ConfigError) as gym_exc:
+        gym.make(ID4, config=config)
+    with pytest.raises(ConfigError) as batched_exc:
+        make_batched_vec_env(ID4, n_envs=2, config=config, render=False)
+    assert str(batched_exc.value) == str(gym_exc.value)
+
+
+def test_backend_only_keys_name_the_backend():
+    for key in HIGHWAY_ENV_ONLY_KEYS:
+        with pytest.raises(ConfigError, match=rf"'{key}'.*highway-env backend"):
+            make_batched_vec_env(ID4, n_envs=2, config={key: True}, render=False)
+    with pytest.raises(ConfigError, match=r"'traffic_slots'.*batched backend"):
+        gym.make(ID4, config={"traffic_slots": 8})
+    with pytest.raises(ConfigError, match="traffic_slots"):
+        make_batched_vec_env(ID4, n_envs=2, config={"traffic_slots": 0}, render=False)
+    with pytest.raises(ConfigError, match="not supported by the batched backend"):
+        make_batched_vec_env("TrustComm/Highway-v0", n_envs=2, render=False)
+    with pytest.raises(ConfigError, match="n_envs"):
+        make_batched_vec_env(ID4, n_envs=0)
+
+
+def test_traffic_capacity_overflow_is_counted_not_silent():
+    venv = make_batched_vec_env(ID4, n_envs=4, seed=0, config={"traffic_slots": 2, "spawn_probability": 1.0}, render=False)
+    venv.reset()
+    _run(venv, 5)
+    assert venv.sim.overflow > 0
+    assert venv.sim.state.present[:, 4:].sum(axis=1).max() <= 2
+
+
+def test_render_draws_a_world_with_highway_envs_viewer():
+    venv = make_batched_vec_env(ID4, n_envs=2, seed=0)
+    venv.reset()
+    _run(venv, 2)
+    frame = venv.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 0
+    images = venv.get_images()
+    assert len(images) == 2 and images[1].shape == frame.shape
