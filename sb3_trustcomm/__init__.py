@@ -9,6 +9,7 @@ import os
 from sb3_trustcomm import envs  # noqa: F401  (registers the TrustComm/* ids)
 from sb3_trustcomm.a2c_trustcomm import TrustCommA2C
 from sb3_trustcomm.attacks import MessageAttack, PGDAttack, make_attack
+from sb3_trustcomm.batched import BatchedVecEnv, make_batched_vec_env
 from sb3_trustcomm.callbacks import AttackCallback
 from sb3_trustcomm.envs import CentralisedEnv, ConfigError, ParallelView
 from sb3_trustcomm.envs.toy import CommRelayEnv, register_toy
@@ -23,6 +24,7 @@ with open(os.path.join(os.path.dirname(__file__), "version.txt")) as _f:
 
 __all__ = [
     "AttackCallback",
+    "BatchedVecEnv",
     "CentralisedEnv",
     "CommRelayEnv",
     "ConfigError",
@@ -38,4 +40,5 @@ __all__ = [
     "__version__",
     "evaluate",
     "make_attack",
+    "make_batched_vec_env",
 ]

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_trustcomm.config import (
+    BACKENDS,
     LEARNERS,
     METHODS,
     AttackSpec,
@@ -37,6 +38,7 @@ from sb3_trustcomm.config import (
     default_config_path,
     load_config,
     parse_attack_spec,
+    validate_entry,
 )
 from sb3_trustcomm.envs.config import ConfigError as EnvConfigError
 from sb3_trustcomm.training import (  # re-exported: the Python API behind the subcommands
@@ -143,6 +145,8 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             parser.error(f"--method {args.method!r} but {path} configures policy {cfg.policy!r} (method {cfg.method!r})")
         seed, total, freq = args.seed, args.n_timesteps or cfg.n_timesteps, args.checkpoint_freq
         init_from = args.init_from
+        if args.backend is not None:
+            cfg = validate_entry({**cfg.raw, "backend": args.backend}, cfg.env_id, cfg.source, cfg.learner)
         if init_from is not None:
             init_path = Path(init_from)
             init_path = init_path / "model.zip" if init_path.is_dir() else init_path
@@ -356,6 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--progress-bar", action=argparse.BooleanOptionalAction, default=sys.stdout.isatty())
     p.add_argument("-v", "--verbose", type=int, default=0, choices=[0, 1, 2])
+    p.add_argument("--backend", choices=list(BACKENDS), help="simulator (default: the config's backend, else highway-env)")
     p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("evaluate", help="evaluate a model clean and under attacks (JSON + table)")

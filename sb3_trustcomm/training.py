@@ -206,6 +206,7 @@ def train(
                 "attack_start": cfg.attack_start,
                 "attack": cfg.attack.to_dict() if cfg.attack else None,
                 "init_from": str(init_from) if init_from else None,
+                "backend": cfg.backend,
             },
         )
         _yaml_write(run_dir / "config.yml", {cfg.env_id: {**cfg.to_entry(), "n_timesteps": float(total)}})

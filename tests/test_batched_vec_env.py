@@ -152,3 +152,44 @@ def test_render_draws_a_world_with_highway_envs_viewer():
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 0
     images = venv.get_images()
     assert len(images) == 2 and images[1].shape == frame.shape
+
+
+BATCHED_YML = """
+TrustComm/Intersection-v0:
+  policy: TrustCommPolicy
+  backend: batched
+  n_timesteps: !!float 256
+  n_envs: 8
+  n_steps: 16
+  batch_size: 64
+  n_epochs: 1
+  policy_kwargs: {msg_dim: 4, hidden_dim: 16, latent_dim: 16, critic_dim: 16}
+  env_kwargs:
+    config: {attackers: [0], traffic_slots: 16}
+"""
+
+
+def test_zoo_backend_key_and_cli_flag(tmp_path):
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from sb3_trustcomm.cli import main
+    from sb3_trustcomm.config import ConfigError as ZooConfigError
+    from sb3_trustcomm.config import load_config, validate_entry
+
+    path = tmp_path / "trustcomm_ppo.yml"
+    path.write_text(BATCHED_YML)
+    cfg = load_config(path, ID4)
+    assert cfg.backend == "batched" and "backend" not in cfg.algo_kwargs
+    env = cfg.make_env(seed=0, monitor_dir=str(tmp_path / "mon"))
+    assert isinstance(env, VecMonitor) and isinstance(env.venv, BatchedVecEnv) and env.num_envs == 8
+    for bad, match in [({"backend": "gpu"}, "backend"), ({"env_kwargs": {"config": {"traffic_slots": 8}}}, "batched")]:
+        with pytest.raises(ZooConfigError, match=match):
+            validate_entry({**{k: v for k, v in cfg.raw.items() if k != "backend"}, **bad}, ID4, "t.yml", "ppo")
+    with pytest.raises(ZooConfigError, match="batched backend simulates"):
+        validate_entry({**cfg.raw}, "TrustComm/Highway-v0", "t.yml", "ppo")
+    run = tmp_path / "run"
+    hw = tmp_path / "hw.yml"
+    hw.write_text(BATCHED_YML.replace("  backend: batched\n", "").replace(", traffic_slots: 16", ""))
+    assert main(["train", "--env", ID4, "-c", str(hw), "--backend", "batched", "--out", str(run), "--no-progress-bar"]) == 0
+    assert (run / "model.zip").is_file() and "backend: batched" in (run / "config.yml").read_text()
+    assert list((run / "monitor").glob("*.csv"))

@@ -40,6 +40,7 @@ from sb3_trustcomm.config.checks import POLICY_KWARG_CHECKS as POLICY_KWARG_CHEC
 from sb3_trustcomm.config.errors import ConfigError
 from sb3_trustcomm.config.loading import default_config_path, load_config, load_zoo_file, validate_file
 from sb3_trustcomm.config.registry import ATTACK_CALLBACK_NAMES, METHODS
+from sb3_trustcomm.config.registry import BACKENDS as BACKENDS
 from sb3_trustcomm.config.registry import LEARNERS as LEARNERS
 from sb3_trustcomm.config.registry import POLICY_TO_METHOD as POLICY_TO_METHOD
 from sb3_trustcomm.config.registry import RESERVED_ALGO_KEYS as RESERVED_ALGO_KEYS

@@ -37,8 +37,12 @@ LEARNERS = ("ppo", "a2c")
 #: dotted names under which the attack callback may appear in ``callback``
 ATTACK_CALLBACK_NAMES = ("sb3_trustcomm.callbacks.AttackCallback", "sb3_trustcomm.AttackCallback")
 
-#: keys consumed by rl-zoo itself (not passed to the algorithm)
-ZOO_KEYS = {"n_timesteps", "n_envs", "policy", "policy_kwargs", "env_kwargs", "callback", "monitor_kwargs", "normalize"}
+#: keys consumed by rl-zoo itself or by our env construction (not passed to the algorithm)
+ZOO_KEYS = {
+    "n_timesteps", "n_envs", "policy", "policy_kwargs", "env_kwargs", "callback", "monitor_kwargs", "normalize", "backend",
+}  # fmt: skip
+#: simulator backends an entry may name with ``backend:`` (default highway-env; batched: sb3_trustcomm.batched)
+BACKENDS = ("highway-env", "batched")
 #: zoo keys we deliberately do not support (image stacking, wrappers around a Dict multi-agent env)
 UNSUPPORTED_ZOO_KEYS = {"frame_stack", "env_wrapper", "vec_env_wrapper", "noise_type", "noise_std", "replay_buffer_class"}
 #: constructor arguments a config may not set (the CLI owns them)

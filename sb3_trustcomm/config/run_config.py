@@ -32,6 +32,7 @@ class RunConfig:
     attack: AttackSpec | None = None
     attack_start: int | None = None
     monitor_kwargs: dict[str, Any] = field(default_factory=dict)
+    backend: str = "highway-env"
     source: str = "<config>"
     raw: dict[str, Any] = field(default_factory=dict)
 
@@ -45,7 +46,8 @@ class RunConfig:
         return copy.deepcopy(self.raw)
 
     def make_env(self, n_envs: int | None = None, seed: int | None = None, monitor_dir: str | None = None, **overrides: Any):
-        """A VecEnv of this entry's env (``make_vec_env`` with Monitor wrappers)."""
+        """A VecEnv of this entry's env: ``make_vec_env`` with Monitor wrappers (``backend: highway-env``), or the
+        batched backend's ``BatchedVecEnv`` under a ``VecMonitor`` (``backend: batched``)."""
         from stable_baselines3.common.env_util import make_vec_env
 
         env_kwargs = copy.deepcopy(self.env_kwargs)
@@ -53,6 +55,8 @@ class RunConfig:
         if overrides:
             env_kwargs.setdefault("config", {}).update(overrides)
         monitor_kwargs = {"info_keywords": ("is_success",), **self.monitor_kwargs}  # success per episode in the CSV
+        if self.backend == "batched":
+            return self._make_batched(n_envs or self.n_envs, seed, monitor_dir, env_kwargs, monitor_kwargs)
         return make_vec_env(
             self.env_id,
             n_envs=n_envs or self.n_envs,
@@ -61,6 +65,21 @@ class RunConfig:
             monitor_dir=monitor_dir,
             monitor_kwargs=monitor_kwargs,
         )
+
+    def _make_batched(self, n_envs: int, seed: int | None, monitor_dir: str | None, env_kwargs: dict, monitor_kwargs: dict):
+        import os
+
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        from sb3_trustcomm.batched import make_batched_vec_env
+
+        venv = make_batched_vec_env(self.env_id, n_envs=n_envs, seed=seed, config=env_kwargs.get("config"), render=False)
+        filename = None
+        if monitor_dir is not None:
+            os.makedirs(monitor_dir, exist_ok=True)
+            filename = os.path.join(monitor_dir, "batched")
+        keywords = tuple(monitor_kwargs.get("info_keywords", ("is_success",)))
+        return VecMonitor(venv, filename=filename, info_keywords=keywords)
 
     def algo_kwargs_resolved(self) -> dict[str, Any]:
         """Algorithm kwargs with ``lin_<x>`` schedules turned into callables."""

@@ -13,6 +13,7 @@ from sb3_trustcomm.config.checks import ALGO_CHECKS, POLICY_KWARG_CHECKS, _check
 from sb3_trustcomm.config.errors import ConfigError
 from sb3_trustcomm.config.registry import (
     ATTACK_CALLBACK_NAMES,
+    BACKENDS,
     LEARNERS,
     POLICY_TO_METHOD,
     RESERVED_ALGO_KEYS,
@@ -84,7 +85,23 @@ def _validate_attackers(source: str, key: str, attackers: Any, n_agents: Any) ->
         raise ConfigError(source, key, attackers, f"indices {bad} out of range for n_agents={n_agents}")
 
 
-def _validate_env_kwargs(source: str, env_id: str, env_kwargs: Any) -> None:
+def _validate_backend(source: str, env_id: str, backend: Any) -> str:
+    """``backend:`` must be one of :data:`BACKENDS`; the batched one only simulates some ids."""
+    if backend not in BACKENDS:
+        raise ConfigError(source, f"{env_id}.backend", backend, f"expected one of {list(BACKENDS)}")
+    if backend == "batched":
+        from sb3_trustcomm.batched import BATCHED_ENV_IDS
+
+        if env_id not in BATCHED_ENV_IDS:
+            raise ConfigError(
+                source, f"{env_id}.backend", backend, f"the batched backend simulates {list(BATCHED_ENV_IDS)} only"
+            )
+    return str(backend)
+
+
+def _validate_env_kwargs(source: str, env_id: str, env_kwargs: Any, backend: str = "highway-env") -> None:
+    from sb3_trustcomm.envs.config import BATCHED_ONLY_KEYS
+
     where = f"{env_id}.env_kwargs"
     if not isinstance(env_kwargs, Mapping):
         raise ConfigError(source, where, env_kwargs, "expected a mapping (gym.make kwargs, e.g. {config: {...}})")
@@ -93,6 +110,10 @@ def _validate_env_kwargs(source: str, env_id: str, env_kwargs: Any) -> None:
         raise ConfigError(source, f"{where}.config", cfg, "expected a mapping of env config keys")
     defaults = env_default_config(env_id)
     for k, v in cfg.items():
+        if k in BATCHED_ONLY_KEYS and backend != "batched":
+            raise ConfigError(source, f"{where}.config.{k}", v, "only supported by the batched backend (backend: batched)")
+        if k in BATCHED_ONLY_KEYS:
+            continue
         if defaults is not None and k not in defaults:
             raise ConfigError(source, f"{where}.config.{k}", v, f"unknown config key for {env_id}{_hint(k, defaults)}")
     if "n_agents" in cfg and not (_is_int(cfg["n_agents"]) and cfg["n_agents"] >= 1):
@@ -202,7 +223,8 @@ def validate_entry(entry: Mapping[str, Any], env_id: str, source: str = "<config
     n_timesteps, n_envs = _validate_counts(source, env_id, entry)
     policy, method, policy_kwargs = _validate_policy(source, env_id, entry)
     env_kwargs = entry.get("env_kwargs", {}) or {}
-    _validate_env_kwargs(source, env_id, env_kwargs)
+    backend = _validate_backend(source, env_id, entry.get("backend", "highway-env"))
+    _validate_env_kwargs(source, env_id, env_kwargs, backend)
     monitor_kwargs = entry.get("monitor_kwargs", {}) or {}
     if not isinstance(monitor_kwargs, Mapping):
         raise ConfigError(source, f"{env_id}.monitor_kwargs", monitor_kwargs, "expected a mapping")
@@ -221,6 +243,7 @@ def validate_entry(entry: Mapping[str, Any], env_id: str, source: str = "<config
         attack=attack,
         attack_start=attack_start,
         monitor_kwargs=dict(monitor_kwargs),
+        backend=backend,
         source=source,
         raw=copy.deepcopy(entry),
     )
