@@ -10,6 +10,9 @@ Variants per scenario (same random joint actions, resets counted in the time):
                    lidar + centralised wrapper), when :mod:`sb3_trustcomm.envs` imports; otherwise the row says why;
 * ``ours-stock``   the same id with ``fast_sim=False`` (stock highway-env road and vehicle code): *bit-identical*
                    episodes to ``ours`` (tests/test_fast_vehicle.py), so ``ours / ours-stock`` is our code speed-up alone.
+* ``batched@B``    the batched backend (:func:`sb3_trustcomm.make_batched_vec_env`, B worlds as numpy arrays, the
+                   same model to 1e-6 m per decision step: tests/test_batched_equivalence.py), one row per B in
+                   ``--batch-sizes``; a vec step counts B joint steps; ``x ours`` = its rate / the ``ours`` row.
 
 Stock envs observe with ``MultiAgentObservation(LidarObservation(cells=16, maximum_range=80))`` (the research note's
 benchmark, the stock sensor closest to ours) and act with ``MultiAgentAction(DiscreteMetaAction)``. Variants run in
@@ -116,7 +119,35 @@ SCENARIOS: dict[str, Scenario] = {
     ),
 }
 
-VARIANTS = ("stock", "stock@ours", "stock+fast", "ours-stock", "ours")
+VARIANTS = ("stock", "stock@ours", "stock+fast", "ours-stock", "ours", "batched")
+BATCH_SIZES = (1, 4, 16, 64, 256)
+
+
+@dataclass
+class BatchedRunner:
+    """The batched backend with ``n_envs`` worlds, seeded random joint actions; one vec step = ``n_envs`` joint steps."""
+
+    name: str
+    env: Any
+    rng: np.random.Generator
+    steps: int = 0
+    seconds: float = 0.0
+    episodes: int = 0
+    frequencies: str = ""
+
+    def run(self, n_steps: int, max_seconds: float) -> None:
+        env, start, done = self.env, time.perf_counter(), 0
+        shape = (env.num_envs, env.n_agents)
+        while done < n_steps and time.perf_counter() - start < max_seconds:
+            _, _, dones, _ = env.step(self.rng.integers(0, 7, size=shape))
+            self.episodes += int(dones.sum())
+            done += env.num_envs
+        self.seconds += time.perf_counter() - start
+        self.steps += done
+
+    @property
+    def rate(self) -> float:
+        return self.steps / self.seconds if self.seconds > 0 else float("nan")
 
 
 @dataclass
@@ -192,10 +223,25 @@ def _ours_env(scenario: Scenario, fast_sim: bool = True) -> tuple[Any, tuple[int
     return env, freqs, f"{freqs[0]}/{freqs[1]} Hz"
 
 
-def build_runners(scenario: Scenario, variants: list[str], seed: int = 0) -> tuple[dict[str, Runner], dict[str, str]]:
+def build_runners(
+    scenario: Scenario, variants: list[str], seed: int = 0, batch_sizes: tuple[int, ...] = BATCH_SIZES
+) -> tuple[dict[str, Any], dict[str, str]]:
     """Create the requested variants; a variant that cannot be built is reported in the second dict."""
-    runners: dict[str, Runner] = {}
+    runners: dict[str, Any] = {}
     missing: dict[str, str] = {}
+    if "batched" in variants:
+        from sb3_trustcomm.batched import make_batched_vec_env
+
+        for b in batch_sizes:
+            try:
+                venv = make_batched_vec_env(scenario.ours_id, n_envs=b, seed=seed, render=False)
+                venv.reset()
+                c = venv.sim.config
+                label = f"{c['simulation_frequency']}/{c['policy_frequency']} Hz"
+                runners[f"batched@{b}"] = BatchedRunner(f"batched@{b}", venv, np.random.default_rng(seed), frequencies=label)
+            except Exception as exc:
+                missing["batched"] = f"{type(exc).__name__}: {exc}"
+                break
     our_freqs = (5, 1)  # the project's defaults, used when the TrustComm envs are not importable
     for variant, fast_sim in (("ours", True), ("ours-stock", False)):
         if variant not in variants:
@@ -213,8 +259,15 @@ def build_runners(scenario: Scenario, variants: list[str], seed: int = 0) -> tup
     return runners, missing
 
 
-def benchmark(scenario: Scenario, variants: list[str], seconds: float, rounds: int, chunk: int) -> tuple[dict, dict]:
-    runners, missing = build_runners(scenario, variants)
+def benchmark(
+    scenario: Scenario,
+    variants: list[str],
+    seconds: float,
+    rounds: int,
+    chunk: int,
+    batch_sizes: tuple[int, ...] = BATCH_SIZES,
+) -> tuple[dict, dict]:
+    runners, missing = build_runners(scenario, variants, batch_sizes=batch_sizes)
     for runner in runners.values():  # warm-up: first reset, lane-grid cells, imports
         runner.run(3, seconds)
         runner.steps, runner.seconds = 0, 0.0
@@ -231,7 +284,7 @@ def _fmt(x: float) -> str:
 def print_table(results: list[tuple[Scenario, dict[str, Runner], dict[str, str]]]) -> None:
     header = (
         f"{'scenario':<14} {'variant':<11} {'sim/pol':>9} {'steps':>6} {'eps':>4} {'steps/s':>8} "
-        f"{'x stock':>8} {'x stock@ours':>12} {'x ours-stock':>12}"
+        f"{'x stock':>8} {'x stock@ours':>12} {'x ours-stock':>12} {'x ours':>8}"
     )
     print(header)
     print("-" * len(header))
@@ -239,12 +292,14 @@ def print_table(results: list[tuple[Scenario, dict[str, Runner], dict[str, str]]
         base = runners["stock"].rate if "stock" in runners else float("nan")
         same = runners["stock@ours"].rate if "stock@ours" in runners else float("nan")
         ours_stock = runners["ours-stock"].rate if "ours-stock" in runners else float("nan")
-        for variant in VARIANTS:
+        ours = runners["ours"].rate if "ours" in runners else float("nan")
+        names = [v for v in VARIANTS if v != "batched"] + [k for k in runners if k.startswith("batched@")]
+        for variant in [*names, "batched"]:
             if variant in runners:
                 r = runners[variant]
                 print(
                     f"{scenario.name:<14} {variant:<11} {r.frequencies:>9} {r.steps:>6} {r.episodes:>4} {_fmt(r.rate)} "
-                    f"{_fmt(r.rate / base)} {_fmt(r.rate / same):>12} {_fmt(r.rate / ours_stock):>12}"
+                    f"{_fmt(r.rate / base)} {_fmt(r.rate / same):>12} {_fmt(r.rate / ours_stock):>12} {_fmt(r.rate / ours)}"
                 )
             elif variant in missing:
                 print(f"{scenario.name:<14} {variant:<11} unavailable ({missing[variant][:80]})")
@@ -256,10 +311,11 @@ def print_table(results: list[tuple[Scenario, dict[str, Runner], dict[str, str]]
 
 
 def profile_variant(scenario: Scenario, variant: str, seconds: float, top: int) -> None:
-    runners, missing = build_runners(scenario, [variant])
-    if variant not in runners:
+    runners, missing = build_runners(scenario, [variant], batch_sizes=(64,))
+    key = next((k for k in runners if k.split("@")[0] == variant), variant)
+    if key not in runners:
         raise SystemExit(f"{variant} unavailable: {missing.get(variant)}")
-    runner = runners[variant]
+    runner = runners[key]
     runner.run(3, seconds)
     profiler = cProfile.Profile()
     profiler.enable()
@@ -276,6 +332,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seconds", type=float, default=4.0, help="time budget per variant and scenario [s]")
     parser.add_argument("--rounds", type=int, default=4, help="interleaved rounds per variant")
     parser.add_argument("--chunk", type=int, default=10**6, help="max steps per variant per round")
+    parser.add_argument("--batch-sizes", nargs="+", type=int, default=list(BATCH_SIZES), help="worlds B of the batched rows")
     parser.add_argument("--profile", choices=VARIANTS, help="cProfile one variant instead of the table")
     parser.add_argument("--top", type=int, default=25, help="profile entries to print")
     args = parser.parse_args(argv)
@@ -287,7 +344,7 @@ def main(argv: list[str] | None = None) -> None:
     results = []
     for name in args.scenarios:
         scenario = SCENARIOS[name]
-        runners, missing = benchmark(scenario, args.variants, args.seconds, args.rounds, args.chunk)
+        runners, missing = benchmark(scenario, args.variants, args.seconds, args.rounds, args.chunk, tuple(args.batch_sizes))
         results.append((scenario, runners, missing))
     print_table(results)
 

@@ -51,6 +51,19 @@ def test_one_step_with_crashes_kept_on_the_road():
     _check(one_step_report(n_states=30, seed=5, config={"terminate_on_any_crash": False}), 30)
 
 
+OCCLUDERS = [
+    [(7, 7), (47, 7), (47, 47), (7, 47)],
+    [(-7, 7), (-47, 7), (-47, 47), (-7, 47)],
+    [(-20, -20), (-8, -30), (-30, -9)],
+]
+
+
+def test_one_step_with_occluders_and_wreck_removal():
+    """The v1 keys shared by every scenario: ``occluders`` block the lidar, ``remove_wrecks`` clears crashed cars."""
+    config = {"occluders": OCCLUDERS, "remove_wrecks": True, "terminate_on_any_crash": False}
+    _check(one_step_report(n_states=40, seed=4, config=config), 40)
+
+
 def test_replayed_episodes_stay_within_1e_3_m():
     for steps, length, err in replay_report(n_episodes=3, seed=21):
         assert err < 1e-3

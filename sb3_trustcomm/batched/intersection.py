@@ -72,7 +72,10 @@ class BatchedIntersection:
         self.grid = np.asarray(config["target_speeds"], dtype=float)
         self.speed_scale = float(max(abs(self.grid[-1]), 1.0))
         self.cells, self.range = int(config["lidar_cells"]), float(config["lidar_range"])
-        self.occluders: np.ndarray | None = None
+        from sb3_trustcomm.envs.observations import occluder_segments
+
+        edges = occluder_segments(config.get("occluders"))
+        self.occluders: np.ndarray | None = edges if edges.shape[0] else None
         self.approach = np.array([geo.lane_id((f"o{c}", f"ir{c}", 0)) for c in range(4)])
         self.turn = np.array([[geo.lane_id((f"ir{a}", f"il{b}", 0)) if a != b else -1 for b in range(4)] for a in range(4)])
         self.exit = np.array([geo.lane_id((f"il{d}", f"o{d}", 0)) for d in range(4)])
@@ -247,6 +250,8 @@ class BatchedIntersection:
         out["terminated"] = terminated
         out["truncated"] = ~terminated & (ag.time >= c["duration"])
         out["obs"] = self.observe()
+        if c.get("remove_wrecks", False):
+            st.present &= ~st.crashed
         self.post_step()
         return out
 

@@ -2,8 +2,10 @@
 
 Same two rules as the gymnasium env's sensor (centre rule: the sector containing an obstacle centre gets
 ``centre_distance - WIDTH / 2``; ray rule: exact slab distance to the obstacle rectangle), the same per-ray minimum and
-the same closing speed ``(v_ego - v_obstacle) . ray``. Static occluders, given as segments ``(S, 2, 2)``, block rays:
-a ray stops at the first segment it crosses and reports that distance with the closing speed of a static object.
+the same closing speed ``(v_ego - v_obstacle) . ray``, and the same occluder rules (scenario key ``occluders``, edges
+``(E, 2, 2)`` from ``envs.observations.occluder_segments``): a ray that crosses an edge within range reports the
+nearest crossing if nothing is nearer, with the closing speed of a static object, and the centre rule is off for an
+obstacle whose sight line crosses an edge.
 
 Shapes: ``B`` worlds, ``N`` observers, ``M`` obstacles, ``C`` rays.
 """
@@ -61,7 +63,13 @@ def batched_lidar(
 
     angle = np.arctan2(-rel[..., 1], -rel[..., 0]) - headings[..., None] + sector / 2
     centre_idx = np.floor(angle / sector).astype(np.int64) % cells  # (B, N, M)
-    centre_d = np.where(valid, centre_dist - half_width, np.inf)
+    occ = occluders is not None and len(occluders) > 0
+    if occ:
+        occluders = np.asarray(occluders, dtype=float)
+        centre_ok = valid & ~_sight_blocked(origins, obs_pos, occluders)
+    else:
+        centre_ok = valid
+    centre_d = np.where(centre_ok, centre_dist - half_width, np.inf)
     in_sector = centre_idx[..., None] == np.arange(cells)
     dist = np.where(in_sector, np.minimum(dist, centre_d[..., None]), dist)
 
@@ -71,24 +79,34 @@ def batched_lidar(
     rvx = velocities[..., 0:1] - ov[..., 0]
     rvy = velocities[..., 1:2] - ov[..., 1]
     closing = rvx * dcos + rvy * dsin
-    if occluders is not None and len(occluders):
-        t_occ = _segment_hits(origins, dcos, dsin, np.asarray(occluders, dtype=float), maximum_range)
-        blocked = t_occ < best
-        best = np.where(blocked, t_occ, best)
-        closing = np.where(blocked, velocities[..., 0:1] * dcos + velocities[..., 1:2] * dsin, closing)
     seen = best <= maximum_range
-    return np.where(seen, best, maximum_range), np.where(seen, closing, 0.0)
+    dist_out, speed_out = np.where(seen, best, maximum_range), np.where(seen, closing, 0.0)
+    if occ:
+        t, u = _crossings(origins, dcos, dsin, occluders)
+        t_occ = np.where((t >= 0.0) & (u >= 0.0) & (u <= 1.0), t, np.inf).min(axis=-1)
+        wall = (t_occ < dist_out) & (t_occ <= maximum_range)
+        static = velocities[..., 0:1] * dcos + velocities[..., 1:2] * dsin
+        dist_out, speed_out = np.where(wall, t_occ, dist_out), np.where(wall, static, speed_out)
+    return dist_out, speed_out
 
 
-def _segment_hits(origins: np.ndarray, dcos: np.ndarray, dsin: np.ndarray, seg: np.ndarray, rmax: float) -> np.ndarray:
-    """Distance along each ray ``(B, N, C)`` to the first of ``S`` segments it crosses (inf if none within range)."""
-    a, e = seg[:, 0], seg[:, 1] - seg[:, 0]  # (S, 2)
-    qx = a[:, 0] - origins[..., 0, None]  # (B, N, S)
-    qy = a[:, 1] - origins[..., 1, None]
-    dxx, dyy = dcos[..., None], dsin[..., None]  # (B, N, C, 1)
-    denom = dxx * e[:, 1] - dyy * e[:, 0]  # (B, N, C, S)
-    safe = np.where(np.abs(denom) < 1e-12, np.nan, denom)
-    t = (qx[:, :, None, :] * e[:, 1] - qy[:, :, None, :] * e[:, 0]) / safe
-    u = (qx[:, :, None, :] * dyy - qy[:, :, None, :] * dxx) / safe
-    ok = (t >= 0) & (t <= rmax) & (u >= 0) & (u <= 1)
-    return np.where(ok, t, np.inf).min(axis=-1)
+def _crossings(origins: np.ndarray, dx: np.ndarray, dy: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``envs.observations._crossings`` for rays ``origins (B, N, 2) + t (dx, dy) (B, N, K)`` against ``E`` edges:
+    ``t, u (B, N, K, E)`` (``t`` inf for a ray parallel to an edge)."""
+    a, e = seg[:, 0], seg[:, 1] - seg[:, 0]  # (E, 2)
+    wx = (a[:, 0] - origins[..., 0, None])[:, :, None, :]  # (B, N, 1, E)
+    wy = (a[:, 1] - origins[..., 1, None])[:, :, None, :]
+    ddx, ddy = dx[..., None], dy[..., None]  # (B, N, K, 1)
+    denom = ddx * e[:, 1] - ddy * e[:, 0]
+    parallel = np.abs(denom) < 1e-12
+    safe = np.where(parallel, 1.0, denom)
+    t = (wx * e[:, 1] - wy * e[:, 0]) / safe
+    u = (wx * ddy - wy * ddx) / safe
+    return np.where(parallel, np.inf, t), u
+
+
+def _sight_blocked(origins: np.ndarray, targets: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """``envs.observations.sight_blocked`` per world: ``origins (B, N, 2)``, ``targets (B, M, 2)`` -> ``(B, N, M)``."""
+    off = targets[:, None, :, :] - origins[:, :, None, :]  # (B, N, M, 2)
+    t, u = _crossings(origins, off[..., 0], off[..., 1], seg)
+    return ((t >= 0.0) & (t <= 1.0) & (u >= 0.0) & (u <= 1.0)).any(axis=-1)
