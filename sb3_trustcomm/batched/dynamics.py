@@ -85,42 +85,42 @@ def _next_lane(st: VehicleState, geo: LaneArrays, w: np.ndarray, v: np.ndarray) 
     st.target_lane[w, v] = new
 
 
-def front_vehicles(st: VehicleState, geo: LaneArrays, lane: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``Road.neighbour_vehicles(ego, lane)[0]`` for every slot: the present vehicle ahead on ``lane (B, V)``.
-
-    :return: front slot ``(B, V)`` (-1: none), ``s_ego (B, V)`` and ``s_other (B, V, V)`` (coordinates on ``lane``)
-    """
-    b, n = lane.shape
-    idx = np.broadcast_to(lane[:, None, :], (b, n, n))  # [b, j, i] = lane of ego i
-    s_o = np.take_along_axis(st.s_all, idx, axis=2).transpose(0, 2, 1)  # [b, i, j]: vehicle j on ego i's lane
-    r_o = np.take_along_axis(st.r_all, idx, axis=2).transpose(0, 2, 1)
-    s_e = np.diagonal(s_o, axis1=1, axis2=2)
-    half = (geo.width[lane] / 2 + 1)[:, :, None]
-    length = geo.length[lane][:, :, None]
-    on = (np.abs(r_o) <= half) & (-VEHICLE_LENGTH <= s_o) & (s_o < length + VEHICLE_LENGTH)
-    cand = on & st.present[:, None, :] & ~np.eye(n, dtype=bool)[None] & (s_o >= s_e[:, :, None])
+def front_vehicles(st: VehicleState, geo: LaneArrays, w: np.ndarray, i: np.ndarray, lane: np.ndarray) -> np.ndarray:
+    """``Road.neighbour_vehicles(ego, lane)[0]`` for the K egos ``(w, i)`` on lanes ``lane (K,)``: the slot of the
+    present vehicle ahead (-1: none). Ties on the longitudinal coordinate go to the later vehicle in the road's list
+    (``s_v <= s_front``)."""
+    n = st.n_slots
+    cols = np.arange(n)[None, :]
+    s_o = st.s_all[w[:, None], cols, lane[:, None]]  # (K, V): every vehicle on the ego's search lane
+    r_o = st.r_all[w[:, None], cols, lane[:, None]]
+    s_e = s_o[np.arange(w.size), i]
+    on = (np.abs(r_o) <= (geo.width[lane] / 2 + 1)[:, None]) & (-VEHICLE_LENGTH <= s_o)
+    on &= s_o < (geo.length[lane] + VEHICLE_LENGTH)[:, None]
+    cand = on & st.present[w] & (cols != i[:, None]) & (s_o >= s_e[:, None])
     key = np.where(cand, s_o, np.inf)
-    best = key.min(axis=2)
-    tie = key == best[:, :, None]  # ties: the later vehicle in the road's list wins (``s_v <= s_front``)
-    front = np.argmax(np.where(tie, st.order[:, None, :], -1), axis=2)
-    front = np.where(np.isfinite(best), front, -1)
-    return front, s_e, s_o
+    best = key.min(axis=1)
+    tie = key == best[:, None]
+    front = np.argmax(np.where(tie, st.order[w], -1), axis=1)
+    return np.where(np.isfinite(best), front, -1)
 
 
-def _idm(st: VehicleState, geo: LaneArrays, p: IDMParams, front: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """``IDMVehicle.acceleration(ego, front)`` for every slot; ``d`` = ``lane_distance_to(front)`` on the current lane."""
-    ts = np.clip(st.target_speed, 0, geo.speed_limit[st.lane])
-    acc = p.comfort_acc_max * (1 - np.power(np.maximum(st.speed, 0) / np.abs(not_zero(ts)), st.delta))
+def _idm(st: VehicleState, geo: LaneArrays, p: IDMParams, w: np.ndarray, i: np.ndarray, front: np.ndarray) -> np.ndarray:
+    """``IDMVehicle.acceleration(ego, front)`` of the K egos ``(w, i)``; the gap is ``lane_distance_to(front)``, i.e.
+    measured on the ego's current lane."""
+    speed, heading = st.speed[w, i], st.heading[w, i]
+    ts = np.clip(st.target_speed[w, i], 0, geo.speed_limit[st.lane[w, i]])
+    acc = p.comfort_acc_max * (1 - np.power(np.maximum(speed, 0) / np.abs(not_zero(ts)), st.delta[w, i]))
     has = front >= 0
     f = np.maximum(front, 0)
-    cos_e, sin_e = np.cos(st.heading), np.sin(st.heading)
-    fs = np.take_along_axis(st.speed, f, axis=1)
-    fh = np.take_along_axis(st.heading, f, axis=1)
-    dvx = st.speed * cos_e - fs * np.cos(fh)
-    dvy = st.speed * sin_e - fs * np.sin(fh)
+    lane = st.lane[w, i]
+    d = st.s_all[w, f, lane] - st.s_all[w, i, lane]
+    cos_e, sin_e = np.cos(heading), np.sin(heading)
+    fs, fh = st.speed[w, f], st.heading[w, f]
+    dvx = speed * cos_e - fs * np.cos(fh)
+    dvy = speed * sin_e - fs * np.sin(fh)
     dv = dvx * cos_e + dvy * sin_e
     ab = -p.comfort_acc_max * p.comfort_acc_min
-    d_star = p.distance_wanted + st.speed * p.time_wanted + st.speed * dv / (2 * np.sqrt(ab))
+    d_star = p.distance_wanted + speed * p.time_wanted + speed * dv / (2 * np.sqrt(ab))
     return np.where(has, acc - p.comfort_acc_max * np.power(d_star / not_zero(d), 2), acc)
 
 
@@ -143,17 +143,15 @@ def act(st: VehicleState, geo: LaneArrays, idm: IDMParams) -> tuple[np.ndarray, 
     steer = np.clip(np.arctan(2 * np.tan(slip)), -MAX_STEERING_ANGLE, MAX_STEERING_ANGLE)
 
     acc = KP_A * (st.target_speed - st.speed)
-    traffic = active & st.idm
-    if traffic.any():
-        front, s_e, s_o = front_vehicles(st, geo, st.lane)
-        d = np.take_along_axis(s_o, np.maximum(front, 0)[:, :, None], axis=2)[:, :, 0] - s_e
-        a_idm = _idm(st, geo, idm, front, d)
-        other = traffic & (st.lane != st.target_lane)
+    w, i = np.nonzero(active & st.idm)
+    if w.size:
+        a_idm = _idm(st, geo, idm, w, i, front_vehicles(st, geo, w, i, st.lane[w, i]))
+        other = st.lane[w, i] != st.target_lane[w, i]
         if other.any():
-            front_t, _, _ = front_vehicles(st, geo, st.target_lane)
-            d_t = np.take_along_axis(s_o, np.maximum(front_t, 0)[:, :, None], axis=2)[:, :, 0] - s_e
-            a_idm = np.where(other, np.minimum(a_idm, _idm(st, geo, idm, front_t, d_t)), a_idm)
-        acc = np.where(st.idm, np.clip(a_idm, -idm.acc_max, idm.acc_max), acc)
+            wo, io = w[other], i[other]
+            a_t = _idm(st, geo, idm, wo, io, front_vehicles(st, geo, wo, io, st.target_lane[wo, io]))
+            a_idm[other] = np.minimum(a_idm[other], a_t)
+        acc[w, i] = np.clip(a_idm, -idm.acc_max, idm.acc_max)
     return steer, acc
 
 

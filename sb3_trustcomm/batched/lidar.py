@@ -46,11 +46,28 @@ def batched_lidar(
     centre_dist = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)
     valid = valid & (centre_dist <= maximum_range)
 
-    co, so = np.cos(obs_heading)[:, None, :, None], np.sin(obs_heading)[:, None, :, None]  # (B, 1, M, 1)
-    ox = (rel[..., 0] * co[..., 0] + rel[..., 1] * so[..., 0])[..., None]  # (B, N, M, 1)
-    oy = (-rel[..., 0] * so[..., 0] + rel[..., 1] * co[..., 0])[..., None]
-    dx = dcos[:, :, None, :] * co + dsin[:, :, None, :] * so  # (B, N, M, C)
-    dy = -dcos[:, :, None, :] * so + dsin[:, :, None, :] * co
+    angle = np.arctan2(-rel[..., 1], -rel[..., 0]) - headings[..., None] + sector / 2
+    centre_idx = np.floor(angle / sector).astype(np.int64) % cells  # (B, N, M): the ray nearest to the centre
+
+    # Ray rule (slab test in the obstacle's frame), evaluated only on rays that can hit: seen from beyond
+    # ``near = R / sin(sector)`` (R = the rectangle's circumradius), an obstacle spans less than one sector on each
+    # side, so only the 3 rays around its centre can meet it; closer obstacles get every ray.
+    b, n, m = np.nonzero(valid)
+    radius = np.hypot(half_length, half_width)
+    near = radius / np.sin(min(sector, np.pi / 2)) + 0.5 if cells > 4 else np.inf
+    close = centre_dist[b, n, m] < near
+    offsets = np.array([-1, 0, 1])
+    cf = (centre_idx[b[~close], n[~close], m[~close]][:, None] + offsets) % cells  # (P_far, 3)
+    pair = np.concatenate([np.repeat(np.nonzero(~close)[0], 3), np.repeat(np.nonzero(close)[0], cells)])
+    ray_c = np.concatenate([cf.ravel(), np.tile(np.arange(cells), int(close.sum()))])
+    pb, pn, pm = b[pair], n[pair], m[pair]
+    co, so = np.cos(obs_heading[pb, pm]), np.sin(obs_heading[pb, pm])
+    rx, ry = rel[pb, pn, pm, 0], rel[pb, pn, pm, 1]
+    ox = rx * co + ry * so
+    oy = -rx * so + ry * co
+    ux, uy = dcos[pb, pn, ray_c], dsin[pb, pn, ray_c]
+    dx = ux * co + uy * so
+    dy = -ux * so + uy * co
     tiny = 1e-12
     inv_x = 1.0 / np.where(np.abs(dx) < tiny, tiny, dx)
     inv_y = 1.0 / np.where(np.abs(dy) < tiny, tiny, dy)
@@ -58,20 +75,20 @@ def batched_lidar(
     ty1, ty2 = (-half_width - oy) * inv_y, (half_width - oy) * inv_y
     t_enter = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
     t_exit = np.minimum(np.maximum(tx1, tx2), np.maximum(ty1, ty2))
-    hit = (t_enter <= t_exit) & (t_exit >= 0) & (t_enter <= maximum_range) & valid[..., None]
-    dist = np.where(hit, np.maximum(t_enter, 0.0), np.inf)
+    hit = (t_enter <= t_exit) & (t_exit >= 0) & (t_enter <= maximum_range)
+    dist = np.full((*valid.shape, cells), np.inf)  # (B, N, M, C)
+    dist[pb[hit], pn[hit], pm[hit], ray_c[hit]] = np.maximum(t_enter[hit], 0.0)
 
-    angle = np.arctan2(-rel[..., 1], -rel[..., 0]) - headings[..., None] + sector / 2
-    centre_idx = np.floor(angle / sector).astype(np.int64) % cells  # (B, N, M)
+    # Centre rule: the sector containing the centre gets centre_distance - WIDTH / 2.
     occ = occluders is not None and len(occluders) > 0
     if occ:
         occluders = np.asarray(occluders, dtype=float)
         centre_ok = valid & ~_sight_blocked(origins, obs_pos, occluders)
     else:
         centre_ok = valid
-    centre_d = np.where(centre_ok, centre_dist - half_width, np.inf)
-    in_sector = centre_idx[..., None] == np.arange(cells)
-    dist = np.where(in_sector, np.minimum(dist, centre_d[..., None]), dist)
+    b, n, m = np.nonzero(centre_ok)
+    ci = centre_idx[b, n, m]
+    dist[b, n, m, ci] = np.minimum(dist[b, n, m, ci], centre_dist[b, n, m] - half_width)
 
     nearest = np.argmin(dist, axis=2)  # (B, N, C)
     best = np.take_along_axis(dist, nearest[:, :, None, :], axis=2)[:, :, 0, :]

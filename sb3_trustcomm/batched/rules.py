@@ -28,22 +28,25 @@ _CORNERS = np.array([[-1, -1], [-1, 1], [1, 1], [1, -1], [0, 0], [-1, 0], [1, 0]
 _DIAG = np.sqrt(LENGTH**2 + WIDTH**2)
 
 
-def predict_constant_speed(st: VehicleState, geo: LaneArrays) -> tuple[np.ndarray, np.ndarray]:
-    """``ControlledVehicle.predict_trajectory_constant_speed(TIMES)`` for every slot: ``(B, V, T, 2)``, ``(B, V, T)``."""
+def predict_constant_speed(st: VehicleState, geo: LaneArrays, w: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``ControlledVehicle.predict_trajectory_constant_speed(TIMES)`` of the slots ``(w, v)`` (K of them): positions
+    ``(K, T, 2)`` and headings ``(K, T)`` along the remaining route (``[lane]`` when the route is used up)."""
     s0, _ = st.on(st.lane)
-    lon = s0[..., None] + st.speed[..., None] * TIMES  # (B, V, T)
-    r = st.route.shape[2]
-    has = st.route_head < st.route_len
-    k = np.broadcast_to(st.route_head[..., None], lon.shape).copy()
-    last = np.broadcast_to((st.route_len - 1)[..., None], lon.shape)
-    route = np.broadcast_to(st.route[:, :, None, :], (*lon.shape, r))
+    lon = s0[w, v][:, None] + st.speed[w, v][:, None] * TIMES  # (K, T)
+    route = st.route[w, v]  # (K, R)
+    r = route.shape[1]
+    head, length = st.route_head[w, v], st.route_len[w, v]
+    lengths = geo.length[route]  # (K, R)
+    rows = np.arange(w.size)[:, None]
+    k = np.broadcast_to(head[:, None], lon.shape).copy()
+    last = (length - 1)[:, None]
     for _ in range(r - 1):
-        lane_k = np.take_along_axis(route, np.minimum(k, r - 1)[..., None], axis=-1)[..., 0]
-        go = (k < last) & (lon > geo.length[lane_k])
-        lon = np.where(go, lon - geo.length[lane_k], lon)
+        lk = lengths[rows, np.minimum(k, r - 1)]
+        go = (k < last) & (lon > lk)
+        lon = np.where(go, lon - lk, lon)
         k = k + go
-    lane_k = np.take_along_axis(route, np.minimum(k, r - 1)[..., None], axis=-1)[..., 0]
-    lane_k = np.where(has[..., None], lane_k, st.lane[..., None])
+    lane_k = route[rows, np.minimum(k, r - 1)]
+    lane_k = np.where((head < length)[:, None], lane_k, st.lane[w, v][:, None])
     return geo.position(lane_k, lon, 0.0), geo.heading_at(lane_k, lon)
 
 
@@ -71,20 +74,33 @@ def enforce_road_rules(st: VehicleState, geo: LaneArrays, worlds: np.ndarray) ->
     release = st.yielding & st.present & worlds[:, None]
     st.target_speed = np.where(release, geo.speed_limit[st.lane], st.target_speed)
     st.yielding = st.yielding & ~release
-    pos, head = predict_constant_speed(st, geo)
     n = st.n_slots
-    pair = st.present[:, :, None] & st.present[:, None, :] & np.triu(np.ones((n, n), dtype=bool), 1)[None]
-    pair &= worlds[:, None, None] & (st.idm[:, :, None] | st.idm[:, None, :])  # only an IDM loser yields
+    live = st.present & worlds[:, None]
+    w, v = np.nonzero(live)
+    if w.size < 2:
+        return
+    pos, head = predict_constant_speed(st, geo, w, v)  # (K, T, 2), (K, T)
+    row = np.full(live.shape, -1)
+    row[w, v] = np.arange(w.size)
+    lo, hi = pos.min(axis=1), pos.max(axis=1)  # bounding boxes of the predicted paths, (K, 2)
+    box_lo = np.full((*live.shape, 2), np.inf)
+    box_hi = np.full((*live.shape, 2), -np.inf)
+    box_lo[w, v], box_hi[w, v] = lo, hi
+    gap = np.maximum(box_lo[:, None, :, :] - box_hi[:, :, None, :], box_lo[:, :, None, :] - box_hi[:, None, :, :])
+    pair = live[:, :, None] & live[:, None, :] & np.triu(np.ones((n, n), dtype=bool), 1)[None]
+    pair &= st.idm[:, :, None] | st.idm[:, None, :]  # only an IDM loser yields
+    pair &= (gap <= LENGTH).all(axis=-1)  # paths that never come within LENGTH on an axis cannot conflict
     b, i, j = np.nonzero(pair)
     if b.size == 0:
         return
-    d = pos[b, j] - pos[b, i]  # (K, T, 2)
+    ri, rj = row[b, i], row[b, j]
+    d = pos[rj] - pos[ri]  # (P, T, 2)
     close = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) <= LENGTH
     k, t = np.nonzero(close)
     conflict = np.zeros(b.size, dtype=bool)
     if k.size:
         half = np.array([1.5 * LENGTH / 2, 0.9 * WIDTH / 2])
-        hit = rectangles_intersect(pos[b[k], i[k], t], head[b[k], i[k], t], pos[b[k], j[k], t], head[b[k], j[k], t], half)
+        hit = rectangles_intersect(pos[ri[k], t], head[ri[k], t], pos[rj[k], t], head[rj[k], t], half)
         conflict[k[hit]] = True
     b, i, j = b[conflict], i[conflict], j[conflict]
     if b.size == 0:
