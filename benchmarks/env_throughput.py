@@ -134,15 +134,17 @@ class BatchedRunner:
     seconds: float = 0.0
     episodes: int = 0
     frequencies: str = ""
+    cpu: float = 0.0
 
     def run(self, n_steps: int, max_seconds: float) -> None:
-        env, start, done = self.env, time.perf_counter(), 0
+        env, start, done, cpu0 = self.env, time.perf_counter(), 0, time.process_time()
         shape = (env.num_envs, env.n_agents)
         while done < n_steps and time.perf_counter() - start < max_seconds:
             _, _, dones, _ = env.step(self.rng.integers(0, 7, size=shape))
             self.episodes += int(dones.sum())
             done += env.num_envs
         self.seconds += time.perf_counter() - start
+        self.cpu += time.process_time() - cpu0
         self.steps += done
 
     @property
@@ -161,10 +163,11 @@ class Runner:
     seconds: float = 0.0
     episodes: int = 0
     frequencies: str = ""
+    cpu: float = 0.0
     _needs_reset: bool = field(default=True, repr=False)
 
     def run(self, n_steps: int, max_seconds: float) -> None:
-        start = time.perf_counter()
+        start, cpu0 = time.perf_counter(), time.process_time()
         done = 0
         while done < n_steps and time.perf_counter() - start < max_seconds:
             if self._needs_reset:
@@ -177,6 +180,7 @@ class Runner:
             self._needs_reset = bool(terminated or truncated)
             done += 1
         self.seconds += time.perf_counter() - start
+        self.cpu += time.process_time() - cpu0
         self.steps += done
 
     @property
@@ -270,7 +274,7 @@ def benchmark(
     runners, missing = build_runners(scenario, variants, batch_sizes=batch_sizes)
     for runner in runners.values():  # warm-up: first reset, lane-grid cells, imports
         runner.run(3, seconds)
-        runner.steps, runner.seconds = 0, 0.0
+        runner.steps, runner.seconds, runner.cpu = 0, 0.0, 0.0
     for _ in range(rounds):
         for runner in runners.values():
             runner.run(chunk, seconds / rounds)
@@ -284,7 +288,7 @@ def _fmt(x: float) -> str:
 def print_table(results: list[tuple[Scenario, dict[str, Runner], dict[str, str]]]) -> None:
     header = (
         f"{'scenario':<14} {'variant':<11} {'sim/pol':>9} {'steps':>6} {'eps':>4} {'steps/s':>8} "
-        f"{'x stock':>8} {'x stock@ours':>12} {'x ours-stock':>12} {'x ours':>8}"
+        f"{'x stock':>8} {'x stock@ours':>12} {'x ours-stock':>12} {'x ours':>8} {'cpu st/s':>9}"
     )
     print(header)
     print("-" * len(header))
@@ -299,7 +303,8 @@ def print_table(results: list[tuple[Scenario, dict[str, Runner], dict[str, str]]
                 r = runners[variant]
                 print(
                     f"{scenario.name:<14} {variant:<11} {r.frequencies:>9} {r.steps:>6} {r.episodes:>4} {_fmt(r.rate)} "
-                    f"{_fmt(r.rate / base)} {_fmt(r.rate / same):>12} {_fmt(r.rate / ours_stock):>12} {_fmt(r.rate / ours)}"
+                    f"{_fmt(r.rate / base)} {_fmt(r.rate / same):>12} {_fmt(r.rate / ours_stock):>12} {_fmt(r.rate / ours)} "
+                    f"{_fmt(r.steps / r.cpu if r.cpu > 0 else float('nan')):>9}"
                 )
             elif variant in missing:
                 print(f"{scenario.name:<14} {variant:<11} unavailable ({missing[variant][:80]})")
@@ -307,7 +312,8 @@ def print_table(results: list[tuple[Scenario, dict[str, Runner], dict[str, str]]
         print()
     print("x stock = steps/s / stock highway-env at its default frequencies; x stock@ours = same env at our frequencies.")
     print("stock+fast has trajectories identical to stock@ours (tests/test_fast_road.py), ours identical to ours-stock")
-    print("(fast_sim=False; tests/test_fast_vehicle.py); resets are included in the time.")
+    print("(fast_sim=False; tests/test_fast_vehicle.py); resets are included in the time. cpu st/s = steps per second")
+    print("of this process's CPU time (time.process_time): less sensitive than wall time to other jobs on the machine.")
 
 
 def profile_variant(scenario: Scenario, variant: str, seconds: float, top: int) -> None:

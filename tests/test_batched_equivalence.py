@@ -82,3 +82,34 @@ def test_replay_30_episodes():
     assert all(err < 1e-3 for _, _, err in results)
     full = sum(steps == length for steps, length, _ in results)
     assert full >= 27, results
+
+
+def _closed_loop(episodes: int, policy: str, seed: int):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "batched_equivalence.py"
+    spec = importlib.util.spec_from_file_location("batched_equivalence_bench", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    env_id = "TrustComm/Intersection-v0"
+    return bench.run_highway_env(env_id, episodes, policy, seed), bench.run_batched(env_id, episodes, policy, seed + 1, 16)
+
+
+def test_closed_loop_rates_agree_small():
+    """40 episodes per backend under the scripted lidar rule: a coarse check (3 standard errors of the difference)."""
+    hw, bt = _closed_loop(40, "gap", 0)
+    for key in ("success", "crash"):
+        p, q = hw[key].mean(), bt[key].mean()
+        se = np.sqrt((p * (1 - p) + q * (1 - q)) / 40) + 1e-9
+        assert abs(p - q) <= max(3 * se, 0.05), (key, p, q)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("policy", ["gap", "random"])
+def test_closed_loop_rates_agree_2000_episodes(policy):
+    hw, bt = _closed_loop(2000, policy, 7)
+    for key in ("success", "crash"):
+        p, q = hw[key].mean(), bt[key].mean()
+        se = np.sqrt((p * (1 - p) + q * (1 - q)) / 2000)
+        assert abs(p - q) <= max(2.5 * se, 0.02), (key, p, q)

@@ -1,0 +1,117 @@
+"""Closed-loop equivalence of the batched backend with the highway-env backend (issue 12 item 3, level 3).
+
+Both backends play ``--episodes`` episodes under the same observation-only policy; the script prints success and
+crash rates with the 95 % confidence interval of their difference, mean episode lengths, and a two-sample
+Kolmogorov-Smirnov test on episode length (asymptotic p-value). Policies:
+
+* ``random``: uniform meta-actions;
+* ``gap``: a scripted rule on the lidar, identical on both backends: brake hard when the front ray sees something
+  within ``20 m``, brake softly within ``35 m``, else accelerate.
+
+Usage::
+
+    python benchmarks/batched_equivalence.py --episodes 2000 --policy gap     # the issue's size (long on 2 cores)
+    python benchmarks/batched_equivalence.py --episodes 300 --policy random --env TrustComm/Intersection8-v0
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import sb3_trustcomm  # noqa: F401  (registers the ids)
+from sb3_trustcomm.batched import make_batched_vec_env
+
+
+def policy_action(name: str, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Meta-actions for ``obs["obs"]`` of shape ``(..., N, D)`` (lidar cell 0 = straight ahead)."""
+    shape = obs.shape[:-1]
+    if name == "random":
+        return rng.integers(0, 7, size=shape)
+    front = obs[..., 0] * 80.0  # lidar range 80 m
+    return np.where(front < 20.0, 3, np.where(front < 35.0, 2, 0))
+
+
+def run_highway_env(env_id: str, episodes: int, policy: str, seed: int) -> dict[str, np.ndarray]:
+    env = gym.make(env_id)
+    rng = np.random.default_rng(seed)
+    out: dict[str, list] = {"success": [], "crash": [], "length": []}
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        done, n, info = False, 0, {}
+        while not done:
+            obs, _, term, trunc, info = env.step(policy_action(policy, obs["obs"], rng))
+            done, n = term or trunc, n + 1
+        out["success"].append(info["is_success"])
+        out["crash"].append(bool(np.any(info["crashed"])))
+        out["length"].append(n)
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def run_batched(env_id: str, episodes: int, policy: str, seed: int, n_envs: int = 64) -> dict[str, np.ndarray]:
+    venv = make_batched_vec_env(env_id, n_envs=n_envs, seed=seed, render=False)
+    rng = np.random.default_rng(seed)
+    obs = venv.reset()
+    out: dict[str, list] = {"success": [], "crash": [], "length": []}
+    started = np.zeros(n_envs, dtype=np.int64)  # count only episodes started before the quota (no bias to short ones)
+    quota = episodes
+    started[:] = 1
+    issued = n_envs
+    while len(out["success"]) < episodes:
+        obs, _, dones, infos = venv.step(policy_action(policy, obs["obs"], rng))
+        for w in np.nonzero(dones)[0]:
+            if started[w]:
+                info = infos[w]
+                out["success"].append(info["is_success"])
+                out["crash"].append(bool(np.any(info["crashed"])))
+                out["length"].append(info["episode"]["l"])
+            started[w] = issued < quota
+            issued += 1
+    return {k: np.asarray(v)[:episodes] for k, v in out.items()}
+
+
+def ks_2samp(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Two-sample KS statistic and its asymptotic p-value (Kolmogorov series)."""
+    grid = np.union1d(a, b)
+    fa = np.searchsorted(np.sort(a), grid, side="right") / a.size
+    fb = np.searchsorted(np.sort(b), grid, side="right") / b.size
+    d = float(np.abs(fa - fb).max())
+    en = np.sqrt(a.size * b.size / (a.size + b.size))
+    lam = (en + 0.12 + 0.11 / en) * d
+    k = np.arange(1, 101)
+    p = float(np.clip(2 * np.sum((-1) ** (k - 1) * np.exp(-2 * (k * lam) ** 2)), 0.0, 1.0)) if lam > 0 else 1.0
+    return d, p
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--env", default="TrustComm/Intersection-v0")
+    parser.add_argument("--episodes", type=int, default=300)
+    parser.add_argument("--policy", choices=["random", "gap"], default="gap")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    hw = run_highway_env(args.env, args.episodes, args.policy, args.seed)
+    t1 = time.perf_counter()
+    bt = run_batched(args.env, args.episodes, args.policy, args.seed + 10**6)
+    t2 = time.perf_counter()
+    n = args.episodes
+    print(f"{args.env}, policy {args.policy}, {n} episodes per backend (highway-env {t1 - t0:.0f} s, batched {t2 - t1:.0f} s)")
+    print(f"{'metric':<10} {'highway-env':>12} {'batched':>10} {'diff':>8} {'95% CI of diff':>20}")
+    for key in ("success", "crash"):
+        p, q = hw[key].mean(), bt[key].mean()
+        se = np.sqrt(p * (1 - p) / n + q * (1 - q) / n)
+        print(f"{key:<10} {p:>12.3f} {q:>10.3f} {q - p:>+8.3f}   [{q - p - 1.96 * se:+.3f}, {q - p + 1.96 * se:+.3f}]")
+    d, pval = ks_2samp(hw["length"].astype(float), bt["length"].astype(float))
+    print(f"{'length':<10} {hw['length'].mean():>12.2f} {bt['length'].mean():>10.2f}   KS D = {d:.3f}, p = {pval:.3f}")
+
+
+if __name__ == "__main__":
+    main()
