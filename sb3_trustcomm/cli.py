@@ -40,7 +40,6 @@ from sb3_trustcomm.config import (
     parse_attack_spec,
     validate_entry,
 )
-from sb3_trustcomm.envs.config import ConfigError as EnvConfigError
 from sb3_trustcomm.run_folder import RunFolderError
 from sb3_trustcomm.run_resolve import model_method, resolve_run
 from sb3_trustcomm.training import (  # re-exported: the Python API behind the subcommands
@@ -535,7 +534,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     set_threads(args.threads)
     try:
         return int(args.func(args, parser) or 0)
-    except EnvConfigError as e:  # our YAML ConfigError is a subclass
+    except ConfigError as e:
         parser.error(f"config error: {e}")
     except (FileNotFoundError, CheckpointError, RunFolderError) as e:
         parser.error(str(e))

@@ -12,7 +12,7 @@ from sb3_trustcomm.config.attack_spec import AttackSpec, parse_attack_spec
 from sb3_trustcomm.config.checks import schedule_initial
 from sb3_trustcomm.config.errors import ConfigError
 from sb3_trustcomm.config.registry import ATTACK_CALLBACK_NAMES, algo_class
-from sb3_trustcomm.config.schedules import LinearSchedule
+from sb3_trustcomm.config.schedules import LinearDecay
 
 __all__ = ["RunConfig"]
 
@@ -105,7 +105,7 @@ class RunConfig:
                 initial = schedule_initial(v)
                 if initial is None or initial <= 0:
                     raise ConfigError(self.source, f"{self.env_id}.{key}", v, "expected 'lin_<x>' with a finite x > 0")
-                out[key] = LinearSchedule(initial)
+                out[key] = LinearDecay(initial)
         return out
 
     def build_model(self, env: Any, seed: int | None = None, tensorboard_log: str | None = None, verbose: int = 0):
