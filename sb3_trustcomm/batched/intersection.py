@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from sb3_trustcomm.batched import dynamics, rules
+import sb3_trustcomm.batched.dynamics as dynamics
+import sb3_trustcomm.batched.rules as rules
 from sb3_trustcomm.batched.dynamics import IDMParams
 from sb3_trustcomm.batched.geometry import LaneArrays, wrap_to_pi
 from sb3_trustcomm.batched.lidar import batched_lidar
