@@ -22,6 +22,7 @@ continue training. Likewise ``PPO(TrustCommPolicy, env)`` runs, as the no-auxili
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from collections.abc import Sequence
 from typing import Any, ClassVar
@@ -32,6 +33,8 @@ from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import MaybeCallback
 
+from sb3_trustcomm.envs.spaces import BINARY_OBS_KEYS
+
 __all__ = ["AUX_COEFS", "BINARY_OBS_KEYS", "AuxLossMixin", "CommMetricsCallback", "check_schedule", "check_vec_normalize"]
 
 AUX_COEFS: dict[str, str] = {"tom_kl": "tom_coef", "trust_bce": "trust_coef", "recon_mse": "recon_coef"}
@@ -39,8 +42,8 @@ AUX_COEFS: dict[str, str] = {"tom_kl": "tom_coef", "trust_bce": "trust_coef", "r
 attribute of the algorithm."""
 
 
-#: observation keys holding 0/1 masks and labels; VecNormalize must leave them alone
-BINARY_OBS_KEYS = ("comm_mask", "alive", "attacker")
+_LOADING = threading.local()  # inside AuxLossMixin.load (schedules are not re-checked there)
+
 SAFE_VEC_NORMALIZE = 'VecNormalize(venv, norm_obs_keys=["obs"])'
 
 
@@ -182,8 +185,29 @@ class AuxLossMixin:
         if hasattr(self.policy, "aux_trainer"):  # type: ignore[attr-defined]
             self.policy.aux_trainer = True  # type: ignore[attr-defined]
 
+    def default_tb_log_name(self) -> str:
+        """``<method>_<learner>_<Env-id>`` (e.g. ``magic_ppo_TrustComm-Intersection-v0``): TensorBoard run names that
+        tell methods and scenarios apart (SB3's default, the class name, is the same for every method)."""
+        # the method from the policy class name (TrustCommPolicy -> trustcomm, MagicPolicy -> magic, ...), which is how
+        # config.METHODS names them; no import of sb3_trustcomm.config here (it imports the algorithms)
+        method = type(self.policy).__name__.removesuffix("Policy").lower()  # type: ignore[attr-defined]
+        learner = self.algorithm_family.replace("TrustComm", "").lower() or type(self).__name__
+        name = f"{method}_{learner}"
+        try:
+            spec = self.env.get_attr("spec", [0])[0]  # type: ignore[attr-defined]
+            if spec is not None:
+                name += "_" + str(spec.id).replace("/", "-")
+        except Exception:  # an env without a spec (a bare class instance)
+            pass
+        return name
+
     def _check_schedules(self) -> None:
-        """``learning_rate`` / ``clip_range`` / ``clip_range_vf``: finite and > 0 (or a schedule starting so)."""
+        """``learning_rate`` / ``clip_range`` / ``clip_range_vf``: finite and > 0 (or a schedule starting so).
+
+        Not on ``load``: a saved model was checked when it was built, and replay tools (rl-zoo's ``enjoy``) load with
+        ``custom_objects={"learning_rate": 0.0, ...}`` on purpose."""
+        if getattr(_LOADING, "depth", 0):
+            return
         for attr in ("learning_rate", "clip_range", "clip_range_vf"):
             if hasattr(self, attr):
                 check_schedule(attr, getattr(self, attr), allow_none=attr == "clip_range_vf")
@@ -282,4 +306,8 @@ class AuxLossMixin:
         TrustCommPPO), because the auxiliary losses and their coefficients would silently be wrong.
         """
         cls._check_saved_algorithm(path, kwargs.get("custom_objects"))
-        return super().load(path, env=env, device=device, **kwargs)  # type: ignore[misc]
+        _LOADING.depth = getattr(_LOADING, "depth", 0) + 1
+        try:
+            return super().load(path, env=env, device=device, **kwargs)  # type: ignore[misc]
+        finally:
+            _LOADING.depth -= 1

@@ -10,11 +10,13 @@ from collections.abc import Callable
 
 from sb3_trustcomm.envs.config import ConfigError
 from sb3_trustcomm.planners.base import IdlePlanner, Planner, RandomPlanner, evaluate_planner, scenario_of
+from sb3_trustcomm.planners.intersection import IntersectionPlanner
 from sb3_trustcomm.planners.road import LaneMergePlanner
 
 __all__ = [
     "PLANNERS",
     "IdlePlanner",
+    "IntersectionPlanner",
     "LaneMergePlanner",
     "Planner",
     "RandomPlanner",
@@ -24,6 +26,15 @@ __all__ = [
 ]
 
 PLANNERS: dict[str, dict[str, Callable[[], Planner]]] = {
+    **{
+        env_id: {"full": lambda: IntersectionPlanner("full"), "sensor": lambda: IntersectionPlanner("sensor")}
+        for env_id in (
+            "TrustComm/Intersection-v1",
+            "TrustComm/Intersection8-v1",
+            "TrustComm/Intersection-v0",
+            "TrustComm/Intersection8-v0",
+        )
+    },
     "TrustComm/LaneMerge-v1": {
         "full": lambda: LaneMergePlanner("full"),
         "sensor": lambda: LaneMergePlanner("sensor"),
