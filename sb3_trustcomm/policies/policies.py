@@ -159,6 +159,7 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         )
         self.comm_config = self.network_class.resolve_config(comm_config)  # needed by _build (called by super)
         self.last_stats: dict[str, float] = {}
+        self.rollout_sent: Tensor | None = None  # (B, N, D) sent by the last forward() under an attack
         self.last_comm: dict[str, Tensor] = {}
         super().__init__(
             observation_space,
@@ -248,6 +249,9 @@ class CommActorCriticPolicy(ActorCriticPolicy):
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[Tensor, Tensor, Tensor]:
         out = self.comm_forward(obs)
+        # what this forward sent, under an attack: SB3 calls forward() only in collect_rollouts, and
+        # TrustCommPPO(reuse_attack_messages=True) stores it in the rollout buffer (sb3_trustcomm.common.sent_cache)
+        self.rollout_sent = out.sent.detach() if self.attack is not None and out.sent is not None else None
         distribution = self._get_action_dist_from_latent(out.latent_pi)
         actions = distribution.get_actions(deterministic=deterministic)
         log_prob = distribution.log_prob(actions)

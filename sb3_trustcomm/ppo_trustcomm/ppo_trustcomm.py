@@ -14,13 +14,14 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import PPO
-from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
 from sb3_trustcomm.common.aux import AuxLossMixin
+from sb3_trustcomm.common.sent_cache import ReplaySentMessages, SentMessageRolloutBuffer
 from sb3_trustcomm.ppo_trustcomm.policies import POLICY_ALIASES
 
 __all__ = ["TrustCommPPO"]
@@ -40,6 +41,10 @@ class TrustCommPPO(AuxLossMixin, PPO):
         ``eta_j`` against "not corrupted" on messages corrupted on the fly by random perturbations
         (:class:`sb3_trustcomm.comm.corruption.MessageCorruption`), never by the attacker (zero-shot claim)
     :param recon_coef: weight of the reconstruction loss of eq. 3 (``"recon_mse"``)
+    :param reuse_attack_messages: keep the messages the rollout actually sent under an attack and reuse them in
+        ``train()`` instead of re-running the attack on every minibatch (:mod:`sb3_trustcomm.common.sent_cache`):
+        PGD-on training costs about what clean training does, and the first minibatch's PPO ratio is exactly 1 for
+        every attack. Off by default (the runs in RESULTS.md re-ran the attack); no effect on clean rollouts.
 
     A term is requested from the policy only when its coefficient is ``> 0``. Policy names usable as strings:
     ``"TrustCommPolicy"``, ``"MagicPolicy"``, ``"IC3NetPolicy"``, ``"NoCommPolicy"`` (and SB3's own).
@@ -69,6 +74,7 @@ class TrustCommPPO(AuxLossMixin, PPO):
         tom_coef: float = 1.0,
         trust_coef: float = 0.5,
         recon_coef: float = 0.5,
+        reuse_attack_messages: bool = False,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
@@ -84,6 +90,7 @@ class TrustCommPPO(AuxLossMixin, PPO):
     ):
         # before super().__init__: PPO calls _setup_model there, which checks the policy against the coefficients
         self._init_aux(tom_coef, trust_coef, recon_coef)
+        self.reuse_attack_messages = bool(reuse_attack_messages)
         super().__init__(
             policy,
             env,
@@ -114,10 +121,43 @@ class TrustCommPPO(AuxLossMixin, PPO):
         )
 
     def _setup_model(self) -> None:
+        custom_buffer = self.rollout_buffer_class not in (None, DictRolloutBuffer)  # SB3 fills in the default
         super()._setup_model()
         self._check_policy_supports_aux()
+        if getattr(self, "reuse_attack_messages", False):
+            if not isinstance(self.observation_space, spaces.Dict) or custom_buffer:
+                raise ValueError(
+                    "reuse_attack_messages needs the Dict observation of a communication env and SB3's default "
+                    f"rollout buffer (got observation space {type(self.observation_space).__name__}, "
+                    f"rollout_buffer_class={self.rollout_buffer_class})"
+                )
+            self.rollout_buffer = SentMessageRolloutBuffer(
+                self.n_steps,
+                self.observation_space,  # type: ignore[arg-type]
+                self.action_space,
+                device=self.device,
+                gamma=self.gamma,
+                gae_lambda=self.gae_lambda,
+                n_envs=self.n_envs,
+                sent_source=lambda: getattr(self.policy, "rollout_sent", None),
+                **(self.rollout_buffer_kwargs or {}),
+            )
 
-    def train(self) -> None:  # noqa: C901 (a copy of SB3 PPO.train, kept diffable)
+    def train(self) -> None:
+        """Update the policy from the rollout buffer; with ``reuse_attack_messages`` the policy's attack is replaced
+        by the rollout's stored messages for the duration (restored afterwards, also on error)."""
+        buffer = self.rollout_buffer
+        if not (isinstance(buffer, SentMessageRolloutBuffer) and buffer.has_sent):
+            self._train(None)
+            return
+        attack, replay = self.policy.attack, ReplaySentMessages()  # type: ignore[union-attr]
+        self.policy.set_attack(replay)  # type: ignore[operator]
+        try:
+            self._train(replay)
+        finally:
+            self.policy.set_attack(attack)  # type: ignore[operator]
+
+    def _train(self, replay: ReplaySentMessages | None) -> None:  # noqa: C901 (a copy of SB3 PPO.train, kept diffable)
         """Update policy using the currently gathered rollout buffer (copy of SB3 2.9.2 ``PPO.train``)."""
         # Switch to train mode (this affects batch norm / dropout)
         self.policy.set_training_mode(True)
@@ -146,6 +186,8 @@ class TrustCommPPO(AuxLossMixin, PPO):
                     # Convert discrete action from float to long
                     actions = rollout_data.actions.long().flatten()
 
+                if replay is not None:  # TrustComm: this minibatch's messages as sent in the rollout
+                    replay.load(rollout_data.sent_messages, rollout_data.sent_valid)
                 # TrustComm: one forward for the actor-critic outputs and the active auxiliary terms
                 values, log_prob, entropy, aux_loss, aux_values = self._evaluate_actions(rollout_data.observations, actions)
                 for name, value in aux_values.items():
