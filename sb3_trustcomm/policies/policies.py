@@ -19,6 +19,7 @@ not part of the state_dict, so a saved model always reloads clean.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable
 from typing import Any, ClassVar
 
@@ -33,6 +34,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import Tensor, nn
 
 from sb3_trustcomm.comm.view import CommView, MissingModuleError
+from sb3_trustcomm.policies.ame import AMENetwork
 from sb3_trustcomm.policies.networks import (
     AUX_TERMS,
     CommNetwork,
@@ -47,6 +49,7 @@ from sb3_trustcomm.policies.networks import (
 
 __all__ = [
     "REQUIRED_OBS_KEYS",
+    "AMEPolicy",
     "CommActorCriticPolicy",
     "IC3NetPolicy",
     "MagicPolicy",
@@ -161,6 +164,9 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         self.last_stats: dict[str, float] = {}
         self.rollout_sent: Tensor | None = None  # (B, N, D) sent by the last forward() under an attack
         self.last_comm: dict[str, Tensor] = {}
+        #: set by TrustCommPPO / TrustCommA2C (AuxLossMixin); a plain SB3 trainer leaves it False and gets a warning
+        self.aux_trainer = False
+        self._warned_plain_trainer = False
         super().__init__(
             observation_space,
             action_space,
@@ -258,6 +264,17 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         return actions.reshape((-1, *self.action_space.shape)), self.value_net(out.latent_vf), log_prob  # type: ignore[misc]
 
     def evaluate_actions(self, obs: PyTorchObs, actions: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
+        if torch.is_grad_enabled() and not self.aux_trainer and not self._warned_plain_trainer:
+            # a plain SB3 algorithm (e.g. PPO.load of a TrustCommPPO zip) is taking a gradient step on this policy
+            self._warned_plain_trainer = True
+            warnings.warn(
+                f"{type(self).__name__} is being trained by an algorithm without the auxiliary losses (a plain SB3 "
+                "PPO/A2C, e.g. after PPO.load of a TrustCommPPO zip): tom_kl / trust_bce / recon_mse are not applied "
+                "and any tom_coef on the model has no effect. Load and train with TrustCommPPO.load / "
+                "TrustCommA2C.load (or ignore this for the deliberate no-auxiliary-loss ablation).",
+                UserWarning,
+                stacklevel=2,
+            )
         values, log_prob, entropy, _ = self.evaluate_actions_with_aux(obs, actions, ())
         return values, log_prob, entropy
 
@@ -342,11 +359,41 @@ class NoCommPolicy(CommActorCriticPolicy):
     network_class = NoCommNetwork
 
 
+class AMEPolicy(CommActorCriticPolicy):
+    """AME-style certified baseline (Sun et al., ICLR 2023) over MAGIC's modules: trained on one hashed ablated
+    message subset per receiver, acts greedily by majority vote over all ablated policies and logs the vote's
+    certified radius (:mod:`sb3_trustcomm.policies.ame`). Extra options: ``ablate_k``, ``max_subsets``."""
+
+    network_class = AMENetwork
+    mlp_extractor: AMENetwork
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> Tensor:
+        """Greedy: the certified majority vote (certificate in :attr:`last_stats`); stochastic: one ablated policy."""
+        if not deterministic:
+            return super()._predict(observation, deterministic)
+        net = self.mlp_extractor
+        cobs = self.comm_obs(observation)
+        enc = net.encode(cobs)
+        sent = net.send(cobs, enc, self.action_net.per_agent)
+        assert sent is not None
+        actions, radius, out = net.vote(cobs, enc, sent, self.action_net.per_agent)
+        hears = (cobs.comm_mask.sum(dim=-1) > 0) & (cobs.alive > 0.5)
+        n = hears.sum().clamp_min(1)
+        self.last_stats = {
+            **comm_stats(out),
+            "ame_certified_radius": float((radius * hears).sum() / n),
+            "ame_certified_frac": float(((radius >= 1) & hears).sum() / n),
+        }
+        self.last_comm = {"ame_certified_radius": radius.detach(), "comm_mask": cobs.comm_mask, "alive": cobs.alive}
+        return actions
+
+
 POLICY_ALIASES: dict[str, type[CommActorCriticPolicy]] = {
     "TrustCommPolicy": TrustCommPolicy,
     "MagicPolicy": MagicPolicy,
     "IC3NetPolicy": IC3NetPolicy,
     "NoCommPolicy": NoCommPolicy,
+    "AMEPolicy": AMEPolicy,
 }
 """Policy names usable as strings by our algorithms (``TrustCommPPO("TrustCommPolicy", env)``). Plain SB3 ``PPO`` /
 ``A2C`` are not changed: give them the class, ``PPO(TrustCommPolicy, env)`` (the no-aux ablation)."""

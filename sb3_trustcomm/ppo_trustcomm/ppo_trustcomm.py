@@ -122,8 +122,9 @@ class TrustCommPPO(AuxLossMixin, PPO):
 
     def _setup_model(self) -> None:
         custom_buffer = self.rollout_buffer_class not in (None, DictRolloutBuffer)  # SB3 fills in the default
+        self._check_schedules()  # before SB3 builds the optimizer from them
         super()._setup_model()
-        self._check_policy_supports_aux()
+        self._check_setup()
         if getattr(self, "reuse_attack_messages", False):
             if not isinstance(self.observation_space, spaces.Dict) or custom_buffer:
                 raise ValueError(
