@@ -16,6 +16,8 @@ out: runs/campaign/paper-v1
 storage: null            # default <out>/campaign.db (SQLite); a .log path = journal file; postgresql://... for machines
 learner: ppo
 seeds: [0, 1, 2, 3, 4]
+hyperparams:             # merged into every method's zoo entry
+  reuse_attack_messages: true   # re-training: train() replays the rollout's PGD messages (PPO-exact, ~2x cheaper)
 methods:
   trustcomm: {config: zoo_configs/trustcomm_ppo.yml}
   magic: {config: zoo_configs/magic_ppo.yml}
