@@ -28,15 +28,17 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import torch
 from torch import Tensor
 
 from sb3_trustcomm.comm.scheduler import hashed_gumbel, observation_key
+from sb3_trustcomm.policies.configs import CommNetConfig, MagicConfig
 from sb3_trustcomm.policies.networks import CommObs, CommOutput, Encoded, LogitsFn, MagicNetwork
 
-__all__ = ["AMENetwork", "certified_radius"]
+__all__ = ["AMEConfig", "AMENetwork", "certified_radius"]
 
 
 def _subset_masks(n_agents: int, k: int, max_subsets: int) -> Tensor:
@@ -79,23 +81,28 @@ def certified_radius(votes: Tensor, heard: Tensor, n_actions: int) -> tuple[Tens
     return actions, radius
 
 
+@dataclass(frozen=True)
+class AMEConfig(MagicConfig):
+    """MAGIC's options plus the ablation's."""
+
+    ablate_k: int = 1  # messages each receiver reads per ablated policy (N=4, k=1: 3 votes, unanimity certifies r=1)
+    max_subsets: int = 64  # D: all C(N-1, k) subsets up to this many, else a fixed random sample of this size
+
+
 class AMENetwork(MagicNetwork):
     """MAGIC's encoder, scheduler and GAT, reading ablated message subsets (see the module docstring)."""
 
-    config_defaults: ClassVar[dict[str, Any]] = {
-        **MagicNetwork.config_defaults,
-        "ablate_k": 1,  # messages each receiver reads per ablated policy (N=4, k=1: 3 votes, unanimity certifies r=1)
-        "max_subsets": 64,  # D: all C(N-1, k) subsets up to this many, else a fixed random sample of this size
-    }
+    config_class: ClassVar[type[CommNetConfig]] = AMEConfig
+    config: AMEConfig
 
     def __init__(self, n_agents: int, obs_dim: int, pose_dim: int, **config: Any) -> None:
         super().__init__(n_agents, obs_dim, pose_dim, **config)
         if n_agents < 2:
             raise ValueError(f"{type(self).__name__}: message ablation needs n_agents >= 2, got {n_agents}")
-        k = int(self.config["ablate_k"])
+        k = self.config.ablate_k
         if k > n_agents - 1:
             raise ValueError(f"{type(self).__name__}: ablate_k={k} must be <= n_agents - 1 = {n_agents - 1}")
-        self.register_buffer("subset_masks", _subset_masks(n_agents, k, int(self.config["max_subsets"])), persistent=False)
+        self.register_buffer("subset_masks", _subset_masks(n_agents, k, self.config.max_subsets), persistent=False)
 
     @property
     def n_subsets(self) -> int:
