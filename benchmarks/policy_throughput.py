@@ -95,7 +95,10 @@ def measure_learner(policy: str, env_id: str, settings: dict, pgd: bool, timeste
     n_envs = settings["n_envs"]
     env_kwargs = {"config": {"attackers": [0]}, "render_mode": None}
     if backend == "batched":
-        from sb3_trustcomm import make_batched_vec_env
+        try:
+            from sb3_trustcomm import make_batched_vec_env
+        except ImportError:
+            raise SystemExit("--backend batched: this checkout has no sb3_trustcomm.make_batched_vec_env yet") from None
 
         env = make_batched_vec_env(env_id, n_envs=n_envs, seed=seed, config=env_kwargs["config"])
     else:
