@@ -164,6 +164,7 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         )
         self._net_config = self.network_class.config_class.from_kwargs(comm_config)  # validated before super() builds
         self.last_stats: dict[str, float] = {}
+        self.rollout_sent: Tensor | None = None  # (B, N, D) sent by the last forward() under an attack
         self.last_comm: dict[str, Tensor] = {}
         #: set by TrustCommPPO / TrustCommA2C (AuxLossMixin); a plain SB3 trainer leaves it False and gets a warning
         self.aux_trainer = False
@@ -260,6 +261,9 @@ class CommActorCriticPolicy(ActorCriticPolicy):
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[Tensor, Tensor, Tensor]:
         out = self.comm_forward(obs)
+        # what this forward sent, under an attack: SB3 calls forward() only in collect_rollouts, and
+        # TrustCommPPO(reuse_attack_messages=True) stores it in the rollout buffer (sb3_trustcomm.common.sent_cache)
+        self.rollout_sent = out.sent.detach() if self.attack is not None and out.sent is not None else None
         distribution = self._get_action_dist_from_latent(out.latent_pi)
         actions = distribution.get_actions(deterministic=deterministic)
         log_prob = distribution.log_prob(actions)
