@@ -325,8 +325,11 @@ def test_one_state_slot_per_highway_env_object(env_id: str) -> None:
 
     env = gym.make(env_id)
     env.reset(seed=0)
+    env.action_space.seed(0)  # a fixed action sequence: unseeded samples could end the episode (ResetNeeded)
     for _ in range(5):
-        env.step(env.action_space.sample())
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            break
     road = env.unwrapped.scenario.road
     lanes = [lane for to in road.network.graph.values() for ls in to.values() for lane in ls]
     for obj in [road, road.network, *lanes, *road.vehicles]:

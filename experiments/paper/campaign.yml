@@ -8,8 +8,9 @@
 # ConfigError naming it). The v1 env ids are checked against the gymnasium registry at run time, so this file is
 # only runnable once the scenarios v1 have landed (and the zoo configs have entries for them).
 #
-# Ceilings: deterministic test success of the scenario's reference planner (sensor-only), to be filled in from the
-# planners' measurements (/work/status/scen-int.md, RESULTS.md). Pretraining stops at ceiling - margin or at the
+# Ceilings: success of the scenario's full-information reference planner (what perfect communication gives), as
+# issue 14 asks, measured over 200 fixed seeds in RESULTS.md section 7 (`benchmarks/scenario_ceiling.py`): 100 % on
+# all four v1 ids, hence 1.0. Pretraining stops at ceiling - margin or at the
 # budget, whichever first; the report's pretraining table says which.
 name: paper-v1
 out: runs/campaign/paper-v1
