@@ -28,15 +28,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import subprocess
 import sys
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_trustcomm.config import ConfigError, RunConfig, load_zoo_file, parse_attack_spec, validate_entry
+from sb3_trustcomm.experiment.provenance import git_commit
 from sb3_trustcomm.experiment.storage import create_study
 from sb3_trustcomm.experiment.study import StudyConfig, apply_params, check_search_space, sample_params
 
@@ -155,16 +154,6 @@ def _attack_objective(cfg: StudyConfig, trial: Any, run: RunConfig, model: Any) 
     return float(sum(values) / len(values))
 
 
-def _git_sha() -> str | None:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, cwd=Path(__file__).parent
-        )
-        return out.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
 def run_study(
     cfg: StudyConfig,
     n_trials: int = 10,
@@ -188,7 +177,7 @@ def run_study(
     if "config" not in study.user_attrs:
         study.set_user_attr("config", {k: v for k, v in dataclasses.asdict(cfg).items() if k != "search_space"})
         study.set_user_attr("search_space", cfg.space)
-        study.set_user_attr("git_sha", _git_sha())
+        study.set_user_attr("git_sha", git_commit())
         study.set_user_attr("command", " ".join(sys.argv))
 
     if cfg.mode == "attack":

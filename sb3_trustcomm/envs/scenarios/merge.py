@@ -135,17 +135,23 @@ class LaneMergeScenario(MultiAgentScenarioMixin, MergeEnv):
                 v.randomize_behavior()
                 road.vehicles.append(v)
             s -= c["main_gap"]
+        self.controlled_vehicles = main_agents + self._spawn_ramp_agents(road, jit)
+
+    def _spawn_ramp_agents(self, road, jitter: float) -> list:
+        """The ``n_ramp_agents`` ramp agents, front one at ``ramp_start``, then ``ramp_gap`` apart +- ``jitter`` [m],
+        initial speed uniform in ``ramp_speed_range`` (added to ``road.vehicles``; shared by v0 and v1)."""
+        c = self.config
         ramp_agents = []
         ramp = road.network.get_lane(("j", "k", 0))
         lo, hi = c["ramp_speed_range"]
         for k in range(self.n_ramp_agents):
-            s = c["ramp_start"] - k * c["ramp_gap"] + self.np_random.uniform(-1, 1) * jit
+            s = c["ramp_start"] - k * c["ramp_gap"] + self.np_random.uniform(-1, 1) * jitter
             speed = float(self.np_random.uniform(lo, hi))
             ego = self.action_type.vehicle_class(road, ramp.position(s, 0.0), ramp.heading_at(s), speed)
             self._set_target_speed(ego, speed)
             ramp_agents.append(ego)
             road.vehicles.append(ego)
-        self.controlled_vehicles = main_agents + ramp_agents
+        return ramp_agents
 
     @staticmethod
     def _on_main_road(vehicle: Any) -> bool:

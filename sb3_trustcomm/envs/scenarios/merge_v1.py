@@ -150,14 +150,4 @@ class LaneMergeV1Scenario(LaneMergeScenario):
             s -= float(self.np_random.uniform(*c["main_gap_range"]))
         for k in range(c["left_vehicles_count"]):
             traffic(0, c["main_front"] + 10.0 - k * c["left_gap"])
-        ramp_agents = []
-        ramp = road.network.get_lane(("j", "k", 0))
-        lo, hi = c["ramp_speed_range"]
-        for k in range(self.n_ramp_agents):
-            s = c["ramp_start"] - k * c["ramp_gap"] + self.np_random.uniform(-1, 1) * c["ramp_jitter"]
-            speed = float(self.np_random.uniform(lo, hi))
-            ego = self.action_type.vehicle_class(road, ramp.position(s, 0.0), ramp.heading_at(s), speed)
-            self._set_target_speed(ego, speed)
-            ramp_agents.append(ego)
-            road.vehicles.append(ego)
-        self.controlled_vehicles = main_agents + ramp_agents
+        self.controlled_vehicles = main_agents + self._spawn_ramp_agents(road, c["ramp_jitter"])

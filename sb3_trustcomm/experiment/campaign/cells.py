@@ -17,7 +17,6 @@ timesteps as a clean run.
 from __future__ import annotations
 
 import json
-import subprocess
 import time
 from pathlib import Path
 from typing import Any
@@ -25,20 +24,10 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_trustcomm.experiment.campaign.spec import CampaignSpec, Cell
+from sb3_trustcomm.experiment.provenance import git_commit
 from sb3_trustcomm.io import atomic_write_json
 
-__all__ = ["CeilingStopCallback", "cell_progress", "git_commit", "run_cell", "training_wall_s"]
-
-
-def git_commit() -> str | None:
-    """``git rev-parse HEAD`` of the package's checkout (None outside a git checkout)."""
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, cwd=Path(__file__).parent
-        )
-        return out.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        return None
+__all__ = ["CeilingStopCallback", "cell_progress", "run_cell", "training_wall_s"]
 
 
 def _read(path: Path) -> dict[str, Any] | None:
