@@ -152,6 +152,33 @@ def test_ceiling_stops_pretraining_and_the_table_says_so(toy_campaign):
     assert json.loads((cell_dir / "cell.json").read_text())["segments"] == 1
 
 
+def test_white_box_attack_on_a_method_without_trustnet_is_recorded_not_applicable(tmp_path):
+    """adaptive_pgd needs TrustNet: on MAGIC the zero-shot stage records the row as not applicable (the error names
+    the attack) instead of failing the cell, and the tables leave it out while PGD keeps its value."""
+    from sb3_trustcomm.experiment.campaign.report import collect_cells, success_table
+
+    magic = str(ROOT / "zoo_configs" / "magic_ppo.yml")
+    spec = load_spec(
+        tiny_spec(
+            tmp_path,
+            seeds=[0],
+            methods={"magic": {"config": magic}},
+            scenarios={TOY: {"ceiling": None, "stages": ["pretrain", "zero_shot"]}},
+            pretrain={"budget": 128, "eval_freq": 128, "eval_episodes": 1, "eval_seeds": [100]},
+            evaluation={"n_episodes": 1, "seeds": [0], "attacks": ["pgd:epsilon=0.5,steps=2", "adaptive_pgd:epsilon=0.5"]},
+        )
+    )
+    assert run_worker(spec, wait=False, log=lambda *_: None) == {"done": 1}
+    rows = json.loads((spec.cell_dir(spec.cells()[0]) / "zero_shot.json").read_text())["results"]
+    by_label = {r["attack_label"]: r for r in rows}
+    skipped = [r for r in rows if r.get("not_applicable")]
+    assert len(skipped) == 1 and "adaptive_pgd" in skipped[0]["not_applicable"]
+    assert "success_rate_mean" not in skipped[0] and by_label["clean"]["success_rate_mean"] is not None
+    table = success_table(collect_cells(spec), "zero_shot")
+    header, _, magic_row = table.splitlines()[:3]
+    assert "adaptive" not in header and "pgd" in header and magic_row.count("(n=1)") == 2
+
+
 # ------------------------------------------------------------------------------------- shipped checkpoints, reproduce
 @pytest.fixture()
 def shipped(toy_campaign, tmp_path):

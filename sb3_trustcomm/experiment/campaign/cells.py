@@ -157,9 +157,14 @@ def _finish_pretrain(run_dir: Path, cfg: Any, state: dict[str, Any]) -> dict[str
 
 
 def _eval_stage(spec: CampaignSpec, cell: Cell, model_path: Path) -> dict[str, Any]:
-    """Clean once, then every attack for every attacker count of the scenario (same seeds: the same episodes)."""
+    """Clean once, then every attack for every attacker count of the scenario (same seeds: the same episodes).
+
+    A white-box attack that needs modules the method lacks (``adaptive_pgd`` or ``mimic`` on MAGIC: no TrustNet) is
+    recorded as a row with ``not_applicable`` (the error text) instead of a success rate; the report prints ``n/a``.
+    """
     import copy
 
+    from sb3_trustcomm.comm.view import MissingModuleError
     from sb3_trustcomm.evaluation import evaluate
     from sb3_trustcomm.experiment.training import load_model
 
@@ -175,16 +180,20 @@ def _eval_stage(spec: CampaignSpec, cell: Cell, model_path: Path) -> dict[str, A
         conditions = ([None] if k_index == 0 else []) + list(spec.attacks)
         for attack in conditions:
             label = "clean" if attack is None else attack.label()
-            result = evaluate(
-                model,
-                cell.env_id,
-                attack=None if attack is None else attack.to_dict(),
-                n_episodes=ev["n_episodes"],
-                seeds=ev["seeds"],
-                env_kwargs=env_kwargs,
-                n_attackers=k,
-                label=label,
-            )
+            try:
+                result = evaluate(
+                    model,
+                    cell.env_id,
+                    attack=None if attack is None else attack.to_dict(),
+                    n_episodes=ev["n_episodes"],
+                    seeds=ev["seeds"],
+                    env_kwargs=env_kwargs,
+                    n_attackers=k,
+                    label=label,
+                )
+            except MissingModuleError as e:
+                rows.append({"attack_label": label, "n_attackers_requested": k, "not_applicable": str(e)})
+                continue
             rows.append({**result.to_dict(), "attack_label": label, "n_attackers_requested": k})
     return {
         "model": str(model_path),

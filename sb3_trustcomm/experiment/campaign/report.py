@@ -58,6 +58,8 @@ def _values(records: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
     out: dict[tuple, list[float]] = defaultdict(list)
     for r in records:
         for row in r["results"]:
+            if row.get("not_applicable"):  # a white-box attack the method has no modules for: no value, "-" in tables
+                continue
             k = int(row.get("n_attackers_requested") or row.get("n_attackers") or 1)
             v = row.get("success_rate_mean")
             out[(r["env"], r["stage"], r["method"], row.get("attack_label") or row.get("label"), k)].append(

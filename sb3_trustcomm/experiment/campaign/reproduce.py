@@ -32,6 +32,8 @@ def _conditions(shipped: dict[str, Any] | None) -> list[tuple[str | None, dict[s
         return [("clean", None, 1), ("pgd", {"name": "pgd"}, 1)]
     out = []
     for row in shipped["results"]:
+        if row.get("not_applicable"):  # an attack the method has no modules for (see cells._eval_stage)
+            continue
         attack = row.get("attack")
         label = row.get("attack_label") or row.get("label") or "clean"
         n = int(row.get("n_attackers_requested") or row.get("n_attackers") or 1)
