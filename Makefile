@@ -3,7 +3,7 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: venv demo test test-all lint format bench
+.PHONY: venv demo demo-train test test-all lint format bench
 
 $(BIN)/activate: setup.cfg constraints.txt pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -16,6 +16,9 @@ venv: $(BIN)/activate
 
 demo: venv
 	$(BIN)/python -m sb3_trustcomm demo
+
+demo-train: venv
+	$(BIN)/python -m sb3_trustcomm demo --train
 
 test: venv
 	$(BIN)/python -m pytest -q

@@ -8,7 +8,7 @@ Subcommands::
     trustcomm tune     [--study tuning/trustcomm_intersection.yml] [--storage study.db|study.log|postgresql://...]
     trustcomm report   runs/x results/eval.json ... --out report/
     trustcomm render   runs/x/model.zip --env TrustComm/Intersection-v1 --attack pgd --out render/
-    trustcomm demo     [--out demo_output]
+    trustcomm demo     [--out demo_output] [--checkpoints checkpoints] [--train]
     trustcomm campaign run|status|report --spec experiments/paper/campaign.yml   (see sb3_trustcomm.experiment.campaign.cli)
     trustcomm checkpoints add|verify      trustcomm reproduce --quick|--full
 
@@ -398,16 +398,17 @@ def _cmd_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    if args.train:
+        from sb3_trustcomm.experiment.demo_train import run_training_demo
+
+        run_training_demo(out_dir=args.out, n_timesteps=args.n_timesteps, n_episodes=args.n_episodes, seed=args.seed,
+                          env_id=args.env, progress_bar=args.progress_bar)  # fmt: skip
+        return 0
+    if args.n_timesteps is not None:
+        parser.error("demo: -n/--n-timesteps only applies with --train (the default demo trains nothing)")
     from sb3_trustcomm.experiment.demo import run_demo
 
-    run_demo(
-        out_dir=args.out,
-        n_timesteps=args.n_timesteps,
-        n_episodes=args.n_episodes,
-        seed=args.seed,
-        env_id=args.env,
-        progress_bar=args.progress_bar,
-    )
+    run_demo(out_dir=args.out, checkpoints=args.checkpoints, env_id=args.env, n_episodes=args.n_episodes, seed=args.seed)
     return 0
 
 
@@ -518,11 +519,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="render", help="output folder")
     p.set_defaults(func=_cmd_render)
 
-    p = sub.add_parser("demo", help="short TrustComm run on Intersection: attack at 4000, eval, plot, GIF")
+    p = sub.add_parser(
+        "demo", help="shipped TrustComm vs MAGIC checkpoints: clean, PGD, adaptive PGD; table, GIF, plots (--train: short run)"
+    )
     p.add_argument("--out", default="demo_output", help="output folder (overwritten)")
-    p.add_argument("--env", type=_registered_env, default=None, help="env id (default: the demo's Intersection)")
-    p.add_argument("-n", "--n-timesteps", type=_positive_int, default=None, help="training steps (default: the demo's)")
-    p.add_argument("--n-episodes", type=_positive_int, default=None, help="evaluation episodes (default: the demo's)")
+    p.add_argument("--checkpoints", default="checkpoints", help="shipped checkpoint folder (with manifest.json)")
+    p.add_argument("--train", action="store_true", help="train a short TrustComm run instead (PGD on at step 4000)")
+    p.add_argument("--env", type=_registered_env, default=None, help="env id (default: TrustComm/Intersection-v1)")
+    p.add_argument("-n", "--n-timesteps", type=_positive_int, default=None, help="training steps (--train only)")
+    p.add_argument("--n-episodes", type=_positive_int, default=None, help="evaluation episodes per condition (default 10)")
     p.add_argument("--seed", type=_nonneg_int, default=0, help="seed")
     p.add_argument(
         "--progress-bar", action=argparse.BooleanOptionalAction, default=sys.stdout.isatty(), help="rich progress bar"

@@ -1,53 +1,65 @@
-"""``make demo`` / ``trustcomm demo``: the paper's protocol in miniature, on embedded defaults.
+"""``make demo`` / ``trustcomm demo``: the paper's claim on the shipped checkpoints, without training.
 
-1. train TrustCommPPO + TrustCommPolicy on 4-agent ``TrustComm/Intersection-v1`` (agent 0 is the attacker) for
-   ``DEMO_TIMESTEPS`` steps; the :class:`~sb3_trustcomm.callbacks.AttackCallback` switches PGD on at the first rollout
-   boundary at or after step 4000 (4 envs x 256 steps per rollout: step 4096);
-2. evaluate the trained model zero-shot, clean and under PGD, on the same episodes (``DEMO_EPISODES`` each);
-3. plot the learning curve with the attack start dashed (Fig. 5) and render one attacked episode as a GIF with the
-   communication links and trust scores (Fig. 6);
+1. verify ``checkpoints/manifest.json`` (every sha256; a corrupt or missing file is refused by name) and pick the
+   TrustComm and MAGIC models of ``DEMO_ENV`` (the lowest shipped training seed of each);
+2. evaluate both on the same fixed episodes, greedily: clean, under the paper's PGD (``DEMO_PGD``) and, for TrustComm,
+   under the adaptive PGD that knows TrustNet (``DEMO_ADAPTIVE``; MAGIC has no TrustNet, so it has no such row);
+3. print the table (success, action flips, the attacker's trust and the detection AUC), write ``eval.json``, the
+   shipped learning curves, one attacked TrustComm episode as a GIF with the communication links and trust scores,
+   and a markdown report;
 4. print where everything is and how long each stage took.
 
-The budget is sized for a couple of CPU cores (a few minutes): expect a barely trained policy, not the paper's
-numbers. The outputs are the real pipeline, the numbers are whatever this budget gives.
+The evaluation uses ``DEMO_EPISODES`` episodes per condition, far fewer than the campaign's 102, so the numbers
+scatter around the shipped eval JSONs (binomial standard error about 15 points at 10 episodes); the shipped figures
+and their commands are in RESULTS.md. ``trustcomm demo --train`` (``make demo-train``) runs the older from-scratch
+miniature instead (:mod:`sb3_trustcomm.experiment.demo_train`).
 """
 
 from __future__ import annotations
 
-import copy
 import json
 import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["DEMO_ENTRY", "DEMO_ENV", "run_demo"]
+from sb3_trustcomm.config import ConfigError
+
+__all__ = ["DEMO_ADAPTIVE", "DEMO_ENV", "DEMO_EPISODES", "DEMO_METHODS", "DEMO_PGD", "pick_checkpoints", "run_demo"]
 
 DEMO_ENV = "TrustComm/Intersection-v1"
-DEMO_TIMESTEPS = 6144
+DEMO_METHODS = ("trustcomm", "magic")
 DEMO_EPISODES = 10
-# beta (eq. 2) is 0 here, not the zoo configs' 0.3: a policy trained for a few thousand steps is never "decisive"
-# (measured: c = max pi - min pi stays below 0.05), so with any beta >= 0.05 PGD would never fire in the demo.
-DEMO_ATTACK: dict[str, Any] = {"name": "pgd", "epsilon": 0.5, "alpha": 0.1, "steps": 5, "beta": 0.0}
+#: beta = 0: every step of the attacker is attacked (the campaign also reports the paper's beta = 0.3)
+DEMO_PGD: dict[str, Any] = {"name": "pgd", "epsilon": 0.5, "alpha": 0.1, "steps": 10, "beta": 0.0}
+DEMO_ADAPTIVE: dict[str, Any] = {"name": "adaptive_pgd", "epsilon": 0.5}
+_LABELS = {"trustcomm": "TrustComm", "magic": "MAGIC", "ic3net": "IC3Net", "nocomm": "NoComm", "ame": "AME"}
 
-#: the zoo entry the demo trains (same keys as zoo_configs/trustcomm_ppo.yml)
-DEMO_ENTRY: dict[str, Any] = {
-    "policy": "TrustCommPolicy",
-    "n_timesteps": float(DEMO_TIMESTEPS),
-    "n_envs": 4,
-    "n_steps": 256,
-    "batch_size": 256,
-    "n_epochs": 5,
-    "learning_rate": 5e-4,
-    "gamma": 0.99,
-    "gae_lambda": 0.95,
-    "ent_coef": 0.01,
-    "tom_coef": 0.1,
-    "trust_coef": 0.1,
-    "recon_coef": 0.1,
-    "policy_kwargs": {"msg_dim": 16, "eta_trust": 0.5},
-    "env_kwargs": {"config": {"n_agents": 4, "attackers": [0]}},
-    "callback": [{"sb3_trustcomm.callbacks.AttackCallback": {"start_timestep": 4000, "attack": DEMO_ATTACK}}],
-}
+
+def pick_checkpoints(
+    root: str | Path, env_id: str, methods: tuple[str, ...] = DEMO_METHODS
+) -> list[tuple[dict[str, Any], Path]]:
+    """``(manifest entry, model path)`` of the lowest shipped seed per method for ``env_id``, every sha256 verified.
+
+    :raises ConfigError: no manifest, or a method without a shipped checkpoint for ``env_id`` (names what is shipped)
+    :raises ManifestError: a listed file is missing or fails its sha256 (names the file)
+    """
+    from sb3_trustcomm.experiment.campaign.manifest import load_manifest
+
+    root = Path(root)
+    if not (root / "manifest.json").is_file():
+        raise ConfigError(
+            f"{root / 'manifest.json'}: no shipped checkpoints here; run `trustcomm demo` from the repository root, "
+            "pass --checkpoints DIR, or train instead with `trustcomm demo --train`"
+        )
+    entries = load_manifest(root, verify=True)
+    picked = []
+    for method in methods:
+        mine = sorted((e for e in entries if e["env"] == env_id and e["method"] == method), key=lambda e: int(e["seed"]))
+        if not mine:
+            shipped = sorted({f"{e['env']} {e['method']}" for e in entries})
+            raise ConfigError(f"{root / 'manifest.json'}: no {method!r} checkpoint for {env_id!r}; shipped: {shipped}")
+        picked.append((mine[0], root / mine[0]["path"]))
+    return picked
 
 
 def _stage(name: str, timings: dict[str, float], t0: float) -> None:
@@ -56,75 +68,76 @@ def _stage(name: str, timings: dict[str, float], t0: float) -> None:
 
 
 def run_demo(
-    out_dir: str = "demo_output",
-    n_timesteps: int | None = None,
+    out_dir: str | Path = "demo_output",
+    checkpoints: str | Path = "checkpoints",
+    env_id: str | None = None,
     n_episodes: int | None = None,
     seed: int = 0,
-    env_id: str | None = None,
-    progress_bar: bool = False,
 ) -> dict[str, Any]:
     """Run the demo (see the module docstring); returns a summary dict (also written to ``<out>/summary.json``)."""
-    from sb3_trustcomm.config import parse_attack_spec, validate_entry
-    from sb3_trustcomm.evaluation import EvaluationResult, format_table
+    from sb3_trustcomm.comm.view import MissingModuleError
+    from sb3_trustcomm.evaluation import evaluate, format_table
+    from sb3_trustcomm.experiment.campaign.manifest import entry_env_kwargs
     from sb3_trustcomm.experiment.figures import plot_learning_curves
     from sb3_trustcomm.experiment.render import render_episode
     from sb3_trustcomm.experiment.report import write_report
-    from sb3_trustcomm.experiment.training import evaluate_model, train
+    from sb3_trustcomm.experiment.training import load_model
     from sb3_trustcomm.io import atomic_write_json
 
     env_id = env_id or DEMO_ENV
-    total = int(n_timesteps or DEMO_TIMESTEPS)
     episodes = int(n_episodes or DEMO_EPISODES)
     out = Path(out_dir)
-    run_dir = out / "run"
     timings: dict[str, float] = {}
-    t_all = time.perf_counter()
-    entry = copy.deepcopy(DEMO_ENTRY)
-    entry["n_timesteps"] = float(total)
-    cfg = validate_entry(entry, env_id, "sb3_trustcomm/experiment/demo.py:DEMO_ENTRY", "ppo")
-    print(f"[demo] training {cfg.method} ({cfg.learner}) on {env_id} for {total} steps, attack {cfg.attack.label()} from step "
-          f"{cfg.attack_start}, {cfg.n_envs} envs", flush=True)  # fmt: skip
+    t_all = t0 = time.perf_counter()
+    picked = pick_checkpoints(checkpoints, env_id)
+    for entry, path in picked:
+        print(f"[demo] {entry['method']}: {path} ({entry['timesteps']} steps, seed {entry['seed']}, sha256 ok)")
+    _stage("verify checkpoints", timings, t0)
 
     t0 = time.perf_counter()
-    model = train(cfg, run_dir, seed=seed, total_timesteps=total, checkpoint_freq=2048, progress_bar=progress_bar, force=True)
-    _stage("train", timings, t0)
-
-    t0 = time.perf_counter()
-    attack = parse_attack_spec(DEMO_ATTACK, "demo")
-    results = evaluate_model(model, env_id, [None, attack], episodes, [seed + 1000], cfg.env_kwargs)
-    payload = {
-        "model": str(run_dir / "model.zip"),
-        "env_id": env_id,
-        "method": cfg.method,
-        "n_episodes": episodes,
-        "seeds": [seed + 1000],
-        "env_kwargs": cfg.env_kwargs,
-        "results": results,
-    }
-    atomic_write_json(out / "eval.json", payload)
-    print(format_table([EvaluationResult.from_dict(r) for r in results]))
+    results, models, payloads = [], {}, []
+    for entry, path in picked:
+        method, env_kwargs = entry["method"], entry_env_kwargs(checkpoints, entry)
+        model = models[method] = load_model(path)
+        rows = []
+        for name, attack in (("clean", None), ("PGD", DEMO_PGD), ("adaptive PGD", DEMO_ADAPTIVE)):
+            label = f"{_LABELS.get(method, method)} {name}"
+            try:
+                result = evaluate(model, env_id, attack=attack, n_episodes=episodes, seeds=[seed],
+                                  env_kwargs=env_kwargs, label=label)  # fmt: skip
+            except MissingModuleError:  # adaptive PGD needs TrustNet: no such row for MAGIC
+                continue
+            results.append(result)
+            rows.append(result.to_dict())
+        payloads.append({"model": str(path), "env_id": env_id, "method": method, "seed": entry["seed"],
+                         "n_episodes": episodes, "seeds": [seed], "env_kwargs": env_kwargs, "results": rows})  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
+    for payload in payloads:
+        atomic_write_json(out / f"eval_{payload['method']}.json", payload)
+    print(format_table(results))
+    print(f"[demo] {episodes} episodes per condition (seed {seed}); the shipped figures (102 episodes, several "
+          "training seeds) and their commands are in RESULTS.md")  # fmt: skip
     _stage("evaluate", timings, t0)
 
     t0 = time.perf_counter()
-    curve = plot_learning_curves({"TrustComm": run_dir}, out / "learning_curve.png", "success", cfg.attack_start)
-    plot_learning_curves({"TrustComm": run_dir}, out / "learning_curve_return.png", "return", cfg.attack_start)
-    gif = render_episode(
-        model, env_id, out / "render", attack=attack, seed=seed + 2000, env_config=cfg.env_kwargs.get("config"), max_steps=80
-    )
-    report = write_report([run_dir, out / "eval.json"], out / "report")
+    folders = {_LABELS.get(e["method"], e["method"]): p.parent for e, p in picked}
+    curve = plot_learning_curves(folders, out / "learning_curve.png", "success", title=f"Shipped pretraining: {env_id}")
+    tc_entry = picked[0][0]
+    gif = render_episode(models[tc_entry["method"]], env_id, out / "render", attack=DEMO_PGD, seed=seed + 2000,
+                         env_config=(entry_env_kwargs(checkpoints, tc_entry) or {}).get("config"), max_steps=80)  # fmt: skip
+    report = write_report([out / f"eval_{p['method']}.json" for p in payloads], out / "report")
     _stage("plots + gif", timings, t0)
     timings["total"] = time.perf_counter() - t_all
 
+    success = {r.label: r.success_rate_mean for r in results}
     summary = {
         "env_id": env_id,
-        "timesteps": int(model.num_timesteps),
-        "clean_success": results[0]["success_rate_mean"],
-        "attacked_success": results[1]["success_rate_mean"],
+        "checkpoints": {e["method"]: str(p) for e, p in picked},
+        "n_episodes": episodes,
+        "success": success,
         "timings_s": timings,
         "outputs": {
-            "run": str(run_dir),
-            "model": str(run_dir / "model.zip"),
-            "eval": str(out / "eval.json"),
+            **{f"eval_{p['method']}": str(out / f"eval_{p['method']}.json") for p in payloads},
             "learning_curve": str(curve),
             "gif": str(gif),
             "trust_heatmap": str(out / "render" / "trust_heatmap.png"),
@@ -135,6 +148,5 @@ def run_demo(
     print(f"[demo] done in {timings['total']:.0f}s. Outputs:")
     for k, v in summary["outputs"].items():
         print(f"  {k:15s} {v}")
-    print(f"  (tensorboard --logdir {run_dir})")
     print(json.dumps({k: round(v, 1) for k, v in timings.items()}))
     return summary

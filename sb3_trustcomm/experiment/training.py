@@ -22,6 +22,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_trustcomm.config import LEARNERS, AttackSpec, ConfigError, RunConfig
+from sb3_trustcomm.experiment.provenance import git_commit
 
 __all__ = [
     "AtomicCheckpointCallback",
@@ -281,6 +282,7 @@ def _train_locked(
                 "attack": cfg.attack.to_dict() if cfg.attack else None,
                 "init_from": str(init_from) if init_from else None,
                 "backend": cfg.backend,
+                "git_commit": git_commit(),  # provenance: the checkout that trained it (None outside git)
             },
         )
         _yaml_write(run_dir / "config.yml", {cfg.env_id: {**cfg.to_entry(), "n_timesteps": float(total)}})

@@ -24,7 +24,16 @@ from typing import Any
 
 from sb3_trustcomm.io import atomic_write_json
 
-__all__ = ["MANIFEST_KEYS", "MAX_TOTAL_BYTES", "ManifestError", "add_run", "load_manifest", "sha256_file", "slim_model_zip"]
+__all__ = [
+    "MANIFEST_KEYS",
+    "MAX_TOTAL_BYTES",
+    "ManifestError",
+    "add_run",
+    "entry_env_kwargs",
+    "load_manifest",
+    "sha256_file",
+    "slim_model_zip",
+]
 
 MANIFEST_KEYS = ("path", "sha256", "env", "method", "seed", "command", "git_commit", "timesteps", "wall_s")
 MAX_TOTAL_BYTES = 60 * 1024 * 1024
@@ -78,6 +87,21 @@ def load_manifest(root: str | Path = "checkpoints", verify: bool = True) -> list
     if verify and total > MAX_TOTAL_BYTES:
         raise ManifestError(f"{manifest}: checkpoints total {total / 2**20:.1f} MB > {MAX_TOTAL_BYTES / 2**20:.0f} MB")
     return entries
+
+
+def entry_env_kwargs(root: str | Path, entry: dict[str, Any]) -> dict[str, Any] | None:
+    """The env kwargs a shipped checkpoint was evaluated with: its eval JSON's, else its training config's."""
+    folder = (Path(root) / entry["path"]).parent
+    if (folder / "eval.json").is_file():
+        kwargs = json.loads((folder / "eval.json").read_text()).get("env_kwargs")
+        if kwargs is not None:
+            return kwargs
+    if (folder / "config.yml").is_file() and (folder / "run.json").is_file():
+        from sb3_trustcomm.config import load_config
+
+        meta = json.loads((folder / "run.json").read_text())
+        return load_config(folder / "config.yml", entry["env"], meta.get("learner")).env_kwargs
+    return None
 
 
 def slim_model_zip(src: str | Path, dst: str | Path) -> Path:

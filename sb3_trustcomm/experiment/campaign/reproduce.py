@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sb3_trustcomm.experiment.campaign.manifest import load_manifest
+from sb3_trustcomm.experiment.campaign.manifest import entry_env_kwargs, load_manifest
 from sb3_trustcomm.io import atomic_write_json
 
 __all__ = ["QUICK_EPISODES", "reproduce_full", "reproduce_quick"]
@@ -62,12 +62,7 @@ def reproduce_quick(
         model_path = root / entry["path"]
         folder = model_path.parent
         shipped = json.loads((folder / "eval.json").read_text()) if (folder / "eval.json").is_file() else None
-        env_kwargs = (shipped or {}).get("env_kwargs")
-        if env_kwargs is None and (folder / "config.yml").is_file():
-            from sb3_trustcomm.config import load_config
-
-            meta = json.loads((folder / "run.json").read_text())
-            env_kwargs = load_config(folder / "config.yml", entry["env"], meta.get("learner")).env_kwargs
+        env_kwargs = entry_env_kwargs(root, entry)
         model = load_model(model_path)
         rows = []
         for label, attack, n in _conditions(shipped):
