@@ -4,8 +4,9 @@ Variants per scenario (same random joint actions, resets counted in the time):
 
 * ``stock``        stock highway-env on the scenario's stock config, at its default frequencies (intersection 15 Hz);
 * ``stock@ours``   the same stock env at our simulation / policy frequencies (what the frequency choice alone buys);
-* ``stock+fast``   that env with :func:`sb3_trustcomm.envs.fastsim.accelerate_road` on its road: *identical*
-                   trajectories to ``stock@ours`` (tested), so the ratio between the two is the code speed-up alone;
+* ``stock+fast``   that env with its road rebuilt on the fast road classes (``fastsim.fast_road_from``; its vehicles
+                   stay stock): *identical* trajectories to ``stock@ours`` (tested), so the ratio between the two is
+                   the code speed-up alone;
 * ``ours``         the project's ``TrustComm/...`` gym id (scenario + fast road + fast vehicle classes + vectorised ego
                    lidar + centralised wrapper), when :mod:`sb3_trustcomm.envs` imports; otherwise the row says why;
 * ``ours-stock``   the same id with ``fast_sim=False`` (stock highway-env road and vehicle code): *bit-identical*
@@ -51,7 +52,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from sb3_trustcomm.envs.fastsim import accelerate_road
+from sb3_trustcomm.envs.fastsim import fast_road_from
 
 LIDAR = {"type": "MultiAgentObservation", "observation_config": {"type": "LidarObservation", "cells": 16, "maximum_range": 80}}
 
@@ -201,7 +202,7 @@ def _stock_env(scenario: Scenario, frequencies: tuple[int, int] | None, fast: bo
 
         def build_fast(*args: Any, **kwargs: Any) -> None:
             build(*args, **kwargs)
-            accelerate_road(env.road)
+            env.road = fast_road_from(env.road)
 
         setattr(env, name, build_fast)  # this env instance only
     return env, f"{env.config['simulation_frequency']}/{env.config['policy_frequency']} Hz"

@@ -1,4 +1,4 @@
-"""``accelerate_road`` must not change the simulation: same lanes, same rules, same trajectories as stock highway-env.
+"""The fast road classes must not change the simulation: same lanes, same rules, same trajectories as stock highway-env.
 
 Road networks come from stock env ids (``intersection-v0``, ``highway-fast-v0``, ``merge-v0``) so that these tests do not
 depend on the project's scenario classes.
@@ -17,7 +17,7 @@ from highway_env.road.lane import StraightLane
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import Road, RoadNetwork
 
-from sb3_trustcomm.envs.fastsim import accelerate_road, is_accelerated
+from sb3_trustcomm.envs.fastsim import FastRegulatedRoad, FastRoad, FastRoadNetwork, fast_road_from, is_accelerated
 from sb3_trustcomm.envs.fastsim.state import network_state
 
 STOCK_IDS = ["intersection-v0", "highway-fast-v0", "merge-v0"]
@@ -33,7 +33,7 @@ MULTI_AGENT_CONFIG = {
 
 
 def _stock_env(env_id: str, config: dict | None = None, fast: bool = False):
-    """An unwrapped stock env; with ``fast`` its road is accelerated right after creation, on every reset."""
+    """An unwrapped stock env; with ``fast`` its road is rebuilt on the fast classes right after creation, every reset."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         env = gym.make(env_id, config=config or {}).unwrapped
@@ -43,7 +43,7 @@ def _stock_env(env_id: str, config: dict | None = None, fast: bool = False):
 
         def build_fast(*args, **kwargs):
             build(*args, **kwargs)
-            accelerate_road(env.road)
+            env.road = fast_road_from(env.road)
 
         setattr(env, name, build_fast)  # instance attribute: this env only
     return env
@@ -79,8 +79,8 @@ def test_lane_lookup_matches_stock(env_id: str) -> None:
     network = env.road.network
     queries = _queries(network, np.random.default_rng(1), 6000)
     expected = [RoadNetwork.get_closest_lane_index(network, p, h) for p, h in queries]
-    accelerate_road(env.road)
-    assert type(network) is not RoadNetwork and isinstance(network, RoadNetwork)
+    network = fast_road_from(env.road).network
+    assert type(network) is FastRoadNetwork
     got = [network.get_closest_lane_index(p, h) for p, h in queries]
     mismatches = [(q, e, g) for q, e, g in zip(queries, expected, got, strict=True) if e != g]
     assert not mismatches, mismatches[:5]
@@ -91,8 +91,7 @@ def test_lane_lookup_matches_stock(env_id: str) -> None:
 def test_lane_lookup_non_finite_follows_stock() -> None:
     env = _stock_env("intersection-v0")
     env.reset(seed=0)
-    network = env.road.network
-    accelerate_road(env.road)
+    network = fast_road_from(env.road).network
     for position, heading in [(np.array([np.nan, 0.0]), 0.0), (np.array([1.0, np.inf]), 0.0), (np.array([1.0, 2.0]), np.nan)]:
         with np.errstate(invalid="ignore"):
             expected = RoadNetwork.get_closest_lane_index(network, position, heading)
@@ -102,8 +101,7 @@ def test_lane_lookup_non_finite_follows_stock() -> None:
 def test_add_lane_keeps_lookup_exact() -> None:
     env = _stock_env("highway-fast-v0")
     env.reset(seed=0)
-    network = env.road.network
-    accelerate_road(env.road)
+    network = fast_road_from(env.road).network
     network.add_lane("x", "y", StraightLane([0.0, 50.0], [100.0, 50.0]))
     for position in ([50.0, 49.0], [50.0, 8.0], [-30.0, 30.0]):
         p = np.array(position)
@@ -165,8 +163,8 @@ def test_enforce_road_rules_identical() -> None:
         env.reset(seed=seed)
         for _ in range(6):
             stock_road = copy.deepcopy(env.road)
-            fast_road = copy.deepcopy(env.road)
-            accelerate_road(fast_road)
+            fast_road = fast_road_from(copy.deepcopy(env.road))
+            assert type(fast_road) is FastRegulatedRoad
             RegulatedRoad.enforce_road_rules(stock_road)
             fast_road.enforce_road_rules()
             keys = ("target_speed", "is_yielding", "yield_timer", "color")
@@ -181,7 +179,7 @@ def test_enforce_road_rules_identical() -> None:
 
 
 def test_stock_envs_stay_stock() -> None:
-    """Per-instance class swaps only: a stock env built afterwards in the same process is untouched."""
+    """Fast classes per road only: a stock env built afterwards in the same process is untouched."""
     fast_env = _stock_env("intersection-v0", fast=True)
     fast_env.reset(seed=0)
     assert is_accelerated(fast_env.road)
@@ -195,19 +193,33 @@ def test_stock_envs_stay_stock() -> None:
     assert Road.step.__module__ == "highway_env.road.road"
 
 
-def test_idempotent_and_keeps_subclass_overrides() -> None:
+def test_fast_road_from_rebuilds_stock_roads_only() -> None:
+    """``fast_road_from`` builds the fast classes with their constructors (same lanes, vehicles, objects, generator),
+    re-points every vehicle and object, is idempotent, and refuses a subclass it could not reproduce."""
+    from highway_env.vehicle.behavior import IDMVehicle
+    from highway_env.vehicle.objects import Obstacle
+
+    road = Road(network=RoadNetwork.straight_road_network(2), np_random=np.random.RandomState(0), record_history=True)
+    vehicle = IDMVehicle(road, [10.0, 0.0], speed=20.0)
+    obstacle = Obstacle(road, [50.0, 4.0])
+    road.vehicles.append(vehicle)
+    road.objects.append(obstacle)
+    fast = fast_road_from(road)
+    assert type(fast) is FastRoad and type(fast.network) is FastRoadNetwork
+    assert fast.vehicles is road.vehicles and fast.objects is road.objects and fast.np_random is road.np_random
+    assert fast.record_history and vehicle.road is fast and obstacle.road is fast
+    assert fast.network.graph == road.network.graph and fast.network.graph is not road.network.graph
+    assert fast_road_from(fast) is fast
+    assert fast.network.get_closest_lane_index(np.array([10.0, 4.1]), 0.0) == ("0", "1", 1)
+
     class CustomRoad(Road):
-        def neighbour_vehicles(self, vehicle, lane_index=None):  # a user override must survive acceleration
+        def neighbour_vehicles(self, vehicle, lane_index=None):  # an override the fast road would drop
             return "custom", None
 
-    road = CustomRoad(network=RoadNetwork.straight_road_network(2))
-    accelerate_road(road)
-    first = type(road)
-    accelerate_road(road)
-    assert type(road) is first
-    assert isinstance(road, CustomRoad)
-    assert road.neighbour_vehicles(None) == ("custom", None)
-    assert road.network.get_closest_lane_index(np.array([10.0, 4.1]), 0.0) == ("0", "1", 1)
+    with pytest.raises(TypeError, match="CustomRoad over RoadNetwork"):
+        fast_road_from(CustomRoad(network=RoadNetwork.straight_road_network(2)))
+    direct = FastRoad(network=RoadNetwork.straight_road_network(2, net=FastRoadNetwork()))  # built directly
+    assert direct.network.get_closest_lane_index(np.array([10.0, 4.1]), 0.0) == ("0", "1", 1)
 
 
 def test_batched_prediction_is_bit_identical() -> None:
@@ -338,8 +350,7 @@ def test_neighbour_tables_match_stock_with_ties_and_moves() -> None:
 
     env = _stock_env("highway-fast-v0", {"vehicles_count": 25})
     env.reset(seed=0)
-    road = env.road
-    accelerate_road(road)
+    road = env.road = fast_road_from(env.road)
     rng = np.random.default_rng(0)
     vehicles = road.vehicles
     vehicles[3].position = vehicles[4].position.copy()  # exact ties: same s on the same lane
@@ -536,8 +547,7 @@ def test_direct_neighbour_scan_matches_stock_on_intersection() -> None:
     checked = 0
     for seed in range(3):
         env.reset(seed=seed)
-        road = env.road
-        accelerate_road(road)
+        road = env.road = fast_road_from(env.road)
         vehicles = road.vehicles
         vehicles[1].position = vehicles[0].position.copy()  # exact ties
         for k in range(2):  # two obstacles on the same spot ahead of a vehicle, a landmark behind it

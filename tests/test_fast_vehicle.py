@@ -7,19 +7,29 @@ state, the observation dict, the reward, the flags and the info must be *bit*-id
 from __future__ import annotations
 
 import math
+import pickle
 import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from highway_env import utils
+from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
 
 import sb3_trustcomm.envs  # noqa: F401  (registers the ids)
 from sb3_trustcomm.envs.actions import MDPVehicle7
-from sb3_trustcomm.envs.fastsim import accelerate_road, is_accelerated
-from sb3_trustcomm.envs.fastsim.vehicle import accelerate_vehicle, clip_scalar, fast_vehicle_class, is_fast_vehicle
+from sb3_trustcomm.envs.fastsim import FastRegulatedRoad, FastRoad, FastRoadNetwork, is_accelerated
+from sb3_trustcomm.envs.fastsim.vehicle import (
+    FastIDMVehicle,
+    FastIDMVehicleMixin,
+    FastMDPVehicle7,
+    clip_scalar,
+    fast_variant,
+    is_fast_vehicle,
+)
 
 ENV_IDS = ["TrustComm/Intersection-v0", "TrustComm/Intersection8-v0", "TrustComm/Highway-v0", "TrustComm/LaneMerge-v0"]
 ENV_IDS += ["TrustComm/Intersection-v1", "TrustComm/Intersection8-v1", "TrustComm/LaneMerge-v1", "TrustComm/Highway-v1"]
@@ -86,18 +96,15 @@ def _rollout(env_id: str, fast: bool, steps: int, seed: int):
     checked, seen = 0, False
     for _ in range(steps):
         action = rng.integers(7, size=n)
-        before = [v for v in sc.road.vehicles if isinstance(v, IDMVehicle)]  # holds them: ids stay unique
-        seen = seen or bool(before)
+        seen = seen or any(isinstance(v, IDMVehicle) for v in sc.road.vehicles)
         obs, reward, terminated, truncated, info = env.step(action)
         trace.append((_bits(obs), _bits(reward), terminated, truncated, _bits(info), _env_state(env)))
         assert is_accelerated(sc.road) == fast
         assert all(is_fast_vehicle(v) == fast for v in sc.controlled_vehicles)
-        # every traffic vehicle that lived through at least one road.act of this step is swapped (one spawned after
-        # the step's last road.act is swapped by the next one)
-        lived = {id(v) for v in before}
-        survivors = [v for v in sc.road.vehicles if isinstance(v, IDMVehicle) and id(v) in lived]
-        assert all(is_fast_vehicle(v) == fast for v in survivors), [type(v).__name__ for v in survivors]
-        checked += len(survivors)
+        # every traffic vehicle, spawned ones included, is built as the fast class from the start (no class swap)
+        traffic = [v for v in sc.road.vehicles if isinstance(v, IDMVehicle)]
+        assert all(is_fast_vehicle(v) == fast for v in traffic), [type(v).__name__ for v in traffic]
+        checked += len(traffic)
         crashes += int(np.sum(info["crashed"]))
         if terminated or truncated:
             resets += 1
@@ -143,40 +150,69 @@ def test_clip_scalar_matches_np_clip() -> None:
             assert _bits(got) == _bits(expected), (x, lo, hi, got, expected)
 
 
-def test_overrides_are_kept_and_stock_classes_untouched() -> None:
+def test_fast_classes_refuse_an_overridden_stock_method_and_stock_classes_stay_stock() -> None:
+    """A fast class over a class that overrides a copied method cannot be defined (the copy would drop the override);
+    a class without a fast class runs the stock code; the stock classes themselves are untouched."""
+
     class CustomIDM(IDMVehicle):
-        def steering_control(self, target_lane_index):  # a user override must survive
+        def steering_control(self, target_lane_index):  # a user override the fast copy would drop
             return 0.123
 
-    fast = fast_vehicle_class(CustomIDM)
-    assert fast is not None and issubclass(fast, CustomIDM)
-    assert fast.steering_control is CustomIDM.steering_control
-    assert fast.act is not IDMVehicle.act
+    class CustomStep(IDMVehicle):
+        def step(self, dt):
+            super().step(dt)
 
+    for custom, method in ((CustomIDM, "steering_control"), (CustomStep, "step")):
+        with pytest.raises(TypeError, match=rf"{custom.__name__}\.{method} is not the stock"):
+
+            class FastCustom(FastIDMVehicleMixin, custom):
+                pass
+
+        assert fast_variant(custom) is custom  # no fast class: stock code, exact
+    assert fast_variant(IDMVehicle) is FastIDMVehicle and fast_variant(FastIDMVehicle) is FastIDMVehicle
+    assert fast_variant(MDPVehicle7) is FastMDPVehicle7
     road = Road(network=RoadNetwork.straight_road_network(2))
-    v = IDMVehicle(road, [10.0, 0.0], speed=20.0)
-    accelerate_vehicle(v)
-    first = type(v)
-    accelerate_vehicle(v)
-    assert type(v) is first and isinstance(v, IDMVehicle) and is_fast_vehicle(v)
-    assert type(IDMVehicle(road, [0.0, 0.0])) is IDMVehicle  # the stock class itself is unchanged
+    assert type(IDMVehicle(road, [0.0, 0.0])) is IDMVehicle
     assert IDMVehicle.act.__module__ == "highway_env.vehicle.behavior"
     assert ControlledVehicle.steering_control.__module__ == "highway_env.vehicle.controller"
 
 
-def test_road_swaps_spawned_vehicles_only_when_asked() -> None:
-    road = Road(network=RoadNetwork.straight_road_network(2))
-    accelerate_road(road)
-    v = IDMVehicle(road, [10.0, 0.0], speed=20.0)
-    road.vehicles.append(v)
-    road.act()
-    assert type(v) is IDMVehicle  # fast road only: vehicles stay stock
-    accelerate_road(road, vehicles=True)
-    assert is_fast_vehicle(v)
-    w = MDPVehicle7(road, [30.0, 4.0], speed=25.0)
-    road.vehicles.append(w)
-    road.act()
-    assert is_fast_vehicle(w)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_scenarios_build_the_fast_classes_only_with_fast_sim(env_id: str) -> None:
+    """``fast_sim=True``: the road, its network, every agent and every traffic car (spawned ones included) are instances
+    of the static fast classes; ``fast_sim=False``: of the stock classes exactly. Every object points at its road."""
+    for fast in (False, True):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            env = gym.make(env_id, config={"fast_sim": fast})
+        env.reset(seed=1)
+        sc = env.unwrapped.scenario
+        rng = np.random.default_rng(1)
+        configured = utils.class_from_path(sc.config["other_vehicles_type"])
+        for _ in range(6):
+            road = sc.road
+            regulated = isinstance(road, RegulatedRoad)
+            traffic = [v for v in road.vehicles if v not in sc.controlled_vehicles]
+            if fast:
+                assert type(road) is (FastRegulatedRoad if regulated else FastRoad)
+                assert type(road.network) is FastRoadNetwork
+                assert all(type(v) is FastMDPVehicle7 for v in sc.controlled_vehicles)
+                assert sc.traffic_class()._tc_stock is configured
+                assert all(type(v) is sc.traffic_class() for v in traffic), [type(v).__name__ for v in traffic]
+            else:
+                assert type(road) is (RegulatedRoad if regulated else Road)
+                assert type(road.network) is RoadNetwork
+                assert all(type(v) is MDPVehicle7 for v in sc.controlled_vehicles)
+                assert all(type(v) is configured for v in traffic)
+            assert regulated == env_id.startswith("TrustComm/Intersection")
+            assert all(obj.road is road for obj in (*road.vehicles, *road.objects))
+            _, _, terminated, truncated, _ = env.step(rng.integers(7, size=sc.n_agents))
+            if terminated or truncated:
+                env.reset(seed=2)
+        clone = pickle.loads(pickle.dumps(sc.road))  # static classes pickle by name (the old run-time classes did not)
+        assert type(clone) is type(sc.road) and type(clone.network) is type(sc.road.network)
+        assert [type(v) for v in clone.vehicles] == [type(v) for v in sc.road.vehicles]
+        env.close()
 
 
 def _dense_highway_rollout(fast: bool, steps: int, seed: int):
@@ -214,57 +250,50 @@ def test_dense_highway_with_lane_changes_is_bit_identical() -> None:
 
 
 def test_kinematic_step_is_bit_identical_to_stock() -> None:
-    """The fast ``Vehicle.step`` / ``IDMVehicle.step`` vs stock on random states: extreme steering and speeds, crashed
-    vehicles, impacts, signed zeros, float32 / int positions (stock array path); a ``step`` override is kept."""
-    import copy
-
-    from highway_env.vehicle.kinematics import Vehicle
-
+    """The fast ``Vehicle.step`` (of MDPVehicle7) / ``IDMVehicle.step`` vs stock on random states: extreme steering and
+    speeds, crashed vehicles, impacts, signed zeros, float32 / int positions (stock array path)."""
     road = Road(network=RoadNetwork.straight_road_network(3))
     rng = np.random.default_rng(11)
     for n in range(3000):
-        cls = (Vehicle, IDMVehicle, MDPVehicle7)[n % 3]
+        cls = (IDMVehicle, MDPVehicle7)[n % 2]
         position = rng.uniform(-1e3, 1e3, 2)
         if n % 50 == 0:
             position = position.astype(np.float32)
         elif n % 50 == 1:
             position = np.array([0.0, -0.0])
         speed = float(rng.choice([0.0, -0.0, rng.uniform(-50, 50)]))
-        v = cls(road, position, heading=float(rng.uniform(-10, 10)), speed=speed)
+        heading = float(rng.uniform(-10, 10))
+        v = cls(road, position.copy(), heading=heading, speed=speed)
+        fast = fast_variant(cls)(road, position.copy(), heading=heading, speed=speed)
+        assert is_fast_vehicle(fast) and type(fast).step is not cls.step
         steering = float(rng.choice([0.0, -0.0, rng.uniform(-1.6, 1.6), np.pi / 2]))
         v.action = {"steering": steering, "acceleration": float(rng.uniform(-10, 10))}
         v.crashed = bool(rng.random() < 0.1)
         if rng.random() < 0.1:
             v.impact = rng.uniform(-1, 1, 2)
-        fast = copy.deepcopy(v)
-        accelerate_vehicle(fast)
-        assert is_fast_vehicle(fast) and type(fast).step is not cls.step
+        fast.action, fast.crashed, fast.impact = dict(v.action), v.crashed, None if v.impact is None else v.impact.copy()
+        assert _vehicle_state(fast) == _vehicle_state(v), n
         dt = float(rng.choice([0.2, 1 / 15, 0.05]))
         v.step(dt)
         fast.step(dt)
         assert type(fast.position) is type(v.position) and fast.position.dtype == v.position.dtype
         assert _vehicle_state(fast) == _vehicle_state(v), n
 
-    class CustomStep(IDMVehicle):
-        def step(self, dt):
-            super().step(dt)
 
-    assert fast_vehicle_class(CustomStep).step is CustomStep.step
-
-
-def test_trusted_act_tables_only_for_state_preserving_acts() -> None:
+def test_trusted_act_tables_only_for_state_preserving_acts(monkeypatch) -> None:
     from sb3_trustcomm.envs.fastsim.state import road_state
     from sb3_trustcomm.envs.fastsim.vehicle import act_keeps_road_state
 
-    road = Road(network=RoadNetwork.straight_road_network(3, speed_limit=30), np_random=np.random.default_rng(0))
-    accelerate_road(road, vehicles=True)
+    network = RoadNetwork.straight_road_network(3, speed_limit=30, net=FastRoadNetwork())
+    road = FastRoad(network=network, np_random=np.random.default_rng(0))
     lane = road.network.get_lane(("0", "1", 1))
     for k in range(4):
-        road.vehicles.append(IDMVehicle(road, lane.position(20.0 * k, 0.0), lane.heading_at(0.0), 25.0))
-    road.act()  # swaps the classes
+        road.vehicles.append(FastIDMVehicle(road, lane.position(20.0 * k, 0.0), lane.heading_at(0.0), 25.0))
+    road.act()
     assert act_keeps_road_state(road.vehicles) and road_state(road).trusted is None  # cleared after the loop
+    assert not act_keeps_road_state([*road.vehicles, IDMVehicle(road, lane.position(90.0, 0.0))])  # stock: no trust
 
-    class Moving(IDMVehicle):  # an act that moves a vehicle: the tables must be re-validated inside the loop
+    class Moving(FastIDMVehicle):  # an act that moves a vehicle: the tables must be re-validated inside the loop
         def act(self, action=None):
             road.vehicles[-1].position[0] += 1.0
             super().act(action)
@@ -273,25 +302,19 @@ def test_trusted_act_tables_only_for_state_preserving_acts() -> None:
     road.vehicles.append(mover)
     assert not act_keeps_road_state([*road.vehicles[:-1], mover])
     seen = []
-    original = type(road.vehicles[0]).act
+    original = FastIDMVehicle.act
 
     def spy(self, action=None):
         seen.append(road_state(road).trusted)
         original(self, action)
 
-    type(road.vehicles[0]).act = spy  # on the fast class only (a private dynamic subclass), restored below
-    try:
-        road.act()
-    finally:
-        type(road.vehicles[0]).act = original
+    # the per-class decision was taken when FastIDMVehicle was defined: the spy does not change it
+    monkeypatch.setattr(FastIDMVehicle, "act", spy)
+    road.act()
     assert seen and all(s is None for s in seen)
     road.vehicles.remove(mover)
     seen.clear()
-    type(road.vehicles[0]).act = spy  # _KEEPS_STATE already cached this class as state-preserving
-    try:
-        road.act()
-    finally:
-        type(road.vehicles[0]).act = original
+    road.act()
     assert len(seen) == 4 and all(s is not None for s in seen)
 
 

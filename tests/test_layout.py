@@ -91,3 +91,21 @@ def test_console_script_and_module_entry_point() -> None:
     assert callable(getattr(importlib.import_module(module), attr))
     out = subprocess.run([sys.executable, "-m", "sb3_trustcomm", "--help"], capture_output=True, text=True, check=True)
     assert "train" in out.stdout and "evaluate" in out.stdout
+
+
+def test_no_class_is_built_or_swapped_at_run_time() -> None:
+    """Ordinary classes only: no ``type(name, bases, namespace)`` and no ``obj.__class__ = ...`` anywhere in the package
+    (the fast simulation paths are static subclasses that the scenarios build, ``sb3_trustcomm.envs.fastsim``)."""
+    found = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            where = f"{path.relative_to(PACKAGE)}:{getattr(node, 'lineno', 0)}"
+            call = node.func.id if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) else None
+            if call == "type" and len(node.args) == 3:
+                found.append(f"{where} type(...) with 3 arguments")
+            if call == "setattr" and len(node.args) >= 2 and getattr(node.args[1], "value", None) == "__class__":
+                found.append(f"{where} setattr(..., '__class__', ...)")
+            targets = node.targets if isinstance(node, ast.Assign) else [getattr(node, "target", None)]
+            if any(isinstance(t, ast.Attribute) and t.attr == "__class__" for t in targets):
+                found.append(f"{where} assignment to __class__")
+    assert not found, found

@@ -70,11 +70,9 @@ def from_highway_env(scenario: Any, sim: BatchedIntersection, w: int) -> list[An
 
 def to_highway_env(sim: BatchedIntersection, w: int, scenario: Any) -> None:
     """Replace the vehicles of ``scenario`` by highway-env objects for world ``w`` (for drawing; no routes needed)."""
-    from highway_env import utils
-
     st, ag, n = sim.state, sim.agents, sim.n_agents
     road = scenario.road
-    traffic_cls = utils.class_from_path(scenario.config["other_vehicles_type"])
+    traffic_cls = scenario.traffic_class()
     agent_cls = scenario.action_type.vehicle_class
     agents, vehicles = [], []
     for k in range(sim.n_slots):

@@ -136,20 +136,29 @@ class DiscreteMetaAction7(ActionType):
 
     :param env: the highway-env environment
     :param target_speeds: uniform grid of cruise-control set-points [m/s], shape ``(S,)``
+    :param vehicle_type: the class of the controlled vehicle, :class:`MDPVehicle7` or a subclass (the scenarios pass
+        the fast ``FastMDPVehicle7`` when ``fast_sim`` is on)
     """
 
     ACTIONS = ACTIONS
 
-    def __init__(self, env: AbstractEnv, target_speeds: np.ndarray | list[float], **kwargs: Any) -> None:
+    def __init__(
+        self,
+        env: AbstractEnv,
+        target_speeds: np.ndarray | list[float],
+        vehicle_type: type[MDPVehicle7] = MDPVehicle7,
+        **kwargs: Any,
+    ) -> None:
         super().__init__(env)
         self.target_speeds = np.asarray(target_speeds, dtype=float)
+        self.vehicle_type = vehicle_type
 
     def space(self) -> spaces.Discrete:
         return spaces.Discrete(N_ACTIONS)
 
     @property
     def vehicle_class(self) -> Callable[..., MDPVehicle7]:
-        return functools.partial(MDPVehicle7, target_speeds=self.target_speeds)
+        return functools.partial(self.vehicle_type, target_speeds=self.target_speeds)
 
     def act(self, action: int | np.integer | np.ndarray) -> None:
         self.controlled_vehicle.act(ACTIONS[check_agent_action(action)])
@@ -179,14 +188,22 @@ class MultiAgentAction7(ActionType):
 
     :param env: the environment; ``env.controlled_vehicles`` fixes the agent order
     :param target_speeds: uniform set-point grid shared by all agents, shape ``(S,)``
+    :param vehicle_type: the class of the agents' vehicles, :class:`MDPVehicle7` or a subclass
     """
 
-    def __init__(self, env: AbstractEnv, target_speeds: np.ndarray | list[float], **kwargs: Any) -> None:
+    def __init__(
+        self,
+        env: AbstractEnv,
+        target_speeds: np.ndarray | list[float],
+        vehicle_type: type[MDPVehicle7] = MDPVehicle7,
+        **kwargs: Any,
+    ) -> None:
         super().__init__(env)
         self.target_speeds = np.asarray(target_speeds, dtype=float)
+        self.vehicle_type = vehicle_type
         self.agents_action_types: list[DiscreteMetaAction7] = []
         for vehicle in self.env.controlled_vehicles:
-            action_type = DiscreteMetaAction7(env, self.target_speeds)
+            action_type = DiscreteMetaAction7(env, self.target_speeds, vehicle_type)
             action_type.controlled_vehicle = vehicle
             self.agents_action_types.append(action_type)
 
@@ -195,7 +212,7 @@ class MultiAgentAction7(ActionType):
 
     @property
     def vehicle_class(self) -> Callable[..., MDPVehicle7]:
-        return functools.partial(MDPVehicle7, target_speeds=self.target_speeds)
+        return functools.partial(self.vehicle_type, target_speeds=self.target_speeds)
 
     def act(self, action: Any) -> None:
         """Apply joint action ``action`` of shape ``(N,)`` (ints in [0, 7))."""

@@ -1,4 +1,4 @@
-"""Exact early-out for the stock collision test of an accelerated road (:mod:`sb3_trustcomm.envs.fastsim.install`).
+"""Exact early-out for the stock collision test of a fast road (:mod:`sb3_trustcomm.envs.fastsim.roads`).
 
 Stock ``Road.step`` calls ``handle_collisions`` on O(N^2) pairs. Pairs that are too far apart are pruned by the road
 mixin (:mod:`sb3_trustcomm.envs.fastsim.traffic`); for the remaining ones a cheap float re-computation,

@@ -1,6 +1,6 @@
 """Exact memoisation of lane-coordinate conversions (``lane.local_coordinates(position)``) within a simulation frame.
 
-In one frame of an accelerated road (:mod:`sb3_trustcomm.envs.fastsim.install`) the same (lane, position) conversion is asked
+In one frame of a fast road (:mod:`sb3_trustcomm.envs.fastsim.roads`) the same (lane, position) conversion is asked
 for many times: the lane lookup of ``Vehicle.on_state_update`` evaluates a vehicle's new lane at its new position, and
 the next ``act`` asks for it again in the neighbour search (every other vehicle scans it), in the IDM gap
 (``lane_distance_to``), in ``follow_road`` / ``steering_control`` and in the regulation predictions.

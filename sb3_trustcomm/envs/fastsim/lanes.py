@@ -1,4 +1,4 @@
-"""Lane geometry for the fast lane lookup of an accelerated road (:mod:`sb3_trustcomm.envs.fastsim.install`).
+"""Lane geometry for the fast lane lookup of a fast road (:mod:`sb3_trustcomm.envs.fastsim.roads`).
 
 Stock ``RoadNetwork.get_closest_lane_index`` has every vehicle scan *every* lane at every simulation frame.
 :class:`FastRoadNetworkMixin` returns **exactly** the stock result, bit for bit, evaluating only the lanes that can be

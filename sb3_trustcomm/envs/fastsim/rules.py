@@ -1,5 +1,5 @@
 """Fast, exact ``RegulatedRoad.enforce_road_rules`` (the intersection's yielding rules), used by
-:mod:`sb3_trustcomm.envs.fastsim.install` on an accelerated ``RegulatedRoad``.
+:class:`~sb3_trustcomm.envs.fastsim.roads.FastRegulatedRoad`.
 
 Stock ``enforce_road_rules`` tests every vehicle pair with ``is_conflict_possible``, which re-predicts *both*
 trajectories (``predict_trajectory_constant_speed``, 11 times each) and, at every time the two predicted centres are

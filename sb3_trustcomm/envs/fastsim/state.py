@@ -2,7 +2,7 @@
 
 A road gets a :class:`RoadState`, its network a :class:`NetworkState`, a lane the tuple of :func:`~.coords.axis_frame`;
 nothing else is written onto highway-env objects. Every entry is a cache of a pure function of the object (rebuilt
-when its inputs change, see each field) or a flag set by :func:`~.install.accelerate_road`.
+when its inputs change, see each field) or a marker of the act loop (:attr:`RoadState.trusted`).
 """
 
 from __future__ import annotations
@@ -30,9 +30,8 @@ class NetworkState:
 
 @dataclass(eq=False)
 class RoadState:
-    """Per ``Road``: whether vehicles are accelerated too, and the neighbour-search caches."""
+    """Per ``Road``: the neighbour-search caches."""
 
-    vehicles: bool = False  # accelerate_road(..., vehicles=True): road.act gives every vehicle its fast class
     trusted: Any = None  # inside a state-preserving act loop: the lane tables valid for the whole loop
     tables: Any = None  # (position bits, ids, classes, objects, per-lane tables) of the last road state
     boxes: dict[int, Any] = field(default_factory=dict)  # id(lane) -> on-lane box (or None), the lanes are the network's

@@ -1,4 +1,4 @@
-"""Road overrides of an accelerated road (:mod:`sb3_trustcomm.envs.fastsim.install`): collisions and neighbours.
+"""Road overrides of a fast road (:mod:`sb3_trustcomm.envs.fastsim.roads`): collisions and neighbours.
 
 Stock ``Road.step`` collision handling makes O(N^2) ``handle_collisions`` calls, and ``Road.neighbour_vehicles`` (IDM)
 makes O(N) lane projections per vehicle per frame. :class:`FastRoadMixin` returns **exactly** the stock results, in the
@@ -31,7 +31,7 @@ _SHAPE2 = (2,)
 
 
 def _indexed_lanes(network: Any) -> list[Any]:
-    """The lanes of an accelerated network's index (none for a network that is not accelerated)."""
+    """The lanes of a fast network's index (none for a stock network)."""
     state = network.__dict__.get(SLOT)
     return state.lanes if state is not None else []
 

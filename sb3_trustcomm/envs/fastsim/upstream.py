@@ -3,10 +3,10 @@
 The fast paths are exact only against the stock code they copy or skip work of (``IDMVehicle.act``,
 ``Road.neighbour_vehicles``, ``RegulatedRoad.enforce_road_rules``, ...). The ``setup.cfg`` pin keeps highway-env at
 1.12.x, but upstream has changed such a method inside a minor line before (``Road.neighbour_vehicles`` got its
-connected-lanes search), and an editable or forked highway-env escapes any pin. So, before the first swap,
-:func:`check_upstream` fingerprints every one of those methods (SHA-256 of its AST without docstrings, so comments,
-formatting and docstrings do not matter) and compares with :data:`STOCK_FINGERPRINTS`, recorded with
-:data:`RECORDED_WITH`. Any difference raises :class:`UpstreamChangedError` naming the installed version and the changed
+connected-lanes search), and an editable or forked highway-env escapes any pin. So, before any fast road, network or
+vehicle is constructed, :func:`check_upstream` fingerprints every one of those methods (SHA-256 of its AST without
+docstrings, so comments, formatting and docstrings do not matter) and compares with :data:`STOCK_FINGERPRINTS`, recorded
+with :data:`RECORDED_WITH`. Any difference raises :class:`UpstreamChangedError` naming the installed version and the changed
 methods; ``fast_sim=False`` runs the stock code, which is always correct.
 
 After a deliberate highway-env upgrade: re-diff each listed method against its copy in this package, update the copies,
@@ -36,13 +36,16 @@ STOCK_FINGERPRINTS: dict[str, str] = {
     "highway_env.road.lane.CircularLane.local_coordinates": "eea7c88e826d1a9e",
     "highway_env.road.lane.SineLane.local_coordinates": "076215cb61810ba2",
     "highway_env.road.lane.StraightLane.local_coordinates": "3c54874cda110688",
+    "highway_env.road.regulation.RegulatedRoad.__init__": "4d881d47095736c0",
     "highway_env.road.regulation.RegulatedRoad.enforce_road_rules": "731d96ad665a0ac0",
     "highway_env.road.regulation.RegulatedRoad.is_conflict_possible": "99325f2e93f001ec",
     "highway_env.road.regulation.RegulatedRoad.respect_priorities": "8c0d878c00fa90f0",
     "highway_env.road.regulation.RegulatedRoad.step": "5d3471202146cf4e",
+    "highway_env.road.road.Road.__init__": "51ba126f28e1fd5c",
     "highway_env.road.road.Road.act": "bd5cd74489422d67",
     "highway_env.road.road.Road.neighbour_vehicles": "51f153f06b4a2381",
     "highway_env.road.road.Road.step": "572d5497b01f636f",
+    "highway_env.road.road.RoadNetwork.__init__": "c6557db6c8b7498b",
     "highway_env.road.road.RoadNetwork.get_closest_lane_index": "5f0fe29c3057dc9d",
     "highway_env.road.road.RoadNetwork.position_heading_along_route": "c92b472b84021c28",
     "highway_env.vehicle.behavior.IDMVehicle.acceleration": "814591ea35a8537c",

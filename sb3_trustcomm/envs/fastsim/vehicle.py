@@ -1,16 +1,18 @@
 """Fast, exact replacements for highway-env's hot *vehicle* code paths (the per-vehicle, per-frame controllers).
 
-A profile of an accelerated road (:mod:`sb3_trustcomm.envs.fastsim.install`) is dominated by the vehicle controllers, and in
+A profile of a fast road (:mod:`sb3_trustcomm.envs.fastsim.roads`) is dominated by the vehicle controllers, and in
 them by ``np.clip`` on Python / numpy *scalars*: ~4.5 us per call through numpy's Python-level dispatch
 (``fromnumeric.clip -> _wrapfunc -> _wrapit -> _methods._clip``), 7-8 calls per IDM vehicle per frame.
 
-:func:`accelerate_vehicle` swaps the class of one vehicle *instance* for a dynamically created subclass whose overrides
-are line-by-line copies of the stock methods with only one change: scalar ``np.clip(x, lo, hi)`` becomes
-:func:`clip_scalar`, which returns the same ``np.float64`` value (same NaN / tie / signed-zero semantics, checked
-against ``np.clip`` in ``tests/test_fast_vehicle.py``) without the dispatch. Every other operation, including every
-transcendental ufunc (``np.arcsin``, ``np.arctan``, ``np.tan``, ``np.power``), is the stock call on the stock operand
-types, so the floats are bit-identical by construction, not by luck of the libm (``math.sin`` vs ``np.sin`` may differ
-by an ulp, e.g. with numpy's SIMD/SVML loops, so they are never swapped).
+The fast vehicle classes are ordinary subclasses, ``class FastX(FastXMixin, X)``, that the scenarios build instead of
+``X`` when ``fast_sim`` is on: :class:`FastMDPVehicle7` (agents), :class:`FastIDMVehicle` here, one per private traffic
+class next to it in its scenario module (``FastHighwayIDMVehicle``, ...); :func:`fast_variant` maps ``X`` to its fast
+class. The mixins' methods are line-by-line copies of the stock methods with only one change: scalar
+``np.clip(x, lo, hi)`` becomes :func:`clip_scalar`, which returns the same ``np.float64`` value (same NaN / tie /
+signed-zero semantics, checked against ``np.clip`` in ``tests/test_fast_vehicle.py``) without the dispatch. Every other
+operation, including every transcendental ufunc (``np.arcsin``, ``np.arctan``, ``np.tan``, ``np.power``), is the stock
+call on the stock operand types, so the floats are bit-identical by construction, not by luck of the libm
+(``math.sin`` vs ``np.sin`` may differ by an ulp, e.g. with numpy's SIMD/SVML loops, so they are never swapped).
 
 One more exact saving: ``follow_road`` and ``steering_control`` both compute ``local_coordinates(position)`` on the
 target lane; when the target lane is unchanged in between, the second call reuses the first result (a pure function of
@@ -20,13 +22,14 @@ the same lane and the same position array, so the same floats).
 ``np.cos``, ``np.sin``) and performs the 2-vector update ``position += speed * [cos, sin] * dt`` on the two coordinates
 with the same IEEE operations in the same order, in place (:func:`_kinematic_step`).
 
-A method is only replaced when the vehicle's class still uses the stock implementation it copies (a project or user
-override keeps its own code). Nothing in highway-env is patched globally.
+A fast class can only be defined over a class that still uses the stock implementations its mixin copies
+(:class:`FastVehicleMixin` checks it at class definition); a class without a fast class runs the stock code. Nothing in
+highway-env is patched globally and no object changes class.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from highway_env import utils
@@ -41,11 +44,14 @@ from sb3_trustcomm.envs.fastsim.coords import coords_memo, local_coordinates
 from sb3_trustcomm.envs.fastsim.upstream import check_upstream
 
 __all__ = [
-    "accelerate_vehicle",
-    "accelerate_vehicles",
+    "FastIDMVehicle",
+    "FastIDMVehicleMixin",
+    "FastMDPVehicle7",
+    "FastMDPVehicle7Mixin",
+    "FastVehicleMixin",
     "act_keeps_road_state",
     "clip_scalar",
-    "fast_vehicle_class",
+    "fast_variant",
     "is_fast_vehicle",
 ]
 
@@ -284,79 +290,25 @@ def _idm_step(self: Any, dt: float) -> None:
     _kinematic_step(self, dt)
 
 
-def _step_chain(cls: type) -> tuple[type, ...]:
-    """The classes of ``cls.__mro__`` that define ``step`` themselves, in MRO order."""
-    return tuple(c for c in cls.__mro__ if "step" in c.__dict__)
-
-
 # --------------------------------------------------------------------------------------------------------------------
-# Per-instance class swap
+# The fast vehicle classes
 # --------------------------------------------------------------------------------------------------------------------
 
-_VEHICLE_CLASSES: dict[type, type | None] = {}
-_FINAL: set[type] = set()  # classes with nothing (left) to swap: fast classes and classes without a fast version
 
-
-def _act_chain(cls: type) -> tuple[type, ...]:
-    """The classes of ``cls.__mro__`` that define ``act`` themselves, in MRO (= ``super().act``) order."""
-    return tuple(c for c in cls.__mro__ if "act" in c.__dict__)
-
-
-def fast_vehicle_class(cls: type) -> type | None:
-    """The fast subclass of vehicle class ``cls`` (cached), or None when no stock hot method of ``cls`` is left to
-    replace. Only methods that ``cls`` inherits unchanged from highway-env (or from :class:`MDPVehicle7`) are replaced.
-    """
-    if cls in _VEHICLE_CLASSES:
-        return _VEHICLE_CLASSES[cls]
-    check_upstream()
-    if getattr(cls, "_tc_fast_vehicle", False):
-        _VEHICLE_CLASSES[cls] = None
-        _FINAL.add(cls)
-        return None
-    namespace: dict[str, Any] = {}
-    if issubclass(cls, ControlledVehicle) and cls.steering_control is ControlledVehicle.steering_control:
-        namespace["steering_control"] = _steering_control
-    if issubclass(cls, IDMVehicle):
-        if cls.act is IDMVehicle.act:
-            namespace["act"] = _idm_act
-        if cls.acceleration is IDMVehicle.acceleration:
-            namespace["acceleration"] = _idm_acceleration
-    elif issubclass(cls, MDPVehicle7) and _act_chain(cls)[:4] == (MDPVehicle7, MDPVehicle, ControlledVehicle, Vehicle):
-        namespace["act"] = _mdp7_act
-    elif issubclass(cls, ControlledVehicle) and _act_chain(cls)[:2] == (ControlledVehicle, Vehicle):
-        namespace["act"] = _controlled_act
-    if issubclass(cls, Vehicle):
-        chain = _step_chain(cls)
-        if chain[:1] == (Vehicle,):
-            namespace["step"] = _kinematic_step
-        elif chain[:2] == (IDMVehicle, Vehicle):
-            namespace["step"] = _idm_step
-    if not namespace:
-        _VEHICLE_CLASSES[cls] = None
-        _FINAL.add(cls)
-        return None
-    namespace.update({"__module__": __name__, "__qualname__": f"Fast{cls.__qualname__}", "_tc_fast_vehicle": True})
-    fast = type(f"Fast{cls.__name__}", (cls,), namespace)
-    _VEHICLE_CLASSES[cls] = fast
-    _VEHICLE_CLASSES[fast] = None
-    _FINAL.add(fast)
-    return fast
-
-
-_KEEPS_STATE: dict[type, bool] = {}
+def _defining(cls: type, name: str) -> tuple[type, ...]:
+    """The classes of ``cls.__mro__`` that define ``name`` themselves, in MRO (= ``super()``) order."""
+    return tuple(c for c in cls.__mro__ if name in c.__dict__)
 
 
 def _stock_helpers(cls: type) -> bool:
     """Whether every method (and property) our fast ``act`` copies call on ``cls`` is the stock / fast one we read."""
-    from highway_env.vehicle.objects import RoadObject as _RO
-
     checks = [
         cls.follow_road is ControlledVehicle.follow_road,
         cls.steering_control is _steering_control,
         cls.speed_control is ControlledVehicle.speed_control,
-        cls.lane_distance_to is _RO.lane_distance_to,
-        cls.direction is _RO.direction,
-        cls.velocity in (Vehicle.velocity, _RO.velocity),
+        cls.lane_distance_to is RoadObject.lane_distance_to,
+        cls.direction is RoadObject.direction,
+        cls.velocity in (Vehicle.velocity, RoadObject.velocity),
     ]
     if issubclass(cls, IDMVehicle):
         checks += [
@@ -370,40 +322,105 @@ def _stock_helpers(cls: type) -> bool:
     return all(checks)
 
 
+class FastVehicleMixin:
+    """Base of the fast vehicle mixins; a fast class is an ordinary subclass ``class FastX(FastXMixin, X)``.
+
+    Each mixin lists what it replaces in ``_tc_replaces``: method name -> the classes that must define that name first
+    in the MRO of the stock class ``X`` (e.g. ``"step": (IDMVehicle, Vehicle)``: ``IDMVehicle.step``, whose
+    ``super().step`` is ``Vehicle.step``), i.e. the stock code its copy reproduces. When a fast class is *defined*,
+    :meth:`__init_subclass__` checks that and raises ``TypeError`` naming the method otherwise (a copy would silently
+    drop an override of ``X``); it also records, for every (sub)class, whether its ``act`` keeps the road state
+    (:func:`act_keeps_road_state`). Constructing a fast vehicle first runs the upstream guard
+    (:func:`~sb3_trustcomm.envs.fastsim.upstream.check_upstream`, cached).
+    """
+
+    _tc_replaces: ClassVar[dict[str, tuple[type, ...]]] = {}
+    _tc_stock: ClassVar[type | None] = None  # the stock class X of ``class FastX(FastXMixin, X)``
+    _tc_keeps_road_state: ClassVar[bool] = False
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        stock = [base for base in cls.__bases__ if not issubclass(base, FastVehicleMixin)]
+        if stock and issubclass(stock[0], Vehicle):
+            replaces: dict[str, tuple[type, ...]] = {}
+            for mixin in reversed(cls.__mro__):
+                replaces.update(mixin.__dict__.get("_tc_replaces", {}))
+            for name, chain in replaces.items():
+                if _defining(stock[0], name)[: len(chain)] != chain:
+                    raise TypeError(
+                        f"{cls.__name__}: {stock[0].__qualname__}.{name} is not the stock "
+                        f"{'.'.join(c.__name__ for c in chain[:1])}.{name} that the fast copy reproduces; "
+                        f"use {stock[0].__name__} itself (stock code) or a fast mixin without {name!r}"
+                    )
+            cls._tc_stock = stock[0]
+        cls._tc_keeps_road_state = (
+            issubclass(cls, ControlledVehicle) and cls.act in (_idm_act, _controlled_act, _mdp7_act) and _stock_helpers(cls)
+        )
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        check_upstream()
+        super().__init__(*args, **kwargs)
+
+
+class FastIDMVehicleMixin(FastVehicleMixin):
+    """IDM traffic: fast ``act`` (MOBIL + IDM), ``acceleration``, ``steering_control`` and ``step``."""
+
+    _tc_replaces: ClassVar[dict[str, tuple[type, ...]]] = {
+        "steering_control": (ControlledVehicle,),
+        "act": (IDMVehicle,),
+        "acceleration": (IDMVehicle,),
+        "step": (IDMVehicle, Vehicle),
+    }
+    steering_control = _steering_control
+    act = _idm_act
+    acceleration = _idm_acceleration
+    step = _idm_step
+
+
+class FastMDPVehicle7Mixin(FastVehicleMixin):
+    """The agents' :class:`MDPVehicle7`: fast ``act`` (the whole meta-action chain), ``steering_control`` and ``step``."""
+
+    _tc_replaces: ClassVar[dict[str, tuple[type, ...]]] = {
+        "steering_control": (ControlledVehicle,),
+        "act": (MDPVehicle7, MDPVehicle, ControlledVehicle, Vehicle),
+        "step": (Vehicle,),
+    }
+    steering_control = _steering_control
+    act = _mdp7_act
+    step = _kinematic_step
+
+
+class FastIDMVehicle(FastIDMVehicleMixin, IDMVehicle):
+    """Stock :class:`IDMVehicle` on the fast controllers."""
+
+
+class FastMDPVehicle7(FastMDPVehicle7Mixin, MDPVehicle7):
+    """The agents' :class:`MDPVehicle7` on the fast controllers (``fast_sim=True``)."""
+
+
+def fast_variant(cls: type) -> type:
+    """The fast class to build instead of vehicle class ``cls``: ``cls`` itself when it is a fast class, else the
+    ``class FastX(Fast...Mixin, X)`` defined for ``cls = X`` (one of ``cls.__subclasses__()``), else ``cls`` (no fast
+    class defined: the stock code runs, exact but not accelerated)."""
+    if issubclass(cls, FastVehicleMixin):
+        return cls
+    for sub in cls.__subclasses__():
+        if sub.__dict__.get("_tc_stock") is cls:
+            return sub
+    return cls
+
+
 def act_keeps_road_state(vehicles: list[Any]) -> bool:
     """True when every vehicle's ``act`` is one of our fast copies (:func:`_idm_act`, :func:`_controlled_act`,
     :func:`_mdp7_act`) over stock helpers: those only read positions, the road's vehicle / object lists and classes, and
     write actions, target lanes / speeds and timers, so the road's neighbour tables stay valid through a whole
-    ``Road.act`` loop (:func:`sb3_trustcomm.envs.fastsim.install._fast_road_act`)."""
-    cache = _KEEPS_STATE
+    ``Road.act`` loop (:meth:`sb3_trustcomm.envs.fastsim.roads.FastRoad.act`). Decided per class when it is defined."""
     for vehicle in vehicles:
-        cls = vehicle.__class__
-        ok = cache.get(cls)
-        if ok is None:
-            ok = cache[cls] = (
-                issubclass(cls, ControlledVehicle) and cls.act in (_idm_act, _controlled_act, _mdp7_act)
-            ) and _stock_helpers(cls)
-        if not ok:
+        if not getattr(vehicle.__class__, "_tc_keeps_road_state", False):
             return False
     return True
 
 
 def is_fast_vehicle(vehicle: Any) -> bool:
-    """Whether :func:`accelerate_vehicle` swapped this vehicle's class."""
-    return bool(getattr(type(vehicle), "_tc_fast_vehicle", False))
-
-
-def accelerate_vehicle(vehicle: Any) -> None:
-    """Swap this vehicle instance's class for its fast subclass (no-op when there is none; idempotent)."""
-    cls = vehicle.__class__
-    fast = _VEHICLE_CLASSES[cls] if cls in _VEHICLE_CLASSES else fast_vehicle_class(cls)
-    if fast is not None:
-        vehicle.__class__ = fast
-
-
-def accelerate_vehicles(vehicles: list[Any]) -> None:
-    """:func:`accelerate_vehicle` on each vehicle (a set lookup per vehicle once its class is final)."""
-    final = _FINAL
-    for vehicle in vehicles:
-        if vehicle.__class__ not in final:
-            accelerate_vehicle(vehicle)
+    """Whether ``vehicle`` is an instance of a fast vehicle class."""
+    return isinstance(vehicle, FastVehicleMixin)

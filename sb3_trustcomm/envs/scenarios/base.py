@@ -25,8 +25,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 from highway_env import utils
+from highway_env.road.regulation import RegulatedRoad
+from highway_env.road.road import Road, RoadNetwork
 
-from sb3_trustcomm.envs.actions import MultiAgentAction7
+from sb3_trustcomm.envs.actions import MDPVehicle7, MultiAgentAction7
 from sb3_trustcomm.envs.config import (
     ConfigError,
     check_choice,
@@ -36,7 +38,14 @@ from sb3_trustcomm.envs.config import (
     check_polygons,
     check_speed_grid,
 )
-from sb3_trustcomm.envs.fastsim import accelerate_road
+from sb3_trustcomm.envs.fastsim import (
+    FastMDPVehicle7,
+    FastRegulatedRoad,
+    FastRoad,
+    FastRoadNetwork,
+    fast_road_from,
+    fast_variant,
+)
 from sb3_trustcomm.envs.observations import MultiAgentLidarObservation
 
 __all__ = ["MultiAgentScenarioMixin"]
@@ -146,7 +155,11 @@ class MultiAgentScenarioMixin:
             closing_speed_scale=self.config["closing_speed_scale"],
             occluders=self.config["occluders"],
         )
-        self.action_type = MultiAgentAction7(self, target_speeds=self.config["target_speeds"])
+        self.action_type = MultiAgentAction7(
+            self,
+            target_speeds=self.config["target_speeds"],
+            vehicle_type=FastMDPVehicle7 if self.config["fast_sim"] else MDPVehicle7,
+        )
         self.observation_space = self.observation_type.space()
         self.action_space = self.action_type.space()
 
@@ -203,14 +216,31 @@ class MultiAgentScenarioMixin:
         return np.clip(pose, -2.0, 2.0)
 
     # ------------------------------------------------------------------ scene helpers
-    def _accelerate_road(self) -> None:
-        """Install the fast lane lookup / regulated-road rules and the fast vehicle controllers when ``fast_sim`` is set.
+    # ------------------------------------------------------------------ simulation classes (fast_sim)
+    # ``fast_sim=True`` builds the road, its network and every vehicle from the exact fast subclasses of
+    # :mod:`sb3_trustcomm.envs.fastsim`; ``fast_sim=False`` from the stock highway-env classes (the reference that
+    # ``tests/test_fast_vehicle.py`` compares whole episodes against). Agents: ``action_type.vehicle_class``.
+    def _network_class(self) -> type[RoadNetwork]:
+        """The class of a road network this scenario builds itself."""
+        return FastRoadNetwork if self.config["fast_sim"] else RoadNetwork
 
-        ``fast_sim=False`` leaves the road, its network and every vehicle on stock highway-env code (the reference that
-        ``tests/test_fast_vehicle.py`` compares whole episodes against)."""
-        if not self.config["fast_sim"]:
-            return
-        accelerate_road(self.road, vehicles=True)
+    def _road_class(self, regulated: bool = False) -> type[Road]:
+        """The class of a road this scenario builds itself (``regulated``: with intersection priorities)."""
+        if self.config["fast_sim"]:
+            return FastRegulatedRoad if regulated else FastRoad
+        return RegulatedRoad if regulated else Road
+
+    def _fast_stock_road(self) -> None:
+        """After a stock ``_make_road`` (which hard-codes the stock classes): with ``fast_sim``, ``self.road`` becomes
+        the same road on the fast classes (:func:`~sb3_trustcomm.envs.fastsim.roads.fast_road_from`)."""
+        if self.config["fast_sim"]:
+            self.road = fast_road_from(self.road)
+
+    def traffic_class(self) -> type:
+        """The class of the traffic vehicles: ``config["other_vehicles_type"]``, with ``fast_sim`` its fast class
+        (:func:`~sb3_trustcomm.envs.fastsim.vehicle.fast_variant`; a class without one runs the stock code)."""
+        cls = utils.class_from_path(self.config["other_vehicles_type"])
+        return fast_variant(cls) if self.config["fast_sim"] else cls
 
     def _initial_speed(self) -> float:
         low, high = self.config["initial_speed_range"]

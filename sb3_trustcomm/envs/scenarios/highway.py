@@ -15,13 +15,14 @@ from typing import Any, ClassVar
 import numpy as np
 from highway_env.envs.highway_env import HighwayEnv
 from highway_env.road.lane import AbstractLane
-from highway_env.road.road import Road, RoadNetwork
+from highway_env.road.road import RoadNetwork
 from highway_env.vehicle.behavior import IDMVehicle
 
 from sb3_trustcomm.envs.config import check_choice, check_float, check_int
+from sb3_trustcomm.envs.fastsim import FastIDMVehicleMixin
 from sb3_trustcomm.envs.scenarios.base import MultiAgentScenarioMixin
 
-__all__ = ["HighwayIDMVehicle", "HighwayScenario"]
+__all__ = ["FastHighwayIDMVehicle", "HighwayIDMVehicle", "HighwayScenario"]
 
 _STOCK_UNUSED = (
     "initial_lane_id",
@@ -40,6 +41,10 @@ class HighwayIDMVehicle(IDMVehicle):
     DISTANCE_WANTED = IDMVehicle.DISTANCE_WANTED
     COMFORT_ACC_MAX = IDMVehicle.COMFORT_ACC_MAX
     COMFORT_ACC_MIN = IDMVehicle.COMFORT_ACC_MIN
+
+
+class FastHighwayIDMVehicle(FastIDMVehicleMixin, HighwayIDMVehicle):
+    """:class:`HighwayIDMVehicle` on the exact fast controllers (built instead of it when ``fast_sim`` is on)."""
 
 
 class HighwayScenario(MultiAgentScenarioMixin, HighwayEnv):
@@ -90,13 +95,12 @@ class HighwayScenario(MultiAgentScenarioMixin, HighwayEnv):
 
     def _reset(self) -> None:
         self._create_road()
-        self._accelerate_road()
         self._create_vehicles()
         self._init_agent_status()
 
     def _create_road(self) -> None:
-        net = RoadNetwork.straight_road_network(self.config["lanes_count"], speed_limit=30)
-        self.road = Road(
+        net = RoadNetwork.straight_road_network(self.config["lanes_count"], speed_limit=30, net=self._network_class()())
+        self.road = self._road_class()(
             network=net,
             np_random=self.np_random,
             record_history=self.config["show_trajectories"],
@@ -121,7 +125,7 @@ class HighwayScenario(MultiAgentScenarioMixin, HighwayEnv):
             starts.append(s)
         self.agent_starts = np.asarray(starts)
 
-        vehicle_type = self._traffic_class()
+        vehicle_type = self.traffic_class()
         s = x + (c["n_agents"] - 1) * c["agent_gap"] + c["traffic_gap"]
         lo, hi = c["traffic_speed_range"]
         for _ in range(c["vehicles_count"]):
@@ -133,11 +137,6 @@ class HighwayScenario(MultiAgentScenarioMixin, HighwayEnv):
             self.road.vehicles.append(v)
             spacing = (12.0 + speed) * np.exp(-5 / 40 * lanes) / c["vehicles_density"]
             s += spacing * self.np_random.uniform(0.9, 1.1)
-
-    def _traffic_class(self) -> type:
-        from highway_env import utils
-
-        return utils.class_from_path(self.config["other_vehicles_type"])
 
     def _agent_has_arrived(self, index: int, vehicle: Any) -> bool:
         return bool(vehicle.position[0] - self.agent_starts[index] >= self.config["arrival_distance"])

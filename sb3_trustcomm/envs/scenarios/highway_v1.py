@@ -25,7 +25,6 @@ from typing import ClassVar
 
 import numpy as np
 from highway_env.road.lane import LineType, StraightLane
-from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.objects import Obstacle
 
 from sb3_trustcomm.envs.scenarios.merge_v1 import MERGE_LANE_START_X, MERGE_LANE_Y, LaneMergeV1Scenario
@@ -65,7 +64,7 @@ class HighwayV1Scenario(LaneMergeV1Scenario):
 
     def _make_road(self) -> None:
         """Two through lanes, a right lane behind the barrier that drops at ``merge_end`` (edge names of the merge road)."""
-        net = RoadNetwork()
+        net = self._network_class()()
         c, s, n = LineType.CONTINUOUS_LINE, LineType.STRIPED, LineType.NONE
         nodes = [("a", "b", 0.0, MERGE_LANE_START_X), ("b", "c", MERGE_LANE_START_X, 310.0), ("c", "d", 310.0, HIGHWAY_END_X)]
         for start, end, x0, x1 in nodes:
@@ -93,7 +92,7 @@ class HighwayV1Scenario(LaneMergeV1Scenario):
                 speed_limit=SPEED_LIMIT,
             ),
         )
-        road = Road(
+        road = self._road_class()(
             network=net,
             np_random=self.np_random,
             record_history=self.config["show_trajectories"],

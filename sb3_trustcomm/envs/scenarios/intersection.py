@@ -20,9 +20,10 @@ from highway_env.envs.intersection_env import IntersectionEnv
 from highway_env.vehicle.behavior import IDMVehicle
 
 from sb3_trustcomm.envs.config import ConfigError, check_choice, check_float, check_int
+from sb3_trustcomm.envs.fastsim import FastIDMVehicleMixin
 from sb3_trustcomm.envs.scenarios.base import MultiAgentScenarioMixin
 
-__all__ = ["IntersectionIDMVehicle", "IntersectionScenario"]
+__all__ = ["FastIntersectionIDMVehicle", "IntersectionIDMVehicle", "IntersectionScenario"]
 
 
 class IntersectionIDMVehicle(IDMVehicle):
@@ -31,6 +32,10 @@ class IntersectionIDMVehicle(IDMVehicle):
     DISTANCE_WANTED = 7.0  # [m] low jam distance
     COMFORT_ACC_MAX = 6.0  # [m/s2]
     COMFORT_ACC_MIN = -3.0  # [m/s2]
+
+
+class FastIntersectionIDMVehicle(FastIDMVehicleMixin, IntersectionIDMVehicle):
+    """:class:`IntersectionIDMVehicle` on the exact fast controllers (built instead of it when ``fast_sim`` is on)."""
 
 
 class IntersectionScenario(MultiAgentScenarioMixin, IntersectionEnv):
@@ -86,9 +91,13 @@ class IntersectionScenario(MultiAgentScenarioMixin, IntersectionEnv):
 
     def _reset(self) -> None:
         self._make_road()
-        self._accelerate_road()
         self._make_vehicles(self.config["initial_vehicle_count"])
         self._init_agent_status()
+
+    def _make_road(self) -> None:
+        """The stock junction (``IntersectionEnv._make_road``, a ``RegulatedRoad``), on the fast classes with ``fast_sim``."""
+        super()._make_road()
+        self._fast_stock_road()
 
     def _make_vehicles(self, n_vehicles: int = 10) -> None:
         """Warm-up traffic (stock procedure, private IDM class), a challenger, then the staggered agents."""
@@ -125,6 +134,34 @@ class IntersectionScenario(MultiAgentScenarioMixin, IntersectionEnv):
             for v in list(self.road.vehicles):  # prevent early collisions with traffic
                 if v not in self.controlled_vehicles and np.linalg.norm(v.position - ego.position) < 20:
                     self.road.vehicles.remove(v)
+
+    def _spawn_vehicle(
+        self,
+        longitudinal: float = 0,
+        position_deviation: float = 1.0,
+        speed_deviation: float = 1.0,
+        spawn_probability: float = 0.6,
+        go_straight: bool = False,
+    ) -> Any:
+        """Stock ``IntersectionEnv._spawn_vehicle`` (same random draws in the same order), building
+        :meth:`traffic_class` (the fast class with ``fast_sim``) instead of the class named in the config."""
+        if self.np_random.uniform() > spawn_probability:
+            return None
+        route = self.np_random.choice(range(4), size=2, replace=False)
+        route[1] = (route[0] + 2) % 4 if go_straight else route[1]
+        vehicle = self.traffic_class().make_on_lane(
+            self.road,
+            ("o" + str(route[0]), "ir" + str(route[0]), 0),
+            longitudinal=(longitudinal + 5.0 + self.np_random.normal() * position_deviation),
+            speed=8.0 + self.np_random.normal() * speed_deviation,
+        )
+        for v in self.road.vehicles:
+            if np.linalg.norm(v.position - vehicle.position) < 15:
+                return None
+        vehicle.plan_route_to("o" + str(route[1]))
+        vehicle.randomize_behavior()
+        self.road.vehicles.append(vehicle)
+        return vehicle
 
     def _post_step(self) -> None:
         self._clear_vehicles()

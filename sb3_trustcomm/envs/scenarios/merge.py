@@ -13,14 +13,14 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from highway_env import utils
 from highway_env.envs.merge_env import MergeEnv
 from highway_env.vehicle.behavior import IDMVehicle
 
 from sb3_trustcomm.envs.config import ConfigError, check_float, check_int
+from sb3_trustcomm.envs.fastsim import FastIDMVehicleMixin
 from sb3_trustcomm.envs.scenarios.base import MultiAgentScenarioMixin
 
-__all__ = ["LaneMergeScenario", "MergeIDMVehicle"]
+__all__ = ["FastMergeIDMVehicle", "LaneMergeScenario", "MergeIDMVehicle"]
 
 _STOCK_UNUSED = ("right_lane_reward", "high_speed_reward", "merging_speed_reward", "lane_change_reward")
 _MAIN_ROADS = {("a", "b"), ("b", "c"), ("c", "d")}
@@ -33,6 +33,10 @@ class MergeIDMVehicle(IDMVehicle):
     DISTANCE_WANTED = IDMVehicle.DISTANCE_WANTED
     COMFORT_ACC_MAX = IDMVehicle.COMFORT_ACC_MAX
     COMFORT_ACC_MIN = IDMVehicle.COMFORT_ACC_MIN
+
+
+class FastMergeIDMVehicle(FastIDMVehicleMixin, MergeIDMVehicle):
+    """:class:`MergeIDMVehicle` on the exact fast controllers (built instead of it when ``fast_sim`` is on)."""
 
 
 class LaneMergeScenario(MultiAgentScenarioMixin, MergeEnv):
@@ -98,12 +102,16 @@ class LaneMergeScenario(MultiAgentScenarioMixin, MergeEnv):
 
     def _reset(self) -> None:
         self._make_road()
-        self._accelerate_road()
         self._make_vehicles()
         self._init_agent_status()
         n = len(self.controlled_vehicles)
         self.agent_merged = np.zeros(n, dtype=bool)
         self.agent_merged[: self.n_main_agents] = True  # main-road agents are on the main road from the start
+
+    def _make_road(self) -> None:
+        """The stock merge road (``MergeEnv._make_road``), on the fast classes with ``fast_sim``."""
+        super()._make_road()
+        self._fast_stock_road()
 
     @property
     def n_main_agents(self) -> int:
@@ -117,7 +125,7 @@ class LaneMergeScenario(MultiAgentScenarioMixin, MergeEnv):
         # main road: shuffle agents and traffic over slots
         kinds = np.array([0] * self.n_main_agents + [1] * c["vehicles_count"])
         self.np_random.shuffle(kinds)
-        traffic_cls = utils.class_from_path(c["other_vehicles_type"])
+        traffic_cls = self.traffic_class()
         main_agents = []
         s = 5.0 + (len(kinds) - 1) * c["main_gap"]
         for kind in kinds:

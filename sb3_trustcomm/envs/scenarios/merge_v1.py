@@ -27,13 +27,13 @@ from __future__ import annotations
 from typing import ClassVar
 
 import numpy as np
-from highway_env import utils
 from highway_env.vehicle.behavior import IDMVehicle
 
 from sb3_trustcomm.envs.config import ConfigError, check_choice, check_float, check_int
+from sb3_trustcomm.envs.fastsim import FastIDMVehicleMixin
 from sb3_trustcomm.envs.scenarios.merge import MERGE_END_X, LaneMergeScenario
 
-__all__ = ["MERGE_LANE_START_X", "NOISE_BARRIER", "LaneMergeV1Scenario", "MergeV1IDMVehicle"]
+__all__ = ["MERGE_LANE_START_X", "NOISE_BARRIER", "FastMergeV1IDMVehicle", "LaneMergeV1Scenario", "MergeV1IDMVehicle"]
 
 MERGE_LANE_START_X = 230.0  # [m] start of the parallel merge lane ("b", "c", 2) on the stock road
 MERGE_LANE_Y = 8.0  # [m]
@@ -49,6 +49,10 @@ class MergeV1IDMVehicle(IDMVehicle):
     TIME_WANTED = 0.8  # [s] (stock 1.5)
     COMFORT_ACC_MAX = IDMVehicle.COMFORT_ACC_MAX
     COMFORT_ACC_MIN = IDMVehicle.COMFORT_ACC_MIN
+
+
+class FastMergeV1IDMVehicle(FastIDMVehicleMixin, MergeV1IDMVehicle):
+    """:class:`MergeV1IDMVehicle` on the exact fast controllers (built instead of it when ``fast_sim`` is on)."""
 
 
 class LaneMergeV1Scenario(LaneMergeScenario):
@@ -123,7 +127,7 @@ class LaneMergeV1Scenario(LaneMergeScenario):
         """Right lane: agents and traffic shuffled; left lane: traffic; then the ramp agents."""
         c = self.config
         road = self.road
-        traffic_cls = utils.class_from_path(c["other_vehicles_type"])
+        traffic_cls = self.traffic_class()
         lo_t, hi_t = c["traffic_speed_range"]
 
         def traffic(lane_id: int, s: float) -> None:
