@@ -1,17 +1,22 @@
 """Closed-loop equivalence of the batched backend with the highway-env backend (issue 12 item 3, level 3).
 
-Both backends play ``--episodes`` episodes under the same observation-only policy; the script prints success and
+Both backends play ``--episodes`` episodes under the same policy; the script prints success and
 crash rates with the 95 % confidence interval of their difference, mean episode lengths, and a two-sample
 Kolmogorov-Smirnov test on episode length (asymptotic p-value). Policies:
 
 * ``random``: uniform meta-actions;
 * ``gap``: a scripted rule on the lidar, identical on both backends: brake hard when the front ray sees something
-  within ``20 m``, brake softly within ``35 m``, else accelerate.
+  within ``20 m``, brake softly within ``35 m``, else accelerate;
+* ``planner`` / ``sensor``: the scripted reference planner :class:`~sb3_trustcomm.planners.IntersectionPlanner` with
+  full information / with its own lidar only (issue 9). On the batched backend it reads each world through
+  :func:`~sb3_trustcomm.batched.convert.to_highway_env` (poses, speeds, set-points, routes' corners and destinations),
+  so the planner code is the same; ``sensor`` then scans with highway-env's lidar on the converted world.
 
 Usage::
 
     python benchmarks/batched_equivalence.py --episodes 2000 --policy gap     # the issue's size (long on 2 cores)
     python benchmarks/batched_equivalence.py --episodes 300 --policy random --env TrustComm/Intersection8-v0
+    python benchmarks/batched_equivalence.py --episodes 500 --policy planner --env TrustComm/Intersection-v1
 """
 
 from __future__ import annotations
@@ -28,6 +33,12 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import sb3_trustcomm  # noqa: F401  (registers the ids)
 from sb3_trustcomm.batched import make_batched_vec_env
+from sb3_trustcomm.batched.convert import to_highway_env
+from sb3_trustcomm.batched.factory import reference_env
+from sb3_trustcomm.planners import IntersectionPlanner
+
+POLICIES = ("random", "gap", "planner", "sensor")
+PLANNER_SENSING = {"planner": "full", "sensor": "sensor"}
 
 
 def policy_action(name: str, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -42,12 +53,16 @@ def policy_action(name: str, obs: np.ndarray, rng: np.random.Generator) -> np.nd
 def run_highway_env(env_id: str, episodes: int, policy: str, seed: int) -> dict[str, np.ndarray]:
     env = gym.make(env_id)
     rng = np.random.default_rng(seed)
+    planner = IntersectionPlanner(PLANNER_SENSING[policy]) if policy in PLANNER_SENSING else None
     out: dict[str, list] = {"success": [], "crash": [], "length": []}
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
+        if planner is not None:
+            planner.reset(env)
         done, n, info = False, 0, {}
         while not done:
-            obs, _, term, trunc, info = env.step(policy_action(policy, obs["obs"], rng))
+            action = planner.act(env) if planner is not None else policy_action(policy, obs["obs"], rng)
+            obs, _, term, trunc, info = env.step(action)
             done, n = term or trunc, n + 1
         out["success"].append(info["is_success"])
         out["crash"].append(bool(np.any(info["crashed"])))
@@ -58,14 +73,15 @@ def run_highway_env(env_id: str, episodes: int, policy: str, seed: int) -> dict[
 def run_batched(env_id: str, episodes: int, policy: str, seed: int, n_envs: int = 64) -> dict[str, np.ndarray]:
     venv = make_batched_vec_env(env_id, n_envs=n_envs, seed=seed, render=False)
     rng = np.random.default_rng(seed)
+    act = _batched_planner(env_id, venv, PLANNER_SENSING[policy]) if policy in PLANNER_SENSING else None
     obs = venv.reset()
     out: dict[str, list] = {"success": [], "crash": [], "length": []}
     started = np.zeros(n_envs, dtype=np.int64)  # count only episodes started before the quota (no bias to short ones)
     quota = episodes
-    started[:] = 1
+    started[:] = np.arange(n_envs) < quota
     issued = n_envs
     while len(out["success"]) < episodes:
-        obs, _, dones, infos = venv.step(policy_action(policy, obs["obs"], rng))
+        obs, _, dones, infos = venv.step(act() if act is not None else policy_action(policy, obs["obs"], rng))
         for w in np.nonzero(dones)[0]:
             if started[w]:
                 info = infos[w]
@@ -75,6 +91,24 @@ def run_batched(env_id: str, episodes: int, policy: str, seed: int, n_envs: int 
             started[w] = issued < quota
             issued += 1
     return {k: np.asarray(v)[:episodes] for k, v in out.items()}
+
+
+def _batched_planner(env_id: str, venv, sensing: str):
+    """Joint actions ``(B, N)`` of the reference planner, world by world on a highway-env proxy of each world."""
+    proxy = reference_env(env_id)
+    proxy.reset(seed=0)
+    scenario = proxy.scenario
+    planner = IntersectionPlanner(sensing)
+    planner.reset(scenario)
+
+    def act() -> np.ndarray:
+        out = np.empty((venv.num_envs, venv.n_agents), dtype=np.int64)
+        for w in range(venv.num_envs):
+            to_highway_env(venv.sim, w, scenario)
+            out[w] = planner.act(scenario)
+        return out
+
+    return act
 
 
 def ks_2samp(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -94,7 +128,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", default="TrustComm/Intersection-v0")
     parser.add_argument("--episodes", type=int, default=300)
-    parser.add_argument("--policy", choices=["random", "gap"], default="gap")
+    parser.add_argument("--policy", choices=POLICIES, default="gap")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     t0 = time.perf_counter()

@@ -11,6 +11,7 @@ from sb3_trustcomm.batched import HIGHWAY_ENV_ONLY_KEYS, BatchedVecEnv, make_bat
 from sb3_trustcomm.envs import ConfigError
 
 ID4, ID8 = "TrustComm/Intersection-v0", "TrustComm/Intersection8-v0"
+V1, V1_8 = "TrustComm/Intersection-v1", "TrustComm/Intersection8-v1"
 IDLE = 4
 
 
@@ -22,7 +23,7 @@ def _run(env: BatchedVecEnv, steps: int, seed: int = 0):
     return out
 
 
-@pytest.mark.parametrize("env_id", [ID4, ID8])
+@pytest.mark.parametrize("env_id", [ID4, ID8, V1, V1_8])
 def test_spaces_match_the_gym_env(env_id):
     venv = make_batched_vec_env(env_id, n_envs=3, seed=0, render=False)
     ref = gym.make(env_id)
@@ -60,6 +61,25 @@ def test_step_contract_infos_and_auto_reset():
             dead = obs["alive"][w] == 0
             assert (obs["obs"][w][dead] == 0).all() and (mask[dead] == 0).all()
     assert finished > 0
+
+
+@pytest.mark.parametrize("env_id", [V1, V1_8])
+def test_v1_episodes_no_traffic_wrecks_leave_and_45_s_limit(env_id):
+    """v1 on the batched backend: no traffic ever; with ``terminate_on_any_crash=False`` a crashed agent leaves the road
+    after its step and the episode runs on; an episode with an agent still driving ends by truncation at 45 s."""
+    venv = make_batched_vec_env(env_id, n_envs=16, seed=2, config={"terminate_on_any_crash": False}, render=False)
+    venv.reset()
+    n, lengths, wrecks = venv.n_agents, [], 0
+    for _obs, _rew, dones, infos in _run(venv, 60, seed=1):
+        st, ag = venv.sim.state, venv.sim.agents
+        assert not st.present[:, n:].any()
+        assert not (st.present[:, :n] & ag.crashed).any()
+        wrecks += int(ag.crashed.sum())
+        lengths += [infos[w]["episode"]["l"] for w in np.nonzero(dones)[0]]
+        for w in np.nonzero(dones)[0]:
+            driving = bool(infos[w]["alive"].any())
+            assert infos[w]["TimeLimit.truncated"] == driving and (infos[w]["episode"]["l"] == 45 or not driving)
+    assert wrecks > 0 and lengths and max(lengths) <= 45
 
 
 def test_same_seed_same_episodes_and_seed_changes_them():

@@ -69,7 +69,9 @@ def from_highway_env(scenario: Any, sim: BatchedIntersection, w: int) -> list[An
 
 
 def to_highway_env(sim: BatchedIntersection, w: int, scenario: Any) -> None:
-    """Replace the vehicles of ``scenario`` by highway-env objects for world ``w`` (for drawing; no routes needed)."""
+    """Replace the vehicles of ``scenario`` by highway-env objects for world ``w``: poses, speeds, set-points, crash and
+    agent flags, no routes (enough for highway-env's viewer and for the scripted planners of
+    :mod:`sb3_trustcomm.planners`, which read poses, speeds, set-points, corners and destinations)."""
     from highway_env import utils
 
     st, ag, n = sim.state, sim.agents, sim.n_agents
@@ -83,6 +85,7 @@ def to_highway_env(sim: BatchedIntersection, w: int, scenario: Any) -> None:
         cls = agent_cls if k < n else traffic_cls
         v = cls(road, np.array(st.pos[w, k]), heading=float(st.heading[w, k]), speed=float(st.speed[w, k]))
         v.crashed = bool(st.crashed[w, k])
+        v.target_speed = float(st.target_speed[w, k])
         if k < n:
             agents.append(v)
         if st.present[w, k]:

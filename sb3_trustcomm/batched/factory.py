@@ -21,8 +21,14 @@ from sb3_trustcomm.envs.config import BATCHED_ONLY_KEYS, ConfigError, check_int,
 
 __all__ = ["BATCHED_ENV_IDS", "HIGHWAY_ENV_ONLY_KEYS", "make_batched_vec_env", "reference_env"]
 
-BATCHED_ENV_IDS = ("TrustComm/Intersection-v0", "TrustComm/Intersection8-v0")
-"""Ids the batched backend simulates (Highway / LaneMerge: not yet)."""
+BATCHED_ENV_IDS = (
+    "TrustComm/Intersection-v0",
+    "TrustComm/Intersection8-v0",
+    "TrustComm/Intersection-v1",
+    "TrustComm/Intersection8-v1",
+)
+"""Ids the batched backend simulates (Highway / LaneMerge: not yet). v1 differs from v0 only by config values
+(occluders, no traffic, no challenger, ``remove_wrecks``, 8 m spawn jitter, 45 s), all read from the reference env."""
 
 HIGHWAY_ENV_ONLY_KEYS: dict[str, str] = {
     "fast_sim": "selects highway-env's exact fast path; the batched backend has its own simulator",
@@ -49,7 +55,7 @@ def make_batched_vec_env(
 ) -> BatchedVecEnv:
     """``n_envs`` worlds of ``env_id`` simulated as arrays, as one SB3 ``VecEnv``.
 
-    :param env_id: ``TrustComm/Intersection-v0`` or ``TrustComm/Intersection8-v0``
+    :param env_id: one of :data:`BATCHED_ENV_IDS` (the intersection ids, v0 and v1, 4 and 8 agents)
     :param n_envs: number of worlds B
     :param seed: seed of the backend's random generator (None: fresh entropy)
     :param config: the gymnasium env's config keys (wrapper + scenario) plus ``traffic_slots`` (traffic capacity per

@@ -110,7 +110,7 @@ class BatchedIntersection:
     ) -> None:
         """``IntersectionEnv._spawn_vehicle`` in each world of the index array ``worlds``."""
         k = worlds.size
-        if k == 0:
+        if k == 0 or spawn_probability <= 0.0:  # highway-env returns if uniform() > p: always at p = 0 (but for a 0.0 draw)
             return
         rng = self.rng
         go = rng.uniform(size=k) <= spawn_probability
@@ -164,7 +164,8 @@ class BatchedIntersection:
         everywhere = np.ones(k, dtype=bool)
         for _ in range(3 * int(c["simulation_frequency"])):
             self.substep(st, everywhere)
-        self.spawn(st, idx, 60.0, position_deviation=0.1, speed_deviation=0.0, spawn_probability=1.0, go_straight=True)
+        if c.get("challenger", True):
+            self.spawn(st, idx, 60.0, position_deviation=0.1, speed_deviation=0.0, spawn_probability=1.0, go_straight=True)
         for i in range(n):
             corner, row = i % 4, i // 4
             lane = np.full(k, self.approach[corner])
@@ -205,6 +206,9 @@ class BatchedIntersection:
     # ------------------------------------------------------------------ simulation
     def substep(self, st: VehicleState, worlds: np.ndarray) -> None:
         """One frame (``road.act(); road.step(dt)``) of the worlds flagged by ``worlds (B,)``; others are untouched."""
+        if not st.present.any():  # empty roads (v1 warm-up without traffic): only the regulation clock runs
+            st.road_steps = st.road_steps + worlds
+            return
         used = np.nonzero(st.present.any(axis=0))[0]
         stop = int(used[-1]) + 1 if used.size else 1
         full, st = st, st.slots(stop)  # only the slots in use (spawns fill the lowest free slot)

@@ -76,6 +76,7 @@ def enforce_road_rules(st: VehicleState, geo: LaneArrays, worlds: np.ndarray) ->
     st.yielding = st.yielding & ~release
     n = st.n_slots
     live = st.present & worlds[:, None]
+    live &= (live & st.idm).any(axis=1)[:, None]  # only an IDM loser yields: worlds without traffic have no conflict
     w, v = np.nonzero(live)
     if w.size < 2:
         return
