@@ -69,12 +69,12 @@ def from_highway_env(scenario: Any, sim: BatchedIntersection, w: int) -> list[An
 
 
 def to_highway_env(sim: BatchedIntersection, w: int, scenario: Any) -> None:
-    """Replace the vehicles of ``scenario`` by highway-env objects for world ``w`` (for drawing; no routes needed)."""
-    from highway_env import utils
-
+    """Replace the vehicles of ``scenario`` by highway-env objects for world ``w``: poses, speeds, set-points, crash and
+    agent flags, no routes (enough for highway-env's viewer and for the scripted planners of
+    :mod:`sb3_trustcomm.planners`, which read poses, speeds, set-points, corners and destinations)."""
     st, ag, n = sim.state, sim.agents, sim.n_agents
     road = scenario.road
-    traffic_cls = utils.class_from_path(scenario.config["other_vehicles_type"])
+    traffic_cls = scenario.traffic_class()
     agent_cls = scenario.action_type.vehicle_class
     agents, vehicles = [], []
     for k in range(sim.n_slots):
@@ -83,6 +83,7 @@ def to_highway_env(sim: BatchedIntersection, w: int, scenario: Any) -> None:
         cls = agent_cls if k < n else traffic_cls
         v = cls(road, np.array(st.pos[w, k]), heading=float(st.heading[w, k]), speed=float(st.speed[w, k]))
         v.crashed = bool(st.crashed[w, k])
+        v.target_speed = float(st.target_speed[w, k])
         if k < n:
             agents.append(v)
         if st.present[w, k]:
