@@ -155,6 +155,17 @@ def test_planner_registry_and_baselines():
         assert a.shape == (4,) and env.action_space.contains(a)
     r = evaluate_planner("TrustComm/LaneMerge-v1", IdlePlanner(), [0, 1])
     assert r["episodes"] == 2 and r["success"] + r["crash"] + r["timeout"] == pytest.approx(1.0)
+    # the return is the env's own team reward summed over each episode, averaged
+    env = gym.make("TrustComm/LaneMerge-v1")
+    totals = []
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        total, done = 0.0, False
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(IdlePlanner().act(env))
+            total, done = total + float(reward), terminated or truncated
+        totals.append(total)
+    assert r["return"] == pytest.approx(sum(totals) / 2)
 
 
 @pytest.mark.slow

@@ -70,15 +70,16 @@ def evaluate_planner(
 ) -> dict[str, Any]:
     """Run ``planner`` for one episode per seed on ``gym.make(env_id, config=config)``.
 
-    :return: ``{"episodes", "success", "crash", "timeout", "seconds", "mean_s", "max_success_s"}``; rates in
+    :return: ``{"episodes", "success", "crash", "timeout", "return", "seconds", "mean_s", "max_success_s"}``; rates in
         [0, 1]; an episode that ends without success and without a crash counts as a timeout; ``seconds`` = wall
         time, ``mean_s`` = mean simulated episode length, ``max_success_s`` = longest successful episode (simulated
-        seconds, NaN without a success)
+        seconds, NaN without a success), ``return`` = mean undiscounted team return per episode (the reward the
+        learners are trained on, so planner and learner returns compare directly)
     """
     env = gym.make(env_id, config=config or {})
     seeds = [int(s) for s in seeds]
     success = crash = 0
-    lengths, success_lengths = [], []
+    lengths, success_lengths, returns = [], [], []
     step_s = 1.0 / float(scenario_of(env).config["policy_frequency"])
     start = time.perf_counter()
     for seed in seeds:
@@ -89,11 +90,13 @@ def evaluate_planner(
             planner.reset(env)
         done = False
         info: dict = {}
-        steps = 0
+        steps, total = 0, 0.0
         while not done:
-            _, _, terminated, truncated, info = env.step(planner.act(env))
+            _, reward, terminated, truncated, info = env.step(planner.act(env))
             done = terminated or truncated
             steps += 1
+            total += float(reward)
+        returns.append(total)
         lengths.append(steps * step_s)
         if info.get("is_success", False):
             success_lengths.append(steps * step_s)
@@ -106,6 +109,7 @@ def evaluate_planner(
         "success": success / n,
         "crash": crash / n,
         "timeout": (len(seeds) - success - crash) / n,
+        "return": float(np.mean(returns)) if returns else float("nan"),
         "seconds": time.perf_counter() - start,
         "mean_s": float(np.mean(lengths)) if lengths else float("nan"),
         "max_success_s": float(max(success_lengths)) if success_lengths else float("nan"),
