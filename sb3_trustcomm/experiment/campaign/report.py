@@ -22,7 +22,7 @@ from sb3_trustcomm.experiment.campaign.spec import CampaignSpec
 from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, mean_std
 from sb3_trustcomm.io import atomic_write_json, atomic_write_text
 
-__all__ = ["collect_cells", "markdown_report", "success_table", "write_report"]
+__all__ = ["ROBUSTNESS_METRICS", "collect_cells", "markdown_report", "robustness_table", "success_table", "write_report"]
 
 STAGE_TITLES = {"zero_shot": "zero-shot (pretrained model)", "retrain_eval": "after adversarial re-training"}
 
@@ -53,19 +53,34 @@ def _method_order(methods: Sequence[str]) -> list[str]:
     return sorted(set(methods), key=lambda m: known.index(m) if m in known else len(known))
 
 
-def _values(records: Sequence[Mapping[str, Any]]) -> dict[tuple, list[float]]:
-    """``(env, stage, method, condition label, n_attackers) -> [success per seed]``."""
+def _success(row: Mapping[str, Any]) -> float | None:
+    return row.get("success_rate_mean")
+
+
+def _values(records: Sequence[Mapping[str, Any]], metric: Any = _success) -> dict[tuple, list[float]]:
+    """``(env, stage, method, condition label, n_attackers) -> [metric per seed]`` (success by default)."""
     out: dict[tuple, list[float]] = defaultdict(list)
     for r in records:
         for row in r["results"]:
             if row.get("not_applicable"):  # a white-box attack the method has no modules for: no value, "-" in tables
                 continue
             k = int(row.get("n_attackers_requested") or row.get("n_attackers") or 1)
-            v = row.get("success_rate_mean")
+            v = metric(row)
             out[(r["env"], r["stage"], r["method"], row.get("attack_label") or row.get("label"), k)].append(
                 math.nan if v is None else float(v)
             )
     return out
+
+
+#: robustness columns (issue 13): what the attack did to the victims and what TrustNet saw, per evaluated row
+ROBUSTNESS_METRICS: dict[str, Any] = {
+    "success %": _success,
+    "action flips %": lambda row: row.get("action_flip_rate_mean"),
+    "attacker trust": lambda row: (row.get("detection") or {}).get("attacker_trust_mean"),
+    "attacker blocked %": lambda row: (row.get("detection") or {}).get("recall"),
+    "trust AUC": lambda row: (row.get("detection") or {}).get("roc_auc"),
+}
+_PERCENT = {"success %", "action flips %", "attacker blocked %"}
 
 
 def _cell(values: Sequence[float]) -> str:
@@ -116,6 +131,32 @@ def difference_table(records: Sequence[Mapping[str, Any]], stage: str, level: fl
     return "\n".join(lines)
 
 
+def robustness_table(records: Sequence[Mapping[str, Any]], stage: str, n_attackers: int = 1) -> str:
+    """Per scenario, method and attacked condition: success, victims' action flips, the attacker's mean trust, the share
+    of the attacker's messages blocked (trust below eta_trust) and the trust ROC AUC; mean ± std over training seeds,
+    ``-`` where a method has no such quantity (no TrustNet)."""
+    tables = {name: _values(records, fn) for name, fn in ROBUSTNESS_METRICS.items()}
+    keys = sorted(k for k in tables["success %"] if k[1] == stage and k[3] != "clean" and k[4] == n_attackers)
+    if not keys:
+        return ""
+
+    def fmt(name: str, values: Sequence[float]) -> str:
+        values = [v for v in values if math.isfinite(v)]
+        if not values:
+            return "-"
+        m, sd = mean_std(values)
+        scale, digits = (100.0, 1) if name in _PERCENT else (1.0, 3)
+        return f"{scale * m:.{digits}f} ± {scale * sd:.{digits}f}"
+
+    lines = ["| scenario | method | attack | " + " | ".join(ROBUSTNESS_METRICS) + " | seeds |",
+             "|" + "---|" * (4 + len(ROBUSTNESS_METRICS))]  # fmt: skip
+    order = {m: i for i, m in enumerate(_method_order([k[2] for k in keys]))}
+    for k in sorted(keys, key=lambda k: (k[0], order[k[2]], k[3])):
+        cells = [fmt(name, tables[name].get(k, [])) for name in ROBUSTNESS_METRICS]
+        lines.append(f"| {k[0]} | {k[2]} | {k[3]} | " + " | ".join(cells) + f" | {len(tables['success %'][k])} |")
+    return "\n".join(lines)
+
+
 def attackers_table(records: Sequence[Mapping[str, Any]], stage: str) -> str:
     """Table II: success % by number of attackers (scenarios evaluated with more than one count only)."""
     vals = _values(records)
@@ -161,6 +202,8 @@ def markdown_report(records: Sequence[Mapping[str, Any]], note: str = "") -> str
             parts += [f"## Table I, {title}: success % (mean ± std over training seeds)", "", table, ""]
             parts += [f"### Differences, {title} (95 % bootstrap over seeds; called only if the interval excludes 0)",
                       "", difference_table(records, stage), ""]  # fmt: skip
+        if table := robustness_table(records, stage):
+            parts += [f"### Robustness, {title}: what each attack did (mean ± std over training seeds)", "", table, ""]
         if table := attackers_table(records, stage):
             parts += [f"## Table II, {title}: success % by number of attackers", "", table]
     return "\n".join(parts) + "\n"
