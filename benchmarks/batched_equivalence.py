@@ -10,18 +10,23 @@ Kolmogorov-Smirnov test on episode length (asymptotic p-value). Policies:
 * ``planner`` / ``sensor``: the scripted reference planner :class:`~sb3_trustcomm.planners.IntersectionPlanner` with
   full information / with its own lidar only (issue 9). On the batched backend it reads each world through
   :func:`~sb3_trustcomm.batched.convert.to_highway_env` (poses, speeds, set-points, routes' corners and destinations),
-  so the planner code is the same; ``sensor`` then scans with highway-env's lidar on the converted world.
+  so the planner code is the same; ``sensor`` then scans with highway-env's lidar on the converted world;
+* ``model``: a trained policy (``--model run/model.zip``, deterministic ``predict``), with the env config of its run
+  (``--config '{"attackers": [0]}'``, JSON) on both backends.
 
 Usage::
 
     python benchmarks/batched_equivalence.py --episodes 2000 --policy gap     # the issue's size (long on 2 cores)
     python benchmarks/batched_equivalence.py --episodes 300 --policy random --env TrustComm/Intersection8-v0
     python benchmarks/batched_equivalence.py --episodes 500 --policy planner --env TrustComm/Intersection-v1
+    python benchmarks/batched_equivalence.py --episodes 1000 --policy model --model RUN/model.zip \
+        --env TrustComm/Intersection-v1 --config '{"n_agents": 4, "attackers": [0]}'
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -37,7 +42,7 @@ from sb3_trustcomm.batched.convert import to_highway_env
 from sb3_trustcomm.batched.factory import reference_env
 from sb3_trustcomm.planners import IntersectionPlanner
 
-POLICIES = ("random", "gap", "planner", "sensor")
+POLICIES = ("random", "gap", "planner", "sensor", "model")
 PLANNER_SENSING = {"planner": "full", "sensor": "sensor"}
 
 
@@ -50,8 +55,10 @@ def policy_action(name: str, obs: np.ndarray, rng: np.random.Generator) -> np.nd
     return np.where(front < 20.0, 3, np.where(front < 35.0, 2, 0))
 
 
-def run_highway_env(env_id: str, episodes: int, policy: str, seed: int) -> dict[str, np.ndarray]:
-    env = gym.make(env_id)
+def run_highway_env(
+    env_id: str, episodes: int, policy: str, seed: int, config: dict | None = None, model=None
+) -> dict[str, np.ndarray]:
+    env = gym.make(env_id, config=dict(config or {}))
     rng = np.random.default_rng(seed)
     planner = IntersectionPlanner(PLANNER_SENSING[policy]) if policy in PLANNER_SENSING else None
     out: dict[str, list] = {"success": [], "crash": [], "length": []}
@@ -61,7 +68,10 @@ def run_highway_env(env_id: str, episodes: int, policy: str, seed: int) -> dict[
             planner.reset(env)
         done, n, info = False, 0, {}
         while not done:
-            action = planner.act(env) if planner is not None else policy_action(policy, obs["obs"], rng)
+            if model is not None:
+                action = model.predict(obs, deterministic=True)[0]
+            else:
+                action = planner.act(env) if planner is not None else policy_action(policy, obs["obs"], rng)
             obs, _, term, trunc, info = env.step(action)
             done, n = term or trunc, n + 1
         out["success"].append(info["is_success"])
@@ -70,11 +80,18 @@ def run_highway_env(env_id: str, episodes: int, policy: str, seed: int) -> dict[
     return {k: np.asarray(v) for k, v in out.items()}
 
 
-def run_batched(env_id: str, episodes: int, policy: str, seed: int, n_envs: int = 64) -> dict[str, np.ndarray]:
-    venv = make_batched_vec_env(env_id, n_envs=n_envs, seed=seed, render=False)
+def run_batched(
+    env_id: str, episodes: int, policy: str, seed: int, n_envs: int = 64, config: dict | None = None, model=None
+) -> dict[str, np.ndarray]:
+    venv = make_batched_vec_env(env_id, n_envs=n_envs, seed=seed, config=config, render=False)
     rng = np.random.default_rng(seed)
     act = _batched_planner(env_id, venv, PLANNER_SENSING[policy]) if policy in PLANNER_SENSING else None
     obs = venv.reset()
+    if model is not None:
+
+        def act() -> np.ndarray:
+            return model.predict(obs, deterministic=True)[0]
+
     out: dict[str, list] = {"success": [], "crash": [], "length": []}
     started = np.zeros(n_envs, dtype=np.int64)  # count only episodes started before the quota (no bias to short ones)
     quota = episodes
@@ -130,11 +147,23 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--policy", choices=POLICIES, default="gap")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--model", help="trained model .zip (policy 'model')")
+    parser.add_argument("--config", type=json.loads, default=None, help="env config on both backends (JSON)")
     args = parser.parse_args(argv)
+    model = None
+    if args.policy == "model":
+        if not args.model:
+            parser.error("--policy model needs --model PATH")
+        import torch
+
+        from sb3_trustcomm.experiment.training import load_model
+
+        torch.set_num_threads(1)
+        model = load_model(args.model, device="cpu")
     t0 = time.perf_counter()
-    hw = run_highway_env(args.env, args.episodes, args.policy, args.seed)
+    hw = run_highway_env(args.env, args.episodes, args.policy, args.seed, args.config, model)
     t1 = time.perf_counter()
-    bt = run_batched(args.env, args.episodes, args.policy, args.seed + 10**6)
+    bt = run_batched(args.env, args.episodes, args.policy, args.seed + 10**6, config=args.config, model=model)
     t2 = time.perf_counter()
     n = args.episodes
     print(f"{args.env}, policy {args.policy}, {n} episodes per backend (highway-env {t1 - t0:.0f} s, batched {t2 - t1:.0f} s)")

@@ -30,6 +30,12 @@ Usage::
     python benchmarks/env_throughput.py                     # all scenarios, ~4 s per variant (well under 2 min)
     python benchmarks/env_throughput.py --seconds 10 --scenarios intersection4 highway
     python benchmarks/env_throughput.py --profile ours --scenarios intersection4   # cProfile top entries of one variant
+    python benchmarks/env_throughput.py --scenarios intersection4v1 --variants ours batched   # v1: fast path vs batched
+
+The v1 intersections (``intersection4v1``, ``intersection8v1``: occluded corners, no traffic, 45 s) are not in the
+default list (it reproduces RESULTS.md section 1); their ``stock`` rows are ``intersection-multi-agent-v1`` without
+spawned traffic (stock still adds its challenger car, and its lidar has no occluders), so compare ``ours`` and
+``batched`` there. The table ends with the 1-minute load average at the start and the end of the run.
 """
 
 from __future__ import annotations
@@ -117,7 +123,26 @@ SCENARIOS: dict[str, Scenario] = {
         "stock merge-v0 has ONE ego (single-agent obs/action): x stock / x stock@ours compare different setups; "
         "x ours-stock (same multi-agent setup, bit-identical episodes) is the like-for-like code speed-up",
     ),
+    **{
+        f"intersection{n}v1": Scenario(
+            f"intersection{n}v1",
+            "intersection-multi-agent-v1",
+            {
+                "controlled_vehicles": n,
+                "initial_vehicle_count": 0,
+                "spawn_probability": 0.0,
+                "duration": 45,
+                "observation": LIDAR,
+                "action": _action(True),
+            },
+            ours_id,
+            f"{n} agents, no traffic, occluded corners (v1); stock = intersection-multi-agent-v1 without spawned traffic "
+            "(plus its challenger car, no occluders): compare ours and batched",
+        )
+        for n, ours_id in ((4, "TrustComm/Intersection-v1"), (8, "TrustComm/Intersection8-v1"))
+    },
 }
+DEFAULT_SCENARIOS = ("intersection4", "intersection8", "highway", "merge")
 
 VARIANTS = ("stock", "stock@ours", "stock+fast", "ours-stock", "ours", "batched")
 BATCH_SIZES = (1, 4, 16, 64, 256)
@@ -333,7 +358,7 @@ def profile_variant(scenario: Scenario, variant: str, seconds: float, top: int) 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenarios", nargs="+", choices=list(SCENARIOS), default=list(SCENARIOS))
+    parser.add_argument("--scenarios", nargs="+", choices=list(SCENARIOS), default=list(DEFAULT_SCENARIOS))
     parser.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     parser.add_argument("--seconds", type=float, default=4.0, help="time budget per variant and scenario [s]")
     parser.add_argument("--rounds", type=int, default=4, help="interleaved rounds per variant")
@@ -347,12 +372,14 @@ def main(argv: list[str] | None = None) -> None:
         for name in args.scenarios:
             profile_variant(SCENARIOS[name], args.profile, args.seconds, args.top)
         return
+    load_start = os.getloadavg()[0]
     results = []
     for name in args.scenarios:
         scenario = SCENARIOS[name]
         runners, missing = benchmark(scenario, args.variants, args.seconds, args.rounds, args.chunk, tuple(args.batch_sizes))
         results.append((scenario, runners, missing))
     print_table(results)
+    print(f"load average (1 min, {os.cpu_count()} cores): {load_start:.2f} at the start, {os.getloadavg()[0]:.2f} at the end")
 
 
 if __name__ == "__main__":

@@ -213,3 +213,49 @@ def test_zoo_backend_key_and_cli_flag(tmp_path):
     assert main(["train", "--env", ID4, "-c", str(hw), "--backend", "batched", "--out", str(run), "--no-progress-bar"]) == 0
     assert (run / "model.zip").is_file() and "backend: batched" in (run / "config.yml").read_text()
     assert list((run / "monitor").glob("*.csv"))
+
+
+def test_single_world_view_and_its_drawing_match_the_batched_world():
+    """SingleWorldEnv: the gymnasium view of one batched world (render --backend batched) draws that world's agents and
+    the v1 buildings with the highway-env viewer; an episode ends with its final observation, not the reset one."""
+    from sb3_trustcomm.batched import SingleWorldEnv
+    from sb3_trustcomm.experiment.render import occluder_pixels, world_to_pixels
+
+    env = SingleWorldEnv(make_batched_vec_env(V1, n_envs=1, seed=0))
+    obs, _ = env.reset(seed=5)
+    assert obs["obs"].shape == (4, 40) and (obs["alive"] == 1).all()
+    frame = env.render()
+    assert frame.ndim == 3 and frame.dtype == np.uint8
+    scenario = env.unwrapped.scenario
+    assert np.array_equal(scenario.agent_positions(), env.venv.sim.state.pos[0, :4])
+    assert world_to_pixels(env, scenario.agent_positions()).shape == (4, 2) and len(occluder_pixels(env)) == 4
+    rng, done, steps = np.random.default_rng(0), False, 0
+    while not done:
+        obs, reward, term, trunc, info = env.step(rng.integers(0, 7, size=4))
+        done, steps = term or trunc, steps + 1
+        assert isinstance(reward, float) and obs["obs"].shape == (4, 40)
+    assert steps == info["episode"]["l"] and trunc == info["TimeLimit.truncated"]
+    assert (obs["alive"] == info["alive"]).all()
+    with pytest.raises(ValueError, match="n_envs=1, render=True"):
+        SingleWorldEnv(make_batched_vec_env(V1, n_envs=2, seed=0, render=False))
+
+
+def test_cli_render_backend_batched(tmp_path, capsys):
+    import json
+
+    from sb3_trustcomm.cli import main
+
+    venv = make_batched_vec_env(V1, n_envs=2, seed=0, render=False)
+    model = sb3_trustcomm.TrustCommPPO(
+        "TrustCommPolicy", venv, n_steps=8, batch_size=16, n_epochs=1, seed=0, device="cpu", policy_kwargs={"msg_dim": 4}
+    )
+    model.save(tmp_path / "model")
+    out = tmp_path / "render"
+    args = ["render", str(tmp_path / "model.zip"), "--env", V1, "--max-steps", "3", "--png-only", "--out", str(out)]
+    assert main([*args, "--backend", "batched"]) == 0
+    assert len(list(out.glob("frame_*.png"))) == 3
+    episode = json.loads((out / "episode.json").read_text())
+    assert episode["backend"] == "batched" and len(episode["positions"]) == 3
+    with pytest.raises(SystemExit):
+        main([*args[:3], "TrustComm/LaneMerge-v1", *args[4:], "--backend", "batched", "--out", str(tmp_path / "r2")])
+    assert "not supported by the batched backend" in capsys.readouterr().err

@@ -12,11 +12,13 @@ validated by its env, and ``tests/test_batched_*.py`` compare the two backends s
 ``intersection``   the intersection scenario: spawning, warm-up, arrival, despawn, reward, observation
 ``vec_env``        :class:`BatchedVecEnv`, the SB3 ``VecEnv`` contract of :class:`CentralisedEnv`
 ``convert``        one world to / from highway-env objects (rendering, equivalence tests)
+``single``         :class:`SingleWorldEnv`: one world as a gymnasium-like env (``trustcomm render --backend batched``)
 ``factory``        :func:`make_batched_vec_env`
 =================  =====================================================================================
 """
 
 from sb3_trustcomm.batched.factory import BATCHED_ENV_IDS, HIGHWAY_ENV_ONLY_KEYS, make_batched_vec_env
+from sb3_trustcomm.batched.single import SingleWorldEnv
 from sb3_trustcomm.batched.vec_env import BatchedVecEnv
 
-__all__ = ["BATCHED_ENV_IDS", "HIGHWAY_ENV_ONLY_KEYS", "BatchedVecEnv", "make_batched_vec_env"]
+__all__ = ["BATCHED_ENV_IDS", "HIGHWAY_ENV_ONLY_KEYS", "BatchedVecEnv", "SingleWorldEnv", "make_batched_vec_env"]

@@ -151,7 +151,13 @@ def replay_report(
 ) -> list[tuple[int, int, float]]:
     """Replay ``n_episodes`` highway-env episodes (random actions) in a batched world, injecting the vehicles
     highway-env spawned. :return: per episode ``(steps compared, episode length, max position error [m])``; the
-    comparison stops at the first step the batched world flags as a near-tie (jitter test) or a discrete mismatch."""
+    comparison stops at the first step whose discrete outcome (lanes, yielding, crashes, presence) differs from
+    highway-env's (then ``steps < length``).
+
+    No jittered twin flags near-ties here: with random actions agents often crawl below ~0.5 m/s, where the steering
+    law (gains divided by the speed) amplifies any perturbation a millionfold within a step or two, so a twin started
+    1e-6 (or 1e-10) m away flags a third (or two thirds) of the episodes while the backends mostly agree to the last
+    bit. Such a crawl is also where the two can drift apart without a discrete difference (RESULTS.md section 8)."""
     ref = reference_env(env_id, config)
     venv = make_batched_vec_env(env_id, n_envs=1, seed=seed, config=config, render=False)
     sim, scen = venv.sim, ref.scenario

@@ -92,7 +92,7 @@ def make_batched_vec_env(
     sim = BatchedIntersection(geo, dict(scenario.config), int(n_envs), rng, batched["traffic_slots"], idm)
     attackers = resolve_attackers(ref.config["attackers"], sim.n_agents)
     renderer = _renderer(ref) if render else None
-    return BatchedVecEnv(sim, ref.config, attackers, renderer=renderer, seed=seed)
+    return BatchedVecEnv(sim, ref.config, attackers, renderer=renderer, seed=seed, reference_env=ref if render else None)
 
 
 def _renderer(ref: Any):

@@ -32,12 +32,20 @@ class BatchedVecEnv(VecEnv):
     :param wrapper_config: the wrapper keys of :data:`~sb3_trustcomm.envs.centralised.WRAPPER_DEFAULTS`
     :param attackers: resolved attacker spec (None, a sorted index list, or a per-episode count)
     :param renderer: optional callable ``(sim, world) -> (H, W, 3) uint8`` used by :meth:`render` / :meth:`get_images`
+    :param reference_env: the highway-env env the renderer draws with (``reference_env``; None without a renderer)
     """
 
     def __init__(
-        self, sim: BatchedIntersection, wrapper_config: dict[str, Any], attackers: Any, renderer: Any = None, seed: int = 0
+        self,
+        sim: BatchedIntersection,
+        wrapper_config: dict[str, Any],
+        attackers: Any,
+        renderer: Any = None,
+        seed: int = 0,
+        reference_env: Any = None,
     ) -> None:
         self.sim = sim
+        self.reference_env = reference_env
         n, b = sim.n_agents, sim.n_worlds
         self.n_agents = n
         self.comm_range = float(wrapper_config["comm_range"])

@@ -346,6 +346,7 @@ def _cmd_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         gif=not args.png_only,
         fps=args.fps,
         normalize_obs=read_vec_normalize(run.vec_normalize).normalize_obs if run.vec_normalize else None,
+        backend=args.backend,
     )
     print(f"render: {out}")
     return 0
@@ -515,6 +516,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-steps", type=_positive_int, default=200, help="episode step limit")
     p.add_argument("--fps", type=_positive_int, default=5, help="GIF frames per second")
     p.add_argument("--png-only", action="store_true", help="write PNG frames only, no GIF")
+    p.add_argument(
+        "--backend", choices=list(BACKENDS), default="highway-env", help="simulator of the episode (batched: drawn on a copy)"
+    )
     p.add_argument("--out", default="render", help="output folder")
     p.set_defaults(func=_cmd_render)
 

@@ -7,6 +7,10 @@ and the scenario's static occluders (buildings, config key ``occluders``) as fil
 World positions are mapped to pixels with the viewer's own ``sim_surface.pos2pix``. For an env without an image
 (the toy ``CommRelay``), the graph is drawn on the agents' normalised poses instead.
 
+``backend="batched"`` plays the episode in one world of the batched simulator (:mod:`sb3_trustcomm.batched`) and
+draws it with the same viewer on a highway-env copy of that world (:class:`~sb3_trustcomm.batched.SingleWorldEnv`),
+so the look, the pixel mapping and the occluders are the highway-env backend's.
+
 Outputs in ``out_dir``: ``frame_<t>.png``, ``episode.gif`` (unless ``gif=False``), ``trust_heatmap.png`` (trust per
 sender over the episode) and ``episode.json`` (per-step trust, blocked, adjacency, positions), all written atomically.
 """
@@ -124,11 +128,13 @@ def render_episode(
     fps: int = 5,
     png_every: int = 1,
     normalize_obs: Any = None,
+    backend: str = "highway-env",
 ) -> Path:
     """Play one deterministic episode of ``model`` on ``env_id`` and write the annotated frames (see module doc).
 
     :param attack: None, an :class:`~sb3_trustcomm.config.AttackSpec`, a registry spec or a ``MessageAttack``
     :param normalize_obs: applied to each observation before ``predict`` (a model trained with ``normalize``)
+    :param backend: ``"highway-env"`` (the gym env) or ``"batched"`` (one batched world, drawn on a highway-env copy)
     :returns: the GIF path (or the folder when ``gif=False``)
     """
     import gymnasium as gym
@@ -139,6 +145,10 @@ def render_episode(
     from sb3_trustcomm.io import atomic_write_bytes, atomic_write_json
 
     _ensure_envs_registered()
+    if backend not in ("highway-env", "batched"):
+        from sb3_trustcomm.envs.config import ConfigError
+
+        raise ConfigError(f"backend={backend!r} is invalid: must be 'highway-env' or 'batched'")
     if not os.environ.get("XDG_RUNTIME_DIR"):  # SDL (highway-env's pygame viewer) complains on stderr without one
         import tempfile
 
@@ -148,9 +158,15 @@ def render_episode(
     attack_obj = attack.build() if isinstance(attack, AttackSpec) else resolve_attack(attack)
     from gymnasium.envs.registration import load_env_creator
 
-    creator = load_env_creator(gym.spec(env_id).entry_point)
-    can_render = "rgb_array" in (getattr(creator, "metadata", {}).get("render_modes") or [])
-    env = gym.make(env_id, config=dict(env_config or {}), render_mode="rgb_array" if can_render else None)
+    if backend == "batched":
+        from sb3_trustcomm.batched import SingleWorldEnv, make_batched_vec_env
+
+        env: Any = SingleWorldEnv(make_batched_vec_env(env_id, n_envs=1, seed=seed, config=dict(env_config or {})))
+        can_render = True
+    else:
+        creator = load_env_creator(gym.spec(env_id).entry_point)
+        can_render = "rgb_array" in (getattr(creator, "metadata", {}).get("render_modes") or [])
+        env = gym.make(env_id, config=dict(env_config or {}), render_mode="rgb_array" if can_render else None)
     policy = model.policy
     previous = get_policy_attack(policy)
     eta = policy_eta_trust(policy)
@@ -189,7 +205,9 @@ def render_episode(
     finally:
         policy.set_attack(previous)
         env.close()
-    atomic_write_json(out / "episode.json", {"env_id": env_id, "seed": seed, "attackers": attackers, **log})
+    atomic_write_json(
+        out / "episode.json", {"env_id": env_id, "backend": backend, "seed": seed, "attackers": attackers, **log}
+    )
     trust_rows = [row for row in log["trust"] if row is not None]
     if trust_rows:
         plot_trust_heatmap(np.array(trust_rows), out / "trust_heatmap.png", attackers=attackers, eta_trust=eta)
