@@ -72,11 +72,9 @@ def to_highway_env(sim: BatchedIntersection, w: int, scenario: Any) -> None:
     """Replace the vehicles of ``scenario`` by highway-env objects for world ``w``: poses, speeds, set-points, crash and
     agent flags, no routes (enough for highway-env's viewer and for the scripted planners of
     :mod:`sb3_trustcomm.planners`, which read poses, speeds, set-points, corners and destinations)."""
-    from highway_env import utils
-
     st, ag, n = sim.state, sim.agents, sim.n_agents
     road = scenario.road
-    traffic_cls = utils.class_from_path(scenario.config["other_vehicles_type"])
+    traffic_cls = scenario.traffic_class()
     agent_cls = scenario.action_type.vehicle_class
     agents, vehicles = [], []
     for k in range(sim.n_slots):
