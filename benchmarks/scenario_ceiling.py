@@ -35,14 +35,14 @@ def main(argv: list[str] | None = None) -> None:
     if args.config is not None and not isinstance(args.config, dict):
         parser.error(f"--config must be a JSON object, got {args.config!r}")
     planners = {(e, p): make_planner(e, p) for e in args.env_ids for p in args.planners}  # bad names fail before work
-    print("| env id | planner | success | crash | timeout | return | mean length | longest success | episodes | wall seconds |")
+    print("| env id | planner | success | crash | timeout | return | mean length | longest success | episodes | wall s |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for (env_id, name), planner in planners.items():
         r = evaluate_planner(env_id, planner, range(args.seeds), config=args.config)
         print(
             f"| `{env_id}` | {name} | {100 * r['success']:.1f} % | {100 * r['crash']:.1f} % | "
-            f"{100 * r['timeout']:.1f} % | {r['return']:.2f} | {r['mean_s']:.1f} s | {r['max_success_s']:.0f} s | {r['episodes']} | "
-            f"{r['seconds']:.0f} |",
+            f"{100 * r['timeout']:.1f} % | {r['return']:.2f} | {r['mean_s']:.1f} s | {r['max_success_s']:.0f} s | "
+            f"{r['episodes']} | {r['seconds']:.0f} |",
             flush=True,
         )
 
