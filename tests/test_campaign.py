@@ -247,6 +247,22 @@ def test_reproduce_quick_reevaluates_every_shipped_checkpoint(shipped, tmp_path)
     assert (tmp_path / "repro" / f"fig5_{TOY.replace('/', '-')}.png").is_file()
 
 
+def test_reproduce_quick_in_parallel_processes_gives_the_same_evaluations(shipped, tmp_path):
+    from sb3_trustcomm.experiment.campaign.reproduce import reproduce_quick
+
+    root, _ = shipped
+    reproduce_quick(root, tmp_path / "one", n_episodes=2, log=lambda *_: None, jobs=1)
+    report = reproduce_quick(root, tmp_path / "two", n_episodes=2, log=lambda *_: None, jobs=2)
+    assert "(2 process(es))" in report.read_text()
+
+    def key(path):
+        rows = json.loads(path.read_text())
+        return [(r["env"], r["method"], r["seed"], [(x["attack_label"], x["success_rate_mean"], x["return_mean"])
+                                                    for x in r["results"]]) for r in rows]  # fmt: skip
+
+    assert key(tmp_path / "one" / "evaluations.json") == key(tmp_path / "two" / "evaluations.json")
+
+
 def _pretrain_pids(out: Path) -> dict[str, int]:
     """cell folder -> pid written in its lock file."""
     found = {}

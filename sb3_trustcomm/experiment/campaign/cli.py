@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from typing import Any
 
 __all__ = ["add_subcommands"]
@@ -98,7 +99,8 @@ def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         if args.full:
             reproduce_full(args.spec, args.out)
         else:
-            reproduce_quick(args.root, args.out or "reproduce_output", n_episodes=args.n_episodes, seeds=tuple(args.seeds))
+            reproduce_quick(args.root, args.out or "reproduce_output", n_episodes=args.n_episodes, seeds=tuple(args.seeds),
+                            jobs=args.jobs)  # fmt: skip
     except ManifestError as e:
         parser.error(str(e))
     return 0
@@ -146,5 +148,6 @@ def add_subcommands(sub: Any, positive_int: Any, nonneg_int: Any) -> None:
     p.add_argument("--spec", default=DEFAULT_SPEC)
     p.add_argument("--n-episodes", type=positive_int, default=20, help="--quick: episodes per seed and condition")
     p.add_argument("--seeds", type=nonneg_int, nargs="+", default=[0], help="--quick: evaluation seeds")
+    p.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="--quick: checkpoints evaluated in parallel")
     p.add_argument("--out", help="report folder (default reproduce_output, or <out>/report for --full)")
     p.set_defaults(func=_reproduce)

@@ -41,51 +41,82 @@ def _conditions(shipped: dict[str, Any] | None) -> list[tuple[str | None, dict[s
     return out
 
 
+def _evaluate_entry(root: str, entry: dict[str, Any], n_episodes: int, seeds: tuple[int, ...]) -> tuple[dict, list]:
+    """Re-evaluate one shipped checkpoint: its campaign record and the (shipped, re-evaluated) comparison rows.
+
+    Module-level so that a process pool can run it (one torch thread per process)."""
+    import torch
+
+    from sb3_trustcomm.evaluation import evaluate
+    from sb3_trustcomm.experiment.training import load_model
+
+    torch.set_num_threads(1)
+    root_path = Path(root)
+    model_path = root_path / entry["path"]
+    folder = model_path.parent
+    shipped = json.loads((folder / "eval.json").read_text()) if (folder / "eval.json").is_file() else None
+    env_kwargs = entry_env_kwargs(root_path, entry)
+    model = load_model(model_path)
+    rows = []
+    for label, attack, n in _conditions(shipped):
+        result = evaluate(model, entry["env"], attack=attack, n_episodes=n_episodes, seeds=list(seeds),
+                          env_kwargs=env_kwargs, n_attackers=n, label=label)  # fmt: skip
+        rows.append({**result.to_dict(), "attack_label": label, "n_attackers_requested": n})
+    stage = STAGE_OF.get(entry.get("stage", "train"), "zero_shot")
+    pretrain = json.loads((folder / "done.json").read_text()) if (folder / "done.json").is_file() else None
+    record = {"env": entry["env"], "method": entry["method"], "seed": entry["seed"], "stage": stage, "results": rows,
+              "run_dir": str(folder) if stage == "retrain_eval" else None, "pretrain": pretrain}  # fmt: skip
+    compare = []
+    if shipped:
+        old = {
+            (r.get("attack_label"), r.get("n_attackers_requested", 1)): r.get("success_rate_mean") for r in shipped["results"]
+        }
+        for r in rows:
+            compare.append((entry["path"], r["attack_label"], r["n_attackers_requested"],
+                            old.get((r["attack_label"], r["n_attackers_requested"])), r["success_rate_mean"]))  # fmt: skip
+    return record, compare
+
+
 def reproduce_quick(
     root: str | Path = "checkpoints",
     out_dir: str | Path = "reproduce_output",
     n_episodes: int = QUICK_EPISODES,
     seeds: tuple[int, ...] = (0,),
     log: Any = print,
+    jobs: int = 1,
 ) -> Path:
-    """Re-evaluate every shipped checkpoint and write ``report.md`` + figures into ``out_dir``; returns the report."""
-    from sb3_trustcomm.evaluation import evaluate
+    """Re-evaluate every shipped checkpoint and write ``report.md`` + figures into ``out_dir``; returns the report.
+
+    :param jobs: checkpoints evaluated in parallel processes (one torch thread each); results are the same as with 1
+    """
     from sb3_trustcomm.experiment.campaign.report import write_report
-    from sb3_trustcomm.experiment.training import load_model
 
     root = Path(root)
     t0 = time.perf_counter()
     entries = load_manifest(root, verify=True)
     log(f"manifest: {len(entries)} checkpoints verified (sha256) in {root}")
-    records, compare = [], []
-    for entry in entries:
-        model_path = root / entry["path"]
-        folder = model_path.parent
-        shipped = json.loads((folder / "eval.json").read_text()) if (folder / "eval.json").is_file() else None
-        env_kwargs = entry_env_kwargs(root, entry)
-        model = load_model(model_path)
-        rows = []
-        for label, attack, n in _conditions(shipped):
-            result = evaluate(model, entry["env"], attack=attack, n_episodes=n_episodes, seeds=list(seeds),
-                              env_kwargs=env_kwargs, n_attackers=n, label=label)  # fmt: skip
-            rows.append({**result.to_dict(), "attack_label": label, "n_attackers_requested": n})
-        log(f"  {entry['path']}: {len(rows)} conditions ({time.perf_counter() - t0:.0f} s so far)")
-        stage = STAGE_OF.get(entry.get("stage", "train"), "zero_shot")
-        pretrain = json.loads((folder / "done.json").read_text()) if (folder / "done.json").is_file() else None
-        records.append({"env": entry["env"], "method": entry["method"], "seed": entry["seed"], "stage": stage,
-                        "results": rows, "run_dir": folder if stage == "retrain_eval" else None,
-                        "pretrain": pretrain})  # fmt: skip
-        if shipped:
-            old = {
-                (r.get("attack_label"), r.get("n_attackers_requested", 1)): r["success_rate_mean"] for r in shipped["results"]
-            }
-            for r in rows:
-                compare.append((entry["path"], r["attack_label"], r["n_attackers_requested"],
-                                old.get((r["attack_label"], r["n_attackers_requested"])), r["success_rate_mean"]))  # fmt: skip
+    outputs: list[tuple[dict, list]] = []
+    if jobs > 1 and len(entries) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(min(jobs, len(entries)), mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = [pool.submit(_evaluate_entry, str(root), e, n_episodes, tuple(seeds)) for e in entries]
+            for entry, future in zip(entries, futures, strict=True):
+                outputs.append(future.result())
+                log(
+                    f"  {entry['path']}: {len(outputs[-1][0]['results'])} conditions ({time.perf_counter() - t0:.0f} s so far)"
+                )
+    else:
+        for entry in entries:
+            outputs.append(_evaluate_entry(str(root), entry, n_episodes, tuple(seeds)))
+            log(f"  {entry['path']}: {len(outputs[-1][0]['results'])} conditions ({time.perf_counter() - t0:.0f} s so far)")
+    records = [{**r, "run_dir": Path(r["run_dir"]) if r["run_dir"] else None} for r, _ in outputs]
+    compare = [row for _, rows in outputs for row in rows]
     wall = time.perf_counter() - t0
     note = (f"`trustcomm reproduce --quick`: {len(entries)} shipped checkpoints re-evaluated with **{n_episodes} "
             f"episodes x {len(seeds)} seed(s) per condition** (the campaign uses more; see each shipped eval.json), "
-            f"in {wall:.0f} s.")  # fmt: skip
+            f"in {wall:.0f} s ({jobs} process(es)).")  # fmt: skip
     if compare:
         lines = ["| checkpoint | condition | attackers | shipped success % | re-evaluated % |", "|---|---|---|---|---|"]
         pct = lambda v: "-" if v is None else f"{100 * v:.1f}"  # noqa: E731
