@@ -1,0 +1,68 @@
+"""Table I next to the paper's: zero-shot success under the paper's PGD, from a campaign's finished cells.
+
+    python experiments/paper/table_i.py --spec experiments/paper/intersection_v1.yml
+
+Reads the cells' ``zero_shot.json`` (``trustcomm campaign run`` writes them) and prints, per scenario and method, the
+clean success, the success under the paper's attack (PGD, epsilon 0.5, beta 0.3 by default: ``--attack``), what the
+attack cost, and the paper's Table I figure (mean ± std over training seeds in both). Our clean success is the
+pretrained model's on the same 102 test episodes; the paper pretrains every method to > 99 % first, so its columns
+and ours differ in what "clean" is, and the table says both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from sb3_trustcomm.experiment.campaign import load_spec
+from sb3_trustcomm.experiment.campaign.report import collect_cells
+from sb3_trustcomm.experiment.campaign.stats import mean_std
+
+#: the paper's Table I (zero-shot success %, mean ± std over 5 seeds, after pretraining to > 99 %)
+PAPER_TABLE_I = {
+    "Highway": {"ic3net": (75.5, 8.5), "magic": (90.83, 6.4), "trustcomm": (99.3, 1.2)},
+    "Intersection": {"ic3net": (34.0, 12.45), "magic": (52.04, 25.3), "trustcomm": (99.0, 1.3)},
+    "LaneMerge": {"ic3net": (32.5, 9.5), "magic": (84.0, 12.8), "trustcomm": (97.6, 2.1)},
+}
+PAPER_ATTACK = "pgd(epsilon=0.5,alpha=0.1,steps=10,beta=0.3)"
+ORDER = ("trustcomm", "magic", "ic3net", "nocomm")
+
+
+def _fmt(values: list[float]) -> str:
+    if not values:
+        return "-"
+    m, s = mean_std(values)
+    return f"{100 * m:.1f} ± {100 * s:.1f}" if len(values) > 1 and math.isfinite(s) else f"{100 * m:.1f}"
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--spec", required=True, help="campaign spec")
+    parser.add_argument("--attack", default=PAPER_ATTACK, help="condition label of the attack column")
+    args = parser.parse_args(argv)
+    spec = load_spec(args.spec)
+    per: dict[tuple[str, str], dict[str, list[float]]] = {}
+    for rec in collect_cells(spec):
+        if rec["stage"] != "zero_shot":
+            continue
+        rows = {r.get("attack_label"): r for r in rec["results"] if not r.get("not_applicable")}
+        if "clean" not in rows or args.attack not in rows:
+            continue
+        cell = per.setdefault((rec["env"], rec["method"]), {"clean": [], "attack": [], "cost": []})
+        clean, attacked = rows["clean"]["success_rate_mean"], rows[args.attack]["success_rate_mean"]
+        cell["clean"].append(clean)
+        cell["attack"].append(attacked)
+        cell["cost"].append(clean - attacked)
+    print(f"Attack: {args.attack}; ours: mean ± std over training seeds (n), 102 test episodes per cell")
+    print("| scenario | method | seeds | clean (ours) | attacked (ours) | cost (points) | paper, zero-shot (clean > 99 %) |")
+    print("|---|---|---|---|---|---|---|")
+    for (env, method), v in sorted(per.items(), key=lambda kv: (kv[0][0], ORDER.index(kv[0][1]) if kv[0][1] in ORDER else 9)):
+        family = next((k for k in PAPER_TABLE_I if k in env), None)
+        paper = PAPER_TABLE_I.get(family or "", {}).get(method)
+        paper_txt = f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-"
+        print(f"| {env} | {method} | {len(v['clean'])} | {_fmt(v['clean'])} | {_fmt(v['attack'])} | "
+              f"{_fmt(v['cost'])} | {paper_txt} |")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
