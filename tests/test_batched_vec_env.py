@@ -142,6 +142,24 @@ def test_config_errors_are_the_gym_envs(config):
     assert str(batched_exc.value) == str(gym_exc.value)
 
 
+@pytest.mark.parametrize(
+    "config",
+    [
+        {"occluders": [[(0, 0), (1, 1)]]},  # a polygon needs 3 vertices
+        {"remove_wrecks": "yes"},
+        {"spawn_jitter": -1.0},
+        {"spawn_probability": 0.2},  # traffic on at 5 Hz: the v1 regulation-frequency rule
+        {"challenger": 1},
+    ],
+)
+def test_v1_config_errors_are_the_gym_envs(config):
+    with pytest.raises(ConfigError) as gym_exc:
+        gym.make(V1, config=config)
+    with pytest.raises(ConfigError) as batched_exc:
+        make_batched_vec_env(V1, n_envs=2, config=config, render=False)
+    assert str(batched_exc.value) == str(gym_exc.value)
+
+
 def test_backend_only_keys_name_the_backend():
     for key in HIGHWAY_ENV_ONLY_KEYS:
         with pytest.raises(ConfigError, match=rf"'{key}'.*highway-env backend"):

@@ -155,9 +155,10 @@ def replay_report(
     highway-env's (then ``steps < length``).
 
     No jittered twin flags near-ties here: with random actions agents often crawl below ~0.5 m/s, where the steering
-    law (gains divided by the speed) amplifies any perturbation a millionfold within a step or two, so a twin started
-    1e-6 (or 1e-10) m away flags a third (or two thirds) of the episodes while the backends mostly agree to the last
-    bit. Such a crawl is also where the two can drift apart without a discrete difference (RESULTS.md section 8)."""
+    law (gains divided by the speed) amplifies any perturbation a millionfold within a step or two: a twin started 1e-6 m
+    away changes a discrete outcome in 9-14 of 30 episodes, one started 1e-10 m away drifts beyond 1e-4 m in 19-28 of
+    30, while the backends mostly agree to the last bit. Such a crawl is also where the two can drift apart without a
+    discrete difference (RESULTS.md section 8.1)."""
     ref = reference_env(env_id, config)
     venv = make_batched_vec_env(env_id, n_envs=1, seed=seed, config=config, render=False)
     sim, scen = venv.sim, ref.scenario
