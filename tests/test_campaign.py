@@ -247,6 +247,22 @@ def test_reproduce_quick_reevaluates_every_shipped_checkpoint(shipped, tmp_path)
     assert (tmp_path / "repro" / f"fig5_{TOY.replace('/', '-')}.png").is_file()
 
 
+def test_reproduce_quick_in_parallel_processes_gives_the_same_evaluations(shipped, tmp_path):
+    from sb3_trustcomm.experiment.campaign.reproduce import reproduce_quick
+
+    root, _ = shipped
+    reproduce_quick(root, tmp_path / "one", n_episodes=2, log=lambda *_: None, jobs=1)
+    report = reproduce_quick(root, tmp_path / "two", n_episodes=2, log=lambda *_: None, jobs=2)
+    assert "(2 process(es))" in report.read_text()
+
+    def key(path):
+        rows = json.loads(path.read_text())
+        return [(r["env"], r["method"], r["seed"], [(x["attack_label"], x["success_rate_mean"], x["return_mean"])
+                                                    for x in r["results"]]) for r in rows]  # fmt: skip
+
+    assert key(tmp_path / "one" / "evaluations.json") == key(tmp_path / "two" / "evaluations.json")
+
+
 def _pretrain_pids(out: Path) -> dict[str, int]:
     """cell folder -> pid written in its lock file."""
     found = {}
@@ -301,3 +317,47 @@ def test_two_workers_one_killed_mid_cell_total_steps_match_a_clean_run(tmp_path)
     study = open_study(spec)
     states = cell_states(spec, study)
     assert len(states[cell.key]["trials"]) >= 2  # the dead worker's trial, then its retry
+
+
+def test_robustness_table_reports_flips_trust_blocked_share_and_auc_per_method_and_attack():
+    from sb3_trustcomm.experiment.campaign.report import markdown_report, robustness_table
+
+    def row(label, success, flips=None, detection=None):
+        return {"attack_label": label, "n_attackers_requested": 1, "success_rate_mean": success,
+                "action_flip_rate_mean": flips, "detection": detection}  # fmt: skip
+
+    det = lambda trust, recall, auc: {"attacker_trust_mean": trust, "recall": recall, "roc_auc": auc}  # noqa: E731
+    records = [
+        {
+            "env": "E",
+            "method": "trustcomm",
+            "seed": s,
+            "stage": "zero_shot",
+            "results": [
+                row("clean", 0.9),
+                row("pgd", 0.8 + 0.1 * s, 0.2, det(0.2, 1.0, 0.99)),
+                row("adaptive_pgd", 0.5, 0.4, det(0.6 + 0.02 * s, 0.0, 0.95)),
+            ],
+        }
+        for s in (0, 1)
+    ] + [
+        {
+            "env": "E",
+            "method": "magic",
+            "seed": 0,
+            "stage": "zero_shot",
+            "results": [
+                row("clean", 0.9),
+                row("pgd", 0.4, 0.5),
+                {"attack_label": "adaptive_pgd", "n_attackers_requested": 1, "not_applicable": "needs TrustNet"},
+            ],
+        }
+    ]
+    table = robustness_table(records, "zero_shot").splitlines()
+    assert table[0].startswith("| scenario | method | attack | success % | action flips % | attacker trust |")
+    rows = {tuple(c.strip() for c in line.split("|")[2:4]): line for line in table[2:]}
+    assert set(rows) == {("trustcomm", "adaptive_pgd"), ("trustcomm", "pgd"), ("magic", "pgd")}
+    assert "| 85.0 ± 7.1 | 20.0 ± 0.0 | 0.200 ± 0.000 | 100.0 ± 0.0 | 0.990 ± 0.000 | 2 |" in rows[("trustcomm", "pgd")]
+    assert "0.610 ± 0.014 | 0.0 ± 0.0 |" in rows[("trustcomm", "adaptive_pgd")]
+    assert rows[("magic", "pgd")].endswith("| 40.0 ± 0.0 | 50.0 ± 0.0 | - | - | - | 1 |")
+    assert "### Robustness, zero-shot" in markdown_report(records)
