@@ -1,0 +1,24 @@
+# Issue 12 targets: a pretraining run of Intersection-v1 on the batched backend (large-batch learner settings of
+# RESULTS 5.1: 64 worlds x 64 steps, minibatch 2048, 4 epochs), and a policy trained on one backend evaluated on
+# the other. Same network and PPO constants as experiments/intersection_zero_shot/magic_complete_ppo.yml.
+#
+#   trustcomm train --env TrustComm/Intersection-v1 --method magic -c experiments/batched_pretrain/magic_batched_ppo.yml --out runs/batched_magic
+#   trustcomm evaluate runs/batched_magic --attackers 0 --n-episodes 50 --seeds 0 1          # on highway-env
+TrustComm/Intersection-v1:
+  policy: MagicPolicy
+  backend: batched
+  n_timesteps: !!float 6e5
+  n_envs: 64
+  n_steps: 64
+  batch_size: 2048
+  n_epochs: 4
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {graph: complete, msg_dim: 16}
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
