@@ -88,3 +88,14 @@ def test_repository_ships_the_demo_checkpoints():
     picked = pick_checkpoints(ROOT / "checkpoints", DEMO_ENV)
     assert [e["method"] for e, _ in picked] == ["trustcomm", "magic"]
     assert all(e["timesteps"] >= 100_000 for e, _ in picked)
+
+
+def test_demo_train_runs_the_from_scratch_miniature(tmp_path):
+    """`trustcomm demo --train` (make demo-train): trains, evaluates clean and attacked, writes curve, GIF, summary."""
+    out = tmp_path / "train_demo"
+    assert main(["demo", "--train", "--env", TOY, "-n", "256", "--n-episodes", "1", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["env_id"] == TOY and summary["timesteps"] >= 256
+    assert 0.0 <= summary["clean_success"] <= 1.0 and 0.0 <= summary["attacked_success"] <= 1.0
+    for key in ("model", "eval", "learning_curve", "gif", "report"):
+        assert Path(summary["outputs"][key]).exists(), key

@@ -62,7 +62,8 @@ def pick_checkpoints(
     return picked
 
 
-def _stage(name: str, timings: dict[str, float], t0: float) -> None:
+def stage_done(name: str, timings: dict[str, float], t0: float) -> None:
+    """Record and print how long a demo stage took."""
     timings[name] = time.perf_counter() - t0
     print(f"[demo] {name}: {timings[name]:.1f}s", flush=True)
 
@@ -92,7 +93,7 @@ def run_demo(
     picked = pick_checkpoints(checkpoints, env_id)
     for entry, path in picked:
         print(f"[demo] {entry['method']}: {path} ({entry['timesteps']} steps, seed {entry['seed']}, sha256 ok)")
-    _stage("verify checkpoints", timings, t0)
+    stage_done("verify checkpoints", timings, t0)
 
     t0 = time.perf_counter()
     results, models, payloads = [], {}, []
@@ -117,7 +118,7 @@ def run_demo(
     print(format_table(results))
     print(f"[demo] {episodes} episodes per condition (seed {seed}); the shipped figures (102 episodes, several "
           "training seeds) and their commands are in RESULTS.md")  # fmt: skip
-    _stage("evaluate", timings, t0)
+    stage_done("evaluate", timings, t0)
 
     t0 = time.perf_counter()
     folders = {_LABELS.get(e["method"], e["method"]): p.parent for e, p in picked}
@@ -126,7 +127,7 @@ def run_demo(
     gif = render_episode(models[tc_entry["method"]], env_id, out / "render", attack=DEMO_PGD, seed=seed + 2000,
                          env_config=(entry_env_kwargs(checkpoints, tc_entry) or {}).get("config"), max_steps=80)  # fmt: skip
     report = write_report([out / f"eval_{p['method']}.json" for p in payloads], out / "report")
-    _stage("plots + gif", timings, t0)
+    stage_done("plots + gif", timings, t0)
     timings["total"] = time.perf_counter() - t_all
 
     success = {r.label: r.success_rate_mean for r in results}
@@ -144,9 +145,18 @@ def run_demo(
             "report": str(report),
         },
     }
+    return finish(out, summary)
+
+
+def finish(out: Path, summary: dict[str, Any], extra: str | None = None) -> dict[str, Any]:
+    """Write ``<out>/summary.json`` atomically and print where every output is and the stage timings."""
+    from sb3_trustcomm.io import atomic_write_json
+
     atomic_write_json(out / "summary.json", summary)
-    print(f"[demo] done in {timings['total']:.0f}s. Outputs:")
+    print(f"[demo] done in {summary['timings_s']['total']:.0f}s. Outputs:")
     for k, v in summary["outputs"].items():
         print(f"  {k:15s} {v}")
-    print(json.dumps({k: round(v, 1) for k, v in timings.items()}))
+    if extra:
+        print(extra)
+    print(json.dumps({k: round(v, 1) for k, v in summary["timings_s"].items()}))
     return summary

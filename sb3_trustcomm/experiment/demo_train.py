@@ -16,7 +16,6 @@ numbers. The outputs are the real pipeline, the numbers are whatever this budget
 from __future__ import annotations
 
 import copy
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -51,11 +50,6 @@ DEMO_ENTRY: dict[str, Any] = {
 }
 
 
-def _stage(name: str, timings: dict[str, float], t0: float) -> None:
-    timings[name] = time.perf_counter() - t0
-    print(f"[demo] {name}: {timings[name]:.1f}s", flush=True)
-
-
 def run_training_demo(
     out_dir: str = "demo_output",
     n_timesteps: int | None = None,
@@ -67,6 +61,7 @@ def run_training_demo(
     """Run the training demo (see the module docstring); returns a summary dict (also written to ``<out>/summary.json``)."""
     from sb3_trustcomm.config import parse_attack_spec, validate_entry
     from sb3_trustcomm.evaluation import EvaluationResult, format_table
+    from sb3_trustcomm.experiment.demo import finish, stage_done
     from sb3_trustcomm.experiment.figures import plot_learning_curves
     from sb3_trustcomm.experiment.render import render_episode
     from sb3_trustcomm.experiment.report import write_report
@@ -88,7 +83,7 @@ def run_training_demo(
 
     t0 = time.perf_counter()
     model = train(cfg, run_dir, seed=seed, total_timesteps=total, checkpoint_freq=2048, progress_bar=progress_bar, force=True)
-    _stage("train", timings, t0)
+    stage_done("train", timings, t0)
 
     t0 = time.perf_counter()
     attack = parse_attack_spec(DEMO_ATTACK, "demo")
@@ -104,7 +99,7 @@ def run_training_demo(
     }
     atomic_write_json(out / "eval.json", payload)
     print(format_table([EvaluationResult.from_dict(r) for r in results]))
-    _stage("evaluate", timings, t0)
+    stage_done("evaluate", timings, t0)
 
     t0 = time.perf_counter()
     curve = plot_learning_curves({"TrustComm": run_dir}, out / "learning_curve.png", "success", cfg.attack_start)
@@ -113,7 +108,7 @@ def run_training_demo(
         model, env_id, out / "render", attack=attack, seed=seed + 2000, env_config=cfg.env_kwargs.get("config"), max_steps=80
     )
     report = write_report([run_dir, out / "eval.json"], out / "report")
-    _stage("plots + gif", timings, t0)
+    stage_done("plots + gif", timings, t0)
     timings["total"] = time.perf_counter() - t_all
 
     summary = {
@@ -132,10 +127,4 @@ def run_training_demo(
             "report": str(report),
         },
     }
-    atomic_write_json(out / "summary.json", summary)
-    print(f"[demo] done in {timings['total']:.0f}s. Outputs:")
-    for k, v in summary["outputs"].items():
-        print(f"  {k:15s} {v}")
-    print(f"  (tensorboard --logdir {run_dir})")
-    print(json.dumps({k: round(v, 1) for k, v in timings.items()}))
-    return summary
+    return finish(out, summary, extra=f"  (tensorboard --logdir {run_dir})")
