@@ -96,9 +96,10 @@ def run_demo(
     stage_done("verify checkpoints", timings, t0)
 
     t0 = time.perf_counter()
-    results, models, payloads = [], {}, []
+    results, models, payloads, env_kwargs_of = [], {}, [], {}
     for entry, path in picked:
-        method, env_kwargs = entry["method"], entry_env_kwargs(checkpoints, entry)
+        method = entry["method"]
+        env_kwargs = env_kwargs_of[method] = entry_env_kwargs(checkpoints, entry)
         model = models[method] = load_model(path)
         rows = []
         for name, attack in (("clean", None), ("PGD", DEMO_PGD), ("adaptive PGD", DEMO_ADAPTIVE)):
@@ -125,7 +126,7 @@ def run_demo(
     curve = plot_learning_curves(folders, out / "learning_curve.png", "success", title=f"Shipped pretraining: {env_id}")
     tc_entry = picked[0][0]
     gif = render_episode(models[tc_entry["method"]], env_id, out / "render", attack=DEMO_PGD, seed=seed + 2000,
-                         env_config=(entry_env_kwargs(checkpoints, tc_entry) or {}).get("config"), max_steps=80)  # fmt: skip
+                         env_config=(env_kwargs_of[tc_entry["method"]] or {}).get("config"), max_steps=80)  # fmt: skip
     report = write_report([out / f"eval_{p['method']}.json" for p in payloads], out / "report")
     stage_done("plots + gif", timings, t0)
     timings["total"] = time.perf_counter() - t_all

@@ -44,13 +44,10 @@ def _conditions(shipped: dict[str, Any] | None) -> list[tuple[str | None, dict[s
 def _evaluate_entry(root: str, entry: dict[str, Any], n_episodes: int, seeds: tuple[int, ...]) -> tuple[dict, list]:
     """Re-evaluate one shipped checkpoint: its campaign record and the (shipped, re-evaluated) comparison rows.
 
-    Module-level so that a process pool can run it (one torch thread per process)."""
-    import torch
-
+    Module-level so that a process pool can run it."""
     from sb3_trustcomm.evaluation import evaluate
     from sb3_trustcomm.experiment.training import load_model
 
-    torch.set_num_threads(1)
     root_path = Path(root)
     model_path = root_path / entry["path"]
     folder = model_path.parent
@@ -77,6 +74,13 @@ def _evaluate_entry(root: str, entry: dict[str, Any], n_episodes: int, seeds: tu
     return record, compare
 
 
+def _one_torch_thread() -> None:
+    """Pool worker initializer: one torch thread per process (the CLI's default; more oversubscribes 2 cores)."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def reproduce_quick(
     root: str | Path = "checkpoints",
     out_dir: str | Path = "reproduce_output",
@@ -100,7 +104,9 @@ def reproduce_quick(
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(min(jobs, len(entries)), mp_context=multiprocessing.get_context("spawn")) as pool:
+        with ProcessPoolExecutor(
+            min(jobs, len(entries)), mp_context=multiprocessing.get_context("spawn"), initializer=_one_torch_thread
+        ) as pool:
             futures = [pool.submit(_evaluate_entry, str(root), e, n_episodes, tuple(seeds)) for e in entries]
             for entry, future in zip(entries, futures, strict=True):
                 outputs.append(future.result())
