@@ -15,12 +15,13 @@ name: intersection-v1
 out: runs/campaign/intersection-v1
 storage: null
 learner: ppo
-seeds: [0, 1, 2]
+seeds: [0, 1, 2, 3, 4]   # seeds 0-2: session 4 (12 cells); 3-4 and AME: session 5 (the grid grew: see worker.study_name)
 methods:
   trustcomm: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
   magic: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
   ic3net: {config: experiments/intersection_zero_shot/ic3net_complete_ppo.yml}
   nocomm: {config: experiments/intersection_zero_shot/nocomm_complete_ppo.yml}   # reference row: what messages buy
+  ame: {config: experiments/intersection_zero_shot/ame_complete_ppo.yml}         # certified baseline (issue 13)
 scenarios:
   TrustComm/Intersection-v1: {ceiling: 1.0, stages: [pretrain, zero_shot]}
 pretrain:

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import hashlib
+import json
 import os
 import random
 import time
@@ -30,12 +32,20 @@ from typing import Any
 
 from sb3_trustcomm.experiment.campaign.spec import CampaignSpec, Cell, check_spec
 
-__all__ = ["cell_lock", "cell_states", "open_study", "reap_stale", "run_worker", "status"]
+__all__ = ["cell_lock", "cell_states", "open_study", "reap_stale", "run_worker", "status", "study_name"]
 
 PARAM = "cell"
 
 
 # ---------------------------------------------------------------------------------------------------------- storage
+def study_name(spec: CampaignSpec) -> str:
+    """``<name>-<digest of the grid>``: Optuna refuses a categorical parameter whose choices change, so a spec whose
+    grid grew (more seeds, another method) opens a study of its own on the same storage; the cells it shares with the
+    old grid are recognised as done by their folders (:func:`cell_states`) and are not run again."""
+    keys = sorted(c.key for c in spec.cells())
+    return f"{spec.name}-{hashlib.sha256(chr(10).join(keys).encode()).hexdigest()[:8]}"
+
+
 def open_study(spec: CampaignSpec, worker_id: int = 0) -> Any:
     """Create or join the campaign's study on ``spec.storage`` (default ``<out>/campaign.db``)."""
     import optuna
@@ -48,7 +58,7 @@ def open_study(spec: CampaignSpec, worker_id: int = 0) -> Any:
     for attempt in range(5):
         try:
             return optuna.create_study(
-                study_name=spec.name, storage=storage, sampler=sampler, direction="maximize", load_if_exists=True
+                study_name=study_name(spec), storage=storage, sampler=sampler, direction="maximize", load_if_exists=True
             )
         except Exception:  # concurrent creation by another worker
             if attempt == 4:
@@ -92,6 +102,19 @@ def _cell_of(trial: Any) -> str | None:
 
 
 # ------------------------------------------------------------------------------------------------------------ state
+def _folder_done(spec: CampaignSpec, cell: Cell) -> bool:
+    """The cell folder says every stage of the spec is done (its markers are written atomically, last)."""
+    path = spec.cell_dir(cell) / "cell.json"
+    if not path.is_file():
+        return False
+    try:
+        summary = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    stages = summary.get("stages", {})
+    return all(stages.get(s, {}).get("done") for s in spec.scenario(cell.env_id).stages)
+
+
 def cell_states(spec: CampaignSpec, study: Any) -> dict[str, dict[str, Any]]:
     """``{cell key: {"state": done|running|queued|failed|open, "trials": [...], "error": str|None}}``."""
     from optuna.trial import TrialState
@@ -101,10 +124,10 @@ def cell_states(spec: CampaignSpec, study: Any) -> dict[str, dict[str, Any]]:
         key = _cell_of(t)
         if key in out and not t.user_attrs.get("duplicate"):
             out[key]["trials"].append(t)
-    for info in out.values():
+    for key, info in out.items():
         trials = info["trials"]
         states = {t.state for t in trials}
-        if TrialState.COMPLETE in states:
+        if TrialState.COMPLETE in states or _folder_done(spec, Cell.from_key(key)):
             info["state"] = "done"
         elif TrialState.RUNNING in states:
             info["state"] = "running"
@@ -163,7 +186,7 @@ def _objective(spec: CampaignSpec, command: str, log: Any):
         key = trial.suggest_categorical(PARAM, keys)
         cell = Cell.from_key(key)
         trial.set_user_attr("worker", f"{os.uname().nodename}:{os.getpid()}")
-        done_elsewhere = any(
+        done_elsewhere = _folder_done(spec, cell) or any(
             t.state == optuna.trial.TrialState.COMPLETE and _cell_of(t) == key for t in trial.study.get_trials(deepcopy=False)
         )
         with cell_lock(spec, cell) as got:
