@@ -7,10 +7,12 @@ Kolmogorov-Smirnov test on episode length (asymptotic p-value). Policies:
 * ``random``: uniform meta-actions;
 * ``gap``: a scripted rule on the lidar, identical on both backends: brake hard when the front ray sees something
   within ``20 m``, brake softly within ``35 m``, else accelerate;
-* ``planner`` / ``sensor``: the scripted reference planner :class:`~sb3_trustcomm.planners.IntersectionPlanner` with
-  full information / with its own lidar only (issue 9). On the batched backend it reads each world through
-  :func:`~sb3_trustcomm.batched.convert.to_highway_env` (poses, speeds, set-points, routes' corners and destinations),
-  so the planner code is the same; ``sensor`` then scans with highway-env's lidar on the converted world;
+* ``planner`` / ``sensor``: the id's scripted reference planner (``sb3_trustcomm.planners.PLANNERS``: the
+  intersection planner, or the lane-merge planner for Highway-v1 / LaneMerge-v1) with full information / with its own
+  lidar only (issue 9). On the batched backend it reads each world through
+  :func:`~sb3_trustcomm.batched.convert.to_highway_env` (poses, speeds, set-points, agent flags, the intersection's
+  corners and destinations), so the planner code is the same; ``sensor`` then scans with highway-env's lidar on the
+  converted world;
 * ``model``: a trained policy (``--model run/model.zip``, deterministic ``predict``), with the env config of its run
   (``--config '{"attackers": [0]}'``, JSON) on both backends.
 
@@ -19,6 +21,7 @@ Usage::
     python benchmarks/batched_equivalence.py --episodes 2000 --policy gap     # the issue's size (long on 2 cores)
     python benchmarks/batched_equivalence.py --episodes 300 --policy random --env TrustComm/Intersection8-v0
     python benchmarks/batched_equivalence.py --episodes 500 --policy planner --env TrustComm/Intersection-v1
+    python benchmarks/batched_equivalence.py --episodes 500 --policy planner --env TrustComm/Highway-v1
     python benchmarks/batched_equivalence.py --episodes 1000 --policy model --model RUN/model.zip \
         --env TrustComm/Intersection-v1 --config '{"n_agents": 4, "attackers": [0]}'
 """
@@ -40,7 +43,7 @@ import sb3_trustcomm  # noqa: F401  (registers the ids)
 from sb3_trustcomm.batched import make_batched_vec_env
 from sb3_trustcomm.batched.convert import to_highway_env
 from sb3_trustcomm.batched.factory import reference_env
-from sb3_trustcomm.planners import IntersectionPlanner
+from sb3_trustcomm.planners import PLANNERS
 
 POLICIES = ("random", "gap", "planner", "sensor", "model")
 PLANNER_SENSING = {"planner": "full", "sensor": "sensor"}
@@ -60,7 +63,7 @@ def run_highway_env(
 ) -> dict[str, np.ndarray]:
     env = gym.make(env_id, config=dict(config or {}))
     rng = np.random.default_rng(seed)
-    planner = IntersectionPlanner(PLANNER_SENSING[policy]) if policy in PLANNER_SENSING else None
+    planner = PLANNERS[env_id][PLANNER_SENSING[policy]]() if policy in PLANNER_SENSING else None
     out: dict[str, list] = {"success": [], "crash": [], "length": []}
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
@@ -115,7 +118,7 @@ def _batched_planner(env_id: str, venv, sensing: str):
     proxy = reference_env(env_id)
     proxy.reset(seed=0)
     scenario = proxy.scenario
-    planner = IntersectionPlanner(sensing)
+    planner = PLANNERS[env_id][sensing]()
     planner.reset(scenario)
 
     def act() -> np.ndarray:

@@ -275,5 +275,5 @@ def test_cli_render_backend_batched(tmp_path, capsys):
     episode = json.loads((out / "episode.json").read_text())
     assert episode["backend"] == "batched" and len(episode["positions"]) == 3
     with pytest.raises(SystemExit):
-        main([*args[:3], "TrustComm/LaneMerge-v1", *args[4:], "--backend", "batched", "--out", str(tmp_path / "r2")])
+        main([*args[:3], "TrustComm/LaneMerge-v0", *args[4:], "--backend", "batched", "--out", str(tmp_path / "r2")])
     assert "not supported by the batched backend" in capsys.readouterr().err

@@ -9,7 +9,9 @@ validated by its env, and ``tests/test_batched_*.py`` compare the two backends s
 ``dynamics``       follow-road, steering law, speed control, IDM, kinematic bicycle
 ``rules``          regulated-intersection yielding, collisions (swept separating axes)
 ``lidar``          the ego-frame lidar for B worlds (with optional static occluder segments)
+``scenario``       what the scenarios share: agent arrays, fresh-world pool, set-points, team reward, lidar, poses
 ``intersection``   the intersection scenario: spawning, warm-up, arrival, despawn, reward, observation
+``merge``          Highway-v1 / LaneMerge-v1: lane changes, the merge-lane obstacle, merge bonus, arrival
 ``vec_env``        :class:`BatchedVecEnv`, the SB3 ``VecEnv`` contract of :class:`CentralisedEnv`
 ``convert``        one world to / from highway-env objects (rendering, equivalence tests)
 ``single``         :class:`SingleWorldEnv`: one world as a gymnasium-like env (``trustcomm render --backend batched``)

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_trustcomm.batched.intersection import BatchedIntersection
+from sb3_trustcomm.batched.scenario import BatchedScenario
 
 __all__ = ["from_highway_env", "to_highway_env", "traffic_order"]
 
@@ -23,12 +23,13 @@ def traffic_order(scenario: Any) -> list[Any]:
     return [v for v in scenario.road.vehicles if id(v) not in controlled]
 
 
-def from_highway_env(scenario: Any, sim: BatchedIntersection, w: int) -> list[Any]:
-    """Copy the state of ``scenario`` (an :class:`IntersectionScenario` after reset/step) into world ``w``.
+def from_highway_env(scenario: Any, sim: BatchedScenario, w: int) -> list[Any]:
+    """Copy the state of ``scenario`` (the sim's reference scenario after reset/step) into world ``w`` (agent flags:
+    the scenario module's ``load_agents``).
 
     :return: the highway-env vehicle of every slot (None for an empty slot)
     """
-    st, ag, geo, n = sim.state, sim.agents, sim.geo, sim.n_agents
+    st, geo, n = sim.state, sim.geo, sim.n_agents
     traffic = traffic_order(scenario)
     if len(traffic) > sim.n_slots - n:
         raise ValueError(f"{len(traffic)} traffic vehicles do not fit in {sim.n_slots - n} slots")
@@ -56,23 +57,19 @@ def from_highway_env(scenario: Any, sim: BatchedIntersection, w: int) -> list[An
         st.crashed[w, k] = bool(v.crashed)
         st.has_impact[w, k] = v.impact is not None
         st.impact[w, k] = v.impact if v.impact is not None else 0.0
-    st.road_steps[w] = scenario.road.steps
+    st.road_steps[w] = getattr(scenario.road, "steps", 0)  # RegulatedRoad only
     st.next_order[w] = len(scenario.road.vehicles)
     st.refresh(geo)
-    ag.dest[w] = scenario.agent_destinations
-    ag.corner[w] = scenario.agent_corners
-    ag.arrived[w] = scenario.agent_arrived
-    ag.crashed[w] = scenario.agent_crashed
-    ag.alive[w] = scenario.agent_alive
-    ag.time[w] = scenario.time
+    sim.load_agents(scenario, w)
     return slots
 
 
-def to_highway_env(sim: BatchedIntersection, w: int, scenario: Any) -> None:
+def to_highway_env(sim: BatchedScenario, w: int, scenario: Any) -> None:
     """Replace the vehicles of ``scenario`` by highway-env objects for world ``w``: poses, speeds, set-points, crash and
-    agent flags, no routes (enough for highway-env's viewer and for the scripted planners of
-    :mod:`sb3_trustcomm.planners`, which read poses, speeds, set-points, corners and destinations)."""
-    st, ag, n = sim.state, sim.agents, sim.n_agents
+    agent flags (the scenario module's ``write_agents``), no routes (enough for highway-env's viewer and for the
+    scripted planners of :mod:`sb3_trustcomm.planners`, which read poses, speeds, set-points, corners and
+    destinations). The road's static objects stay as the reference road has them."""
+    st, n = sim.state, sim.n_agents
     road = scenario.road
     traffic_cls = scenario.traffic_class()
     agent_cls = scenario.action_type.vehicle_class
@@ -90,9 +87,4 @@ def to_highway_env(sim: BatchedIntersection, w: int, scenario: Any) -> None:
             vehicles.append(v)
     road.vehicles = vehicles
     scenario.controlled_vehicles = agents
-    scenario.agent_arrived = ag.arrived[w].copy()
-    scenario.agent_crashed = ag.crashed[w].copy()
-    scenario.agent_alive = ag.alive[w].copy()
-    scenario.agent_destinations = [int(d) for d in ag.dest[w]]
-    scenario.agent_corners = [int(c) for c in ag.corner[w]]
-    scenario.time = float(ag.time[w])
+    sim.write_agents(w, scenario)

@@ -19,7 +19,7 @@ import numpy as np
 from sb3_trustcomm.batched.geometry import VEHICLE_LENGTH, LaneArrays, wrap_to_pi
 from sb3_trustcomm.batched.state import VehicleState
 
-__all__ = ["IDMParams", "act", "front_vehicles", "not_zero", "step"]
+__all__ = ["IDMParams", "act", "follow_road", "front_vehicles", "not_zero", "step"]
 
 LENGTH, WIDTH = 5.0, 2.0  # Vehicle.LENGTH / WIDTH
 TAU_PURSUIT = 0.5 * 0.2  # ControlledVehicle.TAU_PURSUIT
@@ -58,8 +58,10 @@ def not_zero(x: np.ndarray, eps: float = 1e-2) -> np.ndarray:
 
 def _next_lane(st: VehicleState, geo: LaneArrays, w: np.ndarray, v: np.ndarray) -> None:
     """``RoadNetwork.next_lane`` for the (world, slot) pairs ``(w, v)``: pop the finished route entry, follow the route
-    when it continues from the lane's end node, else the successor closest to the projected position (stay if none).
-    One-lane roads only need ``next_id = id``; route entries are stored as lane ids."""
+    when it continues from the lane's end node, else take the next road whose chosen lane is closest to the projected
+    position (stay if there is none); on the next road (``next_lane_given_next_road``) keep the lane id when both roads
+    have as many lanes, else take its lane closest to the projected position. Route entries are stored as lane ids
+    (their road is what counts; highway-env's planned routes carry no lane id)."""
     cur = st.target_lane[w, v]
     head, length = st.route_head[w, v], st.route_len[w, v]
     has = head < length
@@ -69,20 +71,40 @@ def _next_lane(st: VehicleState, geo: LaneArrays, w: np.ndarray, v: np.ndarray) 
     has = head < length
     nxt = st.route[w, v, np.minimum(head, st.route.shape[2] - 1)]
     follow = has & (geo.from_node[nxt] == geo.to_node[cur])
-    new = np.where(follow, nxt, cur)
-    free = ~follow
-    if free.any():
-        s, _ = geo.local(cur[free], st.pos[w[free], v[free]])
-        proj = geo.position(cur[free], s, 0.0)
-        for k, (lane, p) in enumerate(zip(cur[free], proj, strict=True)):
-            cands = np.nonzero(geo.from_node == geo.to_node[lane])[0]
-            if cands.size == 0:
-                continue
-            cs, cr = geo.local(cands, np.broadcast_to(p, (cands.size, 2)))
-            dist = np.abs(cr) + np.maximum(cs - geo.length[cands], 0) + np.maximum(0 - cs, 0)
-            new[np.nonzero(free)[0][k]] = cands[np.argmin(dist)]
+    s, _ = geo.local(cur, st.pos[w, v])
+    proj = geo.position(cur, s, 0.0)
+    new = cur.copy()
+    for k in range(cur.size):  # a few switches per frame (lane ends): plain loop
+        lane = cur[k]
+        cands = np.nonzero(geo.from_node == geo.to_node[lane])[0]  # lanes of every next road, network order
+        if follow[k]:
+            cands = cands[geo.to_node[cands] == geo.to_node[nxt[k]]]
+        if cands.size == 0:
+            continue
+        cs, cr = geo.local(cands, np.broadcast_to(proj[k], (cands.size, 2)))
+        dist = np.abs(cr) + np.maximum(cs - geo.length[cands], 0) + np.maximum(0 - cs, 0)  # AbstractLane.distance
+        best, best_d = -1, np.inf
+        for road in dict.fromkeys(geo.to_node[cands].tolist()):  # next roads in graph order
+            on = np.nonzero(geo.to_node[cands] == road)[0]
+            if geo.n_side[cands[on[0]]] == geo.n_side[lane]:
+                pick = on[geo.lane_no[cands[on]] == geo.lane_no[lane]][0]
+            else:
+                pick = on[np.argmin(dist[on])]
+            if dist[pick] < best_d:
+                best, best_d = cands[pick], dist[pick]
+        new[k] = best
     st.route_head[w, v] = head
     st.target_lane[w, v] = new
+
+
+def follow_road(st: VehicleState, geo: LaneArrays, active: np.ndarray) -> None:
+    """``ControlledVehicle.follow_road`` of the slots flagged by ``active (B, V)``: past the end of the target lane
+    (``after_end``), switch to the next one (:func:`_next_lane`)."""
+    s_t, _ = st.on(st.target_lane)
+    switch = active & (s_t > geo.length[st.target_lane] - VEHICLE_LENGTH / 2)
+    if switch.any():
+        w, v = np.nonzero(switch)
+        _next_lane(st, geo, w, v)
 
 
 def front_vehicles(st: VehicleState, geo: LaneArrays, w: np.ndarray, i: np.ndarray, lane: np.ndarray) -> np.ndarray:
@@ -127,11 +149,7 @@ def _idm(st: VehicleState, geo: LaneArrays, p: IDMParams, w: np.ndarray, i: np.n
 def act(st: VehicleState, geo: LaneArrays, idm: IDMParams) -> tuple[np.ndarray, np.ndarray]:
     """``road.act()``: steering and acceleration commands ``(B, V)`` of every present vehicle (updates target lanes)."""
     active = st.present & ~(st.idm & st.crashed)  # a crashed IDMVehicle returns before deciding anything
-    s_t, _ = st.on(st.target_lane)
-    switch = active & (s_t > geo.length[st.target_lane] - VEHICLE_LENGTH / 2)
-    if switch.any():
-        w, v = np.nonzero(switch)
-        _next_lane(st, geo, w, v)
+    follow_road(st, geo, active)
     tl = st.target_lane
     s_t, r_t = st.on(tl)
     fut = geo.heading_at(tl, s_t + st.speed * TAU_PURSUIT)

@@ -31,10 +31,13 @@ TOL = {"pos": 1e-6, "heading": 1e-8, "speed": 1e-6, "obs": 1e-6, "reward": 1e-9}
 
 @dataclass
 class StepReport:
-    """Outcome of :func:`one_step_report`. ``mismatches``: (state, message) of unflagged states that disagree."""
+    """Outcome of :func:`one_step_report`. ``mismatches``: (state, message) of unflagged states that disagree;
+    ``n_flagged_agree``: flagged states where the unjittered world still agrees with highway-env in every check."""
 
     n_states: int = 0
     n_flagged: int = 0
+    n_flagged_agree: int = 0
+    n_lane_changes: int = 0  # compared states in which some vehicle moved to another lane of its road
     max_err: dict[str, float] = field(default_factory=lambda: {k: 0.0 for k in TOL})
     mismatches: list[tuple[int, str]] = field(default_factory=list)
 
@@ -54,6 +57,7 @@ def _discrete(sim: Any, w: int) -> tuple:
         tuple(st.crashed[w] & p),
         tuple(ag.arrived[w]),
         tuple(ag.crashed[w]),
+        tuple(getattr(ag, "merged", np.zeros(0, dtype=bool))[w] if hasattr(ag, "merged") else ()),
     )
 
 
@@ -72,6 +76,7 @@ def _hw_discrete(scenario: Any, slots: list[Any], geo: Any) -> tuple:
         tuple(cr),
         tuple(scenario.agent_arrived),
         tuple(scenario.agent_crashed),
+        tuple(getattr(scenario, "agent_merged", ())),
     )
 
 
@@ -82,25 +87,31 @@ def one_step_report(
     config: dict[str, Any] | None = None,
     jitter: float = 1e-6,
     n_jitter: int = 4,
+    policy: str = "random",
 ) -> StepReport:
-    """Check ``n_states`` one-step transitions (see the module docstring). Random joint actions, seeded."""
+    """Check ``n_states`` one-step transitions (see the module docstring), seeded. ``policy``: ``"random"`` joint
+    actions, or ``"planner"``: the id's full-information reference planner with each agent's action replaced by a
+    random one with probability 0.2 (longer episodes: merges, lane changes, arrivals)."""
     ref = reference_env(env_id, config)
     venv = make_batched_vec_env(env_id, n_envs=1 + n_jitter, seed=seed, config=config, render=False)
     sim, geo, scen = venv.sim, venv.sim.geo, ref.scenario
     rng = np.random.default_rng(seed)
     rep = StepReport()
-    spawn_p = scen.config["spawn_probability"]
+    spawn_p = scen.config.get("spawn_probability")  # the intersection's spawn try (the merge family spawns nothing)
     sim.config = {**sim.config, "spawn_probability": 0.0}
     _obs, _ = ref.reset(seed=seed)
+    actor = _actor(env_id, ref, policy, rng)
     episode_seed = seed
     while rep.n_states < n_states:
-        action = rng.integers(0, 7, size=ref.n_agents)
+        action = actor()
         compare = bool(rng.uniform() < 0.5)
         if not compare:
-            scen.config["spawn_probability"] = spawn_p
+            if spawn_p is not None:
+                scen.config["spawn_probability"] = spawn_p
             _, _, term, trunc, _ = ref.step(action)
         else:
-            scen.config["spawn_probability"] = 0.0
+            if spawn_p is not None:
+                scen.config["spawn_probability"] = 0.0
             slots = None
             for w in range(sim.n_worlds):
                 slots = from_highway_env(scen, sim, w)
@@ -108,6 +119,7 @@ def one_step_report(
                 present = sim.state.present[w]
                 sim.state.pos[w, present] += rng.uniform(-jitter, jitter, size=(int(present.sum()), 2))
             sim.state.refresh(geo)
+            lane_before = sim.state.lane[0].copy()
             out = sim.step(np.tile(action, (sim.n_worlds, 1)))
             hw_obs, hw_rew, term, trunc, _ = ref.step(action)
             rep.n_states += 1
@@ -118,11 +130,37 @@ def one_step_report(
                 msg = _compare(sim, scen, slots, geo, out, hw_obs, hw_rew, term, trunc, rep)
                 if msg:
                     rep.mismatches.append((rep.n_states - 1, msg))
+                lane = sim.state.lane[0]
+                same_road = (geo.from_node[lane] == geo.from_node[lane_before]) & (
+                    geo.to_node[lane] == geo.to_node[lane_before]
+                )
+                rep.n_lane_changes += bool((sim.state.present[0] & same_road & (lane != lane_before)).any())
+            else:
+                rep.n_flagged_agree += not _compare(sim, scen, slots, geo, out, hw_obs, hw_rew, term, trunc, StepReport())
         if term or trunc:
             episode_seed += 1
             ref.reset(seed=episode_seed)
+            actor = _actor(env_id, ref, policy, rng)
     ref.close()
     return rep
+
+
+def _actor(env_id: str, ref: Any, policy: str, rng: np.random.Generator):
+    """Joint actions for the reference env ``ref`` after its reset (see :func:`one_step_report`)."""
+    if policy == "random":
+        return lambda: rng.integers(0, 7, size=ref.n_agents)
+    if policy != "planner":
+        raise ValueError(f"policy={policy!r} is invalid: must be 'random' or 'planner'")
+    from sb3_trustcomm.planners import PLANNERS
+
+    planner = PLANNERS[env_id]["full"]()
+    planner.reset(ref)
+
+    def act() -> np.ndarray:
+        explore = rng.uniform(size=ref.n_agents) < 0.2
+        return np.where(explore, rng.integers(0, 7, size=ref.n_agents), planner.act(ref))
+
+    return act
 
 
 def _compare(sim, scen, slots, geo, out, hw_obs, hw_rew, term, trunc, rep: StepReport) -> str:
@@ -147,9 +185,14 @@ def _compare(sim, scen, slots, geo, out, hw_obs, hw_rew, term, trunc, rep: StepR
 
 
 def replay_report(
-    env_id: str = "TrustComm/Intersection-v0", n_episodes: int = 5, seed: int = 0, config: dict[str, Any] | None = None
+    env_id: str = "TrustComm/Intersection-v0",
+    n_episodes: int = 5,
+    seed: int = 0,
+    config: dict[str, Any] | None = None,
+    policy: str = "random",
 ) -> list[tuple[int, int, float]]:
-    """Replay ``n_episodes`` highway-env episodes (random actions) in a batched world, injecting the vehicles
+    """Replay ``n_episodes`` highway-env episodes (``policy`` as in :func:`one_step_report`) in a batched world,
+    injecting the vehicles
     highway-env spawned. :return: per episode ``(steps compared, episode length, max position error [m])``; the
     comparison stops at the first step whose discrete outcome (lanes, yielding, crashes, presence) differs from
     highway-env's (then ``steps < length``).
@@ -167,12 +210,13 @@ def replay_report(
     results = []
     for ep in range(n_episodes):
         ref.reset(seed=seed + ep)
+        actor = _actor(env_id, ref, policy, rng)
         slots = from_highway_env(scen, sim, 0)
         known = {id(v) for v in slots if v is not None}
         steps, err, length, done = 0, 0.0, 0, False
         diverged = False
         while not done:
-            action = rng.integers(0, 7, size=ref.n_agents)
+            action = actor()
             sim.step(action[None])
             _, _, term, trunc, _ = ref.step(action)
             length += 1

@@ -16,6 +16,8 @@ import numpy as np
 from sb3_trustcomm.batched.dynamics import IDMParams
 from sb3_trustcomm.batched.geometry import LaneArrays
 from sb3_trustcomm.batched.intersection import BatchedIntersection
+from sb3_trustcomm.batched.merge import BatchedLaneMerge
+from sb3_trustcomm.batched.scenario import BatchedScenario
 from sb3_trustcomm.batched.vec_env import BatchedVecEnv
 from sb3_trustcomm.envs.config import BATCHED_ONLY_KEYS, ConfigError, check_int, resolve_attackers
 
@@ -26,9 +28,15 @@ BATCHED_ENV_IDS = (
     "TrustComm/Intersection8-v0",
     "TrustComm/Intersection-v1",
     "TrustComm/Intersection8-v1",
+    "TrustComm/Highway-v1",
+    "TrustComm/LaneMerge-v1",
 )
-"""Ids the batched backend simulates (Highway / LaneMerge: not yet). v1 differs from v0 only by config values
-(occluders, no traffic, no challenger, ``remove_wrecks``, 8 m spawn jitter, 45 s), all read from the reference env."""
+"""Ids the batched backend simulates (Highway-v0 / LaneMerge-v0, whose traffic changes lanes with MOBIL: not yet).
+Intersection v1 differs from v0 only by config values (occluders, no traffic, no challenger, ``remove_wrecks``, 8 m
+spawn jitter, 45 s); Highway-v1 is LaneMerge-v1 on another road with other values; all are read from the reference
+env."""
+
+_MERGE_IDS = ("TrustComm/Highway-v1", "TrustComm/LaneMerge-v1")
 
 HIGHWAY_ENV_ONLY_KEYS: dict[str, str] = {
     "fast_sim": "selects highway-env's exact fast path; the batched backend has its own simulator",
@@ -55,11 +63,12 @@ def make_batched_vec_env(
 ) -> BatchedVecEnv:
     """``n_envs`` worlds of ``env_id`` simulated as arrays, as one SB3 ``VecEnv``.
 
-    :param env_id: one of :data:`BATCHED_ENV_IDS` (the intersection ids, v0 and v1, 4 and 8 agents)
+    :param env_id: one of :data:`BATCHED_ENV_IDS` (the intersection ids, v0 and v1, 4 and 8 agents; Highway-v1,
+        LaneMerge-v1)
     :param n_envs: number of worlds B
     :param seed: seed of the backend's random generator (None: fresh entropy)
     :param config: the gymnasium env's config keys (wrapper + scenario) plus ``traffic_slots`` (traffic capacity per
-        world, default 24)
+        world, default 24; the merge family has a fixed car count and ignores it)
     :param render: keep a highway-env env to draw worlds with (``render()`` / ``get_images()``)
     """
     if config is not None and not isinstance(config, dict):
@@ -89,16 +98,35 @@ def make_batched_vec_env(
 
     idm = IDMParams.from_class(utils.class_from_path(scenario.config["other_vehicles_type"]))
     rng = np.random.default_rng(seed)
-    sim = BatchedIntersection(geo, dict(scenario.config), int(n_envs), rng, batched["traffic_slots"], idm)
+    sim: BatchedScenario
+    if env_id in _MERGE_IDS:
+        BatchedLaneMerge.check_config(scenario.config)
+        objects = _road_objects(scenario.road)
+        sim = BatchedLaneMerge(geo, dict(scenario.config), int(n_envs), rng, objects, scenario.n_ramp_agents, idm)
+    else:
+        sim = BatchedIntersection(geo, dict(scenario.config), int(n_envs), rng, batched["traffic_slots"], idm)
+    centre, scale = scenario._pose_frame()
+    sim.pose_centre, sim.pose_scale = np.asarray(centre, dtype=float), np.asarray(scale, dtype=float)
     attackers = resolve_attackers(ref.config["attackers"], sim.n_agents)
     renderer = _renderer(ref) if render else None
     return BatchedVecEnv(sim, ref.config, attackers, renderer=renderer, seed=seed, reference_env=ref if render else None)
 
 
+def _road_objects(road: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The static solid objects of a reference road: centres ``(K, 2)`` and half sizes ``(K, 2)``."""
+    objects = [o for o in road.objects if o.solid and o.collidable]
+    for o in objects:
+        if o.heading != 0 or o.speed != 0:
+            raise NotImplementedError(f"road object {o!r}: the batched backend models objects at rest with heading 0")
+    pos = np.array([o.position for o in objects], dtype=float).reshape(-1, 2)
+    half = np.array([(o.LENGTH / 2, o.WIDTH / 2) for o in objects], dtype=float).reshape(-1, 2)
+    return pos, half
+
+
 def _renderer(ref: Any):
     from sb3_trustcomm.batched.convert import to_highway_env
 
-    def draw(sim: BatchedIntersection, world: int) -> np.ndarray:
+    def draw(sim: BatchedScenario, world: int) -> np.ndarray:
         to_highway_env(sim, world, ref.scenario)
         return ref.scenario.render()
 

@@ -20,38 +20,28 @@ import numpy as np
 import sb3_trustcomm.batched.dynamics as dynamics
 import sb3_trustcomm.batched.rules as rules
 from sb3_trustcomm.batched.dynamics import IDMParams
-from sb3_trustcomm.batched.geometry import LaneArrays, wrap_to_pi
-from sb3_trustcomm.batched.lidar import batched_lidar
+from sb3_trustcomm.batched.geometry import LaneArrays
+from sb3_trustcomm.batched.scenario import AgentState as _AgentState
+from sb3_trustcomm.batched.scenario import BatchedScenario
 from sb3_trustcomm.batched.state import VehicleState
 
 __all__ = ["AgentState", "BatchedIntersection"]
 
-_SPEED_STEPS = np.array([1, 2, -1, -2, 0, 0, 0])  # FASTER_MINOR, FASTER_MAJOR, SLOWER_MINOR, SLOWER_MAJOR, IDLE, L, R
 
-
-class AgentState:
-    """Per-world episode arrays: ``dest``/``corner`` ``(B, N)`` int, ``arrived``/``crashed``/``alive`` ``(B, N)`` bool,
-    ``time (B,)`` [s]."""
+class AgentState(_AgentState):
+    """:class:`~sb3_trustcomm.batched.scenario.AgentState` + ``dest``/``corner`` ``(B, N)`` int (exit and approach)."""
 
     def __init__(self, n_worlds: int, n_agents: int) -> None:
+        super().__init__(n_worlds, n_agents)
         self.dest = np.zeros((n_worlds, n_agents), dtype=np.int64)
         self.corner = np.zeros((n_worlds, n_agents), dtype=np.int64)
-        self.arrived = np.zeros((n_worlds, n_agents), dtype=bool)
-        self.crashed = np.zeros((n_worlds, n_agents), dtype=bool)
-        self.alive = np.ones((n_worlds, n_agents), dtype=bool)
-        self.time = np.zeros(n_worlds)
 
 
-class BatchedIntersection:
-    """The intersection scenario for ``n_worlds`` worlds.
+class BatchedIntersection(BatchedScenario):
+    """The intersection scenario for ``n_worlds`` worlds (parameters: :class:`BatchedScenario`; traffic IDM default:
+    ``IntersectionIDMVehicle``'s 7 m jam distance, +6 / -3 m/s2)."""
 
-    :param geo: lanes of the scenario's road network
-    :param config: the validated scenario config (``IntersectionScenario.config``)
-    :param n_worlds: B
-    :param rng: source of randomness
-    :param traffic_slots: traffic capacity per world (a spawn with no free slot is skipped and counted)
-    :param idm: traffic IDM constants
-    """
+    agent_state_class = AgentState
 
     def __init__(
         self,
@@ -63,30 +53,12 @@ class BatchedIntersection:
         idm: IDMParams | None = None,
         pool_size: int = 64,
     ) -> None:
-        self.geo, self.config, self.rng = geo, config, rng
-        self.n_worlds, self.n_agents = int(n_worlds), int(config["n_agents"])
-        self.n_slots = self.n_agents + int(traffic_slots)
-        self.idm = idm or IDMParams(7.0, 6.0, -3.0)
-        self.dt = 1.0 / config["simulation_frequency"]
-        self.frames = int(config["simulation_frequency"] // config["policy_frequency"])
+        super().__init__(geo, config, n_worlds, rng, traffic_slots, idm or IDMParams(7.0, 6.0, -3.0), pool_size)
         self.regulation_period = int(1 / self.dt / 2)  # RegulatedRoad.REGULATION_FREQUENCY = 2
-        self.grid = np.asarray(config["target_speeds"], dtype=float)
-        self.speed_scale = float(max(abs(self.grid[-1]), 1.0))
-        self.cells, self.range = int(config["lidar_cells"]), float(config["lidar_range"])
-        from sb3_trustcomm.envs.observations import occluder_segments
-
-        edges = occluder_segments(config.get("occluders"))
-        self.occluders: np.ndarray | None = edges if edges.shape[0] else None
         self.approach = np.array([geo.lane_id((f"o{c}", f"ir{c}", 0)) for c in range(4)])
         self.turn = np.array([[geo.lane_id((f"ir{a}", f"il{b}", 0)) if a != b else -1 for b in range(4)] for a in range(4)])
         self.exit = np.array([geo.lane_id((f"il{d}", f"o{d}", 0)) for d in range(4)])
         self.leaving = np.array(["il" in i[0] and "o" in i[1] for i in geo.index])
-        self.overflow = 0  # spawns skipped for lack of a free traffic slot
-        self.pool_size = int(pool_size)
-        self._pool: tuple[VehicleState, AgentState] | None = None
-        self._pool_next = 0
-        self.state = VehicleState.empty(self.n_worlds, self.n_slots, self.n_agents, geo.n_lanes)
-        self.agents = AgentState(self.n_worlds, self.n_agents)
 
     # ------------------------------------------------------------------ spawning
     def _plan(self, st: VehicleState, w: np.ndarray, v: np.ndarray, a: np.ndarray, b: np.ndarray) -> None:
@@ -146,12 +118,6 @@ class BatchedIntersection:
         st.impact[w, v] = 0.0
         st.s_all[w, v], st.r_all[w, v] = self.geo.local_all(pos[go])
 
-    def speed_to_index(self, speed: np.ndarray) -> np.ndarray:
-        """``MDPVehicle.speed_to_index`` (round half to even, like ``np.round``)."""
-        g = self.grid
-        x = (speed - g[0]) / (g[-1] - g[0])
-        return np.clip(np.round(x * (g.size - 1)), 0, g.size - 1).astype(np.int64)
-
     def _fresh(self, k: int) -> tuple[VehicleState, AgentState]:
         """``k`` freshly reset worlds: warm-up traffic, challenger, agents (``IntersectionScenario._make_vehicles``)."""
         c, rng, n = self.config, self.rng, self.n_agents
@@ -191,18 +157,6 @@ class BatchedIntersection:
         st.refresh(self.geo)
         return st, ag
 
-    def reset_worlds(self, worlds: np.ndarray) -> None:
-        """Reset the worlds of the index array ``worlds`` (fresh worlds come from the pre-simulated pool)."""
-        for w in np.asarray(worlds, dtype=np.int64):
-            if self._pool is None or self._pool_next >= self.pool_size:
-                self._pool, self._pool_next = self._fresh(self.pool_size), 0
-            st, ag = self._pool
-            j = self._pool_next
-            self._pool_next += 1
-            self.state.put(np.array([w]), st.take(np.array([j])))
-            for name in ("dest", "corner", "arrived", "crashed", "alive", "time"):
-                getattr(self.agents, name)[w] = getattr(ag, name)[j]
-
     # ------------------------------------------------------------------ simulation
     def substep(self, st: VehicleState, worlds: np.ndarray) -> None:
         """One frame (``road.act(); road.step(dt)``) of the worlds flagged by ``worlds (B,)``; others are untouched."""
@@ -224,20 +178,12 @@ class BatchedIntersection:
         st.present = st.present | frozen
         full.put_slots(st)
 
-    def apply_actions(self, actions: np.ndarray) -> None:
-        """The agents' meta-actions ``(B, N)`` (validated ints): set-point moves for alive agents."""
-        st, n = self.state, self.n_agents
-        moves = _SPEED_STEPS[actions]
-        change = self.agents.alive & (moves != 0)
-        idx = np.clip(self.speed_to_index(st.speed[:, :n]) + moves, 0, self.grid.size - 1)
-        st.target_speed[:, :n] = np.where(change, self.grid[idx], st.target_speed[:, :n])
-
     def step(self, actions: np.ndarray) -> dict[str, np.ndarray]:
         """One policy step of every world. :return: per-world arrays (reward, terminated, truncated, new events)"""
         st, ag, n, c = self.state, self.agents, self.n_agents, self.config
         alive_before = ag.alive.copy()
         ag.time += 1.0 / c["policy_frequency"]
-        self.apply_actions(actions)
+        self.apply_speed_actions(actions)  # lane changes are no-ops on one-lane roads
         everywhere = np.ones(self.n_worlds, dtype=bool)
         for _ in range(self.frames):
             self.substep(st, everywhere)
@@ -249,7 +195,7 @@ class BatchedIntersection:
         ag.crashed |= new_crash
         ag.arrived |= new_arr
         ag.alive = ~(ag.crashed | ag.arrived)
-        out = self._rewards(alive_before, new_arr, new_crash)
+        out = self.rewards(alive_before, new_arr, new_crash)
         done = ag.arrived | ag.crashed
         terminated = done.all(axis=1) | (bool(c["terminate_on_any_crash"]) & ag.crashed.any(axis=1))
         out["terminated"] = terminated
@@ -259,28 +205,6 @@ class BatchedIntersection:
             st.present &= ~st.crashed
         self.post_step()
         return out
-
-    def _rewards(self, alive_before: np.ndarray, new_arr: np.ndarray, new_crash: np.ndarray) -> dict[str, Any]:
-        c = self.config
-        lo, hi = c["reward_speed_range"]
-        speed_term = np.clip((self.state.speed[:, : self.n_agents] - lo) / (hi - lo), 0.0, 1.0)
-        comps = {
-            "arrival": c["arrival_reward"] * new_arr,
-            "collision": c["collision_reward"] * new_crash,
-            "time": c["time_penalty"] * alive_before,
-            "speed": c["speed_reward"] * speed_term * (alive_before & ~new_crash),
-        }
-        agent_rewards = np.zeros(new_arr.shape)
-        for v in comps.values():
-            agent_rewards = agent_rewards + v
-        agg = np.sum if c["reward_aggregation"] == "sum" else np.mean
-        return {
-            "reward": agg(agent_rewards, axis=1),
-            "agents_rewards": agent_rewards,
-            "components": {k: agg(v, axis=1) for k, v in comps.items()},
-            "new_arr": new_arr,
-            "new_crash": new_crash,
-        }
 
     def post_step(self) -> None:
         """``_clear_vehicles`` (traffic in its last ``4 * LENGTH`` metres of an exit lane) + one spawn try per world."""
@@ -294,20 +218,8 @@ class BatchedIntersection:
     def observe(self) -> np.ndarray:
         """``MultiAgentLidarObservation.observe`` of every world: ``(B, N, 2 * cells + 8)`` float32."""
         st, ag, n = self.state, self.agents, self.n_agents
-        used = np.nonzero(st.present.any(axis=0))[0]
-        m = max(int(used[-1]) + 1 if used.size else 1, n)
-        pos, head, speed = st.pos[:, :m], st.heading[:, :m], st.speed[:, :m]
-        vel = speed[..., None] * np.stack([np.cos(head), np.sin(head)], axis=-1)
-        valid = np.broadcast_to(st.present[:, None, :m], (self.n_worlds, n, m)).copy()
-        valid[:, np.arange(n), np.arange(n)] = False
-        dist, closing = batched_lidar(
-            pos[:, :n], head[:, :n], vel[:, :n], pos, head, vel,
-            dynamics.LENGTH / 2, dynamics.WIDTH / 2, valid, self.cells, self.range, self.occluders,
-        )  # fmt: skip
-        scale = float(self.config["closing_speed_scale"])
-        out = np.zeros((self.n_worlds, n, 2 * self.cells + 8), dtype=np.float32)
-        lid = np.stack([dist / self.range, np.clip(closing / scale, -1.0, 1.0)], axis=-1)
-        out[..., : 2 * self.cells] = lid.reshape(self.n_worlds, n, -1)
+        out = np.zeros((self.n_worlds, n, self.obs_dim), dtype=np.float32)
+        out[..., : 2 * self.cells] = self.lidar_features(*self.lidar())
         h = st.heading[:, :n]
         out[..., 2 * self.cells] = st.speed[:, :n] / self.speed_scale
         out[..., 2 * self.cells + 1] = st.target_speed[:, :n] / self.speed_scale
@@ -322,11 +234,19 @@ class BatchedIntersection:
         out[~ag.alive] = 0.0
         return out
 
-    def poses(self) -> np.ndarray:
-        """``agent_poses()`` of every world: ``(B, N, 4)`` float32 ``[x/100, y/100, heading/pi, speed/scale]``."""
-        st, n = self.state, self.n_agents
-        pose = np.empty((self.n_worlds, n, 4), dtype=np.float32)
-        pose[..., :2] = st.pos[:, :n] / 100.0
-        pose[..., 2] = wrap_to_pi(st.heading[:, :n]) / np.pi
-        pose[..., 3] = st.speed[:, :n] / self.speed_scale
-        return np.clip(pose, -2.0, 2.0)
+    # ------------------------------------------------------------------ highway-env conversion hooks
+    def load_agents(self, scenario: Any, w: int) -> None:
+        """The agent arrays of a running reference scenario into world ``w``."""
+        ag = self.agents
+        ag.dest[w], ag.corner[w] = scenario.agent_destinations, scenario.agent_corners
+        ag.arrived[w], ag.crashed[w], ag.alive[w] = scenario.agent_arrived, scenario.agent_crashed, scenario.agent_alive
+        ag.time[w] = scenario.time
+
+    def write_agents(self, w: int, scenario: Any) -> None:
+        """World ``w``'s agent arrays into a reference scenario (drawing, planners)."""
+        ag = self.agents
+        scenario.agent_arrived, scenario.agent_crashed = ag.arrived[w].copy(), ag.crashed[w].copy()
+        scenario.agent_alive = ag.alive[w].copy()
+        scenario.agent_destinations = [int(d) for d in ag.dest[w]]
+        scenario.agent_corners = [int(c) for c in ag.corner[w]]
+        scenario.time = float(ag.time[w])

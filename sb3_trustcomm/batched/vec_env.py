@@ -1,4 +1,4 @@
-"""``BatchedVecEnv``: B intersection worlds as one native Stable-Baselines3 ``VecEnv``.
+"""``BatchedVecEnv``: B worlds of a batched scenario as one native Stable-Baselines3 ``VecEnv``.
 
 The contract is :class:`~sb3_trustcomm.envs.centralised.CentralisedEnv`'s, per world: the Dict observation
 (``obs``, ``pose``, ``pose_history``, ``comm_mask``, ``alive``, ``attacker``), ``MultiDiscrete([7] * N)`` actions, the
@@ -18,7 +18,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from sb3_trustcomm.batched.intersection import BatchedIntersection
+from sb3_trustcomm.batched.scenario import BatchedScenario
 from sb3_trustcomm.envs.actions import N_ACTIONS
 from sb3_trustcomm.envs.spaces import comm_observation_space
 
@@ -26,7 +26,7 @@ __all__ = ["BatchedVecEnv"]
 
 
 class BatchedVecEnv(VecEnv):
-    """SB3 ``VecEnv`` over a :class:`BatchedIntersection` simulator.
+    """SB3 ``VecEnv`` over a :class:`~sb3_trustcomm.batched.scenario.BatchedScenario` simulator.
 
     :param sim: the batched simulator (its ``n_worlds`` is ``num_envs``)
     :param wrapper_config: the wrapper keys of :data:`~sb3_trustcomm.envs.centralised.WRAPPER_DEFAULTS`
@@ -37,7 +37,7 @@ class BatchedVecEnv(VecEnv):
 
     def __init__(
         self,
-        sim: BatchedIntersection,
+        sim: BatchedScenario,
         wrapper_config: dict[str, Any],
         attackers: Any,
         renderer: Any = None,
@@ -52,7 +52,7 @@ class BatchedVecEnv(VecEnv):
         self.history_length = int(wrapper_config["history_length"])
         self.attackers_resample = bool(wrapper_config["attackers_resample"])
         self._attackers_spec = attackers
-        obs_dim = 2 * sim.cells + 8
+        obs_dim = sim.obs_dim
         self._renderer = renderer
         self.render_mode = "rgb_array" if renderer is not None else None
         obs_space = comm_observation_space(n, obs_dim, self.history_length, pose_bound=2.0)
@@ -177,6 +177,7 @@ class BatchedVecEnv(VecEnv):
                 "crashed": ag.crashed[w].copy(),
                 "alive": ag.alive[w].copy(),
                 "reward_components": {k: float(v[w]) for k, v in comps.items()},
+                **self.sim.info(w),
             }
             if dones[w]:
                 info["is_success"] = bool(ag.arrived[w].all() and not ag.crashed[w].any())
