@@ -152,6 +152,35 @@ def test_ceiling_stops_pretraining_and_the_table_says_so(toy_campaign):
     assert json.loads((cell_dir / "cell.json").read_text())["segments"] == 1
 
 
+def test_a_grown_grid_opens_its_own_study_and_keeps_the_done_cells(toy_campaign, tmp_path):
+    """More seeds on the same out folder: Optuna refuses a categorical whose choices change, so the grown grid gets a
+    study of its own (name + grid digest); the cell already done is done by its folder and is never trained again."""
+    from sb3_trustcomm.experiment.campaign.worker import study_name
+
+    import shutil
+
+    toy, _ = toy_campaign
+    shutil.copytree(toy.out, tmp_path / "out")  # the module's campaign stays as it is for the other tests
+    data = yaml.safe_load(Path(toy.source).read_text())
+    data["out"] = str(tmp_path / "out")
+    spec_path = tmp_path / "spec.yml"
+    spec_path.write_text(yaml.safe_dump(data))
+    spec = load_spec(spec_path)
+    data["seeds"] = [0, 1]
+    grown_path = tmp_path / "grown.yml"
+    grown_path.write_text(yaml.safe_dump(data))
+    grown = load_spec(grown_path)
+    assert grown.out == spec.out and study_name(grown) != study_name(spec)
+    assert study_name(grown) == study_name(load_spec(grown_path))  # stable: workers of one grid join one study
+    states = cell_states(grown, open_study(grown))
+    first, second = (c.key for c in grown.cells())
+    assert states[first]["state"] == "done" and states[second]["state"] == "open"
+    assert run_worker(grown, wait=False, log=lambda *_: None) == {"done": 2}
+    cell0 = spec.cell_dir(spec.cells()[0])
+    assert json.loads((cell0 / "cell.json").read_text())["segments"] == 1  # not run again
+    assert json.loads((grown.cell_dir(grown.cells()[1]) / "cell.json").read_text())["done"]
+
+
 def test_white_box_attack_on_a_method_without_trustnet_is_recorded_not_applicable(tmp_path):
     """adaptive_pgd needs TrustNet: on MAGIC the zero-shot stage records the row as not applicable (the error names
     the attack) instead of failing the cell, and the tables leave it out while PGD keeps its value."""
