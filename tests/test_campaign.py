@@ -155,9 +155,9 @@ def test_ceiling_stops_pretraining_and_the_table_says_so(toy_campaign):
 def test_a_grown_grid_opens_its_own_study_and_keeps_the_done_cells(toy_campaign, tmp_path):
     """More seeds on the same out folder: Optuna refuses a categorical whose choices change, so the grown grid gets a
     study of its own (name + grid digest); the cell already done is done by its folder and is never trained again."""
-    from sb3_trustcomm.experiment.campaign.worker import study_name
-
     import shutil
+
+    from sb3_trustcomm.experiment.campaign.worker import study_name
 
     toy, _ = toy_campaign
     shutil.copytree(toy.out, tmp_path / "out")  # the module's campaign stays as it is for the other tests
