@@ -32,10 +32,12 @@ Usage::
     python benchmarks/env_throughput.py --seconds 10 --scenarios intersection4 highway
     python benchmarks/env_throughput.py --profile ours --scenarios intersection4   # cProfile top entries of one variant
     python benchmarks/env_throughput.py --scenarios intersection4v1 --variants ours batched   # v1: fast path vs batched
+    python benchmarks/env_throughput.py --scenarios highwayv1 mergev1 --variants ours batched
 
-The v1 intersections (``intersection4v1``, ``intersection8v1``: occluded corners, no traffic, 45 s) are not in the
-default list (it reproduces RESULTS.md section 1); their ``stock`` rows are ``intersection-multi-agent-v1`` without
-spawned traffic (stock still adds its challenger car, and its lidar has no occluders), so compare ``ours`` and
+The v1 scenarios (``intersection4v1``, ``intersection8v1``: occluded corners, no traffic, 45 s; ``highwayv1``,
+``mergev1``: the barrier roads of Highway-v1 / LaneMerge-v1) are not in the default list (it reproduces RESULTS.md
+section 1); their ``stock`` rows are the closest stock envs, not like-for-like (intersection: without spawned traffic,
+with its challenger car, no occluders; highway-fast-v0 / merge-v0 on their own roads), so compare ``ours`` and
 ``batched`` there. The table ends with the 1-minute load average at the start and the end of the run.
 """
 
@@ -142,6 +144,22 @@ SCENARIOS: dict[str, Scenario] = {
         )
         for n, ours_id in ((4, "TrustComm/Intersection-v1"), (8, "TrustComm/Intersection8-v1"))
     },
+    "highwayv1": Scenario(
+        "highwayv1",
+        "highway-fast-v0",
+        {"controlled_vehicles": 4, "vehicles_count": 7, "duration": 17, "observation": LIDAR, "action": _action(False)},
+        "TrustComm/Highway-v1",
+        "v1: 4 agents, 7 IDM cars, barrier + dropped right lane, 17 s; stock = highway-fast-v0 with 4 agents and 7 cars "
+        "(another road): compare ours and batched",
+    ),
+    "mergev1": Scenario(
+        "mergev1",
+        "merge-v0",
+        {"observation": {"type": "LidarObservation", "cells": 16, "maximum_range": 80}},
+        "TrustComm/LaneMerge-v1",
+        "v1: 4 agents, 6 IDM cars, noise barrier, 60 m merge window, 20 s; stock merge-v0 has ONE ego: compare ours and "
+        "batched",
+    ),
 }
 DEFAULT_SCENARIOS = ("intersection4", "intersection8", "highway", "merge")
 

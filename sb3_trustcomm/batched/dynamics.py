@@ -61,7 +61,7 @@ def _next_lane(st: VehicleState, geo: LaneArrays, w: np.ndarray, v: np.ndarray) 
     when it continues from the lane's end node, else take the next road whose chosen lane is closest to the projected
     position (stay if there is none); on the next road (``next_lane_given_next_road``) keep the lane id when both roads
     have as many lanes, else take its lane closest to the projected position. Route entries are stored as lane ids
-    (their road is what counts; highway-env's planned routes carry no lane id)."""
+    (their road is what counts; highway-env's planned routes carry no lane id). Vectorised per current lane."""
     cur = st.target_lane[w, v]
     head, length = st.route_head[w, v], st.route_len[w, v]
     has = head < length
@@ -74,25 +74,27 @@ def _next_lane(st: VehicleState, geo: LaneArrays, w: np.ndarray, v: np.ndarray) 
     s, _ = geo.local(cur, st.pos[w, v])
     proj = geo.position(cur, s, 0.0)
     new = cur.copy()
-    for k in range(cur.size):  # a few switches per frame (lane ends): plain loop
-        lane = cur[k]
+    for lane in np.unique(cur):  # a few distinct lanes end per frame
+        rows = np.nonzero(cur == lane)[0]
         cands = np.nonzero(geo.from_node == geo.to_node[lane])[0]  # lanes of every next road, network order
-        if follow[k]:
-            cands = cands[geo.to_node[cands] == geo.to_node[nxt[k]]]
         if cands.size == 0:
             continue
-        cs, cr = geo.local(cands, np.broadcast_to(proj[k], (cands.size, 2)))
+        p = np.broadcast_to(proj[rows, None, :], (rows.size, cands.size, 2))
+        cs, cr = geo.local(np.broadcast_to(cands, (rows.size, cands.size)), p)
         dist = np.abs(cr) + np.maximum(cs - geo.length[cands], 0) + np.maximum(0 - cs, 0)  # AbstractLane.distance
-        best, best_d = -1, np.inf
+        best, best_d = np.full(rows.size, lane), np.full(rows.size, np.inf)
+        r = np.arange(rows.size)
         for road in dict.fromkeys(geo.to_node[cands].tolist()):  # next roads in graph order
             on = np.nonzero(geo.to_node[cands] == road)[0]
             if geo.n_side[cands[on[0]]] == geo.n_side[lane]:
-                pick = on[geo.lane_no[cands[on]] == geo.lane_no[lane]][0]
+                pick = np.full(rows.size, on[geo.lane_no[cands[on]] == geo.lane_no[lane]][0])
             else:
-                pick = on[np.argmin(dist[on])]
-            if dist[pick] < best_d:
-                best, best_d = cands[pick], dist[pick]
-        new[k] = best
+                pick = on[np.argmin(dist[:, on], axis=1)]
+            d = dist[r, pick]
+            allowed = ~follow[rows] | (geo.to_node[nxt[rows]] == road)
+            take = allowed & (d < best_d)
+            best, best_d = np.where(take, cands[pick], best), np.where(take, d, best_d)
+        new[rows] = best
     st.route_head[w, v] = head
     st.target_lane[w, v] = new
 

@@ -112,16 +112,20 @@ class BatchedScenario:
 
     # ------------------------------------------------------------------ shared
     def reset_worlds(self, worlds: np.ndarray) -> None:
-        """Reset the worlds of the index array ``worlds`` (fresh worlds come from the pre-simulated pool)."""
-        for w in np.asarray(worlds, dtype=np.int64):
+        """Reset the worlds of the index array ``worlds``, in order, with the next fresh worlds of the pre-simulated
+        pool (a new block is simulated whenever the pool runs out)."""
+        worlds = np.asarray(worlds, dtype=np.int64)
+        while worlds.size:
             if self._pool is None or self._pool_next >= self.pool_size:
                 self._pool, self._pool_next = self._fresh(self.pool_size), 0
             st, ag = self._pool
-            j = self._pool_next
-            self._pool_next += 1
-            self.state.put(np.array([w]), st.take(np.array([j])))
+            take = min(worlds.size, self.pool_size - self._pool_next)
+            rows = np.arange(self._pool_next, self._pool_next + take)
+            self._pool_next += take
+            self.state.put(worlds[:take], st.take(rows))
             for name, value in vars(ag).items():
-                getattr(self.agents, name)[w] = value[j]
+                getattr(self.agents, name)[worlds[:take]] = value[rows]
+            worlds = worlds[take:]
 
     def speed_to_index(self, speed: np.ndarray) -> np.ndarray:
         """``MDPVehicle.speed_to_index`` (round half to even, like ``np.round``)."""
@@ -180,15 +184,20 @@ class BatchedScenario:
         )  # fmt: skip
         if objects is None:
             return dist, closing
-        for p, half in zip(*objects, strict=True):  # one call per object size (a few objects)
-            b = self.n_worlds
-            o_pos = np.broadcast_to(p, (b, 1, 2))
+        for p, half in zip(*objects, strict=True):  # one call per object, in the worlds where an agent is in range
+            d = st.pos[:, :n] - p
+            worlds = np.nonzero((np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) <= self.range).any(axis=1))[0]
+            if worlds.size == 0:  # out of range of every agent: it cannot be nearer than what the rays already have
+                continue
+            b = worlds.size
             d_o, c_o = batched_lidar(
-                pos[:, :n], head[:, :n], vel[:, :n], o_pos, np.zeros((b, 1)), np.zeros((b, 1, 2)),
-                float(half[0]), float(half[1]), np.ones((b, n, 1), dtype=bool), self.cells, self.range, self.occluders,
+                pos[worlds, :n], head[worlds, :n], vel[worlds, :n], np.broadcast_to(p, (b, 1, 2)), np.zeros((b, 1)),
+                np.zeros((b, 1, 2)), float(half[0]), float(half[1]), np.ones((b, n, 1), dtype=bool), self.cells,
+                self.range, self.occluders,
             )  # fmt: skip
-            nearer = d_o < dist
-            dist, closing = np.where(nearer, d_o, dist), np.where(nearer, c_o, closing)
+            nearer = d_o < dist[worlds]
+            dist[worlds] = np.where(nearer, d_o, dist[worlds])
+            closing[worlds] = np.where(nearer, c_o, closing[worlds])
         return dist, closing
 
     def lidar_features(self, dist: np.ndarray, closing: np.ndarray) -> np.ndarray:
