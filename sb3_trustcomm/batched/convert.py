@@ -51,6 +51,8 @@ def from_highway_env(scenario: Any, sim: BatchedScenario, w: int) -> list[Any]:
         st.target_speed[w, k] = v.target_speed
         st.delta[w, k] = getattr(v, "DELTA", 4.0)
         st.timer[w, k] = getattr(v, "timer", 0.0)
+        st.mobil[w, k] = bool(getattr(v, "enable_lane_change", False))
+        st.check[w, k] = bool(v.check_collisions)
         st.present[w, k] = id(v) in on_road
         st.order[w, k] = on_road.get(id(v), -1)
         st.yielding[w, k] = bool(getattr(v, "is_yielding", False))

@@ -1,6 +1,7 @@
 """Vehicle models of highway-env 1.12, vectorised over worlds and vehicles.
 
-* :func:`act`: ``ControlledVehicle.follow_road`` (next lane along the route), ``steering_control`` (pursuit point +
+* :func:`act`: ``ControlledVehicle.follow_road`` (next lane along the route), MOBIL lane changes of the traffic that
+  has them (:mod:`~sb3_trustcomm.batched.mobil`), ``steering_control`` (pursuit point +
   lateral and heading P loops + slip angle), the agents' ``speed_control`` and the traffic's ``IDMVehicle.act``
   (IDM on the current lane and, while the target lane differs, on the target lane; ``neighbour_vehicles`` front search
   with ``on_lane(margin=1)``);
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sb3_trustcomm.batched.geometry import VEHICLE_LENGTH, LaneArrays, wrap_to_pi
+from sb3_trustcomm.batched.mobil import change_lane_policy
 from sb3_trustcomm.batched.state import VehicleState
 
 __all__ = ["IDMParams", "act", "follow_road", "front_vehicles", "not_zero", "step"]
@@ -32,13 +34,17 @@ MAX_SPEED, MIN_SPEED = 40.0, -40.0
 
 @dataclass(frozen=True)
 class IDMParams:
-    """IDM constants of the traffic class (``IntersectionIDMVehicle``: 7 m jam distance, +6 / -3 m/s2)."""
+    """IDM and MOBIL constants of the traffic class (``IntersectionIDMVehicle``: 7 m jam distance, +6 / -3 m/s2)."""
 
     distance_wanted: float = 5.0 + LENGTH
     comfort_acc_max: float = 3.0
     comfort_acc_min: float = -5.0
     time_wanted: float = 1.5
     acc_max: float = 6.0
+    politeness: float = 0.0
+    lane_change_min_acc_gain: float = 0.2
+    lane_change_max_braking_imposed: float = 2.0
+    lane_change_delay: float = 1.0
 
     @classmethod
     def from_class(cls, vehicle_class: type) -> IDMParams:
@@ -48,6 +54,10 @@ class IDMParams:
             float(vehicle_class.COMFORT_ACC_MIN),
             float(vehicle_class.TIME_WANTED),
             float(vehicle_class.ACC_MAX),
+            float(vehicle_class.POLITENESS),
+            float(vehicle_class.LANE_CHANGE_MIN_ACC_GAIN),
+            float(vehicle_class.LANE_CHANGE_MAX_BRAKING_IMPOSED),
+            float(vehicle_class.LANE_CHANGE_DELAY),
         )
 
 
@@ -151,7 +161,10 @@ def _idm(st: VehicleState, geo: LaneArrays, p: IDMParams, w: np.ndarray, i: np.n
 def act(st: VehicleState, geo: LaneArrays, idm: IDMParams) -> tuple[np.ndarray, np.ndarray]:
     """``road.act()``: steering and acceleration commands ``(B, V)`` of every present vehicle (updates target lanes)."""
     active = st.present & ~(st.idm & st.crashed)  # a crashed IDMVehicle returns before deciding anything
+    before = st.target_lane.copy() if st.mobil.any() else st.target_lane
     follow_road(st, geo, active)
+    if st.mobil.any():
+        change_lane_policy(st, geo, idm, active, before)
     tl = st.target_lane
     s_t, r_t = st.on(tl)
     fut = geo.heading_at(tl, s_t + st.speed * TAU_PURSUIT)

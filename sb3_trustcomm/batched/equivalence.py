@@ -8,7 +8,8 @@ Stated equivalence (bit-identity is impossible: the array code sums in another o
    within 1e-6 m (position), 1e-8 rad (heading), 1e-6 m/s (speed), the observation within 1e-6, the reward within
    1e-9, and every discrete outcome (lane, target lane, yielding, crashed, present, arrived) must be identical, except
    in states *flagged as near-ties*: states where the batched backend's own discrete outcome changes when the
-   positions are jittered by ``jitter`` metres. Flagged states must stay under 0.5 %.
+   positions are jittered by ``jitter`` metres. Flagged states must stay under 0.5 %. States with a contact tie (see
+   :class:`StepReport`) are counted, and their mismatches kept apart.
 2. **Replay** (:func:`replay_report`): a recorded highway-env episode (actions + the vehicles it spawned) is replayed
    in a batched world from the same start; trajectories must stay within 1e-3 m until the first flagged near-tie.
 3. **Closed loop**: success / crash rates of both backends under the same policy (benchmarks/batched_equivalence.py).
@@ -31,13 +32,18 @@ TOL = {"pos": 1e-6, "heading": 1e-8, "speed": 1e-6, "obs": 1e-6, "reward": 1e-9}
 
 @dataclass
 class StepReport:
-    """Outcome of :func:`one_step_report`. ``mismatches``: (state, message) of unflagged states that disagree;
-    ``n_flagged_agree``: flagged states where the unjittered world still agrees with highway-env in every check."""
+    """Outcome of :func:`one_step_report`. ``mismatches``: (state, message) of unflagged states that disagree, except
+    those with a *contact tie* (``contact_mismatches``: a collision test of the batched world came within
+    :data:`~sb3_trustcomm.batched.rules.TIE` of the other answer, typically two cars left exactly touching by an
+    impact, where the backends' last-bit rounding picks which impact wins; a jitter does not survive the impact, so
+    these are not flagged); ``n_flagged_agree``: flagged states that still agree with highway-env in every check."""
 
     n_states: int = 0
     n_flagged: int = 0
     n_flagged_agree: int = 0
     n_lane_changes: int = 0  # compared states in which some vehicle moved to another lane of its road
+    n_contact_ties: int = 0  # states with a collision test within rules.TIE of the other answer
+    contact_mismatches: list[tuple[int, str]] = field(default_factory=list)  # unflagged mismatches in those states
     max_err: dict[str, float] = field(default_factory=lambda: {k: 0.0 for k in TOL})
     mismatches: list[tuple[int, str]] = field(default_factory=list)
 
@@ -120,16 +126,19 @@ def one_step_report(
                 sim.state.pos[w, present] += rng.uniform(-jitter, jitter, size=(int(present.sum()), 2))
             sim.state.refresh(geo)
             lane_before = sim.state.lane[0].copy()
+            ties_before = int(sim.state.ties[0])
             out = sim.step(np.tile(action, (sim.n_worlds, 1)))
             hw_obs, hw_rew, term, trunc, _ = ref.step(action)
             rep.n_states += 1
             base = _discrete(sim, 0)
             flagged = any(_discrete(sim, w) != base for w in range(1, sim.n_worlds))
+            contact = int(sim.state.ties[0]) > ties_before  # a collision test within rounding of the other answer
             rep.n_flagged += flagged
+            rep.n_contact_ties += contact
             if not flagged:
                 msg = _compare(sim, scen, slots, geo, out, hw_obs, hw_rew, term, trunc, rep)
                 if msg:
-                    rep.mismatches.append((rep.n_states - 1, msg))
+                    (rep.contact_mismatches if contact else rep.mismatches).append((rep.n_states - 1, msg))
                 lane = sim.state.lane[0]
                 same_road = (geo.from_node[lane] == geo.from_node[lane_before]) & (
                     geo.to_node[lane] == geo.to_node[lane_before]
@@ -251,6 +260,7 @@ def _load_vehicle(sim: Any, k: int, v: Any) -> None:
     st.route[0, k, : len(route)] = route
     st.route_head[0, k], st.route_len[0, k] = 0, len(route)
     st.target_speed[0, k], st.delta[0, k], st.timer[0, k] = v.target_speed, getattr(v, "DELTA", 4.0), v.timer
+    st.mobil[0, k], st.check[0, k] = bool(getattr(v, "enable_lane_change", False)), bool(v.check_collisions)
     st.present[0, k], st.yielding[0, k], st.crashed[0, k], st.has_impact[0, k] = True, False, False, False
     st.order[0, k] = st.next_order[0]
     st.next_order[0] += 1

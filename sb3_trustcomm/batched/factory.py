@@ -100,7 +100,6 @@ def make_batched_vec_env(
     rng = np.random.default_rng(seed)
     sim: BatchedScenario
     if env_id in _MERGE_IDS:
-        BatchedLaneMerge.check_config(scenario.config)
         objects = _road_objects(scenario.road)
         sim = BatchedLaneMerge(geo, dict(scenario.config), int(n_envs), rng, objects, scenario.n_ramp_agents, idm)
     else:

@@ -73,7 +73,6 @@ class BatchedLaneMerge(BatchedScenario):
         idm: IDMParams | None = None,
         pool_size: int = 64,
     ) -> None:
-        self.check_config(config)
         traffic = int(config["vehicles_count"]) + int(config["left_vehicles_count"])
         super().__init__(geo, config, n_worlds, rng, traffic, idm, pool_size)
         self.n_ramp = int(n_ramp)
@@ -116,6 +115,7 @@ class BatchedLaneMerge(BatchedScenario):
         else:
             st.target_speed[w, v] = speed
             st.delta[w, v] = self.rng.uniform(3.5, 4.5, size=w.shape)  # randomize_behavior (DELTA_RANGE)
+            st.mobil[w, v] = bool(self.config.get("traffic_lane_changes", True))  # enable_lane_change
             st.timer[w, v] = (pos.sum(axis=1) * np.pi) % 1.0  # LANE_CHANGE_DELAY
 
     def _fresh(self, k: int) -> tuple[VehicleState, MergeAgentState]:
@@ -164,9 +164,10 @@ class BatchedLaneMerge(BatchedScenario):
             poly_o = np.broadcast_to(corners + p, (b.size, 4, 2))
             heading = st.heading[b, i]
             vel = st.speed[b, i][:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
-            inter, will, trans = rules.polygons_intersecting(
+            inter, will, trans, tie = rules.polygons_intersecting(
                 rules._polygon(st.pos[b, i], heading), poly_o, vel * self.dt, np.zeros((b.size, 2))
             )
+            np.add.at(st.ties, b[tie], 1)
             st.crashed[b[inter], i[inter]] = True
             st.impact[b[will], i[will]] = trans[will]
             st.has_impact[b[will], i[will]] = True

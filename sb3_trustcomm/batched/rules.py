@@ -24,6 +24,7 @@ from sb3_trustcomm.batched.state import VehicleState
 __all__ = ["enforce_road_rules", "handle_collisions", "predict_constant_speed", "rectangles_intersect"]
 
 TIMES = np.arange(0.25, 3, 0.25)  # is_conflict_possible(horizon=3, step=0.25)
+TIE = 1e-11  # [m] a separating-axis decision this close to 0 is a rounding tie (impacts leave cars exactly touching)
 _CORNERS = np.array([[-1, -1], [-1, 1], [1, 1], [1, -1], [0, 0], [-1, 0], [1, 0], [0, -1], [0, 1]], dtype=float)
 _DIAG = np.sqrt(LENGTH**2 + WIDTH**2)
 
@@ -135,7 +136,8 @@ def _interval_distance(min_a, max_a, min_b, max_b):
 def polygons_intersecting(a: np.ndarray, b: np.ndarray, da: np.ndarray, db: np.ndarray):
     """``utils.are_polygons_intersecting`` for K rectangle pairs ``(K, 4, 2)`` with displacements ``(K, 2)``.
 
-    :return: ``intersecting (K,)``, ``will_intersect (K,)``, ``translation (K, 2)``
+    :return: ``intersecting (K,)``, ``will_intersect (K,)``, ``translation (K, 2)``, ``tie (K,)``: either decision is
+        within :data:`TIE` of flipping (the two backends round differently there)
     """
     edges = np.concatenate([np.roll(a, -1, axis=1) - a, np.roll(b, -1, axis=1) - b], axis=1)  # (K, 8, 2)
     normal = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
@@ -155,7 +157,8 @@ def polygons_intersecting(a: np.ndarray, b: np.ndarray, da: np.ndarray, db: np.n
     centre = a.mean(axis=1) - b.mean(axis=1)
     sign = np.where(np.einsum("kd,kd->k", centre, axis) > 0, 1.0, -1.0)
     translation = np.abs(swept[np.arange(a.shape[0]), best])[:, None] * sign[:, None] * axis
-    return intersecting, will, translation
+    tie = (np.abs(static.max(axis=1)) < TIE) | (np.abs(swept.max(axis=1)) < TIE)
+    return intersecting, will, translation, tie
 
 
 def handle_collisions(st: VehicleState, dt: float) -> None:
@@ -163,6 +166,7 @@ def handle_collisions(st: VehicleState, dt: float) -> None:
     (the prefilter uses the first vehicle's speed), in place."""
     first = st.order[:, :, None] < st.order[:, None, :]  # [b, i, j]: i comes before j in the road's list
     pair = st.present[:, :, None] & st.present[:, None, :] & first
+    pair &= st.check[:, :, None] | st.check[:, None, :]  # skipped when neither checks collisions
     d = st.pos[:, None, :, :] - st.pos[:, :, None, :]
     dist = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
     pair &= dist <= _DIAG + st.speed[:, :, None] * dt
@@ -172,9 +176,10 @@ def handle_collisions(st: VehicleState, dt: float) -> None:
     sort = np.lexsort((st.order[b, j], st.order[b, i], b))
     b, i, j = b[sort], i[sort], j[sort]
     vel = st.speed[..., None] * np.stack([np.cos(st.heading), np.sin(st.heading)], axis=-1)
-    inter, will, trans = polygons_intersecting(
+    inter, will, trans, tie = polygons_intersecting(
         _polygon(st.pos[b, i], st.heading[b, i]), _polygon(st.pos[b, j], st.heading[b, j]), vel[b, i] * dt, vel[b, j] * dt
     )
+    np.add.at(st.ties, b[tie], 1)
     st.crashed[b[inter], i[inter]] = True
     st.crashed[b[inter], j[inter]] = True
     for k in np.nonzero(will)[0]:  # few per step; list order: the last pair touching a vehicle sets its impact

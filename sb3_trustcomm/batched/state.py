@@ -25,10 +25,13 @@ class VehicleState:
     :ivar route: ``(B, V, R)`` lane ids; the planned route is ``route[head:length]`` (``ControlledVehicle.route``)
     :ivar target_speed: cruise set-point [m/s]; ``delta``: IDM exponent (``randomize_behavior``); ``timer``: IDM timer
     :ivar idm: slot is IDM traffic (False: an agent, ``MDPVehicle``); ``present``: on the road
+    :ivar mobil: ``IDMVehicle.enable_lane_change`` (MOBIL lane changes); ``check``: ``RoadObject.check_collisions``
     :ivar yielding: ``is_yielding`` of the regulated road; ``crashed``; ``impact`` ``(B, V, 2)`` + ``has_impact``
     :ivar order: position in highway-env's ``road.vehicles`` list (insertion counter; ``next_order (B,)``): it decides
         who is ``self`` in a collision check, who is ``v1`` in a priority tie and which vehicle wins a front-search tie
     :ivar road_steps: ``(B,)`` ``RegulatedRoad.steps`` (frames since the road was built)
+    :ivar ties: ``(B,)`` collision decisions so far that came within rounding (:data:`~.rules.TIE`) of flipping
+        (the equivalence checks flag the steps where it grows)
     :ivar s_all, r_all: ``(B, V, L)`` cache: every slot's coordinates on every lane (valid for present slots; refreshed
         by :meth:`refresh` whenever positions change)
     """
@@ -45,6 +48,8 @@ class VehicleState:
     delta: np.ndarray
     timer: np.ndarray
     idm: np.ndarray
+    mobil: np.ndarray
+    check: np.ndarray
     present: np.ndarray
     yielding: np.ndarray
     crashed: np.ndarray
@@ -53,6 +58,7 @@ class VehicleState:
     order: np.ndarray
     next_order: np.ndarray
     road_steps: np.ndarray
+    ties: np.ndarray
     s_all: np.ndarray
     r_all: np.ndarray
 
@@ -74,6 +80,8 @@ class VehicleState:
             delta=np.full((b, v), 4.0),
             timer=np.zeros((b, v)),
             idm=idm,
+            mobil=np.zeros((b, v), dtype=bool),
+            check=np.ones((b, v), dtype=bool),
             present=np.zeros((b, v), dtype=bool),
             yielding=np.zeros((b, v), dtype=bool),
             crashed=np.zeros((b, v), dtype=bool),
@@ -82,6 +90,7 @@ class VehicleState:
             order=np.zeros((b, v), dtype=np.int64),
             next_order=np.zeros(b, dtype=np.int64),
             road_steps=np.zeros(b, dtype=np.int64),
+            ties=np.zeros(b, dtype=np.int64),
             s_all=np.zeros((b, v, n_lanes)),
             r_all=np.zeros((b, v, n_lanes)),
         )
@@ -111,7 +120,7 @@ class VehicleState:
     def put_slots(self, other: VehicleState) -> None:
         stop = other.pos.shape[1]
         for f in fields(self):
-            if f.name in ("road_steps", "next_order"):
+            if f.name in ("road_steps", "next_order", "ties"):
                 setattr(self, f.name, getattr(other, f.name))
             else:
                 getattr(self, f.name)[:, :stop] = getattr(other, f.name)
