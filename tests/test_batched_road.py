@@ -18,6 +18,7 @@ from sb3_trustcomm.batched.geometry import LaneArrays
 from sb3_trustcomm.envs import ConfigError
 
 ROAD_IDS = ("TrustComm/Highway-v1", "TrustComm/LaneMerge-v1")
+V0_ROAD_IDS = ("TrustComm/Highway-v0", "TrustComm/LaneMerge-v0")  # MOBIL traffic, no planner
 
 
 def _check(rep, n, max_flagged=0.005):
@@ -207,6 +208,45 @@ def test_render_draws_a_road_world():
     scenario = venv.reference_env.scenario
     assert np.array_equal(scenario.agent_positions(), venv.sim.state.pos[0, :4])
     assert len(scenario.road.objects) == 1  # the merge-lane obstacle is drawn from the reference road
+
+
+@pytest.mark.parametrize("env_id", V0_ROAD_IDS)
+def test_v0_one_decision_step_and_replay_match_highway_env(env_id):
+    """Highway-v0 (3-lane straight road, cluster spawn, arrival past the own start, traffic-traffic collisions off) and
+    LaneMerge-v0 (stock merge road, shuffled random-lane spawn): MOBIL traffic everywhere."""
+    rep = one_step_report(env_id, n_states=60, seed=11)
+    _check(rep, 60)
+    assert rep.n_lane_changes >= 5
+    rep = one_step_report(env_id, n_states=40, seed=8, config={"terminate_on_any_crash": False})
+    _check(rep, 40, max_flagged=0.05)
+    assert rep.n_flagged_agree == rep.n_flagged
+    for steps, length, err in replay_report(env_id, n_episodes=3, seed=21, config={"terminate_on_any_crash": False}):
+        assert err < 1e-3 and steps == length
+
+
+@pytest.mark.parametrize("env_id", V0_ROAD_IDS)
+def test_v0_spaces_infos_and_closed_loop_small(env_id):
+    """Spaces as the gym env's; 40 episodes per backend under the scripted lidar rule: success and crash rates within
+    3 standard errors of their difference (or 5 points)."""
+    venv = make_batched_vec_env(env_id, n_envs=2, seed=0, render=False)
+    ref = gym.make(env_id)
+    assert venv.observation_space == ref.observation_space and venv.action_space == ref.action_space
+    obs = venv.reset()
+    assert all(ref.observation_space["obs"].contains(obs["obs"][w]) for w in range(2))
+    bench = _bench()
+    hw, bt = bench.run_highway_env(env_id, 40, "gap", 0), bench.run_batched(env_id, 40, "gap", 1, 16)
+    for key in ("success", "crash"):
+        p, q = hw[key].mean(), bt[key].mean()
+        se = np.sqrt((p * (1 - p) + q * (1 - q)) / 40) + 1e-9
+        assert abs(p - q) <= max(3 * se, 0.05), (key, p, q)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", V0_ROAD_IDS)
+def test_v0_one_decision_step_1000_states(env_id):
+    rep = one_step_report(env_id, n_states=1000, seed=101)
+    assert not rep.mismatches and rep.flagged_fraction < 0.02, (rep.n_flagged, rep.mismatches[:3])
+    assert rep.n_flagged_agree == rep.n_flagged and len(rep.contact_mismatches) <= 3
 
 
 @pytest.mark.slow

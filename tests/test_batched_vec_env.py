@@ -168,8 +168,8 @@ def test_backend_only_keys_name_the_backend():
         gym.make(ID4, config={"traffic_slots": 8})
     with pytest.raises(ConfigError, match="traffic_slots"):
         make_batched_vec_env(ID4, n_envs=2, config={"traffic_slots": 0}, render=False)
-    with pytest.raises(ConfigError, match="not supported by the batched backend"):
-        make_batched_vec_env("TrustComm/Highway-v0", n_envs=2, render=False)
+    with pytest.raises(ConfigError, match="not a TrustComm driving id"):
+        make_batched_vec_env("TrustComm/CommRelay-v0", n_envs=2, render=False)
     with pytest.raises(ConfigError, match="n_envs"):
         make_batched_vec_env(ID4, n_envs=0)
 
@@ -224,7 +224,7 @@ def test_zoo_backend_key_and_cli_flag(tmp_path):
         with pytest.raises(ZooConfigError, match=match):
             validate_entry({**{k: v for k, v in cfg.raw.items() if k != "backend"}, **bad}, ID4, "t.yml", "ppo")
     with pytest.raises(ZooConfigError, match="batched backend simulates"):
-        validate_entry({**cfg.raw}, "TrustComm/Highway-v0", "t.yml", "ppo")
+        validate_entry({**cfg.raw}, "TrustComm/CommRelay-v0", "t.yml", "ppo")
     run = tmp_path / "run"
     hw = tmp_path / "hw.yml"
     hw.write_text(BATCHED_YML.replace("  backend: batched\n", "").replace(", traffic_slots: 16", ""))
@@ -275,5 +275,5 @@ def test_cli_render_backend_batched(tmp_path, capsys):
     episode = json.loads((out / "episode.json").read_text())
     assert episode["backend"] == "batched" and len(episode["positions"]) == 3
     with pytest.raises(SystemExit):
-        main([*args[:3], "TrustComm/LaneMerge-v0", *args[4:], "--backend", "batched", "--out", str(tmp_path / "r2")])
-    assert "not supported by the batched backend" in capsys.readouterr().err
+        main([*args[:3], "TrustComm/CommRelay-v0", *args[4:], "--backend", "batched", "--out", str(tmp_path / "r2")])
+    assert "not a TrustComm driving id" in capsys.readouterr().err

@@ -63,7 +63,7 @@ def _discrete(sim: Any, w: int) -> tuple:
         tuple(st.crashed[w] & p),
         tuple(ag.arrived[w]),
         tuple(ag.crashed[w]),
-        tuple(getattr(ag, "merged", np.zeros(0, dtype=bool))[w] if hasattr(ag, "merged") else ()),
+        tuple(sim.info(w).get("merged", ())),
     )
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from sb3_trustcomm.batched.dynamics import IDMParams
 from sb3_trustcomm.batched.geometry import LaneArrays
+from sb3_trustcomm.batched.highway import BatchedHighway
 from sb3_trustcomm.batched.intersection import BatchedIntersection
 from sb3_trustcomm.batched.merge import BatchedLaneMerge
 from sb3_trustcomm.batched.scenario import BatchedScenario
@@ -28,15 +29,16 @@ BATCHED_ENV_IDS = (
     "TrustComm/Intersection8-v0",
     "TrustComm/Intersection-v1",
     "TrustComm/Intersection8-v1",
+    "TrustComm/Highway-v0",
     "TrustComm/Highway-v1",
+    "TrustComm/LaneMerge-v0",
     "TrustComm/LaneMerge-v1",
 )
-"""Ids the batched backend simulates (Highway-v0 / LaneMerge-v0, whose traffic changes lanes with MOBIL: not yet).
-Intersection v1 differs from v0 only by config values (occluders, no traffic, no challenger, ``remove_wrecks``, 8 m
-spawn jitter, 45 s); Highway-v1 is LaneMerge-v1 on another road with other values; all are read from the reference
-env."""
+"""Ids the batched backend simulates (every TrustComm driving id). Intersection v1 differs from v0 only by config
+values (occluders, no traffic, no challenger, ``remove_wrecks``, 8 m spawn jitter, 45 s); Highway-v1 is LaneMerge-v1
+on another road with other values; all are read from the reference env."""
 
-_MERGE_IDS = ("TrustComm/Highway-v1", "TrustComm/LaneMerge-v1")
+_MERGE_IDS = ("TrustComm/Highway-v1", "TrustComm/LaneMerge-v0", "TrustComm/LaneMerge-v1")
 
 HIGHWAY_ENV_ONLY_KEYS: dict[str, str] = {
     "fast_sim": "selects highway-env's exact fast path; the batched backend has its own simulator",
@@ -63,8 +65,8 @@ def make_batched_vec_env(
 ) -> BatchedVecEnv:
     """``n_envs`` worlds of ``env_id`` simulated as arrays, as one SB3 ``VecEnv``.
 
-    :param env_id: one of :data:`BATCHED_ENV_IDS` (the intersection ids, v0 and v1, 4 and 8 agents; Highway-v1,
-        LaneMerge-v1)
+    :param env_id: one of :data:`BATCHED_ENV_IDS` (the intersection ids, v0 and v1, 4 and 8 agents; Highway and
+        LaneMerge, v0 and v1)
     :param n_envs: number of worlds B
     :param seed: seed of the backend's random generator (None: fresh entropy)
     :param config: the gymnasium env's config keys (wrapper + scenario) plus ``traffic_slots`` (traffic capacity per
@@ -99,7 +101,9 @@ def make_batched_vec_env(
     idm = IDMParams.from_class(utils.class_from_path(scenario.config["other_vehicles_type"]))
     rng = np.random.default_rng(seed)
     sim: BatchedScenario
-    if env_id in _MERGE_IDS:
+    if env_id == "TrustComm/Highway-v0":
+        sim = BatchedHighway(geo, dict(scenario.config), int(n_envs), rng, idm)
+    elif env_id in _MERGE_IDS:
         objects = _road_objects(scenario.road)
         sim = BatchedLaneMerge(geo, dict(scenario.config), int(n_envs), rng, objects, scenario.n_ramp_agents, idm)
     else:

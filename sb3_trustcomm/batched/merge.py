@@ -1,4 +1,5 @@
-"""B worlds of the v1 lane-merge family (``TrustComm/LaneMerge-v1``, ``TrustComm/Highway-v1``), stepped as arrays.
+"""B worlds of the lane-merge family (``TrustComm/LaneMerge-v1``, ``TrustComm/Highway-v1``, ``TrustComm/LaneMerge-v0``),
+stepped as arrays.
 
 The procedures are :class:`~sb3_trustcomm.envs.scenarios.merge_v1.LaneMergeV1Scenario`'s (Highway-v1 is the same
 scenario on another road with other config values, all read from the reference env):
@@ -7,8 +8,9 @@ scenario on another road with other config values, all read from the reference e
   from ``main_front`` backwards, ``U(main_gap_range)`` apart; ``left_vehicles_count`` IDM cars on lane 0 at
   ``main_front + 10 - k left_gap``; ``n_ramp`` agents on ``("j", "k", 0)`` at ``ramp_start - k ramp_gap +-
   ramp_jitter``. Agents' set-points snap to the grid; traffic cruises at its initial speed (IDM target, clipped to
-  the lane's limit), ``DELTA ~ U(3.5, 4.5)``, and never changes lane (``traffic_lane_changes`` False: MOBIL is not
-  run, so a config that turns it on is refused).
+  the lane's limit), ``DELTA ~ U(3.5, 4.5)``, and changes lanes with MOBIL (:mod:`~sb3_trustcomm.batched.mobil`)
+  only with ``traffic_lane_changes`` (v1 default: off). LaneMerge-v0 (:meth:`BatchedLaneMerge._fresh_v0`): the stock
+  road, agents and MOBIL traffic shuffled ``main_gap`` apart on random main lanes, no left-lane cars.
 * **Agents**: ``MDPVehicle7``: set-point moves, and ``LANE_LEFT`` / ``LANE_RIGHT`` (``ControlledVehicle.act``: after
   ``follow_road``, the side lane of the *target* lane, clipped to the road, taken when not ``forbidden`` and
   ``is_reachable_from`` the position: ``|lateral| <= 2 width`` and ``0 <= s < length + 5``).
@@ -73,7 +75,7 @@ class BatchedLaneMerge(BatchedScenario):
         idm: IDMParams | None = None,
         pool_size: int = 64,
     ) -> None:
-        traffic = int(config["vehicles_count"]) + int(config["left_vehicles_count"])
+        traffic = int(config["vehicles_count"]) + int(config.get("left_vehicles_count", 0))
         super().__init__(geo, config, n_worlds, rng, traffic, idm, pool_size)
         self.n_ramp = int(n_ramp)
         self.n_main = self.n_agents - self.n_ramp
@@ -96,12 +98,20 @@ class BatchedLaneMerge(BatchedScenario):
 
     # ------------------------------------------------------------------ reset
     def _place(
-        self, st: VehicleState, w: np.ndarray, v: np.ndarray, lane: int, s: np.ndarray, speed: np.ndarray, agent: bool
+        self,
+        st: VehicleState,
+        w: np.ndarray,
+        v: np.ndarray,
+        lane: int | np.ndarray,
+        s: np.ndarray,
+        speed: np.ndarray,
+        agent: bool,
     ) -> None:
-        """Put one vehicle into slot ``v[j]`` of world ``w[j]`` at ``s[j]`` on ``lane`` (next in the road's list)."""
+        """Put one vehicle into slot ``v[j]`` of world ``w[j]`` at ``s[j]`` on ``lane`` (an id or ``(k,)`` ids; the
+        vehicle comes next in the road's list)."""
         if w.size == 0:
             return
-        lanes = np.full(w.shape, lane)
+        lanes = np.broadcast_to(lane, w.shape)
         pos = self.geo.position(lanes, s)
         head = self.geo.heading_at(lanes, s) if agent else np.zeros(w.shape)  # IDMVehicle(road, position): heading 0
         st.pos[w, v], st.heading[w, v], st.speed[w, v] = pos, head, speed
@@ -119,7 +129,9 @@ class BatchedLaneMerge(BatchedScenario):
             st.timer[w, v] = (pos.sum(axis=1) * np.pi) % 1.0  # LANE_CHANGE_DELAY
 
     def _fresh(self, k: int) -> tuple[VehicleState, MergeAgentState]:
-        """``k`` freshly reset worlds (``LaneMergeV1Scenario._make_vehicles``)."""
+        """``k`` freshly reset worlds (``LaneMergeV1Scenario._make_vehicles``; v0: :meth:`_fresh_v0`)."""
+        if "left_vehicles_count" not in self.config:
+            return self._fresh_v0(k)
         c, rng, n = self.config, self.rng, self.n_agents
         st = VehicleState.empty(k, self.n_slots, n, self.geo.n_lanes)
         ag = MergeAgentState(k, n)
@@ -145,6 +157,39 @@ class BatchedLaneMerge(BatchedScenario):
         lo_r, hi_r = c["ramp_speed_range"]
         for i in range(self.n_ramp):
             s_i = c["ramp_start"] - i * c["ramp_gap"] + rng.uniform(-1, 1, size=k) * c["ramp_jitter"]
+            self._place(st, every, np.full(k, self.n_main + i), self.ramp, s_i, rng.uniform(lo_r, hi_r, size=k), agent=True)
+        st.refresh(self.geo)
+        return st, ag
+
+    def _fresh_v0(self, k: int) -> tuple[VehicleState, MergeAgentState]:
+        """``k`` fresh LaneMerge-v0 worlds (``LaneMergeScenario._make_vehicles``): agents and traffic shuffled
+        ``main_gap`` apart from ``5 + (count - 1) main_gap`` backwards, each on a uniform main lane, ``+- spawn_jitter``;
+        then the ramp agents (jitter ``spawn_jitter``)."""
+        c, rng, n = self.config, self.rng, self.n_agents
+        st = VehicleState.empty(k, self.n_slots, n, self.geo.n_lanes)
+        ag = MergeAgentState(k, n)
+        ag.merged[:, : self.n_main] = True
+        cars = int(c["vehicles_count"])
+        count = self.n_main + cars
+        kinds = rng.permuted(np.tile(np.r_[np.zeros(self.n_main, dtype=int), np.ones(cars, dtype=int)], (k, 1)), axis=1)
+        agent_no = np.cumsum(kinds == 0, axis=1) - 1
+        car_no = np.cumsum(kinds == 1, axis=1) - 1
+        main = np.array([self.left, self.right])
+        lo, hi = c["initial_speed_range"]
+        lo_t, hi_t = c["traffic_speed_range"]
+        s = 5.0 + (count - 1) * c["main_gap"]
+        for j in range(count):
+            lane = main[rng.integers(0, 2, size=k)]
+            s_j = s + rng.uniform(-1, 1, size=k) * c["spawn_jitter"]
+            a = kinds[:, j] == 0
+            wa, wt = np.nonzero(a)[0], np.nonzero(~a)[0]
+            self._place(st, wa, agent_no[wa, j], lane[wa], s_j[wa], rng.uniform(lo, hi, size=wa.size), agent=True)
+            self._place(st, wt, n + car_no[wt, j], lane[wt], s_j[wt], rng.uniform(lo_t, hi_t, size=wt.size), agent=False)
+            s -= c["main_gap"]
+        every = np.arange(k)
+        lo_r, hi_r = c["ramp_speed_range"]
+        for i in range(self.n_ramp):
+            s_i = c["ramp_start"] - i * c["ramp_gap"] + rng.uniform(-1, 1, size=k) * c["spawn_jitter"]
             self._place(st, every, np.full(k, self.n_main + i), self.ramp, s_i, rng.uniform(lo_r, hi_r, size=k), agent=True)
         st.refresh(self.geo)
         return st, ag
@@ -205,18 +250,14 @@ class BatchedLaneMerge(BatchedScenario):
         for _ in range(self.frames):
             self.substep(st)
         new_crash = ag.alive & st.crashed[:, :n]
-        on_main = self.main[st.lane[:, :n]]
-        new_arr = ag.alive & ~new_crash & (st.pos[:, :n, 0] >= c["arrival_x"]) & on_main
+        new_arr = ag.alive & ~new_crash & self._arrived()
         st.present[:, :n] &= ~new_arr
         ag.crashed |= new_crash
         ag.arrived |= new_arr
         ag.alive = ~(ag.crashed | ag.arrived)
         ag.any_crash |= new_crash.any(axis=1)
         obs = self.observe()
-        new_merge = self.is_ramp & alive_before & ~new_crash & ~ag.merged & on_main
-        ag.merged |= new_merge
-        bonus = np.where(ag.any_crash, 0.0, float(c["merge_reward"]))[:, None]
-        out = self.rewards(alive_before, new_arr, new_crash, {"merge": bonus * new_merge})
+        out = self.rewards(alive_before, new_arr, new_crash, self._extra_rewards(alive_before, new_crash))
         done = ag.arrived | ag.crashed
         terminated = done.all(axis=1) | (bool(c["terminate_on_any_crash"]) & ag.crashed.any(axis=1))
         out["terminated"] = terminated
@@ -225,6 +266,19 @@ class BatchedLaneMerge(BatchedScenario):
         if c["remove_wrecks"]:
             st.present &= ~st.crashed
         return out
+
+    def _arrived(self) -> np.ndarray:
+        """``_agent_has_arrived`` ``(B, N)``: ``x >= arrival_x`` on a main-road lane."""
+        st, n = self.state, self.n_agents
+        return (st.pos[:, :n, 0] >= self.config["arrival_x"]) & self.main[st.lane[:, :n]]
+
+    def _extra_rewards(self, alive_before: np.ndarray, new_crash: np.ndarray) -> dict[str, np.ndarray]:
+        """The merge bonus (``_extra_rewards``), after the observation (so the ego features see last step's flags)."""
+        ag = self.agents
+        new_merge = self.is_ramp & alive_before & ~new_crash & ~ag.merged & self.main[self.state.lane[:, : self.n_agents]]
+        ag.merged |= new_merge
+        bonus = np.where(ag.any_crash, 0.0, float(self.config["merge_reward"]))[:, None]
+        return {"merge": bonus * new_merge}
 
     def info(self, world: int) -> dict[str, Any]:
         return {"merged": self.agents.merged[world].copy()}
@@ -236,18 +290,23 @@ class BatchedLaneMerge(BatchedScenario):
         st, ag, n, k = self.state, self.agents, self.n_agents, 2 * self.cells
         out = np.zeros((self.n_worlds, n, self.obs_dim), dtype=np.float32)
         out[..., :k] = self.lidar_features(*self.lidar(self.objects))
-        h, p = st.heading[:, :n], st.pos[:, :n]
+        h = st.heading[:, :n]
         out[..., k] = st.speed[:, :n] / self.speed_scale
         out[..., k + 1] = st.target_speed[:, :n] / self.speed_scale
         out[..., k + 2] = np.cos(h)
         out[..., k + 3] = np.sin(h)
-        out[..., k + 4] = self.is_ramp
-        out[..., k + 5] = ag.merged
-        out[..., k + 6] = np.clip((p[..., 0] - MERGE_END_X) / MERGE_END_X, -1.0, 1.0)
-        out[..., k + 7] = np.clip((p[..., 1] - 7.0) / 10.0, -1.0, 1.0)
+        self._scenario_features(out[..., k + 4 :])
         np.clip(out, -1.0, 1.0, out=out)
         out[~ag.alive] = 0.0
         return out
+
+    def _scenario_features(self, out: np.ndarray) -> None:
+        """``LaneMergeScenario._scenario_features`` into ``out (B, N, 4)``."""
+        p = self.state.pos[:, : self.n_agents]
+        out[..., 0] = self.is_ramp
+        out[..., 1] = self.agents.merged
+        out[..., 2] = np.clip((p[..., 0] - MERGE_END_X) / MERGE_END_X, -1.0, 1.0)
+        out[..., 3] = np.clip((p[..., 1] - 7.0) / 10.0, -1.0, 1.0)
 
     # ------------------------------------------------------------------ highway-env conversion hooks
     def load_agents(self, scenario: Any, w: int) -> None:
