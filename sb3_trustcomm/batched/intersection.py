@@ -291,35 +291,40 @@ class BatchedIntersection:
         self.spawn(st, np.arange(self.n_worlds), spawn_probability=float(self.config["spawn_probability"]))
 
     # ------------------------------------------------------------------ observation
-    def observe(self) -> np.ndarray:
-        """``MultiAgentLidarObservation.observe`` of every world: ``(B, N, 2 * cells + 8)`` float32."""
+    def observe(self, worlds: np.ndarray | None = None) -> np.ndarray:
+        """``MultiAgentLidarObservation.observe`` of every world, or of the worlds of the index array ``worlds`` (the
+        ones just reset by the VecEnv): ``(B, N, 2 * cells + 8)`` or ``(len(worlds), N, 2 * cells + 8)`` float32.
+        Each world's rows depend on that world alone, so a subset gives the same rows as the full batch."""
         st, ag, n = self.state, self.agents, self.n_agents
-        used = np.nonzero(st.present.any(axis=0))[0]
+        sel = slice(None) if worlds is None else np.asarray(worlds)
+        present = st.present[sel]
+        b = present.shape[0]
+        used = np.nonzero(present.any(axis=0))[0]
         m = max(int(used[-1]) + 1 if used.size else 1, n)
-        pos, head, speed = st.pos[:, :m], st.heading[:, :m], st.speed[:, :m]
+        pos, head, speed = st.pos[sel, :m], st.heading[sel, :m], st.speed[sel, :m]
         vel = speed[..., None] * np.stack([np.cos(head), np.sin(head)], axis=-1)
-        valid = np.broadcast_to(st.present[:, None, :m], (self.n_worlds, n, m)).copy()
+        valid = np.broadcast_to(present[:, None, :m], (b, n, m)).copy()
         valid[:, np.arange(n), np.arange(n)] = False
         dist, closing = batched_lidar(
             pos[:, :n], head[:, :n], vel[:, :n], pos, head, vel,
             dynamics.LENGTH / 2, dynamics.WIDTH / 2, valid, self.cells, self.range, self.occluders,
         )  # fmt: skip
         scale = float(self.config["closing_speed_scale"])
-        out = np.zeros((self.n_worlds, n, 2 * self.cells + 8), dtype=np.float32)
+        out = np.zeros((b, n, 2 * self.cells + 8), dtype=np.float32)
         lid = np.stack([dist / self.range, np.clip(closing / scale, -1.0, 1.0)], axis=-1)
-        out[..., : 2 * self.cells] = lid.reshape(self.n_worlds, n, -1)
-        h = st.heading[:, :n]
-        out[..., 2 * self.cells] = st.speed[:, :n] / self.speed_scale
-        out[..., 2 * self.cells + 1] = st.target_speed[:, :n] / self.speed_scale
+        out[..., : 2 * self.cells] = lid.reshape(b, n, -1)
+        h, sp = head[:, :n], speed[:, :n]
+        out[..., 2 * self.cells] = sp / self.speed_scale
+        out[..., 2 * self.cells + 1] = st.target_speed[sel, :n] / self.speed_scale
         out[..., 2 * self.cells + 2] = np.cos(h)
         out[..., 2 * self.cells + 3] = np.sin(h)
-        turn = (ag.dest - ag.corner) % 4  # 1 left, 2 straight, 3 right
+        turn = (ag.dest[sel] - ag.corner[sel]) % 4  # 1 left, 2 straight, 3 right
         for k in range(3):
             out[..., 2 * self.cells + 4 + k] = turn == k + 1
-        p = st.pos[:, :n]
+        p = pos[:, :n]
         out[..., 2 * self.cells + 7] = np.sqrt(p[..., 0] ** 2 + p[..., 1] ** 2) / 100.0
         np.clip(out, -1.0, 1.0, out=out)
-        out[~ag.alive] = 0.0
+        out[~ag.alive[sel]] = 0.0
         return out
 
     def poses(self) -> np.ndarray:

@@ -7,12 +7,22 @@ the same closing speed ``(v_ego - v_obstacle) . ray``, and the same occluder rul
 nearest crossing if nothing is nearer, with the closing speed of a static object, and the centre rule is off for an
 obstacle whose sight line crosses an edge.
 
+Occluder tests (hand-written for speed, exact): seen from an observer, each edge spans an angle below pi, and only the
+rays (or sight lines) whose direction lies in that span can cross it. :func:`_edge_spans` computes the spans once per
+step; the candidate (ray, edge) and (sight line, edge) pairs then get exactly the float operations of the dense
+``B x N x C x E`` test (:func:`_crossings`, ``envs.observations._crossings``), so every distance and every blocked
+flag is bit-identical to it (``tests/test_batched_lidar.py``), at about a tenth of the pairs for the four v1 buildings.
+
 Shapes: ``B`` worlds, ``N`` observers, ``M`` obstacles, ``C`` rays.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+
+from sb3_trustcomm.envs.observations import _PARALLEL
 
 __all__ = ["batched_lidar"]
 
@@ -83,7 +93,11 @@ def batched_lidar(
     occ = occluders is not None and len(occluders) > 0
     if occ:
         occluders = np.asarray(occluders, dtype=float)
-        centre_ok = valid & ~_sight_blocked(origins, obs_pos, occluders)
+        spans = _edge_spans(origins, occluders)
+        centre_ok = valid.copy()
+        b, n, m = np.nonzero(valid)  # only the pairs the centre rule can use
+        phi = np.arctan2(-rel[b, n, m, 1], -rel[b, n, m, 0])  # world-frame direction to the centre
+        centre_ok[b, n, m] = ~_sight_blocked(b, n, origins[b, n], obs_pos[b, m] - origins[b, n], phi, spans, occluders)
     else:
         centre_ok = valid
     b, n, m = np.nonzero(centre_ok)
@@ -99,8 +113,7 @@ def batched_lidar(
     seen = best <= maximum_range
     dist_out, speed_out = np.where(seen, best, maximum_range), np.where(seen, closing, 0.0)
     if occ:
-        t, u = _crossings(origins, dcos, dsin, occluders)
-        t_occ = np.where((t >= 0.0) & (u >= 0.0) & (u <= 1.0), t, np.inf).min(axis=-1)
+        t_occ = _ray_occluder_distance(headings, dcos, dsin, spans, occluders, sector)
         wall = (t_occ < dist_out) & (t_occ <= maximum_range)
         static = velocities[..., 0:1] * dcos + velocities[..., 1:2] * dsin
         dist_out, speed_out = np.where(wall, t_occ, dist_out), np.where(wall, static, speed_out)
@@ -109,21 +122,107 @@ def batched_lidar(
 
 def _crossings(origins: np.ndarray, dx: np.ndarray, dy: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``envs.observations._crossings`` for rays ``origins (B, N, 2) + t (dx, dy) (B, N, K)`` against ``E`` edges:
-    ``t, u (B, N, K, E)`` (``t`` inf for a ray parallel to an edge)."""
+    ``t, u (B, N, K, E)`` (``t`` inf for a ray parallel to an edge). The dense reference of the tests below."""
     a, e = seg[:, 0], seg[:, 1] - seg[:, 0]  # (E, 2)
     wx = (a[:, 0] - origins[..., 0, None])[:, :, None, :]  # (B, N, 1, E)
     wy = (a[:, 1] - origins[..., 1, None])[:, :, None, :]
     ddx, ddy = dx[..., None], dy[..., None]  # (B, N, K, 1)
     denom = ddx * e[:, 1] - ddy * e[:, 0]
-    parallel = np.abs(denom) < 1e-12
+    parallel = np.abs(denom) < _PARALLEL
     safe = np.where(parallel, 1.0, denom)
     t = (wx * e[:, 1] - wy * e[:, 0]) / safe
     u = (wx * ddy - wy * ddx) / safe
     return np.where(parallel, np.inf, t), u
 
 
-def _sight_blocked(origins: np.ndarray, targets: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    """``envs.observations.sight_blocked`` per world: ``origins (B, N, 2)``, ``targets (B, M, 2)`` -> ``(B, N, M)``."""
-    off = targets[:, None, :, :] - origins[:, :, None, :]  # (B, N, M, 2)
-    t, u = _crossings(origins, off[..., 0], off[..., 1], seg)
-    return ((t >= 0.0) & (t <= 1.0) & (u >= 0.0) & (u <= 1.0)).any(axis=-1)
+_ANGLE_MARGIN = 1e-6  # [rad] widening of each edge's angular span: far above the rounding of the exact test
+_NEAR_VERTEX = 1e-3  # [m] an edge end this close to an observer: every direction is tested against that edge
+
+
+class _Spans(NamedTuple):
+    """Per ``(B, N, E)`` (observer, edge): ``wx, wy`` observer -> edge start (as :func:`_crossings` computes them),
+    ``start`` the world-frame angle in ``[-pi, pi)`` where the edge's span begins, ``width`` its angle ``[0, pi]``,
+    ``every`` where the span is not trusted (edge seen almost end-on, or an end at the observer), ``reach`` the
+    widened width (``4 pi`` where ``every``)."""
+
+    wx: np.ndarray
+    wy: np.ndarray
+    start: np.ndarray
+    width: np.ndarray
+    every: np.ndarray
+    reach: np.ndarray
+
+
+def _edge_spans(origins: np.ndarray, seg: np.ndarray) -> _Spans:
+    """Angular spans of the ``E`` edges ``seg (E, 2, 2)`` seen from ``origins (B, N, 2)``."""
+    a, e = seg[:, 0], seg[:, 1] - seg[:, 0]
+    wx = a[:, 0] - origins[..., 0, None]  # (B, N, E)
+    wy = a[:, 1] - origins[..., 1, None]
+    vx, vy = wx + e[:, 0], wy + e[:, 1]  # observer -> edge end
+    ang_a = np.arctan2(wy, wx)
+    arc = np.arctan2(vy, vx) - ang_a  # signed span, wrapped into [-pi, pi]
+    arc += np.where(arc > np.pi, -2 * np.pi, 0.0) + np.where(arc < -np.pi, 2 * np.pi, 0.0)
+    width = np.abs(arc)
+    start = np.where(arc >= 0.0, ang_a, ang_a + arc)
+    start += np.where(start < -np.pi, 2 * np.pi, 0.0)
+    every = (width > np.pi - _ANGLE_MARGIN) | (np.minimum(wx**2 + wy**2, vx**2 + vy**2) < _NEAR_VERTEX**2)
+    return _Spans(wx, wy, start, width, every, np.where(every, 4 * np.pi, width + _ANGLE_MARGIN))
+
+
+def _ray_occluder_distance(
+    headings: np.ndarray, dcos: np.ndarray, dsin: np.ndarray, spans: _Spans, seg: np.ndarray, sector: float
+) -> np.ndarray:
+    """Distance along each ray ``(B, N, C)`` to the nearest occluder edge (inf where none is crossed): the values of
+    ``where(hit(t, u), t, inf).min(-1)`` over :func:`_crossings` for every (ray, edge), computed for the rays inside
+    each edge's span (ray ``c`` points at ``heading + c * sector``)."""
+    b, n, cells = dcos.shape
+    e = seg[:, 1] - seg[:, 0]
+    n_edges = e.shape[0]
+    start = spans.start - headings[..., None]  # ray frame
+    lo = np.ceil((start - _ANGLE_MARGIN) / sector).astype(np.int64)
+    hi = np.floor((start + spans.width + _ANGLE_MARGIN) / sector).astype(np.int64)
+    count = np.where(spans.every, cells, np.clip(hi - lo + 1, 0, cells)).ravel()
+    lo = np.where(spans.every, 0, lo).ravel()
+    # candidates, grouped by (b, n, e): rays lo + j (mod C), j < count
+    offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    ray = np.mod(np.repeat(lo, count) + offset, cells)
+    flat = np.repeat(np.repeat(np.arange(b * n) * cells, n_edges), count) + ray  # flat (b, n, ray)
+    k = np.repeat(np.tile(np.arange(n_edges), b * n), count)
+    ddx, ddy = dcos.reshape(-1)[flat], dsin.reshape(-1)[flat]
+    wx, wy = np.repeat(spans.wx.reshape(-1), count), np.repeat(spans.wy.reshape(-1), count)
+    e0, e1 = e[:, 0][k], e[:, 1][k]
+    denom = ddx * e1 - ddy * e0  # the operations of _crossings, in its order
+    parallel = np.abs(denom) < _PARALLEL
+    safe = np.where(parallel, 1.0, denom)
+    t = (wx * e1 - wy * e0) / safe
+    u = (wx * ddy - wy * ddx) / safe
+    hit = ~parallel & (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
+    # nearest crossing per ray: each (ray, edge) candidate is listed once, so a dense (E, B N C) table holds them all
+    # (np.minimum.at on the flat ray index was 5x slower)
+    table = np.full((n_edges, b * n * cells), np.inf)
+    table[k[hit], flat[hit]] = t[hit]
+    return table.min(axis=0).reshape(b, n, cells)
+
+
+def _sight_blocked(
+    b: np.ndarray, n: np.ndarray, origins: np.ndarray, off: np.ndarray, phi: np.ndarray, spans: _Spans, seg: np.ndarray
+) -> np.ndarray:
+    """``envs.observations.sight_blocked`` for ``P`` sight lines ``origins + t off`` (``(P, 2)``, ``t`` in [0, 1]) of
+    observers ``(b, n)`` in direction ``phi (P,)`` [rad, world frame]: ``(P,)`` bool, testing only the edges whose span
+    contains ``phi``."""
+    rel = phi[:, None] - spans.start[b, n]  # (P, E) in (-2 pi, 2 pi]
+    rel += np.where(rel < -_ANGLE_MARGIN, 2 * np.pi, 0.0)  # [-margin, 2 pi]
+    cand = (rel <= spans.reach[b, n]) | (rel >= 2 * np.pi - _ANGLE_MARGIN)
+    p, k = np.nonzero(cand)
+    a, e = seg[:, 0], seg[:, 1] - seg[:, 0]
+    wx, wy = a[k, 0] - origins[p, 0], a[k, 1] - origins[p, 1]  # the operations of _crossings, in its order
+    ddx, ddy = off[p, 0], off[p, 1]
+    e0, e1 = e[k, 0], e[k, 1]
+    denom = ddx * e1 - ddy * e0
+    parallel = np.abs(denom) < _PARALLEL
+    safe = np.where(parallel, 1.0, denom)
+    t = (wx * e1 - wy * e0) / safe
+    u = (wx * ddy - wy * ddx) / safe
+    blocked = np.zeros(origins.shape[0], dtype=bool)
+    blocked[p[~parallel & (t >= 0.0) & (t <= 1.0) & (u >= 0.0) & (u <= 1.0)]] = True
+    return blocked

@@ -10,6 +10,7 @@ automatically, as in ``DummyVecEnv``.
 
 from __future__ import annotations
 
+import inspect
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -66,6 +67,8 @@ class BatchedVecEnv(VecEnv):
         self._t0 = time.time()
         self._eye = np.eye(n, dtype=bool)
         self._seed = seed
+        # a simulator whose observe() takes ``worlds`` (an index array) can observe just the worlds that reset
+        self._observe_subset = "worlds" in inspect.signature(sim.observe).parameters
 
     # ------------------------------------------------------------------ helpers
     def _draw_attackers(self, worlds: np.ndarray) -> None:
@@ -191,7 +194,12 @@ class BatchedVecEnv(VecEnv):
         if dones.any():
             worlds = np.nonzero(dones)[0]
             self._reset_worlds(worlds)
-            fresh = self._obs(self.sim.observe())
+            lidar = out["obs"]
+            if self._observe_subset:  # the reset worlds only (a second lidar pass over all B worlds cost ~20 %)
+                lidar[worlds] = self.sim.observe(worlds)
+            else:
+                lidar = self.sim.observe()
+            fresh = self._obs(lidar)
             for k in obs:
                 obs[k][worlds] = fresh[k][worlds]
         return obs, rew, dones, infos
