@@ -276,6 +276,25 @@ def test_reproduce_quick_reevaluates_every_shipped_checkpoint(shipped, tmp_path)
     assert (tmp_path / "repro" / f"fig5_{TOY.replace('/', '-')}.png").is_file()
 
 
+def test_reproduce_quick_plans_its_episodes_from_the_shipped_wall_times(shipped, tmp_path):
+    """Without --n-episodes, --quick plays as many episodes (5-20) as fit the budget: bounded by the total over the
+    processes and by the dearest checkpoint, which one process runs alone; the plan is stated in the report."""
+    from sb3_trustcomm.experiment.campaign.manifest import load_manifest
+    from sb3_trustcomm.experiment.campaign.reproduce import episode_costs, plan_episodes
+
+    assert plan_episodes([1.0, 1.0, 4.0], budget_s=40.0, jobs=2, n_seeds=1) == (10, 40.0)  # max(6/2, 4) = 4 s/episode
+    assert plan_episodes([1.0, 1.0], budget_s=40.0, jobs=1, n_seeds=2) == (10, 40.0)
+    assert plan_episodes([1.0], budget_s=1.0, jobs=1, n_seeds=1)[0] == 5  # the floor
+    assert plan_episodes([0.01], budget_s=1e6, jobs=1, n_seeds=1)[0] == 20  # the ceiling
+    root, entries = shipped
+    costs = episode_costs(root, load_manifest(root))
+    assert len(costs) == len(entries) and all(c > 0 for c in costs)
+    from sb3_trustcomm.experiment.campaign.reproduce import reproduce_quick
+
+    text = reproduce_quick(root, tmp_path / "planned", budget_s=1e-3, log=lambda *_: None).read_text()
+    assert "5 episodes x 1 seed(s) per condition" in text and "chosen to fit a 0 s budget" in text
+
+
 def test_reproduce_quick_in_parallel_processes_gives_the_same_evaluations(shipped, tmp_path):
     from sb3_trustcomm.experiment.campaign.reproduce import reproduce_quick
 

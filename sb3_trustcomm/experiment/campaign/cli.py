@@ -100,7 +100,7 @@ def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             reproduce_full(args.spec, args.out)
         else:
             reproduce_quick(args.root, args.out or "reproduce_output", n_episodes=args.n_episodes, seeds=tuple(args.seeds),
-                            jobs=args.jobs)  # fmt: skip
+                            jobs=args.jobs, budget_s=args.budget_s)  # fmt: skip
     except ManifestError as e:
         parser.error(str(e))
     return 0
@@ -146,7 +146,9 @@ def add_subcommands(sub: Any, positive_int: Any, nonneg_int: Any) -> None:
     mode.add_argument("--full", action="store_true", help="rerun the campaign of --spec, then its report")
     p.add_argument("--root", default="checkpoints")
     p.add_argument("--spec", default=DEFAULT_SPEC)
-    p.add_argument("--n-episodes", type=positive_int, default=20, help="--quick: episodes per seed and condition")
+    p.add_argument("--n-episodes", type=positive_int, help="--quick: episodes per seed and condition "
+                   "(default: as many, 5-20, as fit --budget-s, estimated from the shipped wall times)")  # fmt: skip
+    p.add_argument("--budget-s", type=float, default=780.0, help="--quick: evaluation wall time to aim at (s)")
     p.add_argument("--seeds", type=nonneg_int, nargs="+", default=[0], help="--quick: evaluation seeds")
     p.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="--quick: checkpoints evaluated in parallel")
     p.add_argument("--out", help="report folder (default reproduce_output, or <out>/report for --full)")

@@ -2,8 +2,10 @@
 
 ``--quick`` verifies ``checkpoints/manifest.json`` (every sha256; a corrupt file is refused by name), re-evaluates
 every shipped model clean and under the attacks its shipped eval JSON lists (the same attacker counts), with fewer
-episodes than the campaign (stated at the top of the report), and regenerates the campaign tables and figures from
-those evaluations plus the shipped learning curves. The re-evaluated and the shipped clean success sit side by side.
+episodes than the campaign (stated at the top of the report: by default as many, up to 20, as fit a wall-time budget
+estimated from the shipped evaluations' own wall times, :func:`plan_episodes`), and regenerates the campaign tables
+and figures from those evaluations plus the shipped learning curves. The re-evaluated and the shipped clean success
+sit side by side.
 ``--full`` runs the campaign of the spec (``trustcomm campaign run``) and writes its report.
 """
 
@@ -17,9 +19,12 @@ from typing import Any
 from sb3_trustcomm.experiment.campaign.manifest import entry_env_kwargs, load_manifest
 from sb3_trustcomm.io import atomic_write_json
 
-__all__ = ["QUICK_EPISODES", "reproduce_full", "reproduce_quick"]
+__all__ = ["QUICK_BUDGET_S", "QUICK_EPISODES", "episode_costs", "plan_episodes", "reproduce_full", "reproduce_quick"]
 
-QUICK_EPISODES = 20
+QUICK_EPISODES = 20  # most episodes per seed and condition --quick plays
+QUICK_MIN_EPISODES = 5  # fewest it plays, whatever the budget says
+QUICK_BUDGET_S = 780.0  # 13 min of evaluation: the issue's 15 min less verification, start-up and the report
+DEFAULT_EPISODE_S = 1.0  # seconds per episode and condition assumed for a checkpoint shipped without eval.json
 STAGE_OF = {"pretrain": "zero_shot", "train": "zero_shot", "retrain": "retrain_eval"}
 
 
@@ -39,6 +44,41 @@ def _conditions(shipped: dict[str, Any] | None) -> list[tuple[str | None, dict[s
         n = int(row.get("n_attackers_requested") or row.get("n_attackers") or 1)
         out.append((label, attack, n))
     return out
+
+
+def episode_costs(root: str | Path, entries: list[dict[str, Any]]) -> list[float]:
+    """Seconds per episode (all conditions together) of every entry, read from its shipped eval JSON: each row's
+    ``wall_time_s`` over the episodes it played. Rows measured on a loaded machine make the estimate conservative."""
+    costs = []
+    for entry in entries:
+        path = Path(root) / Path(entry["path"]).parent / "eval.json"
+        shipped = json.loads(path.read_text()) if path.is_file() else None
+        if not shipped:
+            costs.append(DEFAULT_EPISODE_S * len(_conditions(None)))
+            continue
+        n_seeds = max(1, len(shipped.get("seeds") or [0]))
+        total = 0.0
+        for row in shipped["results"]:
+            if row.get("not_applicable"):
+                continue
+            played = max(1, int(row.get("n_episodes") or shipped.get("n_episodes") or 1) * n_seeds)
+            total += float(row.get("wall_time_s") or DEFAULT_EPISODE_S * played) / played
+        costs.append(total)
+    return costs
+
+
+def plan_episodes(costs: list[float], budget_s: float, jobs: int, n_seeds: int) -> tuple[int, float]:
+    """Episodes per seed and condition that fit ``budget_s`` on ``jobs`` processes, and the estimated wall time.
+
+    ``E`` is bounded by the total (``E * n_seeds * sum(costs) / jobs``) and by the dearest single checkpoint (one
+    process runs it alone); then clamped to ``[QUICK_MIN_EPISODES, QUICK_EPISODES]``, so the estimate can exceed the
+    budget only at the floor."""
+    if not costs:
+        return QUICK_EPISODES, 0.0
+    per_episode = n_seeds * max(sum(costs) / max(1, jobs), max(costs))
+    e = int(budget_s // per_episode) if per_episode > 0 else QUICK_EPISODES
+    e = min(QUICK_EPISODES, max(QUICK_MIN_EPISODES, e))
+    return e, e * per_episode
 
 
 def _evaluate_entry(root: str, entry: dict[str, Any], n_episodes: int, seeds: tuple[int, ...]) -> tuple[dict, list]:
@@ -84,14 +124,17 @@ def _one_torch_thread() -> None:
 def reproduce_quick(
     root: str | Path = "checkpoints",
     out_dir: str | Path = "reproduce_output",
-    n_episodes: int = QUICK_EPISODES,
+    n_episodes: int | None = None,
     seeds: tuple[int, ...] = (0,),
     log: Any = print,
     jobs: int = 1,
+    budget_s: float = QUICK_BUDGET_S,
 ) -> Path:
     """Re-evaluate every shipped checkpoint and write ``report.md`` + figures into ``out_dir``; returns the report.
 
+    :param n_episodes: episodes per seed and condition; ``None``: as many as fit ``budget_s`` (:func:`plan_episodes`)
     :param jobs: checkpoints evaluated in parallel processes (one torch thread each); results are the same as with 1
+    :param budget_s: the evaluation wall time ``n_episodes=None`` aims at
     """
     from sb3_trustcomm.experiment.campaign.report import write_report
 
@@ -99,6 +142,15 @@ def reproduce_quick(
     t0 = time.perf_counter()
     entries = load_manifest(root, verify=True)
     log(f"manifest: {len(entries)} checkpoints verified (sha256) in {root}")
+    costs = episode_costs(root, entries)
+    jobs_used = max(1, min(jobs, len(entries)))
+    if n_episodes is None:
+        n_episodes, estimate = plan_episodes(costs, budget_s, jobs_used, len(seeds))
+        plan = (f"{n_episodes} episodes per seed and condition, chosen to fit a {budget_s:.0f} s budget on {jobs_used} "
+                f"process(es) (estimated {estimate:.0f} s from the shipped evaluations' wall times)")  # fmt: skip
+    else:
+        plan = f"{n_episodes} episodes per seed and condition (given)"
+    log(f"plan: {plan}")
     outputs: list[tuple[dict, list]] = []
     if jobs > 1 and len(entries) > 1:
         import multiprocessing
@@ -107,8 +159,9 @@ def reproduce_quick(
         with ProcessPoolExecutor(
             min(jobs, len(entries)), mp_context=multiprocessing.get_context("spawn"), initializer=_one_torch_thread
         ) as pool:
-            futures = [pool.submit(_evaluate_entry, str(root), e, n_episodes, tuple(seeds)) for e in entries]
-            for entry, future in zip(entries, futures, strict=True):
+            order = sorted(range(len(entries)), key=lambda i: -costs[i])  # dearest first: the pool ends together
+            futures = {i: pool.submit(_evaluate_entry, str(root), entries[i], n_episodes, tuple(seeds)) for i in order}
+            for entry, future in zip(entries, (futures[i] for i in range(len(entries))), strict=True):
                 outputs.append(future.result())
                 log(
                     f"  {entry['path']}: {len(outputs[-1][0]['results'])} conditions ({time.perf_counter() - t0:.0f} s so far)"
@@ -122,7 +175,7 @@ def reproduce_quick(
     wall = time.perf_counter() - t0
     note = (f"`trustcomm reproduce --quick`: {len(entries)} shipped checkpoints re-evaluated with **{n_episodes} "
             f"episodes x {len(seeds)} seed(s) per condition** (the campaign uses more; see each shipped eval.json), "
-            f"in {wall:.0f} s ({jobs} process(es)).")  # fmt: skip
+            f"in {wall:.0f} s ({jobs_used} process(es)); {plan}.")  # fmt: skip
     if compare:
         lines = ["| checkpoint | condition | attackers | shipped success % | re-evaluated % |", "|---|---|---|---|---|"]
         pct = lambda v: "-" if v is None else f"{100 * v:.1f}"  # noqa: E731
