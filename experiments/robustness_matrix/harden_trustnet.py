@@ -8,7 +8,9 @@ policy's behaviour on trusted messages is the same and any clean-success change 
 
 Per round: the ``adaptive_pgd`` attack (agent 0 the attacker, each epsilon) is run against the *current* TrustNet
 on the states of ``--episodes`` clean greedy episodes (env seeds 10000+, disjoint from the evaluation seeds); its
-sent messages are negatives, every alive sender's clean message a positive, and TrustNet takes ``--train-steps``
+sent messages are negatives, every alive sender's clean message a positive (the attacker's own clean message too,
+unless ``--no-attacker-positives``: without it, the first version blocked the attacker's clean messages 44 % of the
+time, RESULTS section 9), and TrustNet takes ``--train-steps``
 Adam steps on the class-balanced BCE plus its original self-supervised corruption loss (so it keeps detecting
 random corruption). The next round attacks the fine-tuned TrustNet again (the attack reads it through the view).
 Writes ``<out>/model.zip``, ``run.json`` (with a ``hardening`` record) and ``config.yml``; evaluate it with
@@ -47,9 +49,11 @@ def collect_states(model, env, episodes: int, seed0: int = 10_000) -> list[dict]
 
 
 def attack_samples(
-    policy, states: list[dict], epsilon: float
+    policy, states: list[dict], epsilon: float, attacker_positives: bool = True
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(negative messages, their predictions, positive messages, their predictions), each ``(K, D)``."""
+    """(negative messages, their predictions, positive messages, their predictions), each ``(K, D)``.
+
+    Positives are the clean messages of the alive senders (with ``attacker_positives``, the attacker's included)."""
     policy.set_attack(make_attack("adaptive_pgd", epsilon=epsilon, track_flips=False))
     neg_m, neg_p, pos_m, pos_p = [], [], [], []
     try:
@@ -62,8 +66,9 @@ def attack_samples(
             changed = (out.sent[0] != out.messages[0]).any(dim=-1) & att
             neg_m.append(out.sent[0][changed])
             neg_p.append(out.predicted[0][changed])
-            pos_m.append(out.messages[0][alive & ~att])
-            pos_p.append(out.predicted[0][alive & ~att])
+            senders = alive if attacker_positives else alive & ~att
+            pos_m.append(out.messages[0][senders])
+            pos_p.append(out.predicted[0][senders])
     finally:
         policy.set_attack(None)
     return torch.cat(neg_m), torch.cat(neg_p), torch.cat(pos_m), torch.cat(pos_p)
@@ -104,6 +109,8 @@ def main() -> int:
     p.add_argument("--train-steps", type=int, default=300)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-attacker-positives", dest="attacker_positives", action="store_false",
+                   help="leave the attacker's clean messages out of the positives (the first version, RESULTS 9)")  # fmt: skip
     args = p.parse_args()
     torch.set_num_threads(1)
     run, out = Path(args.run), Path(args.out)
@@ -118,7 +125,7 @@ def main() -> int:
     states = collect_states(model, env, args.episodes)
     log = []
     for r in range(args.rounds):
-        parts = [attack_samples(policy, states, eps) for eps in args.epsilons]
+        parts = [attack_samples(policy, states, eps, args.attacker_positives) for eps in args.epsilons]
         data = tuple(torch.cat([part[i] for part in parts]) for i in range(4))
         before = {"trust_neg_before": float(policy.mlp_extractor.trust_net(data[0], data[1]).mean().detach())}
         stats = finetune(policy.mlp_extractor, data, args.train_steps, args.lr, args.seed + r)
