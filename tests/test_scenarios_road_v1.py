@@ -34,6 +34,37 @@ def test_lane_merge_v1_rules_and_v0_untouched():
     assert all(v.lane_index == ("j", "k", 0) for v in sc.controlled_vehicles[sc.n_main_agents :])
 
 
+def test_lane_merge_v2_is_v1_with_a_40_s_limit():
+    """Same world and draws; only the time limit differs. A cautious team (the full-information planner that never
+    accelerates) runs out of time in v1 and succeeds in v2: what the learners of RESULTS 10 do."""
+    envs = {v: gym.make(f"TrustComm/LaneMerge-{v}") for v in ("v1", "v2")}
+    assert envs["v1"].unwrapped.scenario.config["duration"] == 20.0
+    assert envs["v2"].unwrapped.scenario.config["duration"] == 40.0
+    o1, _ = envs["v1"].reset(seed=0)
+    o2, _ = envs["v2"].reset(seed=0)
+    for key in o1:
+        np.testing.assert_array_equal(o1[key], o2[key])
+    ends = {}
+    for v, env in envs.items():
+        planner = make_planner(f"TrustComm/LaneMerge-{v}", "full")
+        env.reset(seed=0)
+        planner.reset(env)
+        n, done = 0, False
+        while not done:
+            action = planner.act(env.unwrapped)
+            action = np.where(action <= 1, 2, action)  # FASTER_* -> SLOWER_MINOR
+            _, _, terminated, truncated, info = env.step(action)
+            n, done = n + 1, terminated or truncated
+        ends[v] = (n, bool(truncated), bool(info["is_success"]))
+    assert ends["v1"] == (20, True, False)
+    assert ends["v2"][0] > 20 and ends["v2"][2]
+    with pytest.raises(ConfigError, match="duration"):
+        gym.make("TrustComm/LaneMerge-v2", config={"duration": -1})
+    from sb3_trustcomm import make_batched_vec_env
+
+    assert make_batched_vec_env("TrustComm/LaneMerge-v2", n_envs=2, render=False).sim.config["duration"] == 40.0
+
+
 def test_highway_v1_rules_and_v0_untouched():
     assert HighwayScenario().config["occluders"] == []
     env = gym.make("TrustComm/Highway-v1")

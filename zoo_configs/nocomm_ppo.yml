@@ -99,3 +99,10 @@ TrustComm/CommRelay-v0:
     - sb3_trustcomm.callbacks.AttackCallback:
         start_timestep: 4000
         attack: {name: pgd, epsilon: 0.5, alpha: 0.1, steps: 5, beta: 0.3}
+
+# LaneMerge-v2 (v1 with a 40 s limit): the LaneMerge-v1 settings.
+TrustComm/LaneMerge-v2:
+  <<: *ppo_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}

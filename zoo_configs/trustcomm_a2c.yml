@@ -83,3 +83,10 @@ TrustComm/CommRelay-v0:
   env_kwargs:
     render_mode: null   # SB3 make_vec_env (used by rl-zoo) asks for rgb_array by default; the toy env has none
     config: {n_agents: 4, attackers: [0]}
+
+# LaneMerge-v2 (v1 with a 40 s limit): the LaneMerge-v1 settings.
+TrustComm/LaneMerge-v2:
+  <<: *a2c_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}

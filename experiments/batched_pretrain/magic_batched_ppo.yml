@@ -44,3 +44,23 @@ TrustComm/LaneMerge-v1:
   policy_kwargs: {graph: complete, msg_dim: 16}
   env_kwargs:
     config: {n_agents: 4, attackers: [0]}
+
+# LaneMerge-v2 (v1 with a 40 s limit): the LaneMerge-v1 settings.
+TrustComm/LaneMerge-v2:
+  policy: MagicPolicy
+  backend: batched
+  n_timesteps: !!float 1e6
+  n_envs: 64
+  n_steps: 64
+  batch_size: 2048
+  n_epochs: 4
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {graph: complete, msg_dim: 16}
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}

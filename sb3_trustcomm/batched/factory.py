@@ -30,13 +30,14 @@ BATCHED_ENV_IDS = (
     "TrustComm/Intersection8-v1",
     "TrustComm/Highway-v1",
     "TrustComm/LaneMerge-v1",
+    "TrustComm/LaneMerge-v2",
 )
 """Ids the batched backend simulates (Highway-v0 / LaneMerge-v0, whose traffic changes lanes with MOBIL: not yet).
 Intersection v1 differs from v0 only by config values (occluders, no traffic, no challenger, ``remove_wrecks``, 8 m
 spawn jitter, 45 s); Highway-v1 is LaneMerge-v1 on another road with other values; all are read from the reference
 env."""
 
-_MERGE_IDS = ("TrustComm/Highway-v1", "TrustComm/LaneMerge-v1")
+_MERGE_IDS = ("TrustComm/Highway-v1", "TrustComm/LaneMerge-v1", "TrustComm/LaneMerge-v2")
 
 HIGHWAY_ENV_ONLY_KEYS: dict[str, str] = {
     "fast_sim": "selects highway-env's exact fast path; the batched backend has its own simulator",

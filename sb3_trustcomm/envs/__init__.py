@@ -11,6 +11,7 @@ id                                env
 ``TrustComm/Intersection8-v1``    same, 8 agents
 ``TrustComm/LaneMerge-v0``        :class:`CentralisedEnv` over :class:`LaneMergeScenario`
 ``TrustComm/LaneMerge-v1``        same over :class:`LaneMergeV1Scenario` (noise barrier, 60 m merge window)
+``TrustComm/LaneMerge-v2``        LaneMerge-v1 with a 40 s limit instead of 20 s (everything else identical)
 ================================  ==========================================================
 
 ``gym.make(id, config={...})`` passes wrapper and scenario overrides. The entry points are strings, so SubprocVecEnv
@@ -75,6 +76,9 @@ ENV_IDS: dict[str, dict] = {
     "TrustComm/Intersection-v1": {"scenario": "intersection_v1"},
     "TrustComm/Intersection8-v1": {"scenario": "intersection_v1", "base_config": {"n_agents": 8}},
     "TrustComm/LaneMerge-v1": {"scenario": "merge_v1"},
+    # v2: the learners of RESULTS 10 merge safely but too late for v1's 20 s (0-12 % at 20 s, 82.5-87.5 % at 40 s);
+    # the full-information planner's longest success is the whole 20 s. v1 stays as released.
+    "TrustComm/LaneMerge-v2": {"scenario": "merge_v1", "base_config": {"duration": 40.0}},
 }
 """Registered id -> CentralisedEnv kwargs."""
 

@@ -39,9 +39,9 @@ PLANNERS: dict[str, dict[str, Callable[[], Planner]]] = {
         "full": lambda: LaneMergePlanner("full", cruise=30.0, ramp_cruise=25.0),
         "sensor": lambda: LaneMergePlanner("sensor", cruise=30.0, ramp_cruise=25.0),
     },
-    "TrustComm/LaneMerge-v1": {
-        "full": lambda: LaneMergePlanner("full"),
-        "sensor": lambda: LaneMergePlanner("sensor"),
+    **{
+        env_id: {"full": lambda: LaneMergePlanner("full"), "sensor": lambda: LaneMergePlanner("sensor")}
+        for env_id in ("TrustComm/LaneMerge-v1", "TrustComm/LaneMerge-v2")
     },
 }
 """env id -> planner name -> factory (``"random"`` and ``"idle"`` are added by :func:`make_planner` for any id)."""
