@@ -100,6 +100,16 @@ def test_paper_spec_loads_and_names_only_known_methods_and_attacks():
         check_spec(spec)
 
 
+@pytest.mark.parametrize("name", ["intersection_v1.yml", "lanemerge_v2.yml"])
+def test_session_specs_check_before_any_training(name):
+    """The specs the RESULTS tables come from: every method, zoo entry, scenario and attack exists."""
+    from sb3_trustcomm.experiment.campaign import check_spec
+
+    spec = load_spec(ROOT / "experiments" / "paper" / name)
+    check_spec(spec)
+    assert {c.method for c in spec.cells()} == {"trustcomm", "magic", "ic3net", "nocomm", "ame"}
+
+
 # ----------------------------------------------------------------------------------------------------- statistics
 def test_mean_std_and_bootstrap_interval():
     assert mean_std([0.5]) == (0.5, 0.0)

@@ -45,11 +45,11 @@ TrustComm/LaneMerge-v1:
   env_kwargs:
     config: {n_agents: 4, attackers: [0]}
 
-# LaneMerge-v2 (v1 with a 40 s limit): the LaneMerge-v1 settings.
+# LaneMerge-v2 (LaneMerge-v1 with 40 s): the same learner; the budget the campaign gives it is its pretrain.budget.
 TrustComm/LaneMerge-v2:
   policy: MagicPolicy
   backend: batched
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 6e5
   n_envs: 64
   n_steps: 64
   batch_size: 2048
