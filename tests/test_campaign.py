@@ -100,6 +100,16 @@ def test_paper_spec_loads_and_names_only_known_methods_and_attacks():
         check_spec(spec)
 
 
+@pytest.mark.parametrize("name", ["intersection_v1.yml", "lanemerge_v2.yml"])
+def test_session_specs_check_before_any_training(name):
+    """The specs the RESULTS tables come from: every method, zoo entry, scenario and attack exists."""
+    from sb3_trustcomm.experiment.campaign import check_spec
+
+    spec = load_spec(ROOT / "experiments" / "paper" / name)
+    check_spec(spec)
+    assert {c.method for c in spec.cells()} == {"trustcomm", "magic", "ic3net", "nocomm", "ame"}
+
+
 # ----------------------------------------------------------------------------------------------------- statistics
 def test_mean_std_and_bootstrap_interval():
     assert mean_std([0.5]) == (0.5, 0.0)
@@ -274,6 +284,25 @@ def test_reproduce_quick_reevaluates_every_shipped_checkpoint(shipped, tmp_path)
     evaluated = json.loads((tmp_path / "repro" / "evaluations.json").read_text())
     assert len(evaluated) == len(entries) and all(len(r["results"]) == 3 for r in evaluated)
     assert (tmp_path / "repro" / f"fig5_{TOY.replace('/', '-')}.png").is_file()
+
+
+def test_reproduce_quick_plans_its_episodes_from_the_shipped_wall_times(shipped, tmp_path):
+    """Without --n-episodes, --quick plays as many episodes (5-20) as fit the budget: bounded by the total over the
+    processes and by the dearest checkpoint, which one process runs alone; the plan is stated in the report."""
+    from sb3_trustcomm.experiment.campaign.manifest import load_manifest
+    from sb3_trustcomm.experiment.campaign.reproduce import episode_costs, plan_episodes
+
+    assert plan_episodes([1.0, 1.0, 4.0], budget_s=40.0, jobs=2, n_seeds=1) == (10, 40.0)  # max(6/2, 4) = 4 s/episode
+    assert plan_episodes([1.0, 1.0], budget_s=40.0, jobs=1, n_seeds=2) == (10, 40.0)
+    assert plan_episodes([1.0], budget_s=1.0, jobs=1, n_seeds=1)[0] == 5  # the floor
+    assert plan_episodes([0.01], budget_s=1e6, jobs=1, n_seeds=1)[0] == 20  # the ceiling
+    root, entries = shipped
+    costs = episode_costs(root, load_manifest(root))
+    assert len(costs) == len(entries) and all(c > 0 for c in costs)
+    from sb3_trustcomm.experiment.campaign.reproduce import reproduce_quick
+
+    text = reproduce_quick(root, tmp_path / "planned", budget_s=1e-3, log=lambda *_: None).read_text()
+    assert "5 episodes x 1 seed(s) per condition" in text and "chosen to fit a 0 s budget" in text
 
 
 def test_reproduce_quick_in_parallel_processes_gives_the_same_evaluations(shipped, tmp_path):

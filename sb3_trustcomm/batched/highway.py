@@ -92,11 +92,11 @@ class BatchedHighway(BatchedLaneMerge):
     def info(self, world: int) -> dict[str, Any]:
         return {}
 
-    def _scenario_features(self, out: np.ndarray) -> None:
-        """``HighwayScenario._scenario_features`` into ``out (B, N, 2)``."""
-        p, lanes = self.state.pos[:, : self.n_agents], self.lanes.size
+    def _scenario_features(self, out: np.ndarray, sel: Any) -> None:
+        """``HighwayScenario._scenario_features`` of the worlds ``sel`` into ``out (B, N, 2)``."""
+        p, lanes = self.state.pos[sel, : self.n_agents], self.lanes.size
         out[..., 0] = 2 * (p[..., 1] / LANE_WIDTH) / (lanes - 1) - 1 if lanes > 1 else 0.0
-        progress = (p[..., 0] - self.agents.start) / self.config["arrival_distance"]
+        progress = (p[..., 0] - self.agents.start[sel]) / self.config["arrival_distance"]
         out[..., 1] = np.clip(progress, 0.0, 1.0)
 
     def load_agents(self, scenario: Any, w: int) -> None:

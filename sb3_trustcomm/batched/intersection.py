@@ -215,23 +215,26 @@ class BatchedIntersection(BatchedScenario):
         self.spawn(st, np.arange(self.n_worlds), spawn_probability=float(self.config["spawn_probability"]))
 
     # ------------------------------------------------------------------ observation
-    def observe(self) -> np.ndarray:
-        """``MultiAgentLidarObservation.observe`` of every world: ``(B, N, 2 * cells + 8)`` float32."""
+    def observe(self, worlds: np.ndarray | None = None) -> np.ndarray:
+        """``MultiAgentLidarObservation.observe`` of every world, or of the worlds of the index array ``worlds``:
+        ``(B, N, 2 * cells + 8)`` float32."""
         st, ag, n = self.state, self.agents, self.n_agents
-        out = np.zeros((self.n_worlds, n, self.obs_dim), dtype=np.float32)
-        out[..., : 2 * self.cells] = self.lidar_features(*self.lidar())
-        h = st.heading[:, :n]
-        out[..., 2 * self.cells] = st.speed[:, :n] / self.speed_scale
-        out[..., 2 * self.cells + 1] = st.target_speed[:, :n] / self.speed_scale
+        sel = slice(None) if worlds is None else np.asarray(worlds)
+        lid = self.lidar_features(*self.lidar(worlds=worlds))
+        out = np.zeros((lid.shape[0], n, self.obs_dim), dtype=np.float32)
+        out[..., : 2 * self.cells] = lid
+        h = st.heading[sel, :n]
+        out[..., 2 * self.cells] = st.speed[sel, :n] / self.speed_scale
+        out[..., 2 * self.cells + 1] = st.target_speed[sel, :n] / self.speed_scale
         out[..., 2 * self.cells + 2] = np.cos(h)
         out[..., 2 * self.cells + 3] = np.sin(h)
-        turn = (ag.dest - ag.corner) % 4  # 1 left, 2 straight, 3 right
+        turn = (ag.dest[sel] - ag.corner[sel]) % 4  # 1 left, 2 straight, 3 right
         for k in range(3):
             out[..., 2 * self.cells + 4 + k] = turn == k + 1
-        p = st.pos[:, :n]
+        p = st.pos[sel, :n]
         out[..., 2 * self.cells + 7] = np.sqrt(p[..., 0] ** 2 + p[..., 1] ** 2) / 100.0
         np.clip(out, -1.0, 1.0, out=out)
-        out[~ag.alive] = 0.0
+        out[~ag.alive[sel]] = 0.0
         return out
 
     # ------------------------------------------------------------------ highway-env conversion hooks

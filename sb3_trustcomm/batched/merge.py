@@ -38,7 +38,6 @@ from sb3_trustcomm.batched.geometry import VEHICLE_LENGTH, LaneArrays
 from sb3_trustcomm.batched.scenario import AgentState as _AgentState
 from sb3_trustcomm.batched.scenario import BatchedScenario
 from sb3_trustcomm.batched.state import VehicleState
-from sb3_trustcomm.envs.config import ConfigError
 from sb3_trustcomm.envs.scenarios.merge import MERGE_END_X
 
 __all__ = ["BatchedLaneMerge", "MergeAgentState"]
@@ -85,16 +84,6 @@ class BatchedLaneMerge(BatchedScenario):
         self.left = geo.lane_id(("a", "b", 0))
         self.ramp = geo.lane_id(("j", "k", 0))
         self.is_ramp = np.arange(self.n_agents) >= self.n_main
-
-    @staticmethod
-    def check_config(config: dict[str, Any]) -> None:
-        """Refuse what the batched merge does not model (before any simulation)."""
-        if config.get("traffic_lane_changes", False):
-            raise ConfigError(
-                f"config['traffic_lane_changes'] = {config['traffic_lane_changes']!r} is only supported by the "
-                "highway-env backend (MOBIL lane changes of the traffic are not in the batched backend); use the "
-                "highway-env backend (gym.make / backend: highway-env)"
-            )
 
     # ------------------------------------------------------------------ reset
     def _place(
@@ -284,27 +273,30 @@ class BatchedLaneMerge(BatchedScenario):
         return {"merged": self.agents.merged[world].copy()}
 
     # ------------------------------------------------------------------ observation
-    def observe(self) -> np.ndarray:
+    def observe(self, worlds: np.ndarray | None = None) -> np.ndarray:
         """``MultiAgentLidarObservation.observe`` of every world: ``(B, N, 2 * cells + 8)`` float32 (lidar, speed,
-        set-point, cos/sin heading, ramp agent, merged, ``(x - 310) / 310``, ``(y - 7) / 10``)."""
+        set-point, cos/sin heading, ramp agent, merged, ``(x - 310) / 310``, ``(y - 7) / 10``); ``worlds``: an index array
+        to observe those worlds only."""
         st, ag, n, k = self.state, self.agents, self.n_agents, 2 * self.cells
-        out = np.zeros((self.n_worlds, n, self.obs_dim), dtype=np.float32)
-        out[..., :k] = self.lidar_features(*self.lidar(self.objects))
-        h = st.heading[:, :n]
-        out[..., k] = st.speed[:, :n] / self.speed_scale
-        out[..., k + 1] = st.target_speed[:, :n] / self.speed_scale
+        sel = slice(None) if worlds is None else np.asarray(worlds)
+        lid = self.lidar_features(*self.lidar(self.objects, worlds=worlds))
+        out = np.zeros((lid.shape[0], n, self.obs_dim), dtype=np.float32)
+        out[..., :k] = lid
+        h = st.heading[sel, :n]
+        out[..., k] = st.speed[sel, :n] / self.speed_scale
+        out[..., k + 1] = st.target_speed[sel, :n] / self.speed_scale
         out[..., k + 2] = np.cos(h)
         out[..., k + 3] = np.sin(h)
-        self._scenario_features(out[..., k + 4 :])
+        self._scenario_features(out[..., k + 4 :], sel)
         np.clip(out, -1.0, 1.0, out=out)
-        out[~ag.alive] = 0.0
+        out[~ag.alive[sel]] = 0.0
         return out
 
-    def _scenario_features(self, out: np.ndarray) -> None:
-        """``LaneMergeScenario._scenario_features`` into ``out (B, N, 4)``."""
-        p = self.state.pos[:, : self.n_agents]
+    def _scenario_features(self, out: np.ndarray, sel: Any) -> None:
+        """``LaneMergeScenario._scenario_features`` of the worlds ``sel`` into ``out (B, N, 4)``."""
+        p = self.state.pos[sel, : self.n_agents]
         out[..., 0] = self.is_ramp
-        out[..., 1] = self.agents.merged
+        out[..., 1] = self.agents.merged[sel]
         out[..., 2] = np.clip((p[..., 0] - MERGE_END_X) / MERGE_END_X, -1.0, 1.0)
         out[..., 3] = np.clip((p[..., 1] - 7.0) / 10.0, -1.0, 1.0)
 

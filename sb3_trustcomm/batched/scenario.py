@@ -95,7 +95,9 @@ class BatchedScenario:
     def step(self, actions: np.ndarray) -> dict[str, Any]:
         raise NotImplementedError
 
-    def observe(self) -> np.ndarray:
+    def observe(self, worlds: np.ndarray | None = None) -> np.ndarray:
+        """``(B, N, obs_dim)`` float32 observations, or those of the worlds of the index array ``worlds`` (the VecEnv
+        passes the worlds it just reset; a subclass whose ``observe`` takes no ``worlds`` is observed in full)."""
         raise NotImplementedError
 
     def load_agents(self, scenario: Any, w: int) -> None:
@@ -167,16 +169,22 @@ class BatchedScenario:
             "new_crash": new_crash,
         }
 
-    def lidar(self, objects: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def lidar(
+        self, objects: tuple[np.ndarray, np.ndarray] | None = None, worlds: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The agents' raw lidar ``(B, N, C)`` distances and closing speeds against every present vehicle and the
         static road ``objects`` (``positions (K, 2)``, ``half sizes (K, 2)``, heading 0, at rest; after the vehicles
-        in highway-env's obstacle list, so a vehicle wins an exact tie)."""
+        in highway-env's obstacle list, so a vehicle wins an exact tie). ``worlds``: an index array to scan only those
+        worlds (``(len(worlds), N, C)``; each world's rows depend on that world alone, so they equal the full scan's)."""
         st, n = self.state, self.n_agents
-        used = np.nonzero(st.present.any(axis=0))[0]
+        sel = slice(None) if worlds is None else np.asarray(worlds)
+        present = st.present[sel]
+        b = present.shape[0]
+        used = np.nonzero(present.any(axis=0))[0]
         m = max(int(used[-1]) + 1 if used.size else 1, n)
-        pos, head, speed = st.pos[:, :m], st.heading[:, :m], st.speed[:, :m]
+        pos, head, speed = st.pos[sel, :m], st.heading[sel, :m], st.speed[sel, :m]
         vel = speed[..., None] * np.stack([np.cos(head), np.sin(head)], axis=-1)
-        valid = np.broadcast_to(st.present[:, None, :m], (self.n_worlds, n, m)).copy()
+        valid = np.broadcast_to(present[:, None, :m], (b, n, m)).copy()
         valid[:, np.arange(n), np.arange(n)] = False
         dist, closing = batched_lidar(
             pos[:, :n], head[:, :n], vel[:, :n], pos, head, vel,
@@ -185,26 +193,27 @@ class BatchedScenario:
         if objects is None:
             return dist, closing
         for p, half in zip(*objects, strict=True):  # one call per object, in the worlds where an agent is in range
-            d = st.pos[:, :n] - p
-            worlds = np.nonzero((np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) <= self.range).any(axis=1))[0]
-            if worlds.size == 0:  # out of range of every agent: it cannot be nearer than what the rays already have
+            d = pos[:, :n] - p
+            near = np.nonzero((np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) <= self.range).any(axis=1))[0]
+            if near.size == 0:  # out of range of every agent: it cannot be nearer than what the rays already have
                 continue
-            b = worlds.size
+            k = near.size
             d_o, c_o = batched_lidar(
-                pos[worlds, :n], head[worlds, :n], vel[worlds, :n], np.broadcast_to(p, (b, 1, 2)), np.zeros((b, 1)),
-                np.zeros((b, 1, 2)), float(half[0]), float(half[1]), np.ones((b, n, 1), dtype=bool), self.cells,
+                pos[near, :n], head[near, :n], vel[near, :n], np.broadcast_to(p, (k, 1, 2)), np.zeros((k, 1)),
+                np.zeros((k, 1, 2)), float(half[0]), float(half[1]), np.ones((k, n, 1), dtype=bool), self.cells,
                 self.range, self.occluders,
             )  # fmt: skip
-            nearer = d_o < dist[worlds]
-            dist[worlds] = np.where(nearer, d_o, dist[worlds])
-            closing[worlds] = np.where(nearer, c_o, closing[worlds])
+            nearer = d_o < dist[near]
+            dist[near] = np.where(nearer, d_o, dist[near])
+            closing[near] = np.where(nearer, c_o, closing[near])
         return dist, closing
 
     def lidar_features(self, dist: np.ndarray, closing: np.ndarray) -> np.ndarray:
-        """The observation's lidar part ``(B, N, 2 C)``: normalised distance and clipped closing speed per ray."""
+        """The observation's lidar part ``(B, N, 2 C)`` (B: the rows given): normalised distance and clipped closing
+        speed per ray."""
         scale = float(self.config["closing_speed_scale"])
         lid = np.stack([dist / self.range, np.clip(closing / scale, -1.0, 1.0)], axis=-1)
-        return lid.reshape(self.n_worlds, self.n_agents, -1)
+        return lid.reshape(dist.shape[0], self.n_agents, -1)
 
     def poses(self) -> np.ndarray:
         """``agent_poses()`` of every world: ``(B, N, 4)`` float32 ``[(x, y) - centre) / scale, heading/pi, speed/scale]``
