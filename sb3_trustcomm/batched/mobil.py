@@ -24,15 +24,14 @@ Road objects are not searched: on the roads modelled here no object lies within 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from sb3_trustcomm.batched.geometry import VEHICLE_LENGTH, LaneArrays
 from sb3_trustcomm.batched.state import VehicleState
 
-if TYPE_CHECKING:
-    from sb3_trustcomm.batched.dynamics import IDMParams
+IDMParams = Any  # dynamics.IDMParams (not imported: dynamics imports this module)
 
 __all__ = ["acceleration", "change_lane_policy", "neighbours"]
 
