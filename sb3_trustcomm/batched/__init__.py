@@ -20,7 +20,14 @@ validated by its env, and ``tests/test_batched_*.py`` compare the two backends s
 """
 
 from sb3_trustcomm.batched.factory import BATCHED_ENV_IDS, HIGHWAY_ENV_ONLY_KEYS, make_batched_vec_env
-from sb3_trustcomm.batched.single import SingleWorldEnv
+from sb3_trustcomm.batched.single import SingleWorldEnv, make_single_world_env
 from sb3_trustcomm.batched.vec_env import BatchedVecEnv
 
-__all__ = ["BATCHED_ENV_IDS", "HIGHWAY_ENV_ONLY_KEYS", "BatchedVecEnv", "SingleWorldEnv", "make_batched_vec_env"]
+__all__ = [
+    "BATCHED_ENV_IDS",
+    "HIGHWAY_ENV_ONLY_KEYS",
+    "BatchedVecEnv",
+    "SingleWorldEnv",
+    "make_batched_vec_env",
+    "make_single_world_env",
+]

@@ -71,17 +71,23 @@ def _next_lane(st: VehicleState, geo: LaneArrays, w: np.ndarray, v: np.ndarray) 
     has = head < length
     nxt = st.route[w, v, np.minimum(head, st.route.shape[2] - 1)]
     follow = has & (geo.from_node[nxt] == geo.to_node[cur])
-    s, _ = geo.local(cur, st.pos[w, v])
-    proj = geo.position(cur, s, 0.0)
     new = cur.copy()
-    for k in range(cur.size):  # a few switches per frame (lane ends): plain loop
+    # exact shortcuts of the loop below: a followed route whose next road has one lane gives that lane; without a
+    # route to follow, a lane whose end node starts no road keeps the vehicle where it is
+    one = follow & (geo.n_side[nxt] == 1)
+    new[one] = nxt[one]
+    dead_end = ~follow & (np.bincount(geo.from_node, minlength=len(geo.nodes))[geo.to_node[cur]] == 0)
+    slow = np.nonzero(~one & ~dead_end)[0]
+    s, _ = geo.local(cur[slow], st.pos[w[slow], v[slow]])
+    proj = geo.position(cur[slow], s, 0.0)
+    for i, k in enumerate(slow):  # a few switches per frame (lane ends onto multi-lane roads): plain loop
         lane = cur[k]
         cands = np.nonzero(geo.from_node == geo.to_node[lane])[0]  # lanes of every next road, network order
         if follow[k]:
             cands = cands[geo.to_node[cands] == geo.to_node[nxt[k]]]
         if cands.size == 0:
             continue
-        cs, cr = geo.local(cands, np.broadcast_to(proj[k], (cands.size, 2)))
+        cs, cr = geo.local(cands, np.broadcast_to(proj[i], (cands.size, 2)))
         dist = np.abs(cr) + np.maximum(cs - geo.length[cands], 0) + np.maximum(0 - cs, 0)  # AbstractLane.distance
         best, best_d = -1, np.inf
         for road in dict.fromkeys(geo.to_node[cands].tolist()):  # next roads in graph order

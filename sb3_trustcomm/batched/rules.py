@@ -140,11 +140,15 @@ def polygons_intersecting(a: np.ndarray, b: np.ndarray, da: np.ndarray, db: np.n
     edges = np.concatenate([np.roll(a, -1, axis=1) - a, np.roll(b, -1, axis=1) - b], axis=1)  # (K, 8, 2)
     normal = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
     normal = normal / np.sqrt(normal[..., 0] ** 2 + normal[..., 1] ** 2)[..., None]
-    pa = np.einsum("kpd,knd->knp", a, normal)
-    pb = np.einsum("kpd,knd->knp", b, normal)
+    # projections (K, 8 normals, 4 corners) as explicit products: np.einsum's call overhead dominated at a few dozen
+    # pairs; the same two products summed in the same order
+    nx, ny = normal[:, :, None, 0], normal[:, :, None, 1]
+    pa = a[:, None, :, 0] * nx + a[:, None, :, 1] * ny
+    pb = b[:, None, :, 0] * nx + b[:, None, :, 1] * ny
     min_a, max_a, min_b, max_b = pa.min(-1), pa.max(-1), pb.min(-1), pb.max(-1)
     static = _interval_distance(min_a, max_a, min_b, max_b)
-    vp = np.einsum("knd,kd->kn", normal, da - db)
+    dd = da - db
+    vp = normal[..., 0] * dd[:, None, 0] + normal[..., 1] * dd[:, None, 1]
     min_a = np.where(vp < 0, min_a + vp, min_a)
     max_a = np.where(vp < 0, max_a, max_a + vp)
     swept = _interval_distance(min_a, max_a, min_b, max_b)
@@ -153,7 +157,7 @@ def polygons_intersecting(a: np.ndarray, b: np.ndarray, da: np.ndarray, db: np.n
     best = np.argmin(np.abs(swept), axis=1)
     axis = normal[np.arange(a.shape[0]), best]
     centre = a.mean(axis=1) - b.mean(axis=1)
-    sign = np.where(np.einsum("kd,kd->k", centre, axis) > 0, 1.0, -1.0)
+    sign = np.where(centre[:, 0] * axis[:, 0] + centre[:, 1] * axis[:, 1] > 0, 1.0, -1.0)
     translation = np.abs(swept[np.arange(a.shape[0]), best])[:, None] * sign[:, None] * axis
     return intersecting, will, translation
 

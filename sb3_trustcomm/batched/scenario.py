@@ -115,15 +115,19 @@ class BatchedScenario:
     # ------------------------------------------------------------------ shared
     def reset_worlds(self, worlds: np.ndarray) -> None:
         """Reset the worlds of the index array ``worlds`` (fresh worlds come from the pre-simulated pool)."""
-        for w in np.asarray(worlds, dtype=np.int64):
+        worlds = np.asarray(worlds, dtype=np.int64).reshape(-1)
+        done = 0
+        while done < worlds.size:  # as many worlds at once as the pool has left (the pool's draws stay the same)
             if self._pool is None or self._pool_next >= self.pool_size:
                 self._pool, self._pool_next = self._fresh(self.pool_size), 0
             st, ag = self._pool
-            j = self._pool_next
-            self._pool_next += 1
-            self.state.put(np.array([w]), st.take(np.array([j])))
+            k = min(worlds.size - done, self.pool_size - self._pool_next)
+            w, j = worlds[done : done + k], np.arange(self._pool_next, self._pool_next + k)
+            self.state.put(w, st.take(j))
             for name, value in vars(ag).items():
                 getattr(self.agents, name)[w] = value[j]
+            self._pool_next += k
+            done += k
 
     def speed_to_index(self, speed: np.ndarray) -> np.ndarray:
         """``MDPVehicle.speed_to_index`` (round half to even, like ``np.round``)."""

@@ -6,35 +6,50 @@ axis), ``(terminated, truncated)`` split as the gymnasium env does, and the fina
 the VecEnv's auto-reset one. ``render()`` draws the world with highway-env's viewer on a converted copy
 (:func:`~sb3_trustcomm.batched.convert.to_highway_env`), and ``unwrapped`` is that highway-env env, so pixel mapping
 (``viewer.sim_surface``), ``agent_positions()`` and the scenario's ``occluders`` are read where they are drawn.
+
+With ``mirror_resets=True``, ``reset(seed)`` resets that highway-env env with the seed and starts the batched world
+from its state (:meth:`BatchedVecEnv.load_world`): the same episodes as the highway-env backend for the same seeds,
+which ``trustcomm evaluate --backend batched`` uses (:func:`make_single_world_env`).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from sb3_trustcomm.batched.vec_env import BatchedVecEnv
 
-__all__ = ["SingleWorldEnv"]
+__all__ = ["SingleWorldEnv", "make_single_world_env"]
 
 
-class SingleWorldEnv:
-    """One batched world as a gymnasium-like env. :param venv: a ``BatchedVecEnv`` with one world and a renderer"""
+class SingleWorldEnv(gym.Env):
+    """One batched world as a gymnasium env.
 
-    def __init__(self, venv: BatchedVecEnv) -> None:
+    :param venv: a ``BatchedVecEnv`` with one world and a renderer
+    :param mirror_resets: start each episode from the highway-env env reset with the same seed (see the module doc)
+    """
+
+    def __init__(self, venv: BatchedVecEnv, mirror_resets: bool = False) -> None:
         if venv.num_envs != 1 or venv.reference_env is None:
             raise ValueError("SingleWorldEnv needs make_batched_vec_env(..., n_envs=1, render=True)")
         self.venv = venv
+        self.mirror_resets = bool(mirror_resets)
         self.observation_space = venv.observation_space
         self.action_space = venv.action_space
+        self.render_mode = "rgb_array"
 
     @property
     def unwrapped(self) -> Any:
         """The highway-env env that draws the world (its scenario holds the converted vehicles after ``render()``)."""
         return self.venv.reference_env
 
-    def reset(self, seed: int | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict[str, np.ndarray], dict]:
+        if self.mirror_resets:
+            self.venv.reference_env.reset(seed=seed)
+            obs = self.venv.load_world(0, self.venv.reference_env)
+            return {k: v[0] for k, v in obs.items()}, {}
         if seed is not None:
             self.venv.seed(int(seed))
         obs = self.venv.reset()
@@ -53,3 +68,11 @@ class SingleWorldEnv:
 
     def close(self) -> None:
         self.venv.close()
+
+
+def make_single_world_env(env_id: str, config: dict[str, Any] | None = None, mirror_resets: bool = True) -> SingleWorldEnv:
+    """``env_id`` on the batched backend as a one-world gymnasium env (``config``: the gymnasium env's config keys);
+    with ``mirror_resets`` every ``reset(seed=s)`` starts from highway-env's episode ``s`` (the same episodes)."""
+    from sb3_trustcomm.batched.factory import make_batched_vec_env
+
+    return SingleWorldEnv(make_batched_vec_env(env_id, n_envs=1, seed=0, config=config, render=True), mirror_resets)

@@ -111,6 +111,26 @@ class BatchedVecEnv(VecEnv):
         self._ep_return[worlds] = 0.0
         self._ep_len[worlds] = 0
 
+    def load_world(self, world: int, env: Any) -> dict[str, np.ndarray]:
+        """Start world ``world``'s episode from the current state of a highway-env backend env ``env`` (a
+        :class:`~sb3_trustcomm.envs.centralised.CentralisedEnv` of the same id and config, just reset): its vehicles
+        (:func:`~sb3_trustcomm.batched.convert.from_highway_env`), its attacker labels, a fresh pose history.
+        Evaluating both backends on the same episodes starts here.
+
+        :return: the observation of every world (``world``'s row: the episode's first observation)
+        """
+        from sb3_trustcomm.batched.convert import from_highway_env
+
+        w = int(world)
+        from_highway_env(env.scenario, self.sim, w)
+        self._attacker[w] = 0.0
+        self._attacker[w, list(env.attacker_indices)] = 1.0
+        self._drawn[w] = True
+        self._history[w] = self.sim.poses()[w][:, None, :]
+        self._ep_return[w] = 0.0
+        self._ep_len[w] = 0
+        return self._obs(self.sim.observe())
+
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> dict[str, np.ndarray]:
         seeds = [s for s in self._seeds if s is not None] if self._seeds else []

@@ -263,6 +263,19 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         attacks: list[AttackSpec | None] = [None, *(parse_attack_spec(a) for a in DEFAULT_EVAL_ATTACKS)]
     else:
         attacks = [None, *(args.attack or _default_attacks(meta))]
+    env_spec: Any = env_id
+    if args.backend == "batched":
+        from sb3_trustcomm.batched import BATCHED_ENV_IDS, make_single_world_env
+
+        if env_id not in BATCHED_ENV_IDS:
+            parser.error(f"--backend batched: {env_id!r} is not simulated by the batched backend ({list(BATCHED_ENV_IDS)})")
+
+        def env_spec(config: dict[str, Any] | None = None, **kwargs: Any) -> Any:  # same episodes as highway-env's
+            if kwargs:
+                raise ConfigError(f"--backend batched takes env_kwargs 'config' only, got {sorted(kwargs)}")
+            return make_single_world_env(env_id, config=config, mirror_resets=True)
+
+        env_spec.__name__ = f"{env_id}[batched]"
     model = load_model(model_path, learner=run.learner)
     method = model_method(model)
     if meta and meta.get("method") and method and meta["method"] != method:
@@ -276,11 +289,12 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         print(line, file=sys.stderr, flush=True)
 
     results = evaluate_model(
-        model, env_id, attacks, args.n_episodes, args.seeds, env_kwargs, vec_normalize=run.vec_normalize, progress=progress
+        model, env_spec, attacks, args.n_episodes, args.seeds, env_kwargs, vec_normalize=run.vec_normalize, progress=progress
     )
     payload = {
         "model": str(model_path),
         "env_id": env_id,
+        "backend": args.backend,
         "method": method or (meta or {}).get("method"),
         "n_episodes": args.n_episodes,
         "seeds": list(args.seeds),
@@ -476,6 +490,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-episodes", type=_positive_int, default=100, help="episodes per seed")
     p.add_argument("--seeds", type=_nonneg_int, nargs="+", default=[0, 1, 2], help="one block of episodes per seed (distinct)")
     p.add_argument("--out", help="JSON path (default <run>/eval.json)")
+    p.add_argument(
+        "--backend",
+        choices=list(BACKENDS),
+        default="highway-env",
+        help="simulator of the episodes; batched: one batched world started from highway-env's episode of each seed "
+        "(the same episodes on both backends)",
+    )
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("tune", help="Optuna study over trust thresholds and learning hyper-parameters")

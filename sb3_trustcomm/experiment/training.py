@@ -337,7 +337,7 @@ def _train_locked(
 # ----------------------------------------------------------------------------------------------------------- evaluate
 def evaluate_model(
     model: Any,
-    env_id: str,
+    env_id: str | Callable[..., Any],
     attacks: Sequence[AttackSpec | None],
     n_episodes: int = 100,
     seeds: Sequence[int] = (0,),
@@ -346,6 +346,9 @@ def evaluate_model(
     progress: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run the evaluation harness clean (None) and under each attack (same seeds, so the same episodes).
+
+    ``env_id``: a registered id or an env constructor taking ``config=`` (e.g. the batched backend's
+    :func:`~sb3_trustcomm.batched.make_single_world_env` behind ``trustcomm evaluate --backend batched``).
 
     ``vec_normalize``: the run's VecNormalize statistics (an object or a ``vecnormalize.pkl`` path), applied to the
     observations of a model trained with ``normalize``. ``progress``: called with one line per finished seed block
