@@ -17,10 +17,19 @@ ROOT = Path(__file__).resolve().parent.parent
 MODEL = ROOT / "checkpoints/TrustComm-Intersection-v1/trustcomm/s0/intersectionv1_trustcomm_s0"
 
 
-@pytest.mark.parametrize("env_id", ["TrustComm/Intersection-v1", "TrustComm/Intersection-v0"])
-def test_mirrored_reset_starts_highway_envs_episode(env_id):
-    """Reset with seed s: the batched world holds highway-env's episode s (traffic too), and random actions keep the
-    two within 1e-5 of each other for 6 steps."""
+@pytest.mark.parametrize(
+    ("env_id", "steps"),
+    [
+        ("TrustComm/Intersection-v1", 6),
+        ("TrustComm/Highway-v1", 6),
+        ("TrustComm/LaneMerge-v1", 6),
+        ("TrustComm/Intersection-v0", 0),
+    ],
+)
+def test_mirrored_reset_starts_highway_envs_episode(env_id, steps):
+    """Reset with seed s: the batched world holds highway-env's episode s (v0: its warm-up traffic too), and on the v1
+    ids, which spawn nothing during an episode, random actions keep the two within 1e-5 of each other. (v0 spawns
+    traffic every step from each backend's own generator, so its episodes share only their start.)"""
     config = {"attackers": 1}
     hw, bt = gym.make(env_id, config=config), make_single_world_env(env_id, config=config)
     for seed in (0, 3, 11):
@@ -30,7 +39,7 @@ def test_mirrored_reset_starts_highway_envs_episode(env_id):
         for key in o_hw:
             np.testing.assert_allclose(o_bt[key], o_hw[key], rtol=0, atol=1e-6, err_msg=f"{key} seed {seed}")
         rng = np.random.default_rng(seed)
-        for _ in range(6):
+        for _ in range(steps):
             action = rng.integers(0, 7, size=hw.action_space.shape)
             o_hw, r_hw, te_hw, tr_hw, _ = hw.step(action)
             o_bt, r_bt, te_bt, tr_bt, _ = bt.step(action)

@@ -9,7 +9,9 @@ the VecEnv's auto-reset one. ``render()`` draws the world with highway-env's vie
 
 With ``mirror_resets=True``, ``reset(seed)`` resets that highway-env env with the seed and starts the batched world
 from its state (:meth:`BatchedVecEnv.load_world`): the same episodes as the highway-env backend for the same seeds,
-which ``trustcomm evaluate --backend batched`` uses (:func:`make_single_world_env`).
+which ``trustcomm evaluate --backend batched`` uses (:func:`make_single_world_env`). That holds for the ids that spawn
+nothing during an episode (all v1 ids; ``tests/test_batched_evaluate.py``); the v0 intersection spawns traffic every
+step from each backend's own generator, so there the episodes share their start only.
 """
 
 from __future__ import annotations

@@ -495,7 +495,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=list(BACKENDS),
         default="highway-env",
         help="simulator of the episodes; batched: one batched world started from highway-env's episode of each seed "
-        "(the same episodes on both backends)",
+        "(the same episodes on both backends for the v1 ids; v0's traffic spawns draw from the batched generator)",
     )
     p.set_defaults(func=_cmd_evaluate)
 
