@@ -246,10 +246,19 @@ def _default_attacks(run_meta: dict[str, Any] | None) -> list[AttackSpec]:
     return [parse_attack_spec("pgd", "<default>", "attack")]
 
 
+def _check_batched_id(parser: argparse.ArgumentParser, env_id: str) -> None:
+    from sb3_trustcomm.batched import BATCHED_ENV_IDS
+
+    if env_id not in BATCHED_ENV_IDS:
+        parser.error(f"--backend batched: {env_id!r} is not simulated by the batched backend ({list(BATCHED_ENV_IDS)})")
+
+
 def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     _unique(parser, "--seeds", args.seeds)
     _unique(parser, "--attackers", args.attackers)
     _unique(parser, "--attack", [a.label() for a in args.attack or []])
+    if args.backend == "batched" and args.env is not None:
+        _check_batched_id(parser, args.env)  # before loading anything
     run = resolve_run(args.model, args.env, args.config)
     if run.error:
         parser.error(run.error)
@@ -265,10 +274,9 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         attacks = [None, *(args.attack or _default_attacks(meta))]
     env_spec: Any = env_id
     if args.backend == "batched":
-        from sb3_trustcomm.batched import BATCHED_ENV_IDS, make_single_world_env
+        from sb3_trustcomm.batched import make_single_world_env
 
-        if env_id not in BATCHED_ENV_IDS:
-            parser.error(f"--backend batched: {env_id!r} is not simulated by the batched backend ({list(BATCHED_ENV_IDS)})")
+        _check_batched_id(parser, env_id)
 
         def env_spec(config: dict[str, Any] | None = None, **kwargs: Any) -> Any:  # same episodes as highway-env's
             if kwargs:
