@@ -81,15 +81,23 @@ def _next_lane(st: VehicleState, geo: LaneArrays, w: np.ndarray, v: np.ndarray) 
     has = head < length
     nxt = st.route[w, v, np.minimum(head, st.route.shape[2] - 1)]
     follow = has & (geo.from_node[nxt] == geo.to_node[cur])
-    s, _ = geo.local(cur, st.pos[w, v])
-    proj = geo.position(cur, s, 0.0)
     new = cur.copy()
-    for lane in np.unique(cur):  # a few distinct lanes end per frame
-        rows = np.nonzero(cur == lane)[0]
+    # exact shortcuts of the search below: a followed route whose next road has one lane gives that lane; without a
+    # route to follow, a lane whose end node starts no road keeps the vehicle where it is
+    one = follow & (geo.n_side[nxt] == 1)
+    new[one] = nxt[one]
+    dead_end = ~follow & (np.bincount(geo.from_node, minlength=len(geo.nodes))[geo.to_node[cur]] == 0)
+    slow = np.nonzero(~one & ~dead_end)[0]
+    if slow.size:
+        s, _ = geo.local(cur[slow], st.pos[w[slow], v[slow]])
+        proj_slow = geo.position(cur[slow], s, 0.0)
+    for lane in np.unique(cur[slow]):  # a few distinct lanes end onto multi-lane roads per frame
+        sub = cur[slow] == lane
+        rows, proj = slow[sub], proj_slow[sub]
         cands = np.nonzero(geo.from_node == geo.to_node[lane])[0]  # lanes of every next road, network order
         if cands.size == 0:
             continue
-        p = np.broadcast_to(proj[rows, None, :], (rows.size, cands.size, 2))
+        p = np.broadcast_to(proj[:, None, :], (rows.size, cands.size, 2))
         cs, cr = geo.local(np.broadcast_to(cands, (rows.size, cands.size)), p)
         dist = np.abs(cr) + np.maximum(cs - geo.length[cands], 0) + np.maximum(0 - cs, 0)  # AbstractLane.distance
         best, best_d = np.full(rows.size, lane), np.full(rows.size, np.inf)
