@@ -70,7 +70,7 @@ def test_cli_evaluate_on_both_backends_gives_the_same_episodes(tmp_path: Path):
 
 def test_cli_evaluate_batched_rejects_an_id_it_does_not_simulate(capsys: pytest.CaptureFixture[str]):
     with pytest.raises(SystemExit) as info:
-        main(["evaluate", str(MODEL / "model.zip"), "--env", "TrustComm/Highway-v0", "--backend", "batched"])
+        main(["evaluate", str(MODEL / "model.zip"), "--env", "TrustComm/CommRelay-v0", "--backend", "batched"])
     assert info.value.code == 2
     err = capsys.readouterr().err
-    assert "'TrustComm/Highway-v0' is not simulated by the batched backend" in err and "Traceback" not in err
+    assert "'TrustComm/CommRelay-v0' is not simulated by the batched backend" in err and "Traceback" not in err
