@@ -380,42 +380,57 @@ def test_two_workers_one_killed_mid_cell_total_steps_match_a_clean_run(tmp_path)
 def test_robustness_table_reports_flips_trust_blocked_share_and_auc_per_method_and_attack():
     from sb3_trustcomm.experiment.campaign.report import markdown_report, robustness_table
 
-    def row(label, success, flips=None, detection=None):
+    def row(label, success, flips=None, detection=None, certified=None):
         return {"attack_label": label, "n_attackers_requested": 1, "success_rate_mean": success,
-                "action_flip_rate_mean": flips, "detection": detection}  # fmt: skip
+                "action_flip_rate_mean": flips, "detection": detection,
+                "comm_stats": {} if certified is None else {"ame_certified_frac": certified}}  # fmt: skip
 
     det = lambda trust, recall, auc: {"attacker_trust_mean": trust, "recall": recall, "roc_auc": auc}  # noqa: E731
-    records = [
-        {
-            "env": "E",
-            "method": "trustcomm",
-            "seed": s,
-            "stage": "zero_shot",
-            "results": [
-                row("clean", 0.9),
-                row("pgd", 0.8 + 0.1 * s, 0.2, det(0.2, 1.0, 0.99)),
-                row("adaptive_pgd", 0.5, 0.4, det(0.6 + 0.02 * s, 0.0, 0.95)),
-            ],
-        }
-        for s in (0, 1)
-    ] + [
-        {
-            "env": "E",
-            "method": "magic",
-            "seed": 0,
-            "stage": "zero_shot",
-            "results": [
-                row("clean", 0.9),
-                row("pgd", 0.4, 0.5),
-                {"attack_label": "adaptive_pgd", "n_attackers_requested": 1, "not_applicable": "needs TrustNet"},
-            ],
-        }
-    ]
+    records = (
+        [
+            {
+                "env": "E",
+                "method": "trustcomm",
+                "seed": s,
+                "stage": "zero_shot",
+                "results": [
+                    row("clean", 0.9),
+                    row("pgd", 0.8 + 0.1 * s, 0.2, det(0.2, 1.0, 0.99)),
+                    row("adaptive_pgd", 0.5, 0.4, det(0.6 + 0.02 * s, 0.0, 0.95)),
+                ],
+            }
+            for s in (0, 1)
+        ]
+        + [
+            {
+                "env": "E",
+                "method": "magic",
+                "seed": 0,
+                "stage": "zero_shot",
+                "results": [
+                    row("clean", 0.9),
+                    row("pgd", 0.4, 0.5),
+                    {"attack_label": "adaptive_pgd", "n_attackers_requested": 1, "not_applicable": "needs TrustNet"},
+                ],
+            }
+        ]
+        + [
+            {
+                "env": "E",
+                "method": "ame",
+                "seed": s,
+                "stage": "zero_shot",
+                "results": [row("clean", 0.7, certified=0.4), row("pgd", 0.7, 0.3, certified=0.2 + 0.1 * s)],
+            }
+            for s in (0, 1)
+        ]
+    )
     table = robustness_table(records, "zero_shot").splitlines()
     assert table[0].startswith("| scenario | method | attack | success % | action flips % | attacker trust |")
     rows = {tuple(c.strip() for c in line.split("|")[2:4]): line for line in table[2:]}
-    assert set(rows) == {("trustcomm", "adaptive_pgd"), ("trustcomm", "pgd"), ("magic", "pgd")}
-    assert "| 85.0 ± 7.1 | 20.0 ± 0.0 | 0.200 ± 0.000 | 100.0 ± 0.0 | 0.990 ± 0.000 | 2 |" in rows[("trustcomm", "pgd")]
+    assert set(rows) == {("trustcomm", "adaptive_pgd"), ("trustcomm", "pgd"), ("magic", "pgd"), ("ame", "pgd")}
+    assert "| 85.0 ± 7.1 | 20.0 ± 0.0 | 0.200 ± 0.000 | 100.0 ± 0.0 | 0.990 ± 0.000 | - | 2 |" in rows[("trustcomm", "pgd")]
+    assert "| 70.0 ± 0.0 | 30.0 ± 0.0 | - | - | - | 25.0 ± 7.1 | 2 |" in rows[("ame", "pgd")]
     assert "0.610 ± 0.014 | 0.0 ± 0.0 |" in rows[("trustcomm", "adaptive_pgd")]
-    assert rows[("magic", "pgd")].endswith("| 40.0 ± 0.0 | 50.0 ± 0.0 | - | - | - | 1 |")
+    assert rows[("magic", "pgd")].endswith("| 40.0 ± 0.0 | 50.0 ± 0.0 | - | - | - | - | 1 |")
     assert "### Robustness, zero-shot" in markdown_report(records)

@@ -79,8 +79,10 @@ ROBUSTNESS_METRICS: dict[str, Any] = {
     "attacker trust": lambda row: (row.get("detection") or {}).get("attacker_trust_mean"),
     "attacker blocked %": lambda row: (row.get("detection") or {}).get("recall"),
     "trust AUC": lambda row: (row.get("detection") or {}).get("roc_auc"),
+    # AME (issue 13): share of the agent-steps whose vote provably no single attacker could have changed
+    "AME certified %": lambda row: (row.get("comm_stats") or {}).get("ame_certified_frac"),
 }
-_PERCENT = {"success %", "action flips %", "attacker blocked %"}
+_PERCENT = {"success %", "action flips %", "attacker blocked %", "AME certified %"}
 
 
 def _cell(values: Sequence[float]) -> str:
@@ -133,8 +135,8 @@ def difference_table(records: Sequence[Mapping[str, Any]], stage: str, level: fl
 
 def robustness_table(records: Sequence[Mapping[str, Any]], stage: str, n_attackers: int = 1) -> str:
     """Per scenario, method and attacked condition: success, victims' action flips, the attacker's mean trust, the share
-    of the attacker's messages blocked (trust below eta_trust) and the trust ROC AUC; mean ± std over training seeds,
-    ``-`` where a method has no such quantity (no TrustNet)."""
+    of the attacker's messages blocked (trust below eta_trust), the trust ROC AUC and AME's certified share (radius
+    >= 1); mean ± std over training seeds, ``-`` where a method has no such quantity (no TrustNet, not AME)."""
     tables = {name: _values(records, fn) for name, fn in ROBUSTNESS_METRICS.items()}
     keys = sorted(k for k in tables["success %"] if k[1] == stage and k[3] != "clean" and k[4] == n_attackers)
     if not keys:
