@@ -100,15 +100,13 @@ class BatchedHighway(BatchedLaneMerge):
         out[..., 1] = np.clip(progress, 0.0, 1.0)
 
     def load_agents(self, scenario: Any, w: int) -> None:
-        ag = self.agents
-        ag.arrived[w], ag.crashed[w], ag.alive[w] = scenario.agent_arrived, scenario.agent_crashed, scenario.agent_alive
-        ag.start[w] = scenario.agent_starts
-        ag.any_crash[w] = scenario._any_crash_ever
-        ag.time[w] = scenario.time
+        """The shared agent arrays, the spawn x and the crash flag (Highway-v0 has no ``agent_merged``)."""
+        BatchedScenario.load_agents(self, scenario, w)
+        self.agents.start[w] = scenario.agent_starts
+        self.agents.any_crash[w] = scenario._any_crash_ever
 
     def write_agents(self, w: int, scenario: Any) -> None:
-        ag = self.agents
-        scenario.agent_arrived, scenario.agent_crashed = ag.arrived[w].copy(), ag.crashed[w].copy()
-        scenario.agent_alive, scenario.agent_starts = ag.alive[w].copy(), ag.start[w].copy()
-        scenario._any_crash_ever = bool(ag.any_crash[w])
-        scenario.time = float(ag.time[w])
+        """World ``w``'s shared agent arrays, spawn x and crash flag into a reference scenario."""
+        BatchedScenario.write_agents(self, w, scenario)
+        scenario.agent_starts = self.agents.start[w].copy()
+        scenario._any_crash_ever = bool(self.agents.any_crash[w])

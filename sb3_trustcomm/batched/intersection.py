@@ -240,16 +240,11 @@ class BatchedIntersection(BatchedScenario):
     # ------------------------------------------------------------------ highway-env conversion hooks
     def load_agents(self, scenario: Any, w: int) -> None:
         """The agent arrays of a running reference scenario into world ``w``."""
-        ag = self.agents
-        ag.dest[w], ag.corner[w] = scenario.agent_destinations, scenario.agent_corners
-        ag.arrived[w], ag.crashed[w], ag.alive[w] = scenario.agent_arrived, scenario.agent_crashed, scenario.agent_alive
-        ag.time[w] = scenario.time
+        super().load_agents(scenario, w)
+        self.agents.dest[w], self.agents.corner[w] = scenario.agent_destinations, scenario.agent_corners
 
     def write_agents(self, w: int, scenario: Any) -> None:
         """World ``w``'s agent arrays into a reference scenario (drawing, planners)."""
-        ag = self.agents
-        scenario.agent_arrived, scenario.agent_crashed = ag.arrived[w].copy(), ag.crashed[w].copy()
-        scenario.agent_alive = ag.alive[w].copy()
-        scenario.agent_destinations = [int(d) for d in ag.dest[w]]
-        scenario.agent_corners = [int(c) for c in ag.corner[w]]
-        scenario.time = float(ag.time[w])
+        super().write_agents(w, scenario)
+        scenario.agent_destinations = [int(d) for d in self.agents.dest[w]]
+        scenario.agent_corners = [int(c) for c in self.agents.corner[w]]

@@ -303,16 +303,12 @@ class BatchedLaneMerge(BatchedScenario):
     # ------------------------------------------------------------------ highway-env conversion hooks
     def load_agents(self, scenario: Any, w: int) -> None:
         """The agent flags of a running reference scenario into world ``w``."""
-        ag = self.agents
-        ag.arrived[w], ag.crashed[w], ag.alive[w] = scenario.agent_arrived, scenario.agent_crashed, scenario.agent_alive
-        ag.merged[w] = scenario.agent_merged
-        ag.any_crash[w] = scenario._any_crash_ever
-        ag.time[w] = scenario.time
+        super().load_agents(scenario, w)
+        self.agents.merged[w] = scenario.agent_merged
+        self.agents.any_crash[w] = scenario._any_crash_ever
 
     def write_agents(self, w: int, scenario: Any) -> None:
         """World ``w``'s agent flags into a reference scenario (drawing, planners)."""
-        ag = self.agents
-        scenario.agent_arrived, scenario.agent_crashed = ag.arrived[w].copy(), ag.crashed[w].copy()
-        scenario.agent_alive, scenario.agent_merged = ag.alive[w].copy(), ag.merged[w].copy()
-        scenario._any_crash_ever = bool(ag.any_crash[w])
-        scenario.time = float(ag.time[w])
+        super().write_agents(w, scenario)
+        scenario.agent_merged = self.agents.merged[w].copy()
+        scenario._any_crash_ever = bool(self.agents.any_crash[w])

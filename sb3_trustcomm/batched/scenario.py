@@ -101,12 +101,18 @@ class BatchedScenario:
         raise NotImplementedError
 
     def load_agents(self, scenario: Any, w: int) -> None:
-        """Read the agent arrays of a running reference scenario into world ``w`` (:mod:`~sb3_trustcomm.batched.convert`)."""
-        raise NotImplementedError
+        """Read the agent arrays of a running reference scenario into world ``w`` (:mod:`~sb3_trustcomm.batched.convert`):
+        the ones every scenario has; subclasses add theirs after ``super()``."""
+        ag = self.agents
+        ag.arrived[w], ag.crashed[w], ag.alive[w] = scenario.agent_arrived, scenario.agent_crashed, scenario.agent_alive
+        ag.time[w] = scenario.time
 
     def write_agents(self, w: int, scenario: Any) -> None:
-        """Write world ``w``'s agent arrays into a reference scenario (drawing, planners)."""
-        raise NotImplementedError
+        """Write world ``w``'s agent arrays into a reference scenario (drawing, planners); subclasses extend it."""
+        ag = self.agents
+        scenario.agent_arrived, scenario.agent_crashed = ag.arrived[w].copy(), ag.crashed[w].copy()
+        scenario.agent_alive = ag.alive[w].copy()
+        scenario.time = float(ag.time[w])
 
     def info(self, world: int) -> dict[str, Any]:
         """Scenario-specific per-step info entries of one world (the gymnasium scenario's ``_info`` extras)."""
