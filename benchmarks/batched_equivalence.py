@@ -24,6 +24,12 @@ Usage::
     python benchmarks/batched_equivalence.py --episodes 500 --policy planner --env TrustComm/Highway-v1
     python benchmarks/batched_equivalence.py --episodes 1000 --policy model --model RUN/model.zip \
         --env TrustComm/Intersection-v1 --config '{"n_agents": 4, "attackers": [0]}'
+    python benchmarks/batched_equivalence.py --episodes 2000 --policy model --env TrustComm/LaneMerge-v2 \
+        --model checkpoints/TrustComm-LaneMerge-v2/magic/s0/pretrain/model.zip \
+        --config '{"n_agents": 4, "attackers": [0]}' --hw-time-limit 2400 --out lanemerge_v2_magic.json
+
+``--hw-time-limit`` stops the highway-env side early (the count it reached is printed; the batched side plays
+``--episodes``); ``--out`` keeps every episode's outcome.
 """
 
 from __future__ import annotations
@@ -59,13 +65,24 @@ def policy_action(name: str, obs: np.ndarray, rng: np.random.Generator) -> np.nd
 
 
 def run_highway_env(
-    env_id: str, episodes: int, policy: str, seed: int, config: dict | None = None, model=None
+    env_id: str,
+    episodes: int,
+    policy: str,
+    seed: int,
+    config: dict | None = None,
+    model=None,
+    time_limit: float | None = None,
 ) -> dict[str, np.ndarray]:
+    """Episodes ``seed, seed + 1, ...`` on highway-env; with ``time_limit`` [s], stop after the episode that passes it
+    (fewer than ``episodes``: the arrays say how many)."""
     env = gym.make(env_id, config=dict(config or {}))
     rng = np.random.default_rng(seed)
     planner = PLANNERS[env_id][PLANNER_SENSING[policy]]() if policy in PLANNER_SENSING else None
     out: dict[str, list] = {"success": [], "crash": [], "length": []}
+    start = time.perf_counter()
     for ep in range(episodes):
+        if time_limit is not None and time.perf_counter() - start > time_limit:
+            break
         obs, _ = env.reset(seed=seed + ep)
         if planner is not None:
             planner.reset(env)
@@ -152,6 +169,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--model", help="trained model .zip (policy 'model')")
     parser.add_argument("--config", type=json.loads, default=None, help="env config on both backends (JSON)")
+    parser.add_argument(
+        "--hw-time-limit", type=float, default=None, help="stop the highway-env episodes after this many seconds"
+    )
+    parser.add_argument("--out", default=None, help="write the per-episode outcomes of both backends to this JSON file")
     args = parser.parse_args(argv)
     model = None
     if args.policy == "model":
@@ -164,19 +185,28 @@ def main(argv: list[str] | None = None) -> None:
         torch.set_num_threads(1)
         model = load_model(args.model, device="cpu")
     t0 = time.perf_counter()
-    hw = run_highway_env(args.env, args.episodes, args.policy, args.seed, args.config, model)
+    print(f"load average at start: {os.getloadavg()}", flush=True)
+    hw = run_highway_env(args.env, args.episodes, args.policy, args.seed, args.config, model, args.hw_time_limit)
     t1 = time.perf_counter()
     bt = run_batched(args.env, args.episodes, args.policy, args.seed + 10**6, config=args.config, model=model)
     t2 = time.perf_counter()
-    n = args.episodes
-    print(f"{args.env}, policy {args.policy}, {n} episodes per backend (highway-env {t1 - t0:.0f} s, batched {t2 - t1:.0f} s)")
+    n, m = hw["success"].size, bt["success"].size
+    print(f"{args.env}, policy {args.policy}, {n} episodes on highway-env ({t1 - t0:.0f} s), {m} batched ({t2 - t1:.0f} s)")
+    print(f"load average at end: {os.getloadavg()}")
     print(f"{'metric':<10} {'highway-env':>12} {'batched':>10} {'diff':>8} {'95% CI of diff':>20}")
     for key in ("success", "crash"):
         p, q = hw[key].mean(), bt[key].mean()
-        se = np.sqrt(p * (1 - p) / n + q * (1 - q) / n)
+        se = np.sqrt(p * (1 - p) / n + q * (1 - q) / m)
         print(f"{key:<10} {p:>12.3f} {q:>10.3f} {q - p:>+8.3f}   [{q - p - 1.96 * se:+.3f}, {q - p + 1.96 * se:+.3f}]")
     d, pval = ks_2samp(hw["length"].astype(float), bt["length"].astype(float))
     print(f"{'length':<10} {hw['length'].mean():>12.2f} {bt['length'].mean():>10.2f}   KS D = {d:.3f}, p = {pval:.3f}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"args": vars(args), "highway_env": _lists(hw), "batched": _lists(bt)}, f)
+
+
+def _lists(result: dict[str, np.ndarray]) -> dict[str, list]:
+    return {k: v.astype(float if k == "length" else bool).tolist() for k, v in result.items()}
 
 
 if __name__ == "__main__":

@@ -72,13 +72,13 @@ def test_crashes_continue_wrecks_leave_and_the_obstacle_stops_cars(env_id):
     """``terminate_on_any_crash=False``: episodes run on after crashes (cars hitting the merge-lane obstacle, pending
     impacts, wrecks leaving the road), and the merge bonus stops after the first crash.
 
-    Random actions drive many cars into the obstacle; its impact leaves a car exactly touching it and, beside it, a car
-    of the right lane (edges at y = 5 and 7 m), so whether they crash a frame later is a rounding tie: Highway-v1
-    flags 6 of 300 such states (RESULTS.md section 8.3), above the 0.5 % of the issue, and the backends agree in all
-    of them (they compute the same floats). Here: every state agrees, flagged or not, and < 3 % are flagged."""
+    Random actions drive many cars into the obstacle; its impact pushes a car exactly against it and against the car
+    beside it (edges at y = 5 and 7 m, headings exactly 0), a contact both backends compute bit for bit. A 2-D jitter
+    flagged 11 of 1000 such Highway-v1 states; the flag criterion (``equivalence.twin_jitter``) leaves those exact
+    lateral coordinates alone (RESULTS.md section 8.4). Here: every state agrees, and < 0.5 % are flagged."""
     rep = one_step_report(env_id, n_states=60, seed=8, config={"terminate_on_any_crash": False})
-    _check(rep, 60, max_flagged=0.03)
-    assert rep.n_flagged_agree == rep.n_flagged
+    _check(rep, 60)
+    assert rep.n_flagged_agree == rep.n_flagged and not rep.locked_differs
 
 
 @pytest.mark.parametrize("env_id", ROAD_IDS)
@@ -176,8 +176,8 @@ def test_traffic_mobil_lane_changes_match_highway_env(env_id, policy):
     rule), the same decisions and trajectories as highway-env's ``IDMVehicle``."""
     config = {"traffic_lane_changes": True}
     rep = one_step_report(env_id, n_states=60, seed=12, policy=policy, config=config)
-    _check(rep, 60, max_flagged=0.05 if policy == "random" else 0.005)  # random: obstacle-contact near-ties (above)
-    assert rep.n_flagged_agree == rep.n_flagged
+    _check(rep, 60)
+    assert rep.n_flagged_agree == rep.n_flagged and not rep.locked_differs
     venv = make_batched_vec_env(env_id, n_envs=2, seed=0, config=config, render=False)
     venv.reset()
     n = venv.n_agents

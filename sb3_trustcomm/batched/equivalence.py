@@ -8,8 +8,9 @@ Stated equivalence (bit-identity is impossible: the array code sums in another o
    within 1e-6 m (position), 1e-8 rad (heading), 1e-6 m/s (speed), the observation within 1e-6, the reward within
    1e-9, and every discrete outcome (lane, target lane, yielding, crashed, present, arrived) must be identical, except
    in states *flagged as near-ties*: states where the batched backend's own discrete outcome changes when the
-   positions are jittered by ``jitter`` metres. Flagged states must stay under 0.5 %. States with a contact tie (see
-   :class:`StepReport`) are counted, and their mismatches kept apart.
+   positions are jittered by ``jitter`` metres, except coordinates that both backends compute bit for bit (see
+   :func:`twin_jitter`). Flagged states must stay under 0.5 %. States with a contact tie (see :class:`StepReport`)
+   are counted, and their mismatches kept apart.
 2. **Replay** (:func:`replay_report`): a recorded highway-env episode (actions + the vehicles it spawned) is replayed
    in a batched world from the same start; trajectories must stay within 1e-3 m until the first flagged near-tie.
 3. **Closed loop**: success / crash rates of both backends under the same policy (benchmarks/batched_equivalence.py).
@@ -25,7 +26,7 @@ import numpy as np
 from sb3_trustcomm.batched.convert import from_highway_env
 from sb3_trustcomm.batched.factory import make_batched_vec_env, reference_env
 
-__all__ = ["StepReport", "one_step_report", "replay_report"]
+__all__ = ["StepReport", "TwinStep", "one_step_report", "replay_report", "step_twins", "twin_jitter"]
 
 TOL = {"pos": 1e-6, "heading": 1e-8, "speed": 1e-6, "obs": 1e-6, "reward": 1e-9}
 
@@ -36,11 +37,17 @@ class StepReport:
     those with a *contact tie* (``contact_mismatches``: a collision test of the batched world came within
     :data:`~sb3_trustcomm.batched.rules.TIE` of the other answer, typically two cars left exactly touching by an
     impact, where the backends' last-bit rounding picks which impact wins; a jitter does not survive the impact, so
-    these are not flagged); ``n_flagged_agree``: flagged states that still agree with highway-env in every check."""
+    these are not flagged); ``n_flagged_agree``: flagged states that still agree with highway-env in every check;
+    ``n_flagged_2d``: states a full 2-D jitter of every vehicle would flag (the criterion before :func:`twin_jitter`
+    kept the lateral coordinate of axis-locked vehicles fixed; same jitter draws); ``locked_differs``: states where an
+    axis-locked vehicle's ``y`` or heading after the step is not bit-identical to highway-env's (the premise of the
+    exemption; must stay empty)."""
 
     n_states: int = 0
     n_flagged: int = 0
     n_flagged_agree: int = 0
+    n_flagged_2d: int = 0
+    locked_differs: list[int] = field(default_factory=list)
     n_lane_changes: int = 0  # compared states in which some vehicle moved to another lane of its road
     n_contact_ties: int = 0  # states with a collision test within rules.TIE of the other answer
     contact_mismatches: list[tuple[int, str]] = field(default_factory=list)  # unflagged mismatches in those states
@@ -99,7 +106,7 @@ def one_step_report(
     actions, or ``"planner"``: the id's full-information reference planner with each agent's action replaced by a
     random one with probability 0.2 (longer episodes: merges, lane changes, arrivals)."""
     ref = reference_env(env_id, config)
-    venv = make_batched_vec_env(env_id, n_envs=1 + n_jitter, seed=seed, config=config, render=False)
+    venv = make_batched_vec_env(env_id, n_envs=1 + 2 * n_jitter, seed=seed, config=config, render=False)
     sim, geo, scen = venv.sim, venv.sim.geo, ref.scenario
     rng = np.random.default_rng(seed)
     rep = StepReport()
@@ -118,28 +125,20 @@ def one_step_report(
         else:
             if spawn_p is not None:
                 scen.config["spawn_probability"] = 0.0
-            slots = None
-            for w in range(sim.n_worlds):
-                slots = from_highway_env(scen, sim, w)
-            for w in range(1, sim.n_worlds):
-                present = sim.state.present[w]
-                sim.state.pos[w, present] += rng.uniform(-jitter, jitter, size=(int(present.sum()), 2))
-            sim.state.refresh(geo)
-            lane_before = sim.state.lane[0].copy()
-            ties_before = int(sim.state.ties[0])
-            out = sim.step(np.tile(action, (sim.n_worlds, 1)))
+            tw = step_twins(sim, scen, action, rng, jitter)
             hw_obs, hw_rew, term, trunc, _ = ref.step(action)
+            slots, out, flagged = tw.slots, tw.out, tw.flagged
             rep.n_states += 1
-            base = _discrete(sim, 0)
-            flagged = any(_discrete(sim, w) != base for w in range(1, sim.n_worlds))
-            contact = int(sim.state.ties[0]) > ties_before  # a collision test within rounding of the other answer
+            rep.n_flagged_2d += tw.flagged_2d
             rep.n_flagged += flagged
-            rep.n_contact_ties += contact
+            rep.n_contact_ties += tw.contact
+            if _locked_differs(sim, scen, slots, tw.locked):
+                rep.locked_differs.append(rep.n_states - 1)
             if not flagged:
                 msg = _compare(sim, scen, slots, geo, out, hw_obs, hw_rew, term, trunc, rep)
                 if msg:
-                    (rep.contact_mismatches if contact else rep.mismatches).append((rep.n_states - 1, msg))
-                lane = sim.state.lane[0]
+                    (rep.contact_mismatches if tw.contact else rep.mismatches).append((rep.n_states - 1, msg))
+                lane, lane_before = sim.state.lane[0], tw.lane_before
                 same_road = (geo.from_node[lane] == geo.from_node[lane_before]) & (
                     geo.to_node[lane] == geo.to_node[lane_before]
                 )
@@ -152,6 +151,124 @@ def one_step_report(
             actor = _actor(env_id, ref, policy, rng)
     ref.close()
     return rep
+
+
+@dataclass
+class TwinStep:
+    """One decision step of :func:`step_twins`: ``slots`` (the highway-env vehicle of every slot), ``out`` (the sim's
+    step output), ``locked (n_slots,)`` (the axis-locked vehicles of :func:`twin_jitter`), ``flagged`` (a twin of the
+    flagging set changed a discrete outcome), ``flagged_2d`` (a twin with the full 2-D jitter did), ``contact`` (a
+    collision test of world 0 within :data:`~sb3_trustcomm.batched.rules.TIE` of the other answer), ``lane_before``."""
+
+    slots: list[Any]
+    out: dict[str, Any]
+    locked: np.ndarray
+    flagged: bool
+    flagged_2d: bool
+    contact: bool
+    lane_before: np.ndarray
+
+
+def step_twins(sim: Any, scen: Any, action: np.ndarray, rng: np.random.Generator, jitter: float = 1e-6) -> TwinStep:
+    """Copy the highway-env scenario ``scen`` into every world of ``sim`` (``1 + 2 n`` worlds), jitter the twins
+    (:func:`twin_jitter`, ``n`` draws of ``U(-jitter, jitter)`` from ``rng``) and take the joint ``action (N,)`` in
+    all of them. World 0 is the unjittered copy to compare with highway-env's own step (not taken here)."""
+    n = (sim.n_worlds - 1) // 2
+    if sim.n_worlds != 1 + 2 * n or n < 1:
+        raise ValueError(f"step_twins needs 1 + 2 n worlds (n >= 1), got {sim.n_worlds}")
+    joint = np.tile(action, (sim.n_worlds, 1))
+    slots = _load(scen, sim)
+    present = sim.state.present[0].copy()
+    draws = [rng.uniform(-jitter, jitter, size=(int(present.sum()), 2)) for _ in range(n)]
+    locked = present & (sim.state.heading[0] == 0.0)
+    if locked.any():  # pass 1: which of them stay axis-locked through every frame of world 0
+        locked &= (_frame_headings(sim, joint) == 0.0).all(axis=0)
+        _load(scen, sim)
+    twin_jitter(sim, present, draws, locked)
+    lane_before = sim.state.lane[0].copy()
+    ties_before = int(sim.state.ties[0])
+    out = sim.step(joint)
+    base = _discrete(sim, 0)
+    return TwinStep(
+        slots=slots,
+        out=out,
+        locked=locked,
+        flagged=any(_discrete(sim, w) != base for w in range(1 + n, sim.n_worlds)),
+        flagged_2d=any(_discrete(sim, w) != base for w in range(1, 1 + n)),
+        contact=int(sim.state.ties[0]) > ties_before,
+        lane_before=lane_before,
+    )
+
+
+def _load(scen: Any, sim: Any) -> list[Any]:
+    """Copy the reference scenario into every world of ``sim``. :return: the highway-env vehicle of every slot"""
+    slots: list[Any] = []
+    for w in range(sim.n_worlds):
+        slots = from_highway_env(scen, sim, w)
+    return slots
+
+
+def twin_jitter(sim: Any, present: np.ndarray, draws: list[np.ndarray], locked: np.ndarray) -> None:
+    """Jitter the twin worlds of ``sim`` (``1 + 2 n`` worlds, all copies of world 0) for the near-tie flag, in place.
+
+    Worlds ``1..n`` get the draws ``(n_present, 2)`` on the positions of the ``present (n_slots,)`` vehicles: the
+    full 2-D jitter (reported as ``StepReport.n_flagged_2d``). Worlds ``n+1..2n`` get the same draws except on the
+    ``y`` of the *axis-locked* vehicles ``locked (n_slots,)``: those whose heading is exactly 0.0 before the step and
+    after every frame of the unjittered world 0. Only worlds ``n+1..2n`` flag a state.
+
+    Why the lateral coordinate of an axis-locked vehicle is not jittered: the jitter stands for the slack within which
+    the two backends are only required to agree (positions within 1e-6 m, since they round differently), so a state is
+    a near-tie when an outcome changes inside that slack. A coordinate that both compute bit for bit has no slack. With
+    heading exactly 0, both evaluate ``cos = 1`` and ``sin = 0`` exactly, so ``y`` advances by exactly 0 each frame
+    (bit-identical inputs, bit-identical ``y``), the rectangle's ``y`` extents are the same single roundings of
+    ``y -+ WIDTH / 2``, the edge normals are exactly ``(0, +-1)`` and ``(+-1, 0)``, and against another axis-locked
+    vehicle or a road obstacle (at rest, heading 0, the same geometry in both backends) the separating distance along
+    ``(0, +-1)`` and an impact translation along it are the same operations on the same bits. A lateral jitter there
+    models a disagreement neither backend can produce. Highway-v1's case: an agent driving into the obstacle of the
+    dropped lane (``y = 8``) is pushed out sideways by exactly its 2 m ``y`` overlap (less than its swept ``x``
+    overlap), to ``y = 6`` exactly, where it exactly touches a car on the lane beside it (``y = 4``): static
+    distance ``5.0 - 5.0 = 0``, a crash in both backends, undone by any lateral jitter. The ``x`` of axis-locked
+    vehicles (advanced by ``v dt``, speeds summed in another order) keeps the jitter; so does every vehicle that is not
+    axis-locked, and through it every interaction with one (a tilted partner's corner, its impact translation). The
+    premise is checked on every compared state: ``StepReport.locked_differs`` lists the states where an axis-locked
+    vehicle's ``y`` or heading after the step is not bit-identical to highway-env's (tests/test_batched_near_ties.py
+    has constructed ties on both sides of the line).
+    """
+    n = len(draws)
+    for t, d in enumerate(draws):
+        sim.state.pos[1 + t, present] += d
+        narrowed = d.copy()
+        narrowed[locked[present], 1] = 0.0
+        sim.state.pos[1 + n + t, present] += narrowed
+    sim.state.refresh(sim.geo)
+
+
+def _frame_headings(sim: Any, joint: np.ndarray) -> np.ndarray:
+    """Step ``sim`` once and return world 0's headings before the step and after every frame, ``(frames + 1, n_slots)``."""
+    frames = [sim.state.heading[0].copy()]
+    substep = sim.substep
+
+    def recorded(*args: Any) -> None:
+        substep(*args)
+        frames.append(sim.state.heading[0].copy())
+
+    sim.substep = recorded
+    try:
+        sim.step(joint)
+    finally:
+        del sim.substep
+    return np.array(frames)
+
+
+def _locked_differs(sim: Any, scen: Any, slots: list[Any], locked: np.ndarray) -> bool:
+    """Whether an axis-locked vehicle still on both roads ends the step with another ``y`` or heading than highway-env."""
+    on_road = {id(v) for v in scen.road.vehicles}
+    st = sim.state
+    for k in np.nonzero(locked)[0]:
+        v = slots[k]
+        if st.present[0, k] and id(v) in on_road and (st.pos[0, k, 1] != v.position[1] or st.heading[0, k] != v.heading):
+            return True
+    return False
 
 
 def _actor(env_id: str, ref: Any, policy: str, rng: np.random.Generator):
