@@ -157,6 +157,7 @@ def test_one_decision_step_1000_states(env_id):
     issue's < 0.5 % is not met for 8 agents; v1 (no traffic, nobody yields): 0 flagged. This asserts < 1 %."""
     rep = one_step_report(env_id, n_states=1000, seed=101)
     assert not rep.mismatches and rep.flagged_fraction < 0.01, (rep.n_flagged, rep.mismatches[:3])
+    assert not rep.locked_differs
 
 
 @pytest.mark.slow

@@ -219,7 +219,7 @@ def test_v0_one_decision_step_and_replay_match_highway_env(env_id):
     assert rep.n_lane_changes >= 5
     rep = one_step_report(env_id, n_states=40, seed=8, config={"terminate_on_any_crash": False})
     _check(rep, 40, max_flagged=0.05)
-    assert rep.n_flagged_agree == rep.n_flagged
+    assert rep.n_flagged_agree == rep.n_flagged and not rep.locked_differs
     for steps, length, err in replay_report(env_id, n_episodes=3, seed=21, config={"terminate_on_any_crash": False}):
         assert err < 1e-3 and steps == length
 
@@ -245,8 +245,8 @@ def test_v0_spaces_infos_and_closed_loop_small(env_id):
 @pytest.mark.parametrize("env_id", V0_ROAD_IDS)
 def test_v0_one_decision_step_1000_states(env_id):
     rep = one_step_report(env_id, n_states=1000, seed=101)
-    assert not rep.mismatches and rep.flagged_fraction < 0.02, (rep.n_flagged, rep.mismatches[:3])
-    assert rep.n_flagged_agree == rep.n_flagged and len(rep.contact_mismatches) <= 3
+    assert not rep.mismatches and rep.flagged_fraction < 0.005, (rep.n_flagged, rep.mismatches[:3])
+    assert rep.n_flagged_agree == rep.n_flagged and len(rep.contact_mismatches) <= 3 and not rep.locked_differs
 
 
 @pytest.mark.slow
@@ -254,12 +254,13 @@ def test_v0_one_decision_step_1000_states(env_id):
 @pytest.mark.parametrize("policy", ["random", "planner"])
 @pytest.mark.parametrize("config", [None, {"terminate_on_any_crash": False}, {"traffic_lane_changes": True}])
 def test_one_decision_step_1000_states(env_id, policy, config):
-    """Measured (RESULTS.md section 8.3): no mismatch outside contact ties; Highway-v1 with random actions flags
-    0.7-1.2 % near-ties (obstacle contacts), all agreeing with highway-env. Asserted: no mismatch outside contact
-    ties, at most 0.3 % inside them (position only, below 1e-4 m), flagged < 2 % and all agreeing."""
+    """Measured (RESULTS.md section 8.4): no mismatch outside contact ties; 0 flagged near-ties (a 2-D jitter of every
+    vehicle flagged 1.1-1.2 % on Highway-v1 with random actions: exact obstacle-impact contacts, see
+    ``equivalence.twin_jitter``). Asserted: no mismatch outside contact ties, at most 0.3 % inside them (position
+    only, below 1e-4 m), flagged < 0.5 % (the issue's bound) and all agreeing, axis-locked vehicles bit-identical."""
     rep = one_step_report(env_id, n_states=1000, seed=101, policy=policy, config=config)
-    assert not rep.mismatches and rep.flagged_fraction < 0.02, (rep.n_flagged, rep.mismatches[:3])
-    assert rep.n_flagged_agree == rep.n_flagged
+    assert not rep.mismatches and rep.flagged_fraction < 0.005, (rep.n_flagged, rep.mismatches[:3])
+    assert rep.n_flagged_agree == rep.n_flagged and not rep.locked_differs
     assert len(rep.contact_mismatches) <= 3 and all("discrete" not in m for _, m in rep.contact_mismatches)
 
 

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+import sb3_trustcomm.batched.dynamics as dynamics
 from sb3_trustcomm.batched.convert import from_highway_env
 from sb3_trustcomm.batched.factory import make_batched_vec_env, reference_env
 
@@ -182,7 +183,7 @@ def step_twins(sim: Any, scen: Any, action: np.ndarray, rng: np.random.Generator
     draws = [rng.uniform(-jitter, jitter, size=(int(present.sum()), 2)) for _ in range(n)]
     locked = present & (sim.state.heading[0] == 0.0)
     if locked.any():  # pass 1: which of them stay axis-locked through every frame of world 0
-        locked &= (_frame_headings(sim, joint) == 0.0).all(axis=0)
+        locked = _axis_locked(sim, joint, locked)
         _load(scen, sim)
     twin_jitter(sim, present, draws, locked)
     lane_before = sim.state.lane[0].copy()
@@ -214,7 +215,8 @@ def twin_jitter(sim: Any, present: np.ndarray, draws: list[np.ndarray], locked: 
     Worlds ``1..n`` get the draws ``(n_present, 2)`` on the positions of the ``present (n_slots,)`` vehicles: the
     full 2-D jitter (reported as ``StepReport.n_flagged_2d``). Worlds ``n+1..2n`` get the same draws except on the
     ``y`` of the *axis-locked* vehicles ``locked (n_slots,)``: those whose heading is exactly 0.0 before the step and
-    after every frame of the unjittered world 0. Only worlds ``n+1..2n`` flag a state.
+    after every frame of the unjittered world 0, and that receive no impact while a vehicle that is not axis-locked
+    is within collision reach. Only worlds ``n+1..2n`` flag a state.
 
     Why the lateral coordinate of an axis-locked vehicle is not jittered: the jitter stands for the slack within which
     the two backends are only required to agree (positions within 1e-6 m, since they round differently), so a state is
@@ -229,8 +231,10 @@ def twin_jitter(sim: Any, present: np.ndarray, draws: list[np.ndarray], locked: 
     overlap), to ``y = 6`` exactly, where it exactly touches a car on the lane beside it (``y = 4``): static
     distance ``5.0 - 5.0 = 0``, a crash in both backends, undone by any lateral jitter. The ``x`` of axis-locked
     vehicles (advanced by ``v dt``, speeds summed in another order) keeps the jitter; so does every vehicle that is not
-    axis-locked, and through it every interaction with one (a tilted partner's corner, its impact translation). The
-    premise is checked on every compared state: ``StepReport.locked_differs`` lists the states where an axis-locked
+    axis-locked, and through it every interaction with one (a tilted partner's corner). An impact from such a partner
+    unlocks the vehicle it hits: its translation is computed from the partner's rounded corners (without that rule, a
+    wreck's ``y`` differed from highway-env's by one ulp in 1-16 of 1000 states of the v0 road ids). The premise is
+    checked on every compared state: ``StepReport.locked_differs`` lists the states where an axis-locked
     vehicle's ``y`` or heading after the step is not bit-identical to highway-env's (tests/test_batched_near_ties.py
     has constructed ties on both sides of the line).
     """
@@ -243,21 +247,29 @@ def twin_jitter(sim: Any, present: np.ndarray, draws: list[np.ndarray], locked: 
     sim.state.refresh(sim.geo)
 
 
-def _frame_headings(sim: Any, joint: np.ndarray) -> np.ndarray:
-    """Step ``sim`` once and return world 0's headings before the step and after every frame, ``(frames + 1, n_slots)``."""
-    frames = [sim.state.heading[0].copy()]
+def _axis_locked(sim: Any, joint: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    """Step ``sim`` once; :return: the ``candidates (n_slots,)`` (heading 0 before the step) that stay axis-locked in
+    world 0: heading exactly 0.0 after every frame, and no impact received while a vehicle that is not axis-locked is
+    within collision reach (such an impact's translation carries that vehicle's rounding)."""
+    st, locked = sim.state, candidates.copy()
+    reach0 = float(np.hypot(dynamics.LENGTH, dynamics.WIDTH))
     substep = sim.substep
 
     def recorded(*args: Any) -> None:
         substep(*args)
-        frames.append(sim.state.heading[0].copy())
+        locked[:] &= st.heading[0] == 0.0
+        hit, other = locked & st.has_impact[0], st.present[0] & ~locked
+        if hit.any() and other.any():
+            d = np.linalg.norm(st.pos[0, hit][:, None] - st.pos[0, other][None], axis=-1)
+            reach = reach0 + np.maximum(st.speed[0, hit][:, None], st.speed[0, other][None]) * sim.dt
+            locked[np.nonzero(hit)[0][(d <= reach).any(axis=1)]] = False
 
     sim.substep = recorded
     try:
         sim.step(joint)
     finally:
         del sim.substep
-    return np.array(frames)
+    return locked
 
 
 def _locked_differs(sim: Any, scen: Any, slots: list[Any], locked: np.ndarray) -> bool:
