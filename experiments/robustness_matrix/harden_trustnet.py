@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import time
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from sb3_trustcomm.attacks import make_attack
 from sb3_trustcomm.comm.losses import trust_bce
 from sb3_trustcomm.config import load_config
 from sb3_trustcomm.experiment.training import load_model
+from sb3_trustcomm.io import atomic_save_model, atomic_write_json, atomic_write_text
 
 
 def collect_states(model, env, episodes: int, seed0: int = 10_000) -> list[dict]:
@@ -133,12 +133,12 @@ def main() -> int:
         print(f"round {r}: {log[-1]} ({time.perf_counter() - t0:.0f}s)", flush=True)
         # saved after every round, so an interrupted run keeps its last finished round
         out.mkdir(parents=True, exist_ok=True)
-        model.save(out / "model.zip")
-        shutil.copy(run / "config.yml", out / "config.yml")
+        atomic_save_model(model, out / "model.zip")
+        atomic_write_text(out / "config.yml", (run / "config.yml").read_text())
         meta["hardening"] = {"kind": "adversarial TrustNet fine-tuning on adaptive_pgd", "from": str(run), **vars(args),
                              "rounds_done": r + 1, "states": len(states), "log": log,
                              "wall_s": time.perf_counter() - t0}  # fmt: skip
-        (out / "run.json").write_text(json.dumps(meta, indent=1))
+        atomic_write_json(out / "run.json", meta, indent=1)
     return 0
 
 
