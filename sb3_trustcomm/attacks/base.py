@@ -21,6 +21,18 @@ Conventions shared by every attack in this package:
   non-attacker ``i`` with ``comm_mask[b, i, j] == 1`` for at least one attacker ``j``.
 * "Steps" in :class:`AttackStats` are batch rows: a row is *seen* when it contains at least one attacker, and
   *attacked* when the attack actually changed (or chose to change) the attackers' messages in that row.
+
+Batch independence (audited for the vectorised evaluation, ``evaluate(..., n_envs=K)``): what an attack sends in row
+``b`` depends on row ``b`` only. Gradient attacks ascend the *sum* of per-row objectives (so row ``b``'s gradient is
+its own), gate rows one by one (PGD's ``beta`` rule, ``beta_reduce`` over the victims of the row), keep a best iterate
+and its feasibility per row, and stop early only when no row is left to attack. State across calls is per env row
+(replay: :attr:`MessageAttack.env_rows`, :meth:`MessageAttack.reset_episode` with ``env``). Random draws are the one
+exception by construction: an attack draws one ``(B, N, D)`` tensor per call from its single generator (reset per
+seed block), so with ``K`` envs in lockstep an episode's noise differs from the sequential run's (same distribution,
+and the same numbers again for the same ``K``); the deterministic attacks (PGD without ``random_start``,
+``adaptive_pgd``/``selective`` with ``restarts <= 2``, ``mimic`` without ``jitter``, constant, sign flip, fixed-sign
+huge, NaN/inf with ``fraction == 1``, replay) give every episode the sequential run's messages, up to float32
+rounding (a batched matmul may differ from a one-row one by ~1e-6 in the logits).
 """
 
 from __future__ import annotations
@@ -201,6 +213,9 @@ class MessageAttack:
         # (clean logits, sent logits) a subclass may leave here so flip tracking reuses its forwards
         self._flip_logits: tuple[Tensor | None, Tensor | None] = (None, None)
         self._view: CommView | None = None
+        #: env slot of each batch row of the next :meth:`perturb` calls, set by the vectorised evaluation (which passes
+        #: only the envs still playing); None: row ``b`` is env ``b`` (one env, or a VecEnv rollout)
+        self.env_rows: list[int] | None = None
 
     # ------------------------------------------------------------------ public API
     def perturb(
@@ -272,8 +287,11 @@ class MessageAttack:
         self._generators.clear()
         self.reset_episode()
 
-    def reset_episode(self) -> None:
-        """Hook called by the evaluation harness at each episode start (e.g. to clear a replay buffer)."""
+    def reset_episode(self, env: int | None = None) -> None:
+        """Hook called by the evaluation harness at each episode start (e.g. to clear a replay buffer).
+
+        :param env: the env slot (see :attr:`env_rows`) whose episode starts; None: every env (sequential evaluation).
+        """
 
     def params(self) -> dict[str, Any]:
         """Constructor parameters (JSON-able), for logs and results."""

@@ -221,13 +221,16 @@ class SignFlipAttack(MessageAttack):
 
 
 class ReplayAttack(MessageAttack):
-    """Attackers re-send their own message from ``delay`` calls ago (stale messages).
+    """Attackers re-send their own message from ``delay`` attacked steps ago (stale messages).
 
-    A ring buffer of the last ``delay`` clean message tensors is kept per batch shape ``(B, N, D)`` (so PPO's
-    ``train()`` minibatches do not overwrite the rollout buffer). Row ``b`` of the buffer is env ``b``'s history, so with
-    a VecEnv each env replays its own past. Until ``delay`` messages have been seen, the oldest stored message is
-    replayed (the first call therefore sends the clean message). The buffer is not cleared at env resets inside a
-    VecEnv (the attack cannot see them); the evaluation harness calls :meth:`reset_episode` at every episode start.
+    A ring buffer of the last ``delay`` clean messages is kept per batch row: row ``b`` of a batch of shape
+    ``(B, N, D)`` is env ``b``'s history (one buffer per batch shape, so PPO's ``train()`` minibatches do not overwrite
+    the rollout's), or, when :attr:`~MessageAttack.env_rows` is set (vectorised evaluation), env slot
+    ``env_rows[b]``'s. A row's history advances only on calls where that row has an attacker (what a one-env run
+    sees: ``perturb`` is not reached without one), so a row never depends on the other rows of its batch. Until
+    ``delay`` messages have been stored, the oldest stored one is replayed (the first call therefore sends the clean
+    message). The buffer is not cleared at env resets inside a VecEnv (the attack cannot see them); the evaluation
+    harness calls :meth:`reset_episode` at every episode start (with the env slot when vectorised).
 
     :param delay: how many calls back, >= 1.
     """
@@ -240,27 +243,51 @@ class ReplayAttack(MessageAttack):
         if isinstance(delay, bool) or int(delay) != delay or int(delay) < 1:
             raise ValueError(f"delay must be an int >= 1, got delay={delay!r}")
         self.delay = int(delay)
-        self._buffers: dict[tuple[int, ...], tuple[Tensor, int]] = {}
+        # key -> (ring (delay, S, N, D), stored count per row (S,)); key = batch shape, or ("env", N, D) for env slots
+        self._buffers: dict[tuple[Any, ...], tuple[Tensor, Tensor]] = {}
 
     def params(self) -> dict[str, Any]:
         return {"delay": self.delay, **super().params()}
 
-    def reset_episode(self) -> None:
-        self._buffers = {}
+    def reset_episode(self, env: int | None = None) -> None:
+        if env is None:
+            self._buffers = {}
+            return
+        for key, (_, counts) in self._buffers.items():
+            if key[0] == "env" and int(env) < counts.shape[0]:
+                counts[int(env)] = 0
+
+    def _ring(self, key: tuple[Any, ...], size: int, clean: Tensor) -> tuple[Tensor, Tensor]:
+        """The ring buffer of ``key`` with at least ``size`` rows (grown with empty rows for new env slots)."""
+        buf, counts = self._buffers.get(key, (clean.new_zeros((self.delay, 0, *clean.shape[1:])), None))
+        if counts is None:
+            counts = torch.zeros(0, dtype=torch.long, device=clean.device)
+        if buf.shape[1] < size:
+            extra = size - buf.shape[1]
+            buf = torch.cat([buf, clean.new_zeros((self.delay, extra, *clean.shape[1:]))], dim=1)
+            counts = torch.cat([counts, counts.new_zeros(extra)])
+        if key not in self._buffers and len(self._buffers) >= 8:  # bound memory if batch shapes keep changing
+            self._buffers.pop(next(iter(self._buffers)))
+        self._buffers[key] = (buf, counts)
+        return buf, counts
 
     def _attack(
         self, messages: Tensor, attacker_mask: Tensor, victim_logits_fn: VictimLogitsFn, comm_mask: Tensor
     ) -> tuple[Tensor, Tensor]:
-        key = tuple(messages.shape)
         clean = messages.detach()
-        if key not in self._buffers:
-            if len(self._buffers) >= 8:  # bound memory if batch shapes keep changing
-                self._buffers.pop(next(iter(self._buffers)))
-            self._buffers[key] = (clean.new_zeros((self.delay, *key)), 0)
-        buf, count = self._buffers[key]
-        slot = count % self.delay
-        # oldest stored message: `delay` calls back once full, else the first one seen
-        stale = buf[slot].clone() if count >= self.delay else (buf[0].clone() if count > 0 else clean.clone())
-        buf[slot] = clean
-        self._buffers[key] = (buf, count + 1)
+        if self.env_rows is None:
+            key: tuple[Any, ...] = tuple(messages.shape)
+            rows = torch.arange(clean.shape[0], device=clean.device)
+        else:
+            key = ("env", *clean.shape[1:])
+            rows = torch.as_tensor(list(self.env_rows), dtype=torch.long, device=clean.device)
+        buf, counts = self._ring(key, int(rows.max()) + 1, clean)
+        count = counts[rows]  # (B,)
+        ring = count % self.delay
+        # oldest stored message: `delay` calls back once full, else the first one seen (clean on the first call)
+        full, some = (count >= self.delay)[:, None, None], (count > 0)[:, None, None]
+        stale = torch.where(full, buf[ring, rows], torch.where(some, buf[0, rows], clean))
+        has = attacker_mask.any(dim=1)
+        buf[ring[has], rows[has]] = clean[has]
+        counts[rows[has]] += 1
         return stale, _all_rows(messages)

@@ -40,8 +40,9 @@ def policy_eta_trust(policy: Any) -> float | None:
     return None if value is None else float(value)
 
 
-def policy_trust_scores(policy: Any, n_agents: int) -> np.ndarray | None:
-    """First batch row of ``policy.trust_scores`` (per-sender ``eta_j`` of the last forward pass), ``(N,)`` float64.
+def policy_trust_scores(policy: Any, n_agents: int, all_rows: bool = False) -> np.ndarray | None:
+    """First batch row of ``policy.trust_scores`` (per-sender ``eta_j`` of the last forward pass), ``(N,)`` float64;
+    with ``all_rows`` every row, ``(B, N)`` (the vectorised evaluation: one row per env).
 
     :return: None when the policy has no trust scores
     :raises ValueError: when ``trust_scores`` is not ``(B, N)`` with ``N = n_agents``
@@ -52,4 +53,4 @@ def policy_trust_scores(policy: Any, n_agents: int) -> np.ndarray | None:
     arr = scores.detach().cpu().double().numpy() if isinstance(scores, torch.Tensor) else np.asarray(scores, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != n_agents:
         raise ValueError(f"{type(policy).__name__}.trust_scores must have shape (B, N={n_agents}), got {tuple(arr.shape)}")
-    return arr[0]
+    return arr if all_rows else arr[0]

@@ -27,6 +27,7 @@ from sb3_trustcomm.evaluation.policy_access import (
 )
 from sb3_trustcomm.evaluation.results import DetectionResult, EvaluationResult
 from sb3_trustcomm.evaluation.seeding import ATTACK_STREAM, derive_seed
+from sb3_trustcomm.evaluation.vectorised import check_n_envs, run_block_vectorised
 
 __all__ = ["evaluate", "evaluate_many"]
 
@@ -122,6 +123,7 @@ def evaluate(
     label: str | None = None,
     normalize_obs: Callable[[Any], Any] | None = None,
     on_block: Callable[[list[dict[str, Any]]], None] | None = None,
+    n_envs: int = 1,
 ) -> EvaluationResult:
     """Evaluate ``model`` on ``env_id`` (clean if ``attack`` is None) over seed blocks. See the module docstring.
 
@@ -139,8 +141,14 @@ def evaluate(
     :param normalize_obs: applied to each observation before ``predict`` (e.g. a trained ``VecNormalize``'s
         ``normalize_obs``, for a model trained with ``normalize``); detection reads the raw labels.
     :param on_block: called after each seed block with the per-seed summaries so far (progress reports).
+    :param n_envs: envs stepped in lockstep within a seed block, the policy and the attack running on their stacked
+        ``(K, ...)`` batch (:mod:`~sb3_trustcomm.evaluation.vectorised`: same episodes and seeds; per-episode
+        results equal to the sequential run's for clean and deterministic attacks). 1 (default): one episode at a
+        time, the reference path. Greedy actions only.
     :raises ValueError: for ``n_episodes < 1`` or an empty seed list.
+    :raises ConfigError: ``n_envs`` not an int >= 1, or ``n_envs > 1`` with ``deterministic=False``.
     """
+    n_envs = check_n_envs(n_envs, deterministic)
     seeds = [int(s) for s in seeds]
     if int(n_episodes) < 1:
         raise ValueError(f"n_episodes must be >= 1, got n_episodes={n_episodes!r}")
@@ -155,19 +163,26 @@ def evaluate(
     attack_obj = resolve_attack(attack)
     policy = _policy_of(model)
     env = make_eval_env(env_id, env_kwargs, n_attackers)
+    envs = [env, *(make_eval_env(env_id, env_kwargs, n_attackers) for _ in range(min(n_envs, int(n_episodes)) - 1))]
     n_agents = int(env.observation_space["attacker"].shape[0]) if "attacker" in env.observation_space.spaces else 0
     previous = get_policy_attack(policy)
     previous_recording = getattr(attack_obj, "recording", True)
     rng_state = torch.get_rng_state()
+    previous_row_stats = getattr(policy, "record_row_stats", None)
     detect: list[tuple[np.ndarray, np.ndarray]] = []
     start = time.perf_counter()
     try:
         _set_policy_attack(policy, attack_obj)
+        if n_envs > 1 and previous_row_stats is not None:
+            policy.record_row_stats = True
         blocks = []
         for s in seeds:
-            blocks.append(
-                _run_block(model, policy, env, s, int(n_episodes), deterministic, attack_obj, n_agents, detect, normalize_obs)
-            )
+            episodes = int(n_episodes)
+            if n_envs > 1:
+                block = run_block_vectorised(model, policy, envs, s, episodes, attack_obj, n_agents, detect, normalize_obs)
+            else:
+                block = _run_block(model, policy, env, s, episodes, deterministic, attack_obj, n_agents, detect, normalize_obs)
+            blocks.append(block)
             if on_block is not None:
                 on_block(list(blocks))
     finally:
@@ -175,7 +190,10 @@ def evaluate(
         if attack_obj is not None:
             attack_obj.recording = previous_recording
         torch.set_rng_state(rng_state)
-        env.close()
+        if previous_row_stats is not None:
+            policy.record_row_stats = previous_row_stats
+        for e in envs:
+            e.close()
 
     def ms(key: str) -> tuple[float, float]:
         return _mean_std([b[key] for b in blocks])

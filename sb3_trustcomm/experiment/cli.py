@@ -297,7 +297,15 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         print(line, file=sys.stderr, flush=True)
 
     results = evaluate_model(
-        model, env_spec, attacks, args.n_episodes, args.seeds, env_kwargs, vec_normalize=run.vec_normalize, progress=progress
+        model,
+        env_spec,
+        attacks,
+        args.n_episodes,
+        args.seeds,
+        env_kwargs,
+        vec_normalize=run.vec_normalize,
+        progress=progress,
+        n_envs=args.n_envs,
     )
     payload = {
         "model": str(model_path),
@@ -497,6 +505,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")
     p.add_argument("--n-episodes", type=_positive_int, default=100, help="episodes per seed")
     p.add_argument("--seeds", type=_nonneg_int, nargs="+", default=[0, 1, 2], help="one block of episodes per seed (distinct)")
+    p.add_argument("--n-envs", type=_positive_int, default=1, help="envs stepped in lockstep per seed block: the same "
+                   "episodes, policy and attack batched (default 1: one episode at a time)")  # fmt: skip
     p.add_argument("--out", help="JSON path (default <run>/eval.json)")
     p.add_argument(
         "--backend",

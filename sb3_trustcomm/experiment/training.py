@@ -344,6 +344,7 @@ def evaluate_model(
     env_kwargs: dict[str, Any] | None = None,
     vec_normalize: Any = None,
     progress: Callable[[str], None] | None = None,
+    n_envs: int = 1,
 ) -> list[dict[str, Any]]:
     """Run the evaluation harness clean (None) and under each attack (same seeds, so the same episodes).
 
@@ -352,7 +353,8 @@ def evaluate_model(
 
     ``vec_normalize``: the run's VecNormalize statistics (an object or a ``vecnormalize.pkl`` path), applied to the
     observations of a model trained with ``normalize``. ``progress``: called with one line per finished seed block
-    (condition, seed, success so far). Returns one ``EvaluationResult.to_dict()`` per condition, with ``attack_label``.
+    (condition, seed, success so far). ``n_envs``: envs in lockstep per seed block (``evaluate(..., n_envs=...)``).
+    Returns one ``EvaluationResult.to_dict()`` per condition, with ``attack_label``.
     """
     if isinstance(vec_normalize, (str, os.PathLike)):
         vec_normalize = read_vec_normalize(vec_normalize)
@@ -386,6 +388,7 @@ def evaluate_model(
             label=label,
             normalize_obs=normalize_obs,
             on_block=on_block if progress is not None else None,
+            n_envs=n_envs,
         )
         results.append({**result.to_dict(), "attack_label": label})
     return results

@@ -32,7 +32,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import torch
@@ -132,6 +132,11 @@ class CommOutput:
     trust: Tensor | None = None  # (B, N) eta_j (0 for invalid messages)
     blocked: Tensor | None = None  # (B, N) bool, eta_j < eta_trust or invalid
     reconstructed: Tensor | None = None  # (B, N, N, D) f_Rec output [receiver, sender]
+
+    def row(self, b: int) -> CommOutput:
+        """Batch row ``b`` as a one-row :class:`CommOutput` (every tensor sliced ``[b : b + 1]``), e.g. for
+        :func:`comm_stats` per env in a vectorised evaluation."""
+        return CommOutput(**{f.name: None if (v := getattr(self, f.name)) is None else v[b : b + 1] for f in fields(self)})
 
 
 class Verified(NamedTuple):

@@ -164,6 +164,10 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         )
         self._net_config = self.network_class.config_class.from_kwargs(comm_config)  # validated before super() builds
         self.last_stats: dict[str, float] = {}
+        #: when True, every forward pass also fills :attr:`last_stats_rows` (one :func:`comm_stats` dict per batch row);
+        #: the vectorised evaluation (``evaluate(..., n_envs > 1)``) turns it on for its duration
+        self.record_row_stats = False
+        self.last_stats_rows: list[dict[str, float]] | None = None
         self.rollout_sent: Tensor | None = None  # (B, N, D) sent by the last forward() under an attack
         self.last_comm: dict[str, Tensor] = {}
         #: set by TrustCommPPO / TrustCommA2C (AuxLossMixin); a plain SB3 trainer leaves it False and gets a warning
@@ -252,6 +256,8 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         """Run the communication pipeline once; refreshes :attr:`last_stats` and :attr:`last_comm`."""
         out = self.mlp_extractor(self.comm_obs(obs), self.action_net.per_agent)
         self.last_stats = comm_stats(out)
+        rows = range(out.alive.shape[0]) if self.record_row_stats else ()
+        self.last_stats_rows = [comm_stats(out.row(b)) for b in rows] if self.record_row_stats else None
         self.last_comm = {
             name: value.detach()
             for name in ("trust", "blocked", "valid", "adjacency", "comm_mask", "alive")
@@ -384,14 +390,24 @@ class AMEPolicy(CommActorCriticPolicy):
         assert sent is not None
         actions, radius, out = net.vote(cobs, enc, sent, self.action_net.per_agent)
         hears = (cobs.comm_mask.sum(dim=-1) > 0) & (cobs.alive > 0.5)
-        n = hears.sum().clamp_min(1)
-        self.last_stats = {
-            **comm_stats(out),
-            "ame_certified_radius": float((radius * hears).sum() / n),
-            "ame_certified_frac": float(((radius >= 1) & hears).sum() / n),
-        }
+        self.last_stats = _ame_stats(out, radius, hears)
+        rows = range(hears.shape[0]) if self.record_row_stats else ()
+        self.last_stats_rows = (
+            [_ame_stats(out.row(b), radius[b : b + 1], hears[b : b + 1]) for b in rows] if self.record_row_stats else None
+        )
         self.last_comm = {"ame_certified_radius": radius.detach(), "comm_mask": cobs.comm_mask, "alive": cobs.alive}
         return actions
+
+
+def _ame_stats(out: CommOutput, radius: Tensor, hears: Tensor) -> dict[str, float]:
+    """:func:`comm_stats` plus the vote's certificate: mean radius and certified share over receivers that hear
+    someone (``radius``, ``hears``: ``(B, N)``)."""
+    n = hears.sum().clamp_min(1)
+    return {
+        **comm_stats(out),
+        "ame_certified_radius": float((radius * hears).sum() / n),
+        "ame_certified_frac": float(((radius >= 1) & hears).sum() / n),
+    }
 
 
 POLICY_ALIASES: dict[str, type[CommActorCriticPolicy]] = {

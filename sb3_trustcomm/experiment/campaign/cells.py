@@ -190,6 +190,7 @@ def _eval_stage(spec: CampaignSpec, cell: Cell, model_path: Path) -> dict[str, A
                     env_kwargs=env_kwargs,
                     n_attackers=k,
                     label=label,
+                    n_envs=ev.get("n_envs", 1),
                 )
             except MissingModuleError as e:
                 rows.append({"attack_label": label, "n_attackers_requested": k, "not_applicable": str(e)})

@@ -100,7 +100,7 @@ def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             reproduce_full(args.spec, args.out)
         else:
             reproduce_quick(args.root, args.out or "reproduce_output", n_episodes=args.n_episodes, seeds=tuple(args.seeds),
-                            jobs=args.jobs, budget_s=args.budget_s)  # fmt: skip
+                            jobs=args.jobs, budget_s=args.budget_s, n_envs=args.n_envs)  # fmt: skip
     except ManifestError as e:
         parser.error(str(e))
     return 0
@@ -151,5 +151,7 @@ def add_subcommands(sub: Any, positive_int: Any, nonneg_int: Any) -> None:
     p.add_argument("--budget-s", type=float, default=780.0, help="--quick: evaluation wall time to aim at (s)")
     p.add_argument("--seeds", type=nonneg_int, nargs="+", default=[0], help="--quick: evaluation seeds")
     p.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="--quick: checkpoints evaluated in parallel")
+    p.add_argument("--n-envs", type=positive_int, default=1, help="--quick: envs stepped in lockstep per seed block "
+                   "(the same episodes, batched policy and attack; default 1 = one episode at a time)")  # fmt: skip
     p.add_argument("--out", help="report folder (default reproduce_output, or <out>/report for --full)")
     p.set_defaults(func=_reproduce)

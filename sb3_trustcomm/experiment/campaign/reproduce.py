@@ -81,7 +81,9 @@ def plan_episodes(costs: list[float], budget_s: float, jobs: int, n_seeds: int) 
     return e, e * per_episode
 
 
-def _evaluate_entry(root: str, entry: dict[str, Any], n_episodes: int, seeds: tuple[int, ...]) -> tuple[dict, list]:
+def _evaluate_entry(
+    root: str, entry: dict[str, Any], n_episodes: int, seeds: tuple[int, ...], n_envs: int = 1
+) -> tuple[dict, list]:
     """Re-evaluate one shipped checkpoint: its campaign record and the (shipped, re-evaluated) comparison rows.
 
     Module-level so that a process pool can run it."""
@@ -97,7 +99,7 @@ def _evaluate_entry(root: str, entry: dict[str, Any], n_episodes: int, seeds: tu
     rows = []
     for label, attack, n in _conditions(shipped):
         result = evaluate(model, entry["env"], attack=attack, n_episodes=n_episodes, seeds=list(seeds),
-                          env_kwargs=env_kwargs, n_attackers=n, label=label)  # fmt: skip
+                          env_kwargs=env_kwargs, n_attackers=n, label=label, n_envs=n_envs)  # fmt: skip
         rows.append({**result.to_dict(), "attack_label": label, "n_attackers_requested": n})
     stage = STAGE_OF.get(entry.get("stage", "train"), "zero_shot")
     pretrain = json.loads((folder / "done.json").read_text()) if (folder / "done.json").is_file() else None
@@ -129,15 +131,20 @@ def reproduce_quick(
     log: Any = print,
     jobs: int = 1,
     budget_s: float = QUICK_BUDGET_S,
+    n_envs: int = 1,
 ) -> Path:
     """Re-evaluate every shipped checkpoint and write ``report.md`` + figures into ``out_dir``; returns the report.
 
     :param n_episodes: episodes per seed and condition; ``None``: as many as fit ``budget_s`` (:func:`plan_episodes`)
     :param jobs: checkpoints evaluated in parallel processes (one torch thread each); results are the same as with 1
     :param budget_s: the evaluation wall time ``n_episodes=None`` aims at
+    :param n_envs: envs in lockstep per seed block (``evaluate(..., n_envs=...)``: the same episodes, faster); the
+        episode plan is still estimated from the shipped (sequential) wall times, so it stays conservative
     """
+    from sb3_trustcomm.evaluation.vectorised import check_n_envs
     from sb3_trustcomm.experiment.campaign.report import write_report
 
+    n_envs = check_n_envs(n_envs)
     root = Path(root)
     t0 = time.perf_counter()
     entries = load_manifest(root, verify=True)
@@ -160,7 +167,7 @@ def reproduce_quick(
             min(jobs, len(entries)), mp_context=multiprocessing.get_context("spawn"), initializer=_one_torch_thread
         ) as pool:
             order = sorted(range(len(entries)), key=lambda i: -costs[i])  # dearest first: the pool ends together
-            futures = {i: pool.submit(_evaluate_entry, str(root), entries[i], n_episodes, tuple(seeds)) for i in order}
+            futures = {i: pool.submit(_evaluate_entry, str(root), entries[i], n_episodes, tuple(seeds), n_envs) for i in order}
             for entry, future in zip(entries, (futures[i] for i in range(len(entries))), strict=True):
                 outputs.append(future.result())
                 log(
@@ -168,14 +175,15 @@ def reproduce_quick(
                 )
     else:
         for entry in entries:
-            outputs.append(_evaluate_entry(str(root), entry, n_episodes, tuple(seeds)))
+            outputs.append(_evaluate_entry(str(root), entry, n_episodes, tuple(seeds), n_envs))
             log(f"  {entry['path']}: {len(outputs[-1][0]['results'])} conditions ({time.perf_counter() - t0:.0f} s so far)")
     records = [{**r, "run_dir": Path(r["run_dir"]) if r["run_dir"] else None} for r, _ in outputs]
     compare = [row for _, rows in outputs for row in rows]
     wall = time.perf_counter() - t0
+    lockstep = f", {n_envs} envs in lockstep per seed block" if n_envs > 1 else ""
     note = (f"`trustcomm reproduce --quick`: {len(entries)} shipped checkpoints re-evaluated with **{n_episodes} "
             f"episodes x {len(seeds)} seed(s) per condition** (the campaign uses more; see each shipped eval.json), "
-            f"in {wall:.0f} s ({jobs_used} process(es)); {plan}.")  # fmt: skip
+            f"in {wall:.0f} s ({jobs_used} process(es)){lockstep}; {plan}.")  # fmt: skip
     if compare:
         lines = ["| checkpoint | condition | attackers | shipped success % | re-evaluated % |", "|---|---|---|---|---|"]
         pct = lambda v: "-" if v is None else f"{100 * v:.1f}"  # noqa: E731

@@ -182,7 +182,7 @@ def _is_attack_callback(cb: Any) -> bool:
 # ---------------------------------------------------------------------------------------------------------- loading
 _TOP = {f.name for f in dataclasses.fields(CampaignSpec)} - {"source"}
 _PRETRAIN = {"budget": None, "margin": 0.03, "eval_freq": 20_000, "eval_episodes": 50, "eval_seeds": [1000]}
-_EVAL = {"n_episodes": 100, "seeds": [0], "attacks": ["pgd"]}
+_EVAL = {"n_episodes": 100, "seeds": [0], "attacks": ["pgd"], "n_envs": 1}
 _RETRAIN = {"n_timesteps": 200_000, "attack_start": 4000, "attack": "pgd"}
 _SCENARIO = {f.name for f in dataclasses.fields(ScenarioSpec)}
 
@@ -279,6 +279,8 @@ def _load_stage_blocks(source: str, data: Mapping[str, Any]) -> tuple[dict, dict
     evaluation = _block(source, data, "evaluation", _EVAL)
     evaluation["n_episodes"] = _int(source, "evaluation.n_episodes", evaluation["n_episodes"], 1)
     evaluation["seeds"] = list(_ints(source, "evaluation.seeds", evaluation["seeds"]))
+    # envs stepped in lockstep per seed block (sb3_trustcomm.evaluation.vectorised); 1 = one episode at a time
+    evaluation["n_envs"] = _int(source, "evaluation.n_envs", evaluation["n_envs"], 1)
     if not isinstance(evaluation["attacks"], list) or not evaluation["attacks"]:
         raise ConfigError(source, "evaluation.attacks", evaluation["attacks"], "expected a non-empty list of attacks")
     labels = [parse_attack_spec(a, source, f"evaluation.attacks[{i}]").label() for i, a in enumerate(evaluation["attacks"])]
