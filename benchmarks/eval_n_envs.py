@@ -65,10 +65,10 @@ def main() -> None:
             steps = round(r.episode_length_mean * episodes)
             ms = wall / steps * 1e3
             key = (episodes, _key(r.to_dict()))
-            if k == 1:
-                base_ms, base_key = ms, key
-            faster = f"{base_ms / ms:.1f}" if base_ms else "-"
             same = "-" if base_key is None or base_key[0] != episodes else ("yes" if base_key == key else "NO")
+            if k == 1:
+                base_ms, base_key, same = ms, key, "reference"
+            faster = f"{base_ms / ms:.1f}" if base_ms else "-"
             print(f"| {spec} | {k} | {episodes} | {steps} | {wall:.1f} | {ms:.1f} | {faster} | {same} |", flush=True)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
 

@@ -11,7 +11,9 @@
 
 Protocol (deterministic for a given seed list):
 
-* one single (non-vectorised) env, built once per call; for seed ``s`` (one *block*), episode ``e`` is reset with
+* one single env, built once per call (``n_envs=K > 1``: ``K`` envs stepped in lockstep, the policy and the attack
+  run on their stacked batch, each episode reset with the same seed; see :mod:`~sb3_trustcomm.evaluation.vectorised`
+  for what stays identical); for seed ``s`` (one *block*), episode ``e`` is reset with
   ``env.reset(seed=derive_seed(s, e))``; the attack is reset with ``derive_seed(s, ATTACK_STREAM)`` at the block start
   and ``attack.reset_episode()`` is called at every episode start; with ``deterministic=False`` the global torch RNG
   is seeded with the episode seed (and restored afterwards);
@@ -46,6 +48,7 @@ Modules (data flows down the list; this ``__init__`` only re-exports):
 * :mod:`~sb3_trustcomm.evaluation.eval_env`: :func:`make_eval_env`, :class:`DrawAttackersWrapper`;
 * :mod:`~sb3_trustcomm.evaluation.policy_access`: :func:`get_policy_attack`, :func:`policy_eta_trust`,
   :func:`policy_trust_scores`;
+* :mod:`~sb3_trustcomm.evaluation.vectorised`: seed blocks played ``n_envs`` episodes at a time;
 * :mod:`~sb3_trustcomm.evaluation.runner`: :func:`evaluate`, :func:`evaluate_many`;
 * :mod:`~sb3_trustcomm.evaluation.storage`: :func:`save_results`, :func:`load_results`;
 * :mod:`~sb3_trustcomm.evaluation.table`: :func:`format_table`.
