@@ -128,8 +128,7 @@ class BatchedIntersection(BatchedScenario):
         for t in range(count - 1):
             self.spawn(st, idx, float(np.linspace(0, 80, count)[t]))
         everywhere = np.ones(k, dtype=bool)
-        for _ in range(3 * int(c["simulation_frequency"])):
-            self.substep(st, everywhere)
+        self.substep(st, everywhere, 3 * int(c["simulation_frequency"]))
         if c.get("challenger", True):
             self.spawn(st, idx, 60.0, position_deviation=0.1, speed_deviation=0.0, spawn_probability=1.0, go_straight=True)
         for i in range(n):
@@ -158,23 +157,27 @@ class BatchedIntersection(BatchedScenario):
         return st, ag
 
     # ------------------------------------------------------------------ simulation
-    def substep(self, st: VehicleState, worlds: np.ndarray) -> None:
-        """One frame (``road.act(); road.step(dt)``) of the worlds flagged by ``worlds (B,)``; others are untouched."""
+    def substep(self, st: VehicleState, worlds: np.ndarray, frames: int = 1) -> None:
+        """``frames`` frames (``road.act(); road.step(dt)`` each) of the worlds flagged by ``worlds (B,)``; others are
+        untouched. Vehicles neither enter nor leave the road within the frames of one call, so the slots in use are
+        cut out once for all of them."""
         if not st.present.any():  # empty roads (v1 warm-up without traffic): only the regulation clock runs
-            st.road_steps = st.road_steps + worlds
+            for _ in range(frames):
+                st.road_steps = st.road_steps + worlds
             return
         used = np.nonzero(st.present.any(axis=0))[0]
         stop = int(used[-1]) + 1 if used.size else 1
         full, st = st, st.slots(stop)  # only the slots in use (spawns fill the lowest free slot)
         frozen = st.present & ~worlds[:, None]
         st.present = st.present & worlds[:, None]
-        steer, acc = dynamics.act(st, self.geo, self.idm)
-        st.road_steps = st.road_steps + worlds
-        due = worlds & (st.road_steps % self.regulation_period == 0)
-        if due.any():
-            rules.enforce_road_rules(st, self.geo, due)
-        dynamics.step(st, self.geo, steer, acc, self.dt)
-        rules.handle_collisions(st, self.dt)
+        for _ in range(frames):
+            steer, acc = dynamics.act(st, self.geo, self.idm)
+            st.road_steps = st.road_steps + worlds
+            due = worlds & (st.road_steps % self.regulation_period == 0)
+            if due.any():
+                rules.enforce_road_rules(st, self.geo, due)
+            dynamics.step(st, self.geo, steer, acc, self.dt)
+            rules.handle_collisions(st, self.dt)
         st.present = st.present | frozen
         full.put_slots(st)
 
@@ -184,9 +187,7 @@ class BatchedIntersection(BatchedScenario):
         alive_before = ag.alive.copy()
         ag.time += 1.0 / c["policy_frequency"]
         self.apply_speed_actions(actions)  # lane changes are no-ops on one-lane roads
-        everywhere = np.ones(self.n_worlds, dtype=bool)
-        for _ in range(self.frames):
-            self.substep(st, everywhere)
+        self.substep(st, np.ones(self.n_worlds, dtype=bool), self.frames)
         new_crash = ag.alive & st.crashed[:, :n]
         s_exit = st.on(st.lane)[0][:, :n]
         at_exit = st.lane[:, :n] == self.exit[ag.dest]

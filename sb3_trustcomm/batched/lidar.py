@@ -48,34 +48,43 @@ def batched_lidar(
     :param valid: bool ``(B, N, M)``: obstacle m exists and is not observer n itself
     :param occluders: optional static segments ``(S, 2, 2)`` shared by all worlds
     :return: ``distance (B, N, C)`` in [0, maximum_range] and ``closing_speed (B, N, C)`` [m/s]
+
+    Pairs and (pair, ray) candidates are addressed by flat indices into the ``(B, N, M)`` / ``(B, N, M, C)`` arrays:
+    gathers and scatters with several index arrays, and ``np.nonzero`` of a 3-d mask, cost 10-30x a flat ``take``.
+    Each cosine and sine is taken once per ray and once per obstacle (they were ~70 ns per element here).
     """
+    nb, n, m = valid.shape
     sector = 2 * np.pi / cells
     ray = headings[..., None] + sector * np.arange(cells)  # (B, N, C)
     dcos, dsin = np.cos(ray), np.sin(ray)
     rel = origins[:, :, None, :] - obs_pos[:, None, :, :]  # (B, N, M, 2)
-    centre_dist = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)
-    valid = valid & (centre_dist <= maximum_range)
+    rel_x, rel_y = rel[..., 0].ravel(), rel[..., 1].ravel()  # flat (b, n, m)
+    centre_dist = np.sqrt(rel_x**2 + rel_y**2)
+    valid = valid.ravel() & (centre_dist <= maximum_range)
 
-    angle = np.arctan2(-rel[..., 1], -rel[..., 0]) - headings[..., None] + sector / 2
-    centre_idx = np.floor(angle / sector).astype(np.int64) % cells  # (B, N, M): the ray nearest to the centre
+    direction = np.arctan2(-rel_y, -rel_x)  # world-frame direction to each centre
+    angle = direction - np.repeat(headings.ravel(), m) + sector / 2
+    centre_idx = _mod(np.floor(angle / sector).astype(np.int64), cells)  # the ray nearest to the centre
 
     # Ray rule (slab test in the obstacle's frame), evaluated only on rays that can hit: seen from beyond
     # ``near = R / sin(sector)`` (R = the rectangle's circumradius), an obstacle spans less than one sector on each
     # side, so only the 3 rays around its centre can meet it; closer obstacles get every ray.
-    b, n, m = np.nonzero(valid)
+    pairs = np.flatnonzero(valid)  # flat (b, n, m) of the valid pairs
     radius = np.hypot(half_length, half_width)
     near = radius / np.sin(min(sector, np.pi / 2)) + 0.5 if cells > 4 else np.inf
-    close = centre_dist[b, n, m] < near
-    offsets = np.array([-1, 0, 1])
-    cf = (centre_idx[b[~close], n[~close], m[~close]][:, None] + offsets) % cells  # (P_far, 3)
-    pair = np.concatenate([np.repeat(np.nonzero(~close)[0], 3), np.repeat(np.nonzero(close)[0], cells)])
-    ray_c = np.concatenate([cf.ravel(), np.tile(np.arange(cells), int(close.sum()))])
-    pb, pn, pm = b[pair], n[pair], m[pair]
-    co, so = np.cos(obs_heading[pb, pm]), np.sin(obs_heading[pb, pm])
-    rx, ry = rel[pb, pn, pm, 0], rel[pb, pn, pm, 1]
+    close = centre_dist[pairs] < near
+    far_p, close_p = pairs[~close], pairs[close]
+    cf = _mod(centre_idx[far_p][:, None] + np.array([-1, 0, 1]), cells)  # (P_far, 3)
+    pair = np.concatenate([np.repeat(far_p, 3), np.repeat(close_p, cells)])  # flat (b, n, m) per candidate
+    ray_c = np.concatenate([cf.ravel(), np.tile(np.arange(cells), close_p.size)])
+    bn = pair // m  # flat (b, n)
+    bm = (bn // n) * m + (pair - bn * m)  # flat (b, m)
+    co, so = np.cos(obs_heading).ravel()[bm], np.sin(obs_heading).ravel()[bm]
+    rx, ry = rel_x[pair], rel_y[pair]
     ox = rx * co + ry * so
     oy = -rx * so + ry * co
-    ux, uy = dcos[pb, pn, ray_c], dsin[pb, pn, ray_c]
+    flat_ray = bn * cells + ray_c  # flat (b, n, c)
+    ux, uy = dcos.ravel()[flat_ray], dsin.ravel()[flat_ray]
     dx = ux * co + uy * so
     dy = -ux * so + uy * co
     tiny = 1e-12
@@ -86,24 +95,28 @@ def batched_lidar(
     t_enter = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
     t_exit = np.minimum(np.maximum(tx1, tx2), np.maximum(ty1, ty2))
     hit = (t_enter <= t_exit) & (t_exit >= 0) & (t_enter <= maximum_range)
-    dist = np.full((*valid.shape, cells), np.inf)  # (B, N, M, C)
-    dist[pb[hit], pn[hit], pm[hit], ray_c[hit]] = np.maximum(t_enter[hit], 0.0)
+    dist = np.full(nb * n * m * cells, np.inf)  # flat (B, N, M, C)
+    dist[pair[hit] * cells + ray_c[hit]] = np.maximum(t_enter[hit], 0.0)
 
-    # Centre rule: the sector containing the centre gets centre_distance - WIDTH / 2.
+    # Centre rule: the sector containing the centre gets centre_distance - WIDTH / 2, unless the sight line to the
+    # centre is blocked; only the pairs where that value would lower the ray's distance need the sight test (elsewhere
+    # the minimum keeps the ray rule's value either way).
+    at = pairs * cells + centre_idx[pairs]
+    value = centre_dist[pairs] - half_width
     occ = occluders is not None and len(occluders) > 0
     if occ:
         occluders = np.asarray(occluders, dtype=float)
         spans = _edge_spans(origins, occluders)
-        centre_ok = valid.copy()
-        b, n, m = np.nonzero(valid)  # only the pairs the centre rule can use
-        phi = np.arctan2(-rel[b, n, m, 1], -rel[b, n, m, 0])  # world-frame direction to the centre
-        centre_ok[b, n, m] = ~_sight_blocked(b, n, origins[b, n], obs_pos[b, m] - origins[b, n], phi, spans, occluders)
-    else:
-        centre_ok = valid
-    b, n, m = np.nonzero(centre_ok)
-    ci = centre_idx[b, n, m]
-    dist[b, n, m, ci] = np.minimum(dist[b, n, m, ci], centre_dist[b, n, m] - half_width)
+        lower = value < dist[at]
+        ok = pairs[lower]
+        pb, pm = ok // (n * m), ok % m
+        pn = (ok // m) % n
+        sight = obs_pos.reshape(-1, 2)[pb * m + pm] - origins.reshape(-1, 2)[pb * n + pn]
+        seen = ~_sight_blocked(pb, pn, origins.reshape(-1, 2)[pb * n + pn], sight, direction[ok], spans, occluders)
+        at, value = at[lower][seen], value[lower][seen]
+    dist[at] = np.minimum(dist[at], value)
 
+    dist = dist.reshape(nb, n, m, cells)
     nearest = np.argmin(dist, axis=2)  # (B, N, C)
     best = np.take_along_axis(dist, nearest[:, :, None, :], axis=2)[:, :, 0, :]
     ov = np.take_along_axis(obs_vel[:, None, :, :], nearest[..., None], axis=2)  # (B, N, C, 2)
@@ -118,6 +131,11 @@ def batched_lidar(
         static = velocities[..., 0:1] * dcos + velocities[..., 1:2] * dsin
         dist_out, speed_out = np.where(wall, t_occ, dist_out), np.where(wall, static, speed_out)
     return dist_out, speed_out
+
+
+def _mod(x: np.ndarray, cells: int) -> np.ndarray:
+    """``x % cells`` of int64 ``x`` (a bit mask when ``cells`` is a power of two: the same value, 100x cheaper)."""
+    return x & (cells - 1) if cells & (cells - 1) == 0 else x % cells
 
 
 def _crossings(origins: np.ndarray, dx: np.ndarray, dy: np.ndarray, seg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -183,13 +201,13 @@ def _ray_occluder_distance(
     hi = np.floor((start + spans.width + _ANGLE_MARGIN) / sector).astype(np.int64)
     count = np.where(spans.every, cells, np.clip(hi - lo + 1, 0, cells)).ravel()
     lo = np.where(spans.every, 0, lo).ravel()
-    # candidates, grouped by (b, n, e): rays lo + j (mod C), j < count
-    offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-    ray = np.mod(np.repeat(lo, count) + offset, cells)
-    flat = np.repeat(np.repeat(np.arange(b * n) * cells, n_edges), count) + ray  # flat (b, n, ray)
-    k = np.repeat(np.tile(np.arange(n_edges), b * n), count)
+    # candidates, grouped by (b, n, e) = row: rays lo + j (mod C), j < count
+    row = np.repeat(np.arange(b * n * n_edges), count)
+    ray = _mod(np.arange(row.size) + np.repeat(lo - (np.cumsum(count) - count), count), cells)
+    k = row % n_edges
+    flat = (row // n_edges) * cells + ray  # flat (b, n, ray)
     ddx, ddy = dcos.reshape(-1)[flat], dsin.reshape(-1)[flat]
-    wx, wy = np.repeat(spans.wx.reshape(-1), count), np.repeat(spans.wy.reshape(-1), count)
+    wx, wy = spans.wx.reshape(-1)[row], spans.wy.reshape(-1)[row]
     e0, e1 = e[:, 0][k], e[:, 1][k]
     denom = ddx * e1 - ddy * e0  # the operations of _crossings, in its order
     parallel = np.abs(denom) < _PARALLEL
@@ -197,11 +215,10 @@ def _ray_occluder_distance(
     t = (wx * e1 - wy * e0) / safe
     u = (wx * ddy - wy * ddx) / safe
     hit = ~parallel & (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
-    # nearest crossing per ray: each (ray, edge) candidate is listed once, so a dense (E, B N C) table holds them all
-    # (np.minimum.at on the flat ray index was 5x slower)
-    table = np.full((n_edges, b * n * cells), np.inf)
-    table[k[hit], flat[hit]] = t[hit]
-    return table.min(axis=0).reshape(b, n, cells)
+    # nearest crossing per ray (a dense (E, B N C) table to reduce was 3-5x slower at B = 64: its 1 MB fill)
+    out = np.full(b * n * cells, np.inf)
+    np.minimum.at(out, flat[hit], t[hit])
+    return out.reshape(b, n, cells)
 
 
 def _sight_blocked(
@@ -210,10 +227,13 @@ def _sight_blocked(
     """``envs.observations.sight_blocked`` for ``P`` sight lines ``origins + t off`` (``(P, 2)``, ``t`` in [0, 1]) of
     observers ``(b, n)`` in direction ``phi (P,)`` [rad, world frame]: ``(P,)`` bool, testing only the edges whose span
     contains ``phi``."""
-    rel = phi[:, None] - spans.start[b, n]  # (P, E) in (-2 pi, 2 pi]
-    rel += np.where(rel < -_ANGLE_MARGIN, 2 * np.pi, 0.0)  # [-margin, 2 pi]
-    cand = (rel <= spans.reach[b, n]) | (rel >= 2 * np.pi - _ANGLE_MARGIN)
-    p, k = np.nonzero(cand)
+    n_edges = seg.shape[0]
+    obs = b * spans.start.shape[1] + n  # flat observer
+    rel = phi[:, None] - spans.start.reshape(-1, n_edges)[obs]  # (P, E) in (-2 pi, 2 pi]
+    rel += (2 * np.pi) * (rel < -_ANGLE_MARGIN)  # [-margin, 2 pi]: + 2 pi or + 0.0, as np.where(.., 2 pi, 0.0) adds
+    cand = (rel <= spans.reach.reshape(-1, n_edges)[obs]) | (rel >= 2 * np.pi - _ANGLE_MARGIN)
+    pk = np.flatnonzero(cand)
+    p, k = pk // n_edges, pk % n_edges
     a, e = seg[:, 0], seg[:, 1] - seg[:, 0]
     wx, wy = a[k, 0] - origins[p, 0], a[k, 1] - origins[p, 1]  # the operations of _crossings, in its order
     ddx, ddy = off[p, 0], off[p, 1]

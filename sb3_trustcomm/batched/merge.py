@@ -184,34 +184,11 @@ class BatchedLaneMerge(BatchedScenario):
         return st, ag
 
     # ------------------------------------------------------------------ simulation
-    def _object_collisions(self, st: VehicleState) -> None:
-        """``vehicle.handle_collisions(obstacle, dt)`` for every present vehicle and road object (after the vehicle
-        pairs: the object pair is the last one of each vehicle in ``Road.step``)."""
-        for p, half in zip(*self.objects, strict=True):
-            d = p - st.pos
-            reach = (np.sqrt(dynamics.LENGTH**2 + dynamics.WIDTH**2) + np.sqrt(4 * half[0] ** 2 + 4 * half[1] ** 2)) / 2
-            pair = st.present & (np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) <= reach + st.speed * self.dt)
-            b, i = np.nonzero(pair)
-            if b.size == 0:
-                continue
-            corners = np.array([[-half[0], -half[1]], [-half[0], half[1]], [half[0], half[1]], [half[0], -half[1]]])
-            poly_o = np.broadcast_to(corners + p, (b.size, 4, 2))
-            heading = st.heading[b, i]
-            vel = st.speed[b, i][:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
-            inter, will, trans, tie = rules.polygons_intersecting(
-                rules._polygon(st.pos[b, i], heading), poly_o, vel * self.dt, np.zeros((b.size, 2))
-            )
-            np.add.at(st.ties, b[tie], 1)
-            st.crashed[b[inter], i[inter]] = True
-            st.impact[b[will], i[will]] = trans[will]
-            st.has_impact[b[will], i[will]] = True
-
     def substep(self, st: VehicleState) -> None:
         """One frame: ``road.act(); road.step(dt)``."""
         steer, acc = dynamics.act(st, self.geo, self.idm)
         dynamics.step(st, self.geo, steer, acc, self.dt)
-        rules.handle_collisions(st, self.dt)
-        self._object_collisions(st)
+        rules.handle_collisions(st, self.dt, self.objects)  # the road objects' pairs come last
 
     def apply_actions(self, actions: np.ndarray) -> None:
         """``MultiAgentAction7.act`` for alive agents: set-points, ``follow_road``, then the lane changes."""

@@ -35,6 +35,8 @@ IDMParams = Any  # dynamics.IDMParams (not imported: dynamics imports this modul
 
 __all__ = ["acceleration", "change_lane_policy", "neighbours"]
 
+_NONE = np.iinfo(np.int64).max  # rank of "no vehicle" in the order searches
+
 
 def neighbours(
     st: VehicleState, geo: LaneArrays, w: np.ndarray, i: np.ndarray, lane: np.ndarray
@@ -53,7 +55,7 @@ def neighbours(
     front = np.argmax(np.where(key == best[:, None], order, -1), axis=1)
     key = np.where(on & (s_o < s_e[:, None]), s_o, -np.inf)
     best_r = key.max(axis=1)
-    rear = np.argmin(np.where(key == best_r[:, None], order, np.iinfo(np.int64).max), axis=1)
+    rear = np.argmin(np.where(key == best_r[:, None], order, _NONE), axis=1)
     return np.where(np.isfinite(best), front, -1), np.where(np.isfinite(best_r), rear, -1)
 
 
@@ -79,18 +81,28 @@ def acceleration(
     return np.where(has_ego, acc, 0.0)
 
 
-def _mobil(st: VehicleState, geo: LaneArrays, p: IDMParams, w: np.ndarray, i: np.ndarray, cand: np.ndarray) -> np.ndarray:
-    """``IDMVehicle.mobil(cand)`` (no route) for the K egos ``(w, i)``."""
-    delta = st.delta[w, i]
-    new_front, new_rear = neighbours(st, geo, w, i, cand)
-    new_rear_a = acceleration(st, geo, p, w, new_rear, new_front, delta)
-    new_rear_pred_a = acceleration(st, geo, p, w, new_rear, i, delta)
+def _mobil(
+    st: VehicleState, geo: LaneArrays, p: IDMParams, w: np.ndarray, i: np.ndarray, cand: np.ndarray, ego: np.ndarray
+) -> np.ndarray:
+    """``IDMVehicle.mobil(cand)`` (no route) of R (ego, candidate lane) rows: egos ``(w, i)`` (``(K,)`` each), row r
+    asks for ego ``ego[r]`` and lane ``cand[r]``. The terms that do not depend on the candidate (the current lane's
+    neighbours and accelerations) are computed once per ego, and every neighbour search and IDM evaluation of all rows
+    runs in one array call each (the calls, not the arithmetic, were the cost at a few dozen egos per frame); every
+    row gets exactly the operations of the per-candidate version."""
+    k, r = w.size, cand.size
+    fronts, rears = neighbours(st, geo, np.r_[w[ego], w], np.r_[i[ego], i], np.r_[cand, st.lane[w, i]])
+    new_front, new_rear, old_front, old_rear = fronts[:r], rears[:r], fronts[r:], rears[r:]
+    i_r = i[ego]
+    # one acceleration call: (new_rear, new_front), (new_rear, i), (i, new_front) per row, then (i, old_front),
+    # (old_rear, i), (old_rear, old_front) per ego
+    acc = acceleration(
+        st, geo, p, np.r_[np.tile(w[ego], 3), np.tile(w, 3)], np.r_[new_rear, new_rear, i_r, i, old_rear, old_rear],
+        np.r_[new_front, i_r, new_front, old_front, i, old_front], np.r_[np.tile(st.delta[w, i][ego], 3),
+        np.tile(st.delta[w, i], 3)],
+    )  # fmt: skip
+    new_rear_a, new_rear_pred_a, self_pred_a = acc[:r], acc[r : 2 * r], acc[2 * r : 3 * r]
+    self_a, old_rear_a, old_rear_pred_a = (acc[3 * r + j * k : 3 * r + (j + 1) * k][ego] for j in range(3))
     safe = ~(new_rear_pred_a < -p.lane_change_max_braking_imposed)
-    old_front, old_rear = neighbours(st, geo, w, i, st.lane[w, i])
-    self_pred_a = acceleration(st, geo, p, w, i, new_front, delta)
-    self_a = acceleration(st, geo, p, w, i, old_front, delta)
-    old_rear_a = acceleration(st, geo, p, w, old_rear, i, delta)
-    old_rear_pred_a = acceleration(st, geo, p, w, old_rear, old_front, delta)
     jerk = self_pred_a - self_a + p.politeness * (new_rear_pred_a - new_rear_a + old_rear_pred_a - old_rear_a)
     return safe & ~(jerk < p.lane_change_min_acc_gain)
 
@@ -108,18 +120,23 @@ def change_lane_policy(st: VehicleState, geo: LaneArrays, p: IDMParams, active: 
     st.timer = np.where(due, 0.0, st.timer)
     w, i = np.nonzero(due & (np.abs(st.speed) >= 1))
     if w.size:
-        new = st.target_lane[w, i].copy()
         lane = st.lane[w, i]
-        for col, exists in ((0, geo.lane_no[lane] > 0), (1, geo.lane_no[lane] < geo.n_side[lane] - 1)):
-            cand = geo.side[lane, col]
-            s, r = geo.local(cand, st.pos[w, i])
-            ok = exists & ~geo.forbidden[cand] & (np.abs(r) <= 2 * geo.width[cand]) & (0 <= s)
-            ok &= s < geo.length[cand] + VEHICLE_LENGTH
-            if ok.any():
-                k = np.nonzero(ok)[0]
-                take = _mobil(st, geo, p, w[k], i[k], cand[k])
-                new[k[take]] = cand[k[take]]
-        st.target_lane[w, i] = new
+        # both side lanes (left = column 0, then right) of every ego as one list of candidate rows
+        cand = geo.side[lane].T.ravel()  # (2 K,): left lanes of all egos, then right lanes
+        ego = np.r_[np.arange(w.size), np.arange(w.size)]
+        s, r = geo.local(cand, st.pos[w[ego], i[ego]])
+        ok = np.r_[geo.lane_no[lane] > 0, geo.lane_no[lane] < geo.n_side[lane] - 1] & ~geo.forbidden[cand]
+        ok &= (np.abs(r) <= 2 * geo.width[cand]) & (0 <= s) & (s < geo.length[cand] + VEHICLE_LENGTH)
+        if ok.any():
+            rows = np.nonzero(ok)[0]
+            asking = np.zeros(w.size, dtype=bool)
+            asking[ego[rows]] = True
+            remap = np.cumsum(asking) - 1  # ego index -> index among the asking egos
+            wa, ia = w[asking], i[asking]
+            take = rows[_mobil(st, geo, p, wa, ia, cand[rows], remap[ego[rows]])]
+            new = st.target_lane[w, i].copy()
+            new[ego[take]] = cand[take]  # rows in (left, right) order: right wins when both pass
+            st.target_lane[w, i] = new
     _aborts(st, geo, p, ongoing & same_road, target_before)
 
 
@@ -127,12 +144,12 @@ def _aborts(st: VehicleState, geo: LaneArrays, p: IDMParams, ongoing: np.ndarray
     """The abort rule of lane changes under way, vehicle by vehicle in ``road.vehicles`` order (see the module)."""
     if not ongoing.any():
         return
-    rank = np.where(ongoing, st.order, np.iinfo(np.int64).max)
+    rank = np.where(ongoing, st.order, _NONE)
     for _ in range(int(ongoing.sum(axis=1).max())):
         i = np.argmin(rank, axis=1)
-        w = np.nonzero(rank[np.arange(st.n_worlds), i] < np.iinfo(np.int64).max)[0]
+        w = np.nonzero(rank[np.arange(st.n_worlds), i] < _NONE)[0]
         i = i[w]
-        rank[w, i] = np.iinfo(np.int64).max
+        rank[w, i] = _NONE
         target = st.target_lane[w, i]
         earlier = st.order[w] < st.order[w, i][:, None]  # (K, V): already acted this frame
         others = np.where(earlier, st.target_lane[w], target_before[w])

@@ -27,6 +27,7 @@ TIMES = np.arange(0.25, 3, 0.25)  # is_conflict_possible(horizon=3, step=0.25)
 TIE = 1e-11  # [m] a separating-axis decision this close to 0 is a rounding tie (impacts leave cars exactly touching)
 _CORNERS = np.array([[-1, -1], [-1, 1], [1, 1], [1, -1], [0, 0], [-1, 0], [1, 0], [0, -1], [0, 1]], dtype=float)
 _DIAG = np.sqrt(LENGTH**2 + WIDTH**2)
+_NEXT = np.array([1, 2, 3, 0])  # the next corner of a polygon (np.roll by -1)
 
 
 def predict_constant_speed(st: VehicleState, geo: LaneArrays, w: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +140,7 @@ def polygons_intersecting(a: np.ndarray, b: np.ndarray, da: np.ndarray, db: np.n
     :return: ``intersecting (K,)``, ``will_intersect (K,)``, ``translation (K, 2)``, ``tie (K,)``: either decision is
         within :data:`TIE` of flipping (the two backends round differently there)
     """
-    edges = np.concatenate([np.roll(a, -1, axis=1) - a, np.roll(b, -1, axis=1) - b], axis=1)  # (K, 8, 2)
+    edges = np.concatenate([a[:, _NEXT] - a, b[:, _NEXT] - b], axis=1)  # (K, 8, 2)
     normal = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
     normal = normal / np.sqrt(normal[..., 0] ** 2 + normal[..., 1] ** 2)[..., None]
     # projections (K, 8 normals, 4 corners) as explicit products: np.einsum's call overhead dominated at a few dozen
@@ -158,16 +159,21 @@ def polygons_intersecting(a: np.ndarray, b: np.ndarray, da: np.ndarray, db: np.n
     will = np.all(swept <= 0, axis=1)
     best = np.argmin(np.abs(swept), axis=1)
     axis = normal[np.arange(a.shape[0]), best]
-    centre = a.mean(axis=1) - b.mean(axis=1)
+    centre = np.add.reduce(a, axis=1) / 4 - np.add.reduce(b, axis=1) / 4  # = mean
     sign = np.where(centre[:, 0] * axis[:, 0] + centre[:, 1] * axis[:, 1] > 0, 1.0, -1.0)
     translation = np.abs(swept[np.arange(a.shape[0]), best])[:, None] * sign[:, None] * axis
     tie = (np.abs(static.max(axis=1)) < TIE) | (np.abs(swept.max(axis=1)) < TIE)
     return intersecting, will, translation, tie
 
 
-def handle_collisions(st: VehicleState, dt: float) -> None:
+def handle_collisions(st: VehicleState, dt: float, objects: tuple[np.ndarray, np.ndarray] | None = None) -> None:
     """Every present pair of each world, in ``road.vehicles`` order (``order``): ``first.handle_collisions(second, dt)``
-    (the prefilter uses the first vehicle's speed), in place."""
+    (the prefilter uses the first vehicle's speed), in place.
+
+    :param objects: static road objects ``(centres (K, 2), half sizes (K, 2))``, heading 0, at rest: then
+        ``vehicle.handle_collisions(obstacle, dt)`` of every present vehicle with each of them, after its vehicle pairs
+        (the object pairs come last in ``Road.step``), the vehicle taking the whole translation. All pairs of the frame
+        go through one separating-axis call (their inputs do not depend on each other's outcome)."""
     first = st.order[:, :, None] < st.order[:, None, :]  # [b, i, j]: i comes before j in the road's list
     pair = st.present[:, :, None] & st.present[:, None, :] & first
     pair &= st.check[:, :, None] | st.check[:, None, :]  # skipped when neither checks collisions
@@ -175,19 +181,46 @@ def handle_collisions(st: VehicleState, dt: float) -> None:
     dist = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
     pair &= dist <= _DIAG + st.speed[:, :, None] * dt
     b, i, j = np.nonzero(pair)
-    if b.size == 0:
+    if b.size:
+        sort = np.lexsort((st.order[b, j], st.order[b, i], b))
+        b, i, j = b[sort], i[sort], j[sort]
+    n_pairs = b.size
+    rows_b, rows_v, others = [b, b], [i, j], []  # rows: the pairs' i side, j side, then each object's vehicles
+    segments = []  # (start, stop) of each object's rows
+    for p, half in zip(*(objects if objects is not None else ((), ())), strict=True):
+        dp = p - st.pos
+        reach = (_DIAG + np.sqrt(4 * half[0] ** 2 + 4 * half[1] ** 2)) / 2
+        bo, io = np.nonzero(st.present & (np.sqrt(dp[..., 0] ** 2 + dp[..., 1] ** 2) <= reach + st.speed * dt))
+        corners = np.array([[-half[0], -half[1]], [-half[0], half[1]], [half[0], half[1]], [half[0], -half[1]]])
+        start = 2 * n_pairs + sum(stop - begin for begin, stop in segments)
+        segments.append((start, start + bo.size))
+        rows_b.append(bo)
+        rows_v.append(io)
+        others.append(np.broadcast_to(corners + p, (bo.size, 4, 2)))
+    rb, rv = np.concatenate(rows_b), np.concatenate(rows_v)
+    if rb.size == 0:
         return
-    sort = np.lexsort((st.order[b, j], st.order[b, i], b))
-    b, i, j = b[sort], i[sort], j[sort]
-    vel = st.speed[..., None] * np.stack([np.cos(st.heading), np.sin(st.heading)], axis=-1)
+    heading = st.heading[rb, rv]
+    vel = st.speed[rb, rv][:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1) * dt
+    poly = _polygon(st.pos[rb, rv], heading)
+    m = rb.size - n_pairs  # SAT rows: the vehicle pairs (i, j), then the object pairs (vehicle, object)
+    a_rows = np.r_[np.arange(n_pairs), np.arange(2 * n_pairs, rb.size)]
+    db = np.concatenate([vel[n_pairs : 2 * n_pairs], np.zeros((m - n_pairs, 2))])
     inter, will, trans, tie = polygons_intersecting(
-        _polygon(st.pos[b, i], st.heading[b, i]), _polygon(st.pos[b, j], st.heading[b, j]), vel[b, i] * dt, vel[b, j] * dt
+        poly[a_rows], np.concatenate([poly[n_pairs : 2 * n_pairs], *others]), vel[a_rows], db
     )
-    np.add.at(st.ties, b[tie], 1)
-    st.crashed[b[inter], i[inter]] = True
-    st.crashed[b[inter], j[inter]] = True
-    for k in np.nonzero(will)[0]:  # few per step; list order: the last pair touching a vehicle sets its impact
+    st.ties += np.bincount(rb[a_rows][tie], minlength=st.n_worlds)
+    hit = inter[:n_pairs]
+    st.crashed[b[hit], i[hit]] = True
+    st.crashed[b[hit], j[hit]] = True
+    for k in np.nonzero(will[:n_pairs])[0]:  # few per step; list order: the last pair touching a vehicle sets its impact
         st.impact[b[k], i[k]] = trans[k] / 2
         st.impact[b[k], j[k]] = -trans[k] / 2
         st.has_impact[b[k], i[k]] = True
         st.has_impact[b[k], j[k]] = True
+    for (start, stop), bo, io in zip(segments, rows_b[2:], rows_v[2:], strict=True):  # objects in order
+        k = slice(start - n_pairs, stop - n_pairs)
+        inter_o, will_o, trans_o = inter[k], will[k], trans[k]
+        st.crashed[bo[inter_o], io[inter_o]] = True
+        st.impact[bo[will_o], io[will_o]] = trans_o[will_o]
+        st.has_impact[bo[will_o], io[will_o]] = True
