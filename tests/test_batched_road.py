@@ -75,7 +75,7 @@ def test_crashes_continue_wrecks_leave_and_the_obstacle_stops_cars(env_id):
     Random actions drive many cars into the obstacle; its impact pushes a car exactly against it and against the car
     beside it (edges at y = 5 and 7 m, headings exactly 0), a contact both backends compute bit for bit. A 2-D jitter
     flagged 11 of 1000 such Highway-v1 states; the flag criterion (``equivalence.twin_jitter``) leaves those exact
-    lateral coordinates alone (RESULTS.md section 8.4). Here: every state agrees, and < 0.5 % are flagged."""
+    lateral coordinates alone (RESULTS.md section 8.5). Here: every state agrees, and < 0.5 % are flagged."""
     rep = one_step_report(env_id, n_states=60, seed=8, config={"terminate_on_any_crash": False})
     _check(rep, 60)
     assert rep.n_flagged_agree == rep.n_flagged and not rep.locked_differs
@@ -254,7 +254,7 @@ def test_v0_one_decision_step_1000_states(env_id):
 @pytest.mark.parametrize("policy", ["random", "planner"])
 @pytest.mark.parametrize("config", [None, {"terminate_on_any_crash": False}, {"traffic_lane_changes": True}])
 def test_one_decision_step_1000_states(env_id, policy, config):
-    """Measured (RESULTS.md section 8.4): no mismatch outside contact ties; 0 flagged near-ties (a 2-D jitter of every
+    """Measured (RESULTS.md section 8.5): no mismatch outside contact ties; 0 flagged near-ties (a 2-D jitter of every
     vehicle flagged 1.1-1.2 % on Highway-v1 with random actions: exact obstacle-impact contacts, see
     ``equivalence.twin_jitter``). Asserted: no mismatch outside contact ties, at most 0.3 % inside them (position
     only, below 1e-4 m), flagged < 0.5 % (the issue's bound) and all agreeing, axis-locked vehicles bit-identical."""
