@@ -140,7 +140,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--attackers", nargs="+", type=int, default=[0])
     p.add_argument("--out", required=True)
     p.add_argument("--resume", action="store_true")
+    p.add_argument("--n-envs", type=int, default=1,
+                   help="episodes per seed block in lockstep (evaluate n_envs): same episodes, batched")  # fmt: skip
     args = p.parse_args(argv)
+    if args.n_envs < 1:
+        p.error(f"--n-envs must be >= 1, got {args.n_envs}")
     if args.merge:
         rows = [r for d in args.merge for r in json.loads((Path(d) / "matrix.json").read_text())["rows"]]
         _write(Path(args.out), rows, {"merged": args.merge})
@@ -178,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
                 t0 = time.perf_counter()
                 try:
                     res = evaluate(model, env_id, attack=spec, n_episodes=args.n_episodes, seeds=args.seeds,
-                                   env_kwargs=env_kwargs, label=cell)  # fmt: skip
+                                   env_kwargs=env_kwargs, label=cell, n_envs=args.n_envs)  # fmt: skip
                     row = row_of(label, cell, eps, spec, res, args.threat_model)
                 except MissingModuleError as e:
                     row = {"method": label, "attack": cell, "epsilon": eps, "spec": spec, "error": str(e).split(";")[0]}
