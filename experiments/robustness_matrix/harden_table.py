@@ -8,7 +8,8 @@ folders given with ``--extra``, e.g. mimic / selective on the hardened models) a
 
 Rows are matched by (seed, attack, epsilon); a model label ``hardened_s<k>`` / ``original_s<k>`` or
 ``trustcomm_s<k>`` (= original) gives the seed. Columns: success, the victims' action flips and the share of the
-attacker's messages blocked, original -> hardened.
+attacker's messages blocked, original -> hardened; under each mean, the paired hardened - original difference
+with its 95 % percentile-bootstrap interval over seeds (``campaign.stats.bootstrap_difference``).
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ import json
 import math
 import re
 from pathlib import Path
+
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference
 
 LABEL = re.compile(r"^(hardened|original|trustcomm)_s(\d+)$")
 
@@ -65,7 +68,10 @@ def main() -> int:
         if pairs:
             mo = sum(o["success_mean"] for o, _, _ in pairs) / len(pairs)
             mh = sum(h["success_mean"] for _, h, _ in pairs) / len(pairs)
-            print(f"| **{cond}** | mean of {len(pairs)} | **{pct(mo)} → {pct(mh)}** | | |")
+            # paired over seeds: the bootstrap resamples the per-seed differences (b = zeros keeps mean(b) at 0)
+            d = bootstrap_difference([h["success_mean"] - o["success_mean"] for o, h, _ in pairs], [0.0, 0.0])
+            diff = f"hardened - original {100 * d.diff:+.1f} [{100 * d.low:+.1f}, {100 * d.high:+.1f}]"
+            print(f"| **{cond}** | mean of {len(pairs)} | **{pct(mo)} → {pct(mh)}** | {diff} | |")
     return 0
 
 
