@@ -176,7 +176,7 @@ def test_traffic_mobil_lane_changes_match_highway_env(env_id, policy):
     rule), the same decisions and trajectories as highway-env's ``IDMVehicle``."""
     config = {"traffic_lane_changes": True}
     rep = one_step_report(env_id, n_states=60, seed=12, policy=policy, config=config)
-    _check(rep, 60)
+    _check(rep, 60, max_flagged=0.05 if policy == "random" else 0.005)  # random: crash-heavy, 60 states only
     assert rep.n_flagged_agree == rep.n_flagged and not rep.locked_differs
     venv = make_batched_vec_env(env_id, n_envs=2, seed=0, config=config, render=False)
     venv.reset()
