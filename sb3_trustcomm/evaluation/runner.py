@@ -16,6 +16,7 @@ import torch
 
 from sb3_trustcomm.attacks.base import MessageAttack
 from sb3_trustcomm.attacks.registry import AttackLike, resolve_attack
+from sb3_trustcomm.evaluation.blocks import block_summary
 from sb3_trustcomm.evaluation.eval_env import EnvSpec, _env_name, make_eval_env
 from sb3_trustcomm.evaluation.metrics import _mean_std, precision_recall, roc_auc
 from sb3_trustcomm.evaluation.policy_access import (
@@ -84,23 +85,7 @@ def _run_block(
         returns.append(ep_return)
         lengths.append(ep_len)
         collisions.append(crashed)
-    block: dict[str, Any] = {
-        "seed": int(seed),
-        "success_rate": float(np.mean(successes)),
-        "return": float(np.mean(returns)),
-        "collision_rate": float(np.mean(collisions)),
-        "episode_length": float(np.mean(lengths)),
-        "n_attackers": float(np.mean(attackers)) if attackers else math.nan,  # as labelled in the observations
-        # per-step means of the policy's comm statistics (adjacency_density, trust_mean, blocked_frac, ...)
-        "comm_stats": {key: total / max(n_steps, 1) for key, total in sorted(comm_sums.items())},
-    }
-    if attack is not None:
-        stats = attack.stats
-        block["attacked_fraction"] = stats.fraction_attacked
-        block["attacked_fraction_with_victims"] = stats.fraction_attacked_with_victims
-        block["action_flip_rate"] = stats.action_flip_rate
-        block["attack_stats"] = stats.as_dict()
-    return block
+    return block_summary(seed, successes, returns, collisions, lengths, attackers, comm_sums, n_steps, attack)
 
 
 def _attackers_seen(blocks: list[dict[str, Any]], requested: int) -> int:

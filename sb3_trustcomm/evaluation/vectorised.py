@@ -30,6 +30,7 @@ import numpy as np
 
 from sb3_trustcomm.attacks.base import MessageAttack
 from sb3_trustcomm.envs.config import ConfigError
+from sb3_trustcomm.evaluation.blocks import block_summary
 from sb3_trustcomm.evaluation.policy_access import policy_trust_scores
 from sb3_trustcomm.evaluation.seeding import ATTACK_STREAM, derive_seed
 
@@ -161,19 +162,14 @@ def _summarise(
         if detect is not None:
             detect.extend(ep.detect)
     attackers = [ep.attackers for ep in episodes if ep.attackers is not None]
-    block: dict[str, Any] = {
-        "seed": int(seed),
-        "success_rate": float(np.mean([ep.success for ep in episodes])),
-        "return": float(np.mean([ep.ret for ep in episodes])),
-        "collision_rate": float(np.mean([ep.crashed for ep in episodes])),
-        "episode_length": float(np.mean([ep.length for ep in episodes])),
-        "n_attackers": float(np.mean(attackers)) if attackers else math.nan,
-        "comm_stats": {key: total / max(n_steps, 1) for key, total in sorted(comm_sums.items())},
-    }
-    if attack is not None:
-        stats = attack.stats
-        block["attacked_fraction"] = stats.fraction_attacked
-        block["attacked_fraction_with_victims"] = stats.fraction_attacked_with_victims
-        block["action_flip_rate"] = stats.action_flip_rate
-        block["attack_stats"] = stats.as_dict()
-    return block
+    return block_summary(
+        seed,
+        [ep.success for ep in episodes],
+        [ep.ret for ep in episodes],
+        [ep.crashed for ep in episodes],
+        [ep.length for ep in episodes],
+        attackers,
+        comm_sums,
+        n_steps,
+        attack,
+    )

@@ -1,0 +1,48 @@
+"""The result dict of one seed block, shared by the sequential and the vectorised evaluation loops.
+
+Both loops (:func:`sb3_trustcomm.evaluation.runner._run_block` and
+:func:`sb3_trustcomm.evaluation.vectorised.run_block_vectorised`) reduce their per-episode records here, so the two
+paths cannot drift apart in what a block reports.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = ["block_summary"]
+
+
+def block_summary(
+    seed: int,
+    successes: Sequence[bool],
+    returns: Sequence[float],
+    collisions: Sequence[bool],
+    lengths: Sequence[int],
+    attackers: Sequence[int],
+    comm_sums: Mapping[str, float],
+    n_steps: int,
+    attack: Any | None,
+) -> dict[str, Any]:
+    """Block means (success, return, collision, length, attackers as labelled in the observations), the per-step
+    means of the policy's comm statistics (``comm_sums`` over ``n_steps`` decision steps: adjacency_density,
+    trust_mean, blocked_frac, ...) and, under an attack, its counters (``attack.stats``)."""
+    block: dict[str, Any] = {
+        "seed": int(seed),
+        "success_rate": float(np.mean(successes)),
+        "return": float(np.mean(returns)),
+        "collision_rate": float(np.mean(collisions)),
+        "episode_length": float(np.mean(lengths)),
+        "n_attackers": float(np.mean(attackers)) if len(attackers) else math.nan,
+        "comm_stats": {key: total / max(n_steps, 1) for key, total in sorted(comm_sums.items())},
+    }
+    if attack is not None:
+        stats = attack.stats
+        block["attacked_fraction"] = stats.fraction_attacked
+        block["attacked_fraction_with_victims"] = stats.fraction_attacked_with_victims
+        block["action_flip_rate"] = stats.action_flip_rate
+        block["attack_stats"] = stats.as_dict()
+    return block
