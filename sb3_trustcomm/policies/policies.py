@@ -256,8 +256,7 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         """Run the communication pipeline once; refreshes :attr:`last_stats` and :attr:`last_comm`."""
         out = self.mlp_extractor(self.comm_obs(obs), self.action_net.per_agent)
         self.last_stats = comm_stats(out)
-        rows = range(out.alive.shape[0]) if self.record_row_stats else ()
-        self.last_stats_rows = [comm_stats(out.row(b)) for b in rows] if self.record_row_stats else None
+        self.last_stats_rows = [comm_stats(out.row(b)) for b in range(len(out.alive))] if self.record_row_stats else None
         self.last_comm = {
             name: value.detach()
             for name in ("trust", "blocked", "valid", "adjacency", "comm_mask", "alive")
@@ -391,9 +390,10 @@ class AMEPolicy(CommActorCriticPolicy):
         actions, radius, out = net.vote(cobs, enc, sent, self.action_net.per_agent)
         hears = (cobs.comm_mask.sum(dim=-1) > 0) & (cobs.alive > 0.5)
         self.last_stats = _ame_stats(out, radius, hears)
-        rows = range(hears.shape[0]) if self.record_row_stats else ()
         self.last_stats_rows = (
-            [_ame_stats(out.row(b), radius[b : b + 1], hears[b : b + 1]) for b in rows] if self.record_row_stats else None
+            [_ame_stats(out.row(b), radius[b : b + 1], hears[b : b + 1]) for b in range(len(hears))]
+            if self.record_row_stats
+            else None
         )
         self.last_comm = {"ame_certified_radius": radius.detach(), "comm_mask": cobs.comm_mask, "alive": cobs.alive}
         return actions
