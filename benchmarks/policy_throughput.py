@@ -11,6 +11,11 @@ so TrustComm's number includes its ToM / TrustNet / reconstruction losses. Targe
 Learner settings side by side (issue 12 item 5), ``--learner-table``::
 
     .venv/bin/python benchmarks/policy_throughput.py --learner-table [--env TrustComm/Intersection-v0] [--backend batched]
+    .venv/bin/python benchmarks/policy_throughput.py --learner-table --env TrustComm/Intersection-v1 --backend split
+
+``--backend split`` is issue 12's own comparison on a driving env: today's rows on highway-env's VecEnv (what
+training ran on before the batched backend), the large-batch rows on the batched backend, so ``x today`` is the
+speed-up of the whole new training path (simulator and learner settings together).
 
 TrustComm and MAGIC with the zoo configs' coefficients, each at today's settings (4 envs x 256 steps, minibatch
 256, 10 epochs) and at large-batch settings (64 envs x 64 steps, minibatch 2048, 4 epochs, PGD messages reused from
@@ -93,6 +98,8 @@ def measure_learner(policy: str, env_id: str, settings: dict, pgd: bool, timeste
 
     make_env(env_id)  # registers the ids
     n_envs = settings["n_envs"]
+    if backend == "split":  # today's rows on highway-env, the large-batch rows on the batched backend
+        backend = "batched" if settings is LARGE else "highway"
     env_kwargs = {"config": {"attackers": [0]}, "render_mode": None}
     if backend == "batched":
         try:
@@ -175,7 +182,12 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (1 is fastest on 2 cores)")
     parser.add_argument("--learner-table", action="store_true", help="today's vs large-batch settings, PGD off/on")
-    parser.add_argument("--backend", choices=("highway", "batched"), default="highway", help="--learner-table env")
+    parser.add_argument(
+        "--backend",
+        choices=("highway", "batched", "split"),
+        default="highway",
+        help="--learner-table env (split: today's rows on highway-env, large-batch rows batched)",
+    )
     parser.add_argument("--policies", nargs="+", default=["TrustCommPolicy", "MagicPolicy"], choices=sorted(ZOO_COEFS))
     args = parser.parse_args(argv)
     th.set_num_threads(args.threads)

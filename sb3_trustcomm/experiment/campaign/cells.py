@@ -8,6 +8,7 @@ Layout of a cell folder (``<out>/<env-slug>/<method>/s<seed>/``)::
     pretrain/done.json    written last: the stage is complete
     zero_shot.json        evaluation of pretrain/model.zip (written atomically, so its presence means done)
     retrain/  retrain/done.json  retrain_eval.json
+                          (retrain starts from pretrain/model.zip, or from ``retrain.init_from``'s checkpoint)
 
 A stage whose marker exists is skipped; a training stage with a checkpoint resumes from it
 (:func:`sb3_trustcomm.experiment.training.train` with ``resume=True``), so a cell killed anywhere reaches the same number of
@@ -238,7 +239,7 @@ def run_cell(spec: CampaignSpec, cell: Cell, command: str | None = None, log: An
         log(f"[{cell.key}] {stage}")
         if stage in ("pretrain", "retrain"):
             run_dir = cell_dir / stage
-            init = cell_dir / "pretrain" / "model.zip" if stage == "retrain" else None
+            init = spec.init_model(cell) if stage == "retrain" else None
             info = _train_stage(spec, cell, stage, run_dir, init)
             info["wall_s"] = training_wall_s(run_dir)
             atomic_write_json(run_dir / "done.json", info)

@@ -11,7 +11,9 @@ stages every cell runs. One *cell* is ``(scenario, method, seed)``; its stages r
     count of the scenario (Table I: 1; Table II: 1-5);
 ``retrain``
     the paper's adversarial re-training (Fig. 5): from the pretrained weights, ``retrain.n_timesteps`` steps with
-    ``retrain.attack`` switched on at ``retrain.attack_start``;
+    ``retrain.attack`` switched on at ``retrain.attack_start``. With ``retrain.init_from: checkpoints`` a scenario may
+    leave ``pretrain`` out: its cells then start from the shipped checkpoint of the same cell,
+    ``<init_from>/<cell slug>/pretrain/model.zip``, verified against ``<init_from>/manifest.json`` before any training;
 ``retrain_eval``
     the re-trained model evaluated like ``zero_shot``.
 
@@ -164,6 +166,13 @@ class CampaignSpec:
             entry.pop("callback", None)
         return entry
 
+    def init_model(self, cell: Cell) -> Path:
+        """The weights a cell's ``retrain`` starts from: its own ``pretrain/model.zip``, or, for a scenario without
+        ``pretrain``, the shipped checkpoint of the same cell under ``retrain.init_from``."""
+        if "pretrain" in self.scenario(cell.env_id).stages:
+            return self.cell_dir(cell) / "pretrain" / "model.zip"
+        return Path(self.retrain["init_from"]) / cell.slug / "pretrain" / "model.zip"
+
     def run_config(self, cell: Cell, stage: str):
         """The validated :class:`~sb3_trustcomm.config.RunConfig` of a training stage."""
         from sb3_trustcomm.config import validate_entry
@@ -183,7 +192,7 @@ def _is_attack_callback(cb: Any) -> bool:
 _TOP = {f.name for f in dataclasses.fields(CampaignSpec)} - {"source"}
 _PRETRAIN = {"budget": None, "margin": 0.03, "eval_freq": 20_000, "eval_episodes": 50, "eval_seeds": [1000]}
 _EVAL = {"n_episodes": 100, "seeds": [0], "attacks": ["pgd"], "n_envs": 1}
-_RETRAIN = {"n_timesteps": 200_000, "attack_start": 4000, "attack": "pgd"}
+_RETRAIN = {"n_timesteps": 200_000, "attack_start": 4000, "attack": "pgd", "init_from": None}
 _SCENARIO = {f.name for f in dataclasses.fields(ScenarioSpec)}
 
 
@@ -258,8 +267,12 @@ def _load_scenario(source: str, env_id: Any, sc: Any, methods: Mapping[str, str]
     for st in stages:
         if st not in STAGES:
             raise ConfigError(source, f"{where}.stages", st, f"unknown stage; known: {list(STAGES)}")
-    if list(stages) != [s for s in STAGES if s in stages] or "pretrain" not in stages:
-        raise ConfigError(source, f"{where}.stages", list(stages), f"must start with pretrain and keep the order {STAGES}")
+    if list(stages) != [s for s in STAGES if s in stages] or not stages:
+        raise ConfigError(source, f"{where}.stages", list(stages), f"must keep the order {STAGES}")
+    if "pretrain" not in stages and "retrain" not in stages:
+        raise ConfigError(source, f"{where}.stages", list(stages), "needs pretrain (or retrain from retrain.init_from)")
+    if "zero_shot" in stages and "pretrain" not in stages:
+        raise ConfigError(source, f"{where}.stages", list(stages), "zero_shot needs pretrain")
     if "retrain_eval" in stages and "retrain" not in stages:
         raise ConfigError(source, f"{where}.stages", list(stages), "retrain_eval needs retrain")
     attackers = _ints(source, f"{where}.attackers", sc.get("attackers", [1]), low=1)
@@ -290,7 +303,19 @@ def _load_stage_blocks(source: str, data: Mapping[str, Any]) -> tuple[dict, dict
     retrain["n_timesteps"] = _int(source, "retrain.n_timesteps", retrain["n_timesteps"], 1)
     retrain["attack_start"] = _int(source, "retrain.attack_start", retrain["attack_start"])
     parse_attack_spec(retrain["attack"], source, "retrain.attack")
+    init = retrain["init_from"]
+    if init is not None:
+        if not isinstance(init, str) or not (Path(init) / "manifest.json").is_file():
+            raise ConfigError(source, "retrain.init_from", init, "expected a checkpoint folder with a manifest.json")
+        retrain["init_from"] = str(init)
     return pretrain, evaluation, retrain
+
+
+def _need_init_from(source: str, scenarios: Sequence[ScenarioSpec], retrain: Mapping[str, Any]) -> None:
+    for sc in scenarios:
+        if "pretrain" not in sc.stages and retrain["init_from"] is None:
+            where = f"scenarios.{sc.env_id}.stages"
+            raise ConfigError(source, where, list(sc.stages), "without pretrain, retrain.init_from must be set")
 
 
 def load_spec(path: str | os.PathLike) -> CampaignSpec:
@@ -316,6 +341,7 @@ def load_spec(path: str | os.PathLike) -> CampaignSpec:
         raise ConfigError(source, "scenarios", raw_sc, "expected a mapping {env id: {ceiling: ..., ...}}")
     scenarios = tuple(_load_scenario(source, env_id, sc, methods) for env_id, sc in raw_sc.items())
     pretrain, evaluation, retrain = _load_stage_blocks(source, data)
+    _need_init_from(source, scenarios, retrain)
     hyper = data.get("hyperparams") or {}
     if not isinstance(hyper, Mapping):
         raise ConfigError(source, "hyperparams", hyper, "expected a mapping merged into every zoo entry")
@@ -372,3 +398,20 @@ def check_spec(spec: CampaignSpec) -> None:
         for stage in ("pretrain", "retrain"):
             if stage in stages:
                 spec.run_config(cell, stage)
+    _check_init_models(spec)
+
+
+def _check_init_models(spec: CampaignSpec) -> None:
+    """Every cell that re-trains from ``retrain.init_from`` has its checkpoint there, listed in the manifest with a
+    matching sha256 (:func:`~sb3_trustcomm.experiment.campaign.manifest.load_manifest` refuses a corrupt file)."""
+    cells = [c for c in spec.cells() if "pretrain" not in spec.scenario(c.env_id).stages]
+    if not cells:
+        return
+    from sb3_trustcomm.experiment.campaign.manifest import load_manifest
+
+    root = Path(spec.retrain["init_from"])
+    listed = {Path(e["path"]).as_posix() for e in load_manifest(root, verify=True)}
+    for cell in cells:
+        rel = spec.init_model(cell).relative_to(root).as_posix()
+        if rel not in listed:
+            raise ConfigError(spec.source, "retrain.init_from", str(root), f"no shipped checkpoint {rel} for cell {cell.key}")
