@@ -101,7 +101,14 @@ def test_paper_spec_loads_and_names_only_known_methods_and_attacks():
 
 
 @pytest.mark.parametrize(
-    "name", ["intersection_v1.yml", "lanemerge_v2.yml", "fig5_intersection_v1.yml", "fig5_lanemerge_v2.yml"]
+    "name",
+    [
+        "intersection_v1.yml",
+        "lanemerge_v2.yml",
+        "fig5_intersection_v1.yml",
+        "fig5_lanemerge_v2.yml",
+        "table2_intersection_v1.yml",
+    ],
 )
 def test_session_specs_check_before_any_training(name, monkeypatch):
     """The specs the RESULTS tables come from: every method, zoo entry, scenario and attack exists (and, for the
@@ -112,7 +119,7 @@ def test_session_specs_check_before_any_training(name, monkeypatch):
     spec = load_spec(ROOT / "experiments" / "paper" / name)
     check_spec(spec)
     paper = {"trustcomm", "magic", "ic3net"}
-    assert {c.method for c in spec.cells()} == (paper if name.startswith("fig5") else paper | {"nocomm", "ame"})
+    assert {c.method for c in spec.cells()} == (paper if name.startswith(("fig5", "table2")) else paper | {"nocomm", "ame"})
 
 
 # ----------------------------------------------------------------------------------------------------- statistics
@@ -262,20 +269,22 @@ def test_manifest_entries_and_sha_check(shipped):
 
 
 def test_retrain_from_shipped_checkpoints_without_a_pretrain_stage(shipped, tmp_path):
-    """``retrain.init_from``: a scenario without ``pretrain`` re-trains each cell from its shipped checkpoint (sha256
-    checked before anything trains); a missing cell or a corrupt file is refused naming it; bad stage lists too."""
+    """``retrain.init_from``: a scenario without ``pretrain`` evaluates and re-trains each cell's shipped checkpoint
+    (sha256 checked before anything runs); a missing cell or a corrupt file is refused naming it; bad stages too."""
     from sb3_trustcomm.experiment.campaign import check_spec
     from sb3_trustcomm.experiment.campaign.manifest import ManifestError
 
     root, _ = shipped
     retrain = {"n_timesteps": 128, "attack_start": 64, "attack": "pgd:epsilon=0.5,steps=2", "init_from": str(root)}
-    stages = {TOY: {"ceiling": None, "stages": ["retrain", "retrain_eval"]}}
+    stages = {TOY: {"ceiling": None, "stages": ["zero_shot", "retrain", "retrain_eval"]}}
     spec = load_spec(tiny_spec(tmp_path, seeds=[0], scenarios=stages, retrain=retrain))
     cell = spec.cells()[0]
     assert spec.init_model(cell) == root / cell.slug / "pretrain" / "model.zip"
     run_worker(spec, wait=False, log=lambda *_: None)
     cell_dir = spec.cell_dir(cell)
     assert not (cell_dir / "pretrain").exists() and (cell_dir / "retrain_eval.json").is_file()
+    zero = json.loads((cell_dir / "zero_shot.json").read_text())
+    assert zero["model"] == str(spec.init_model(cell)) and {r["attack_label"] for r in zero["results"]} >= {"clean"}
     run = json.loads((cell_dir / "retrain" / "run.json").read_text())
     assert run["init_from"] == str(spec.init_model(cell)) and _model_steps(cell_dir / "retrain" / "model.zip") == 128
 
@@ -289,13 +298,9 @@ def test_retrain_from_shipped_checkpoints_without_a_pretrain_stage(shipped, tmp_
         check_spec(spec)
     for sub in "cd":
         (tmp_path / sub).mkdir()
-    for bad, named in (
-        ({"stages": ["retrain"]}, "init_from must be set"),
-        ({"stages": ["zero_shot", "retrain"]}, "zero_shot needs pretrain"),
-    ):
-        changes = {"scenarios": {TOY: bad}}
-        with pytest.raises(ConfigError, match=named):
-            load_spec(tiny_spec(tmp_path / "c", **changes))
+    for bad in (["retrain"], ["zero_shot"]):
+        with pytest.raises(ConfigError, match="init_from must be set"):
+            load_spec(tiny_spec(tmp_path / "c", scenarios={TOY: {"stages": bad}}))
     with pytest.raises(ConfigError, match=r"retrain\.init_from"):
         load_spec(tiny_spec(tmp_path / "d", retrain={**retrain, "init_from": str(tmp_path / "nowhere")}))
 

@@ -8,7 +8,7 @@ Layout of a cell folder (``<out>/<env-slug>/<method>/s<seed>/``)::
     pretrain/done.json    written last: the stage is complete
     zero_shot.json        evaluation of pretrain/model.zip (written atomically, so its presence means done)
     retrain/  retrain/done.json  retrain_eval.json
-                          (retrain starts from pretrain/model.zip, or from ``retrain.init_from``'s checkpoint)
+                          (zero_shot / retrain use pretrain/model.zip, or ``retrain.init_from``'s checkpoint)
 
 A stage whose marker exists is skipped; a training stage with a checkpoint resumes from it
 (:func:`sb3_trustcomm.experiment.training.train` with ``resume=True``), so a cell killed anywhere reaches the same number of
@@ -244,7 +244,7 @@ def run_cell(spec: CampaignSpec, cell: Cell, command: str | None = None, log: An
             info["wall_s"] = training_wall_s(run_dir)
             atomic_write_json(run_dir / "done.json", info)
         else:
-            source = cell_dir / ("pretrain" if stage == "zero_shot" else "retrain") / "model.zip"
+            source = spec.init_model(cell) if stage == "zero_shot" else cell_dir / "retrain" / "model.zip"
             payload = _eval_stage(spec, cell, source)
             atomic_write_json(cell_dir / f"{stage}.json", payload)
             info = {"wall_s": payload["wall_s"], "n_results": len(payload["results"])}

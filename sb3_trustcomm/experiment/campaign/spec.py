@@ -11,11 +11,13 @@ stages every cell runs. One *cell* is ``(scenario, method, seed)``; its stages r
     count of the scenario (Table I: 1; Table II: 1-5);
 ``retrain``
     the paper's adversarial re-training (Fig. 5): from the pretrained weights, ``retrain.n_timesteps`` steps with
-    ``retrain.attack`` switched on at ``retrain.attack_start``. With ``retrain.init_from: checkpoints`` a scenario may
-    leave ``pretrain`` out: its cells then start from the shipped checkpoint of the same cell,
-    ``<init_from>/<cell slug>/pretrain/model.zip``, verified against ``<init_from>/manifest.json`` before any training;
+    ``retrain.attack`` switched on at ``retrain.attack_start``;
 ``retrain_eval``
     the re-trained model evaluated like ``zero_shot``.
+
+With ``retrain.init_from: checkpoints`` a scenario may leave ``pretrain`` out: ``zero_shot`` then evaluates, and
+``retrain`` starts from, the shipped checkpoint of the same cell, ``<init_from>/<cell slug>/pretrain/model.zip``,
+verified against ``<init_from>/manifest.json`` before anything runs (Table II or Fig. 5 from the shipped models).
 
 Env ids, zoo entries and attack names are checked by :func:`check_spec` (``campaign run`` calls it before the first
 cell; ``load_spec`` checks the rest). An unknown method, scenario or attack is a :class:`ConfigError` naming it.
@@ -167,8 +169,9 @@ class CampaignSpec:
         return entry
 
     def init_model(self, cell: Cell) -> Path:
-        """The weights a cell's ``retrain`` starts from: its own ``pretrain/model.zip``, or, for a scenario without
-        ``pretrain``, the shipped checkpoint of the same cell under ``retrain.init_from``."""
+        """The pretrained weights of a cell (what ``zero_shot`` evaluates and ``retrain`` starts from): its own
+        ``pretrain/model.zip``, or, for a scenario without ``pretrain``, the shipped checkpoint of the same cell under
+        ``retrain.init_from``."""
         if "pretrain" in self.scenario(cell.env_id).stages:
             return self.cell_dir(cell) / "pretrain" / "model.zip"
         return Path(self.retrain["init_from"]) / cell.slug / "pretrain" / "model.zip"
@@ -269,10 +272,6 @@ def _load_scenario(source: str, env_id: Any, sc: Any, methods: Mapping[str, str]
             raise ConfigError(source, f"{where}.stages", st, f"unknown stage; known: {list(STAGES)}")
     if list(stages) != [s for s in STAGES if s in stages] or not stages:
         raise ConfigError(source, f"{where}.stages", list(stages), f"must keep the order {STAGES}")
-    if "pretrain" not in stages and "retrain" not in stages:
-        raise ConfigError(source, f"{where}.stages", list(stages), "needs pretrain (or retrain from retrain.init_from)")
-    if "zero_shot" in stages and "pretrain" not in stages:
-        raise ConfigError(source, f"{where}.stages", list(stages), "zero_shot needs pretrain")
     if "retrain_eval" in stages and "retrain" not in stages:
         raise ConfigError(source, f"{where}.stages", list(stages), "retrain_eval needs retrain")
     attackers = _ints(source, f"{where}.attackers", sc.get("attackers", [1]), low=1)
@@ -402,7 +401,7 @@ def check_spec(spec: CampaignSpec) -> None:
 
 
 def _check_init_models(spec: CampaignSpec) -> None:
-    """Every cell that re-trains from ``retrain.init_from`` has its checkpoint there, listed in the manifest with a
+    """Every cell that starts from ``retrain.init_from`` has its checkpoint there, listed in the manifest with a
     matching sha256 (:func:`~sb3_trustcomm.experiment.campaign.manifest.load_manifest` refuses a corrupt file)."""
     cells = [c for c in spec.cells() if "pretrain" not in spec.scenario(c.env_id).stages]
     if not cells:
