@@ -34,19 +34,20 @@ def test_lane_merge_v1_rules_and_v0_untouched():
     assert all(v.lane_index == ("j", "k", 0) for v in sc.controlled_vehicles[sc.n_main_agents :])
 
 
-def test_lane_merge_v2_is_v1_with_a_40_s_limit():
+@pytest.mark.parametrize(("road", "limit"), [("LaneMerge", 20.0), ("Highway", 17.0)])
+def test_v2_is_v1_with_twice_the_time_limit(road, limit):
     """Same world and draws; only the time limit differs. A cautious team (the full-information planner that never
-    accelerates) runs out of time in v1 and succeeds in v2: what the learners of RESULTS 10 do."""
-    envs = {v: gym.make(f"TrustComm/LaneMerge-{v}") for v in ("v1", "v2")}
-    assert envs["v1"].unwrapped.scenario.config["duration"] == 20.0
-    assert envs["v2"].unwrapped.scenario.config["duration"] == 40.0
+    accelerates) runs out of time in v1 and succeeds in v2: what the learners of RESULTS 10 and 13 do."""
+    envs = {v: gym.make(f"TrustComm/{road}-{v}") for v in ("v1", "v2")}
+    assert envs["v1"].unwrapped.scenario.config["duration"] == limit
+    assert envs["v2"].unwrapped.scenario.config["duration"] == 2 * limit
     o1, _ = envs["v1"].reset(seed=0)
     o2, _ = envs["v2"].reset(seed=0)
     for key in o1:
         np.testing.assert_array_equal(o1[key], o2[key])
     ends = {}
     for v, env in envs.items():
-        planner = make_planner(f"TrustComm/LaneMerge-{v}", "full")
+        planner = make_planner(f"TrustComm/{road}-{v}", "full")
         env.reset(seed=0)
         planner.reset(env)
         n, done = 0, False
@@ -56,13 +57,13 @@ def test_lane_merge_v2_is_v1_with_a_40_s_limit():
             _, _, terminated, truncated, info = env.step(action)
             n, done = n + 1, terminated or truncated
         ends[v] = (n, bool(truncated), bool(info["is_success"]))
-    assert ends["v1"] == (20, True, False)
-    assert ends["v2"][0] > 20 and ends["v2"][2]
+    assert ends["v1"] == (int(limit), True, False)
+    assert ends["v2"][0] > limit and ends["v2"][2]
     with pytest.raises(ConfigError, match="duration"):
-        gym.make("TrustComm/LaneMerge-v2", config={"duration": -1})
+        gym.make(f"TrustComm/{road}-v2", config={"duration": -1})
     from sb3_trustcomm import make_batched_vec_env
 
-    assert make_batched_vec_env("TrustComm/LaneMerge-v2", n_envs=2, render=False).sim.config["duration"] == 40.0
+    assert make_batched_vec_env(f"TrustComm/{road}-v2", n_envs=2, render=False).sim.config["duration"] == 2 * limit
 
 
 def test_highway_v1_rules_and_v0_untouched():

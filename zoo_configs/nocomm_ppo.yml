@@ -106,3 +106,10 @@ TrustComm/LaneMerge-v2:
   n_timesteps: !!float 2e5
   env_kwargs:
     config: {n_agents: 4, attackers: [0]}
+
+# Highway-v2 (v1 with a 34 s limit): the Highway-v1 settings.
+TrustComm/Highway-v2:
+  <<: *ppo_common
+  n_timesteps: !!float 2e5
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}

@@ -103,3 +103,23 @@ TrustComm/Intersection8-v1:
   policy_kwargs: {graph: complete, msg_dim: 16}
   env_kwargs:
     config: {n_agents: 8, attackers: [0]}
+
+# Highway-v2 (Highway-v1 with a 34 s limit): the same settings.
+TrustComm/Highway-v2:
+  policy: MagicPolicy
+  backend: batched
+  n_timesteps: !!float 6e5
+  n_envs: 64
+  n_steps: 64
+  batch_size: 2048
+  n_epochs: 4
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {graph: complete, msg_dim: 16}
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}

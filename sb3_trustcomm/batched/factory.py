@@ -31,16 +31,24 @@ BATCHED_ENV_IDS = (
     "TrustComm/Intersection8-v1",
     "TrustComm/Highway-v0",
     "TrustComm/Highway-v1",
+    "TrustComm/Highway-v2",
     "TrustComm/LaneMerge-v0",
     "TrustComm/LaneMerge-v1",
     "TrustComm/LaneMerge-v2",
 )
 """Ids the batched backend simulates (every TrustComm driving id). Intersection v1 differs from v0 only by config
 values (occluders, no traffic, no challenger, ``remove_wrecks``, 8 m spawn jitter, 45 s); Highway-v1 is LaneMerge-v1
-on another road with other values; LaneMerge-v2 is LaneMerge-v1 with a 40 s limit; all are read from the reference
+on another road with other values; LaneMerge-v2 and Highway-v2 are LaneMerge-v1 and Highway-v1 with twice the time
+limit; all are read from the reference
 env."""
 
-_MERGE_IDS = ("TrustComm/Highway-v1", "TrustComm/LaneMerge-v0", "TrustComm/LaneMerge-v1", "TrustComm/LaneMerge-v2")
+_MERGE_IDS = (
+    "TrustComm/Highway-v1",
+    "TrustComm/Highway-v2",
+    "TrustComm/LaneMerge-v0",
+    "TrustComm/LaneMerge-v1",
+    "TrustComm/LaneMerge-v2",
+)
 
 HIGHWAY_ENV_ONLY_KEYS: dict[str, str] = {
     "fast_sim": "selects highway-env's exact fast path; the batched backend has its own simulator",

@@ -5,6 +5,7 @@ id                                env
 ================================  ==========================================================
 ``TrustComm/Highway-v0``          :class:`CentralisedEnv` over :class:`HighwayScenario`
 ``TrustComm/Highway-v1``          same over :class:`HighwayV1Scenario` (right lane behind a barrier, then dropped)
+``TrustComm/Highway-v2``          Highway-v1 with a 34 s limit instead of 17 s (everything else identical)
 ``TrustComm/Intersection-v0``     :class:`CentralisedEnv` over :class:`IntersectionScenario` (4 agents)
 ``TrustComm/Intersection8-v0``    same, 8 agents (scaling study)
 ``TrustComm/Intersection-v1``     :class:`CentralisedEnv` over :class:`IntersectionV1Scenario` (occluded corners, 4)
@@ -79,6 +80,9 @@ ENV_IDS: dict[str, dict] = {
     # v2: the learners of RESULTS 10 merge safely but too late for v1's 20 s (0-12 % at 20 s, 82.5-87.5 % at 40 s);
     # the full-information planner's longest success is the whole 20 s. v1 stays as released.
     "TrustComm/LaneMerge-v2": {"scenario": "merge_v1", "base_config": {"duration": 40.0}},
+    # v2 for the same reason (RESULTS 13.6): a MAGIC trained 3e5 steps on Highway-v1 scores 0 % at 17 s (every
+    # episode it does not crash times out) and 57.5 % at 34 s. Twice the limit, as for LaneMerge-v2.
+    "TrustComm/Highway-v2": {"scenario": "highway_v1", "base_config": {"duration": 34.0}},
 }
 """Registered id -> CentralisedEnv kwargs."""
 

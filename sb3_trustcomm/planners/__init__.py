@@ -35,9 +35,12 @@ PLANNERS: dict[str, dict[str, Callable[[], Planner]]] = {
             "TrustComm/Intersection8-v0",
         )
     },
-    "TrustComm/Highway-v1": {
-        "full": lambda: LaneMergePlanner("full", cruise=30.0, ramp_cruise=25.0),
-        "sensor": lambda: LaneMergePlanner("sensor", cruise=30.0, ramp_cruise=25.0),
+    **{
+        env_id: {
+            "full": lambda: LaneMergePlanner("full", cruise=30.0, ramp_cruise=25.0),
+            "sensor": lambda: LaneMergePlanner("sensor", cruise=30.0, ramp_cruise=25.0),
+        }
+        for env_id in ("TrustComm/Highway-v1", "TrustComm/Highway-v2")
     },
     **{
         env_id: {"full": lambda: LaneMergePlanner("full"), "sensor": lambda: LaneMergePlanner("sensor")}

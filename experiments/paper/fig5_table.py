@@ -1,0 +1,149 @@
+"""Before / after the paper's adversarial re-training (Fig. 5 protocol), per method and attack, paired by seed.
+
+Reads a Fig. 5 campaign spec (``fig5_intersection_v1.yml``, ``fig5_lanemerge_v2.yml``): *before* is the shipped
+pretrained cell's zero-shot evaluation (``<init_from>/<cell slug>/pretrain/eval.json``, the Table I evaluation of
+RESULTS 11-12), *after* is the campaign's ``<out>/<cell slug>/retrain_eval.json`` (same episodes: eval seeds and
+episode counts are checked to match). Per method and condition: mean ± std over training seeds before and after,
+the paired after - before difference with its 95 % percentile-bootstrap interval over seeds, and, after
+re-training, each method against TrustComm (unpaired, :func:`~sb3_trustcomm.experiment.campaign.stats.bootstrap_difference`).
+A difference is called (``*``) only where its interval excludes 0. The rollout success of the re-training runs
+(``progress.csv``; stochastic actions, attack on from ``attack_start``) is summarised over the first and last 2e4 steps.
+
+    python experiments/paper/fig5_table.py --spec experiments/paper/fig5_intersection_v1.yml [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+
+from sb3_trustcomm.experiment.campaign import load_spec
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, mean_std
+
+
+def _rows(path: Path) -> tuple[dict, dict[str, float]]:
+    if not path.is_file():
+        raise SystemExit(f"fig5_table: {path} does not exist (run the campaign / ship the checkpoint first)")
+    data = json.loads(path.read_text())
+    out = {r["attack_label"]: r["success_rate_mean"] for r in data["results"] if "success_rate_mean" in r}
+    return data, out
+
+
+def _rollout(run_dir: Path, first: int, last_from_end: int = 20_000) -> tuple[float, float]:
+    """Mean rollout success over the first ``first`` steps and over the last ``last_from_end`` steps."""
+    rows = []
+    for path in sorted(run_dir.glob("progress*.csv")):
+        with open(path, newline="") as f:
+            rows += [r for r in csv.DictReader(f) if r.get("rollout/success_rate")]
+    pts = [(int(float(r["time/total_timesteps"])), float(r["rollout/success_rate"])) for r in rows]
+    if not pts:
+        return math.nan, math.nan
+    end = max(t for t, _ in pts)
+    head = [v for t, v in pts if t <= first] or [pts[0][1]]
+    tail = [v for t, v in pts if t > end - last_from_end]
+    return sum(head) / len(head), sum(tail) / len(tail)
+
+
+def collect(spec_path: str) -> dict:
+    spec = load_spec(spec_path)
+    root = Path(spec.retrain["init_from"] or spec.out)
+    labels = ["clean"] + [a.label() for a in spec.attacks]
+    cells: dict[str, dict[int, dict]] = {}
+    missing: list[str] = []
+    for cell in spec.cells():
+        before_path = spec.init_model(cell).parent / "eval.json"
+        if "pretrain" in spec.scenario(cell.env_id).stages:
+            before_path = spec.cell_dir(cell) / "zero_shot.json"
+        after_path = spec.cell_dir(cell) / "retrain_eval.json"
+        if not after_path.is_file():
+            missing.append(cell.key)
+            continue
+        b_data, before = _rows(before_path)
+        a_data, after = _rows(after_path)
+        if (b_data["seeds"], b_data["n_episodes"]) != (a_data["seeds"], a_data["n_episodes"]):
+            raise SystemExit(f"fig5_table: {cell.key}: before and after were evaluated on different episodes")
+        start = int(spec.retrain["attack_start"])
+        cells.setdefault(cell.method, {})[cell.seed] = {
+            "before": before,
+            "after": after,
+            "rollout": _rollout(spec.cell_dir(cell) / "retrain", first=start + 20_000),
+        }
+    return {
+        "spec": spec_path,
+        "env": spec.scenarios[0].env_id,
+        "root": str(root),
+        "labels": labels,
+        "cells": cells,
+        "missing": missing,
+    }
+
+
+def _fmt(values: list[float]) -> str:
+    m, s = mean_std(values)
+    return "n/a" if math.isnan(m) else f"{100 * m:.1f} ± {100 * s:.1f}"
+
+
+def _diff(d) -> str:
+    if math.isnan(d.diff):
+        return "n/a"
+    star = "*" if d.called else ""
+    return f"{100 * d.diff:+.1f} [{100 * d.low:+.1f}, {100 * d.high:+.1f}]{star}"
+
+
+def table(res: dict) -> str:
+    lines = [
+        f"Re-training under attack on {res['env']} ({res['spec']}); success in %, mean ± std over training seeds.",
+        "",
+        "| method | seeds | condition | before (zero-shot) | after re-training | after - before (paired) "
+        "| after: method - TrustComm |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    tc = res["cells"].get("trustcomm", {})
+    for method, seeds in res["cells"].items():
+        for label in res["labels"]:
+            pairs = [(c["before"].get(label), c["after"].get(label)) for c in seeds.values()]
+            pairs = [(b, a) for b, a in pairs if b is not None and a is not None]
+            if not pairs:
+                lines.append(f"| {method} | {len(seeds)} | {label} | n/a | n/a | | |")
+                continue
+            paired = bootstrap_difference([a - b for b, a in pairs], [0.0, 0.0])
+            versus = ""
+            if method != "trustcomm" and tc:
+                tc_after = [c["after"][label] for c in tc.values() if label in c["after"]]
+                versus = _diff(bootstrap_difference([a for _, a in pairs], tc_after))
+            lines.append(
+                f"| {method} | {len(pairs)} | {label} | {_fmt([b for b, _ in pairs])} | {_fmt([a for _, a in pairs])} "
+                f"| {_diff(paired)} | {versus} |"
+            )
+    lines += ["", "Rollout success during re-training (stochastic actions; attack on from step 4000):", ""]
+    lines += ["| method | first 2.4e4 steps | last 2e4 steps |", "|---|---|---|"]
+    for method, seeds in res["cells"].items():
+        head = [c["rollout"][0] for c in seeds.values()]
+        tail = [c["rollout"][1] for c in seeds.values()]
+        lines.append(f"| {method} | {_fmt(head)} | {_fmt(tail)} |")
+    lines += ["", "`*`: the 95 % bootstrap interval over seeds excludes 0."]
+    if res["missing"]:
+        lines.append(f"Not re-trained yet (left out): {', '.join(res['missing'])}.")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> str:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--spec", required=True, nargs="+", help="Fig. 5 campaign spec(s)")
+    p.add_argument("--json", help="also write the collected numbers here")
+    args = p.parse_args(argv)
+    results = [collect(s) for s in args.spec]
+    text = "\n\n".join(table(r) for r in results)
+    print(text)
+    if args.json:
+        from sb3_trustcomm.io import atomic_write_json
+
+        atomic_write_json(args.json, results)
+    return text
+
+
+if __name__ == "__main__":
+    main()
