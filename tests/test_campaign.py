@@ -174,6 +174,21 @@ def test_ceiling_stops_pretraining_and_the_table_says_so(toy_campaign):
     assert json.loads((cell_dir / "cell.json").read_text())["segments"] == 1
 
 
+def test_ceiling_evaluation_in_lockstep_gives_the_sequential_success(toy_campaign):
+    """The stop callback's test evaluation with ``evaluation.n_envs`` > 1 plays the same episodes with the same
+    outcomes as one at a time, so the ceiling decision does not depend on it."""
+    from sb3_trustcomm.experiment.training import load_model
+    from sb3_trustcomm.experiment.tuning import success_under
+
+    spec, _ = toy_campaign
+    cell = spec.cells()[0]
+    model = load_model(spec.cell_dir(cell) / "pretrain" / "model.zip")
+    cfg = spec.run_config(cell, "pretrain")
+    one = success_under(model, cfg, None, 6, (100, 101))
+    assert success_under(model, cfg, None, 6, (100, 101), n_envs=3) == one
+    assert 0.0 <= one <= 1.0
+
+
 def test_a_grown_grid_opens_its_own_study_and_keeps_the_done_cells(toy_campaign, tmp_path):
     """More seeds on the same out folder: Optuna refuses a categorical whose choices change, so the grown grid gets a
     study of its own (name + grid digest); the cell already done is done by its folder and is never trained again."""

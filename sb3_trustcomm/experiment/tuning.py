@@ -43,8 +43,9 @@ __all__ = ["TrialEvalCallback", "print_summary", "run_study", "success_under"]
 
 
 # ------------------------------------------------------------------------------------------------------- evaluations
-def success_under(model: Any, cfg: RunConfig, attack: Any, n_episodes: int, seeds: tuple[int, ...]) -> float:
-    """Success rate of ``model`` on ``cfg``'s env under ``attack`` (None = clean); restores the policy's attack."""
+def success_under(model: Any, cfg: RunConfig, attack: Any, n_episodes: int, seeds: tuple[int, ...], n_envs: int = 1) -> float:
+    """Success rate of ``model`` on ``cfg``'s env under ``attack`` (None = clean); restores the policy's attack.
+    ``n_envs``: episodes of a seed block played in lockstep (the same episodes and, clean, the same outcomes)."""
     from sb3_trustcomm.evaluation import get_policy_attack
     from sb3_trustcomm.evaluation.results import SUCCESS_KEYS, metric
     from sb3_trustcomm.experiment.training import evaluate_model
@@ -53,7 +54,9 @@ def success_under(model: Any, cfg: RunConfig, attack: Any, n_episodes: int, seed
     training = model.policy.training
     try:
         vec_normalize = model.get_vec_normalize_env()  # a `normalize` entry: evaluate on normalised observations too
-        [result] = evaluate_model(model, cfg.env_id, [attack], n_episodes, seeds, cfg.env_kwargs, vec_normalize=vec_normalize)
+        [result] = evaluate_model(
+            model, cfg.env_id, [attack], n_episodes, seeds, cfg.env_kwargs, vec_normalize=vec_normalize, n_envs=n_envs
+        )
     finally:
         if hasattr(model.policy, "set_attack"):
             model.policy.set_attack(previous)

@@ -57,10 +57,22 @@ class CeilingStopCallback(BaseCallback):
     Evaluations are appended to ``state_path`` (atomically), so a resumed run keeps its history; once success
     ``>= target`` the file records ``stopped_by: "ceiling"`` and the next ``on_step`` returns False, which ends
     ``learn`` before that rollout is trained on. ``target=None`` only records the curve (no early stop).
+    ``n_envs``: episodes per seed block in lockstep (the campaign passes ``evaluation.n_envs``, capped at
+    ``n_episodes``); clean, the outcomes are those of ``n_envs=1`` (``tests/test_vectorised_eval.py``).
     """
 
-    def __init__(self, cfg: Any, target: float | None, eval_freq: int, n_episodes: int, seeds: list[int], state_path):
+    def __init__(
+        self,
+        cfg: Any,
+        target: float | None,
+        eval_freq: int,
+        n_episodes: int,
+        seeds: list[int],
+        state_path,
+        n_envs: int = 1,
+    ):
         super().__init__(0)
+        self.n_envs = max(1, min(int(n_envs), int(n_episodes)))
         self.cfg, self.target = cfg, target
         self.eval_freq, self.n_episodes, self.seeds = int(eval_freq), int(n_episodes), list(seeds)
         self.state_path = Path(state_path)
@@ -79,7 +91,7 @@ class CeilingStopCallback(BaseCallback):
         from sb3_trustcomm.experiment.tuning import success_under
 
         t0 = time.perf_counter()
-        success = success_under(self.model, self.cfg, None, self.n_episodes, tuple(self.seeds))
+        success = success_under(self.model, self.cfg, None, self.n_episodes, tuple(self.seeds), n_envs=self.n_envs)
         self.state["evals"].append({"timesteps": n, "success": success, "wall_s": time.perf_counter() - t0})
         if self.target is not None and success >= self.target:
             from sb3_trustcomm.experiment.training import AtomicCheckpointCallback
@@ -117,7 +129,13 @@ def _train_stage(spec: CampaignSpec, cell: Cell, stage: str, run_dir: Path, init
         p = spec.pretrain
         target = None if sc.ceiling is None else sc.ceiling - float(p["margin"])
         stopper = CeilingStopCallback(
-            cfg, target, p["eval_freq"], p["eval_episodes"], p["eval_seeds"], run_dir / "ceiling.json"
+            cfg,
+            target,
+            p["eval_freq"],
+            p["eval_episodes"],
+            p["eval_seeds"],
+            run_dir / "ceiling.json",
+            n_envs=spec.evaluation.get("n_envs", 1),
         )
         extra.append(stopper)
         if state and state.get("stopped_by") == "ceiling" and (run_dir / "model.zip").is_file():
