@@ -108,6 +108,7 @@ def test_paper_spec_loads_and_names_only_known_methods_and_attacks():
         "fig5_intersection_v1.yml",
         "fig5_lanemerge_v2.yml",
         "table2_intersection_v1.yml",
+        "highway_v2.yml",
     ],
 )
 def test_session_specs_check_before_any_training(name, monkeypatch):
