@@ -69,6 +69,27 @@ def test_trust_heatmap_and_comm_graph(tmp_path: Path) -> None:
     assert path.stat().st_size > 1000
 
 
+def test_trust_heatmap_greys_senders_nobody_hears(tmp_path: Path, monkeypatch) -> None:
+    """A sender that has arrived (no receiver hears it) is drawn as missing, not as trust ~0."""
+    import matplotlib.axes
+
+    shown = {}
+    real = matplotlib.axes.Axes.imshow
+
+    def spy(self, data, *args, **kwargs):
+        shown["data"], shown["cmap"] = np.asarray(data, dtype=float), kwargs["cmap"]
+        return real(self, data, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "imshow", spy)
+    trust = np.full((5, 3), 0.9)
+    trust[3:, 2] = 0.0  # agent 2 arrived at step 3: the policy still outputs a (meaningless) trust
+    heard = np.ones((5, 3), dtype=bool)
+    heard[3:, 2] = False
+    plot_trust_heatmap(trust, tmp_path / "h.png", heard=heard)
+    assert np.isnan(shown["data"][2, 3:]).all() and np.isfinite(shown["data"][:2]).all()
+    assert tuple(shown["cmap"].get_bad()[:3]) != tuple(shown["cmap"](0.0)[:3])
+
+
 def test_success_vs_attackers(tmp_path: Path) -> None:
     data = {"TrustComm": [(1, 0.99, 0.01), (2, 0.97, 0.02), (3, 0.95, 0.03)], "IC3Net": [(1, 0.6, 0.1), (3, 0.1, 0.05)]}
     assert plot_success_vs_attackers(data, tmp_path / "fig7.png").stat().st_size > 1000

@@ -94,17 +94,24 @@ def plot_trust_heatmap(
     attackers: Iterable[int] = (),
     eta_trust: float | None = None,
     title: str = "Average trust received per sender",
+    heard: np.ndarray | None = None,
 ) -> Path:
     """Trust heatmap over an episode: ``trust`` is ``(T, N)`` (mean trust in each sender) or ``(T, N, N)``.
 
     For ``(T, N, N)`` (receiver i, sender j) the mean over receivers that hear j is taken (NaN = nobody hears j).
+    ``heard``: optional ``(T, N)`` booleans, sender j heard by at least one receiver at step t; the other cells are
+    NaN. NaN cells are drawn grey (a sender that has arrived or is out of range is not distrusted).
     """
     trust = np.asarray(trust, dtype=float)
     if trust.ndim == 3:
         with np.errstate(invalid="ignore"):
             trust = np.nanmean(np.where(np.isfinite(trust), trust, np.nan), axis=1)
+    if heard is not None:
+        trust = np.where(np.asarray(heard, dtype=bool), trust, np.nan)
     fig, ax = plt.subplots(figsize=(6.4, 0.5 + 0.45 * trust.shape[1]))
-    im = ax.imshow(trust.T, aspect="auto", cmap="RdYlGn", vmin=0.0, vmax=1.0, interpolation="nearest")
+    cmap = plt.get_cmap("RdYlGn").copy()
+    cmap.set_bad("0.85")
+    im = ax.imshow(trust.T, aspect="auto", cmap=cmap, vmin=0.0, vmax=1.0, interpolation="nearest")
     attackers = set(attackers)
     ax.set_yticks(range(trust.shape[1]))
     ax.set_yticklabels([f"agent {j}" + (" (attacker)" if j in attackers else "") for j in range(trust.shape[1])])

@@ -208,9 +208,15 @@ def render_episode(
     atomic_write_json(
         out / "episode.json", {"env_id": env_id, "backend": backend, "seed": seed, "attackers": attackers, **log}
     )
-    trust_rows = [row for row in log["trust"] if row is not None]
-    if trust_rows:
-        plot_trust_heatmap(np.array(trust_rows), out / "trust_heatmap.png", attackers=attackers, eta_trust=eta)
+    steps = [t for t, row in enumerate(log["trust"]) if row is not None]
+    if steps:
+        trust = np.array([log["trust"][t] for t in steps])
+        heard = None
+        if trust.ndim == 2 and all(log["adjacency"][t] is not None for t in steps):
+            adjacency = np.array([log["adjacency"][t] for t in steps])  # (T, receiver, sender)
+            heard = adjacency.sum(axis=1) > 0 if adjacency.shape == (*trust.shape, trust.shape[1]) else None
+        extra = {} if heard is None else {"heard": heard, "title": "Average trust received per sender (grey: not heard)"}
+        plot_trust_heatmap(trust, out / "trust_heatmap.png", attackers=attackers, eta_trust=eta, **extra)
     if not gif:
         return out
     import imageio.v2 as imageio
