@@ -151,7 +151,8 @@ def add_subcommands(sub: Any, positive_int: Any, nonneg_int: Any) -> None:
     p.add_argument("--budget-s", type=float, default=780.0, help="--quick: evaluation wall time to aim at (s)")
     p.add_argument("--seeds", type=nonneg_int, nargs="+", default=[0], help="--quick: evaluation seeds")
     p.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="--quick: checkpoints evaluated in parallel")
-    p.add_argument("--n-envs", type=positive_int, default=1, help="--quick: envs stepped in lockstep per seed block "
-                   "(the same episodes, batched policy and attack; default 1 = one episode at a time)")  # fmt: skip
+    p.add_argument("--n-envs", type=positive_int, default=None, help="--quick: envs stepped in lockstep per seed block "
+                   "(the same episodes, batched policy and attack; default: all of a block's episodes; "
+                   "1 = one episode at a time)")  # fmt: skip
     p.add_argument("--out", help="report folder (default reproduce_output, or <out>/report for --full)")
     p.set_defaults(func=_reproduce)

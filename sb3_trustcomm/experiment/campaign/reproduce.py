@@ -131,20 +131,21 @@ def reproduce_quick(
     log: Any = print,
     jobs: int = 1,
     budget_s: float = QUICK_BUDGET_S,
-    n_envs: int = 1,
+    n_envs: int | None = None,
 ) -> Path:
     """Re-evaluate every shipped checkpoint and write ``report.md`` + figures into ``out_dir``; returns the report.
 
     :param n_episodes: episodes per seed and condition; ``None``: as many as fit ``budget_s`` (:func:`plan_episodes`)
     :param jobs: checkpoints evaluated in parallel processes (one torch thread each); results are the same as with 1
     :param budget_s: the evaluation wall time ``n_episodes=None`` aims at
-    :param n_envs: envs in lockstep per seed block (``evaluate(..., n_envs=...)``: the same episodes, faster); the
-        episode plan is still estimated from the shipped (sequential) wall times, so it stays conservative
+    :param n_envs: envs in lockstep per seed block (``evaluate(..., n_envs=...)``: the same episodes, faster);
+        ``None``: every episode of a block at once. The episode plan is estimated from the shipped wall times, most
+        of them measured one episode at a time, so it stays conservative. Deterministic conditions give the results
+        of ``n_envs=1``; random attacks (gaussian) draw differently (``tests/test_vectorised_eval.py``).
     """
     from sb3_trustcomm.evaluation.vectorised import check_n_envs
     from sb3_trustcomm.experiment.campaign.report import write_report
 
-    n_envs = check_n_envs(n_envs)
     root = Path(root)
     t0 = time.perf_counter()
     entries = load_manifest(root, verify=True)
@@ -157,6 +158,7 @@ def reproduce_quick(
                 f"process(es) (estimated {estimate:.0f} s from the shipped evaluations' wall times)")  # fmt: skip
     else:
         plan = f"{n_episodes} episodes per seed and condition (given)"
+    n_envs = check_n_envs(n_episodes if n_envs is None else n_envs)
     log(f"plan: {plan}")
     outputs: list[tuple[dict, list]] = []
     if jobs > 1 and len(entries) > 1:
