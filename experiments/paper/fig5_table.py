@@ -10,6 +10,10 @@ A difference is called (``*``) only where its interval excludes 0. The rollout s
 (``progress.csv``; stochastic actions, attack on from ``attack_start``) is summarised over the first and last 2e4 steps.
 
     python experiments/paper/fig5_table.py --spec experiments/paper/fig5_intersection_v1.yml [--json out.json]
+    python experiments/paper/fig5_table.py --spec experiments/paper/fig5_intersection_v1.yml --shipped
+
+``--shipped`` reads *after* from the shipped re-trained cells instead (``<init_from>/<cell slug>/retrain/``: eval.json
+and progress.csv, added with ``trustcomm checkpoints add <cell>/retrain``), so the table needs no campaign run.
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ def _rollout(run_dir: Path, first: int, last_from_end: int = 20_000) -> tuple[fl
     return sum(head) / len(head), sum(tail) / len(tail)
 
 
-def collect(spec_path: str) -> dict:
+def collect(spec_path: str, shipped: bool = False) -> dict:
     spec = load_spec(spec_path)
     root = Path(spec.retrain["init_from"] or spec.out)
     labels = ["clean"] + [a.label() for a in spec.attacks]
@@ -57,7 +61,8 @@ def collect(spec_path: str) -> dict:
         before_path = spec.init_model(cell).parent / "eval.json"
         if "pretrain" in spec.scenario(cell.env_id).stages:
             before_path = spec.cell_dir(cell) / "zero_shot.json"
-        after_path = spec.cell_dir(cell) / "retrain_eval.json"
+        retrain_dir = (root / cell.slug / "retrain") if shipped else spec.cell_dir(cell) / "retrain"
+        after_path = retrain_dir / "eval.json" if shipped else spec.cell_dir(cell) / "retrain_eval.json"
         if not after_path.is_file():
             missing.append(cell.key)
             continue
@@ -69,7 +74,7 @@ def collect(spec_path: str) -> dict:
         cells.setdefault(cell.method, {})[cell.seed] = {
             "before": before,
             "after": after,
-            "rollout": _rollout(spec.cell_dir(cell) / "retrain", first=start + 20_000),
+            "rollout": _rollout(retrain_dir, first=start + 20_000),
         }
     return {
         "spec": spec_path,
@@ -134,8 +139,9 @@ def main(argv: list[str] | None = None) -> str:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--spec", required=True, nargs="+", help="Fig. 5 campaign spec(s)")
     p.add_argument("--json", help="also write the collected numbers here")
+    p.add_argument("--shipped", action="store_true", help="after = the shipped re-trained cells under init_from")
     args = p.parse_args(argv)
-    results = [collect(s) for s in args.spec]
+    results = [collect(s, shipped=args.shipped) for s in args.spec]
     text = "\n\n".join(table(r) for r in results)
     print(text)
     if args.json:

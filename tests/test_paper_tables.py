@@ -1,0 +1,42 @@
+"""The RESULTS tables that are computed from shipped files regenerate from them (no campaign run needed)."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / "paper" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("spec_name", ["fig5_intersection_v1.yml", "fig5_lanemerge_v2.yml"])
+def test_fig5_table_from_the_shipped_retrained_cells(spec_name, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    spec_path = f"experiments/paper/{spec_name}"
+    from sb3_trustcomm.experiment.campaign import load_spec
+
+    spec = load_spec(spec_path)
+    if not all((ROOT / spec.retrain["init_from"] / c.slug / "retrain" / "model.zip").is_file() for c in spec.cells()):
+        pytest.skip(f"{spec_name}: its re-trained cells are not shipped")
+    fig5 = _load("fig5_table")
+    [res] = [fig5.collect(spec_path, shipped=True)]
+    assert res["missing"] == []
+    assert set(res["cells"]) == {"trustcomm", "magic", "ic3net"}
+    assert all(len(seeds) == len(spec.seeds) for seeds in res["cells"].values())
+    text = fig5.table(res)
+    # every method has a clean row with a before, an after and a paired interval
+    for method in ("trustcomm", "magic", "ic3net"):
+        row = re.search(rf"^\| {method} \| {len(spec.seeds)} \| clean \| ([^|]+) \| ([^|]+) \| ([^|]+) \|", text, re.M)
+        assert row and "±" in row.group(1) and "±" in row.group(2) and "[" in row.group(3)
+    # adaptive PGD needs TrustNet: n/a for the baselines, a number for TrustComm
+    assert re.search(r"^\| magic \| \d \| adaptive_pgd\(epsilon=1.0\) \| n/a", text, re.M)
+    assert re.search(r"^\| trustcomm \| \d \| adaptive_pgd\(epsilon=1.0\) \| \d", text, re.M)
