@@ -12,6 +12,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import re
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -231,9 +232,15 @@ def write_report(records: Sequence[Mapping[str, Any]], out_dir: str | Path, note
             )
         vals = _values([r for r in records if r["env"] == env])
         counts = sorted({k[4] for k in vals if k[1] == "zero_shot" and k[3] != "clean"})
-        if len(counts) > 1:
-            cond = sorted({k[3] for k in vals if k[1] == "zero_shot" and k[3] != "clean"})[0]
-            data = {m: [(n, *mean_std(vals[(env, "zero_shot", m, cond, n)])) for n in counts
-                        if (env, "zero_shot", m, cond, n) in vals] for m in _method_order([k[2] for k in vals])}  # fmt: skip
-            plot_success_vs_attackers(data, out / f"attackers_{env.replace('/', '-')}.png", title=f"{env}: {cond}")
+        if len(counts) > 1:  # Table II / Fig. 7: one figure per attack (file name: the attack label, slugged)
+            for cond in sorted({k[3] for k in vals if k[1] == "zero_shot" and k[3] != "clean"}):
+                data = {}
+                for m in _method_order([k[2] for k in vals]):
+                    pts = [(n, *mean_std(vals[(env, "zero_shot", m, cond, n)])) for n in counts
+                           if (env, "zero_shot", m, cond, n) in vals]  # fmt: skip
+                    if pts:
+                        data[m] = pts
+                slug = re.sub(r"[^A-Za-z0-9.]+", "_", cond).strip("_")
+                name = f"attackers_{env.replace('/', '-')}_{slug}.png"
+                plot_success_vs_attackers(data, out / name, title=f"{env}: {cond}")
     return path
