@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["learning_curve", "read_monitor", "read_progress", "read_run_meta"]
+__all__ = ["learning_curve", "read_monitor", "read_progress", "read_run_meta", "training_wall_s"]
 
 
 # ---------------------------------------------------------------------------------------------------------- log files
@@ -97,3 +97,15 @@ def learning_curve(run_dir: str | os.PathLike, metric_name: str = "success") -> 
     y = mon["is_success"] if metric_name == "success" else mon["r"]
     ok = np.isfinite(y)
     return mon["timesteps"][ok], _smooth(y[ok], 20)
+
+
+def training_wall_s(run_dir: str | Path) -> float:
+    """Training wall time of a run folder: the last ``time/time_elapsed`` of every ``progress*.csv`` (one per
+    resumed segment), summed. Steps after a segment's last log line are not counted."""
+    total = 0.0
+    for path in Path(run_dir).glob("progress*.csv"):
+        with open(path, newline="") as f:
+            rows = [r for r in csv.DictReader(f) if r.get("time/time_elapsed")]
+        if rows:
+            total += max(float(r["time/time_elapsed"]) for r in rows)
+    return total

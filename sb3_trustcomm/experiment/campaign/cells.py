@@ -25,6 +25,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_trustcomm.experiment.campaign.spec import CampaignSpec, Cell
+from sb3_trustcomm.experiment.logs import training_wall_s
 from sb3_trustcomm.experiment.provenance import git_commit
 from sb3_trustcomm.io import atomic_write_json
 
@@ -33,20 +34,6 @@ __all__ = ["CeilingStopCallback", "cell_progress", "run_cell", "training_wall_s"
 
 def _read(path: Path) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.is_file() else None
-
-
-def training_wall_s(run_dir: str | Path) -> float:
-    """Training wall time of a run folder: the last ``time/time_elapsed`` of every ``progress*.csv`` (one per
-    resumed segment), summed. Steps after a segment's last log line are not counted."""
-    import csv
-
-    total = 0.0
-    for path in Path(run_dir).glob("progress*.csv"):
-        with open(path, newline="") as f:
-            rows = [r for r in csv.DictReader(f) if r.get("time/time_elapsed")]
-        if rows:
-            total += max(float(r["time/time_elapsed"]) for r in rows)
-    return total
 
 
 class CeilingStopCallback(BaseCallback):

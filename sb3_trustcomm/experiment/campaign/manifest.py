@@ -151,7 +151,7 @@ def add_run(
     ``<env-slug>/<method>/s<seed>/<run folder name>``. ``slim`` ships the model without its optimizer moments
     (:func:`slim_model_zip`, about a third of the size); the entry says which.
     """
-    from sb3_trustcomm.experiment.campaign.cells import training_wall_s
+    from sb3_trustcomm.experiment.logs import training_wall_s
     from sb3_trustcomm.experiment.provenance import git_commit
 
     run_dir, root = Path(run_dir), Path(root)
