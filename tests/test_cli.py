@@ -151,6 +151,36 @@ def test_resume_after_interruption_reaches_the_same_total(tmp_path: Path, tiny_c
     assert read_progress(run)["attack/enabled"][-1] == 1.0  # the attack is re-attached after the reload
 
 
+def test_resume_with_n_extends_a_finished_run_and_other_flags_are_refused(
+    tmp_path: Path, tiny_config: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--resume -n N`` moves the run's target (recorded in run.json); resuming a finished run is a no-op, not a
+    crash; a flag that would change the run, or a target below the last checkpoint, is an error naming it."""
+    import json
+
+    from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
+
+    cfg = load_config(tiny_config, TOY)
+    run = tmp_path / "run"
+    train(cfg, run, seed=0, total_timesteps=256, checkpoint_freq=128)
+    assert main(["train", "--resume", "--out", str(run), "--no-progress-bar"]) == 0  # finished: nothing to learn
+    assert TrustCommPPO.load(run / "model.zip").num_timesteps == 256
+    assert main(["train", "--resume", "--out", str(run), "-n", "384", "--no-progress-bar"]) == 0
+    assert TrustCommPPO.load(run / "model.zip").num_timesteps == 384
+    assert json.loads((run / "run.json").read_text())["n_timesteps"] == 384
+    assert list(read_progress(run)["time/total_timesteps"]) == [128, 256, 384]
+    for extra, named in (
+        (["-n", "128"], "below the run's last checkpoint"),
+        (["--seed", "3"], "--seed"),
+        (["-c", str(tiny_config)], "-c/--config"),
+        (["--checkpoint-freq", "64"], "--checkpoint-freq"),
+    ):
+        with pytest.raises(SystemExit):
+            main(["train", "--resume", "--out", str(run), *extra, "--no-progress-bar"])
+        assert named in capsys.readouterr().err
+    assert TrustCommPPO.load(run / "model.zip").num_timesteps == 384  # nothing was trained by the refused calls
+
+
 @pytest.mark.slow
 def test_resume_after_killing_the_process(tmp_path: Path, tiny_config: Path) -> None:
     run = tmp_path / "run"

@@ -188,6 +188,30 @@ def _nonneg_int(value: str) -> int:
     return v
 
 
+def _check_resume_flags(parser: argparse.ArgumentParser, args: argparse.Namespace, meta: dict[str, Any]) -> None:
+    """``--resume`` continues the run as its run.json / config.yml say: a flag that would change what is trained is
+    an error naming it (it used to be ignored silently). ``-n`` may move the target, not below the last checkpoint."""
+    from sb3_trustcomm.experiment.training import read_latest_checkpoint
+
+    given = {
+        "--env": args.env is not None and args.env != meta["env_id"],
+        "-c/--config": args.config is not None,
+        "--method": args.method is not None and args.method != meta.get("method"),
+        "--seed": args.seed not in (0, meta["seed"]),
+        "--checkpoint-freq": args.checkpoint_freq is not None and args.checkpoint_freq != meta["checkpoint_freq"],
+        "--init-from": args.init_from is not None,
+        "--backend": args.backend is not None and args.backend != meta.get("backend"),
+    }
+    for flag, conflicts in given.items():
+        if conflicts:
+            parser.error(f"--resume continues {args.out} as its run.json says; {flag} cannot change it (drop {flag})")
+    if args.n_timesteps is not None:
+        latest = read_latest_checkpoint(Path(args.out) / "checkpoints")
+        done = int(latest["num_timesteps"]) if latest else 0
+        if args.n_timesteps < done:
+            parser.error(f"--resume -n {args.n_timesteps}: below the run's last checkpoint ({done} timesteps)")
+
+
 def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if args.resume and args.force:
         parser.error("--resume continues the run in --out, --force deletes it: give one of them")
@@ -198,10 +222,16 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         if not run_json.is_file():
             parser.error(f"--resume: {run_json} does not exist")
         meta = _read_meta(parser, run_json, ("env_id", "learner", "config", "seed", "n_timesteps", "checkpoint_freq"))
+        _check_resume_flags(parser, args, meta)
         cfg = load_config(Path(args.out) / "config.yml", meta["env_id"], meta["learner"])
         cfg.source = meta["config"]
         seed, total, freq = meta["seed"], meta["n_timesteps"], meta["checkpoint_freq"]
         init_from = meta.get("init_from")
+        if args.n_timesteps is not None and args.n_timesteps != total:  # extend (or finish sooner): recorded
+            from sb3_trustcomm.io import atomic_write_json
+
+            total = args.n_timesteps
+            atomic_write_json(run_json, {**meta, "n_timesteps": total})
     else:
         if args.env is None:
             parser.error("train needs --env (or --resume --out RUN_DIR)")
@@ -479,7 +509,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", choices=LEARNERS, default="ppo", help="learner (default ppo)")
     p.add_argument("-c", "--config", help="zoo YAML (default zoo_configs/<method>_<algo>.yml)")
     p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the model and the training envs")
-    p.add_argument("-n", "--n-timesteps", type=_positive_int, help="override the config's n_timesteps")
+    p.add_argument(
+        "-n", "--n-timesteps", type=_positive_int, help="override the config's n_timesteps (with --resume: a new target)"
+    )
     p.add_argument("--out", help="run folder (default runs/<env>_<method>_<algo>_s<seed>)")
     p.add_argument("--checkpoint-freq", type=_positive_int, help="timesteps between checkpoints (default total/10)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")

@@ -323,6 +323,8 @@ def _train_locked(
             progress_bar=progress_bar,
             tb_log_name=cfg.method,
         )
+    else:  # resumed at (or past) the target: nothing to learn, the checkpoint callback was never started
+        ckpt.init_callback(model)
     ckpt.save_now()
     from sb3_trustcomm.io import atomic_save_model
 
