@@ -19,13 +19,15 @@ and progress.csv, added with ``trustcomm checkpoints add <cell>/retrain``), so t
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, mean_std
+from sb3_trustcomm.experiment.logs import read_progress
 
 
 def _rows(path: Path) -> tuple[dict, dict[str, float]]:
@@ -38,17 +40,16 @@ def _rows(path: Path) -> tuple[dict, dict[str, float]]:
 
 def _rollout(run_dir: Path, first: int, last_from_end: int = 20_000) -> tuple[float, float]:
     """Mean rollout success over the first ``first`` steps and over the last ``last_from_end`` steps."""
-    rows = []
-    for path in sorted(run_dir.glob("progress*.csv")):
-        with open(path, newline="") as f:
-            rows += [r for r in csv.DictReader(f) if r.get("rollout/success_rate")]
-    pts = [(int(float(r["time/total_timesteps"])), float(r["rollout/success_rate"])) for r in rows]
-    if not pts:
+    cols = read_progress(run_dir)  # every resume segment, sorted by timesteps
+    if "rollout/success_rate" not in cols:
         return math.nan, math.nan
-    end = max(t for t, _ in pts)
-    head = [v for t, v in pts if t <= first] or [pts[0][1]]
-    tail = [v for t, v in pts if t > end - last_from_end]
-    return sum(head) / len(head), sum(tail) / len(tail)
+    t, v = cols["time/total_timesteps"], cols["rollout/success_rate"]
+    ok = np.isfinite(v)
+    t, v = t[ok], v[ok]
+    if not len(v):
+        return math.nan, math.nan
+    head = v[t <= first] if (t <= first).any() else v[:1]
+    return float(head.mean()), float(v[t > t.max() - last_from_end].mean())
 
 
 def collect(spec_path: str, shipped: bool = False) -> dict:
