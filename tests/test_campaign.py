@@ -108,6 +108,7 @@ def test_paper_spec_loads_and_names_only_known_methods_and_attacks():
         "fig5_intersection_v1.yml",
         "fig5_lanemerge_v2.yml",
         "table2_intersection_v1.yml",
+        "table2_intersection8_v1.yml",
         "highway_v2.yml",
     ],
 )
@@ -124,6 +125,35 @@ def test_session_specs_check_before_any_training(name, monkeypatch):
 
 
 # ----------------------------------------------------------------------------------------------------- statistics
+@pytest.mark.parametrize(
+    ("change", "named"),
+    [
+        ({"attackers": [1, 9]}, "more attackers than the 8 agents"),  # Intersection8-v1's own team
+        ({"hyperparams": {"env_kwargs": {"config": {"n_agents": 2}}}}, "more attackers than the 2 agents"),
+        ({"hyperparams": {"backend": "batchd"}}, r"spec\.yml: hyperparams\.backend='batchd'"),
+        ({"hyperparams": {"n_envs": "x"}}, r"spec\.yml: hyperparams\.n_envs='x'"),
+    ],
+)
+def test_attacker_counts_and_hyperparams_are_checked_against_each_cell_before_training(tmp_path, change, named):
+    """An attacker count above a cell's team would only fail in the zero-shot stage, after pretraining; a bad value
+    the spec's ``hyperparams`` put into a zoo entry is named in the spec, not in the zoo file."""
+    from sb3_trustcomm.experiment.campaign import check_spec
+
+    zoo = str(ROOT / "experiments" / "intersection_zero_shot" / "magic_complete_ppo.yml")
+    sc = {"ceiling": 1.0, "attackers": change.get("attackers", [1, 5]), "stages": ["pretrain", "zero_shot"]}
+    spec = load_spec(
+        tiny_spec(
+            tmp_path,
+            scenarios={"TrustComm/Intersection8-v1": sc},
+            methods={"magic": {"config": zoo}},
+            hyperparams=change.get("hyperparams", {}),
+        )
+    )
+    with pytest.raises(ConfigError, match=named):
+        check_spec(spec)
+    assert not (tmp_path / "out").exists()
+
+
 def test_mean_std_and_bootstrap_interval():
     assert mean_std([0.5]) == (0.5, 0.0)
     m, s = mean_std([0.2, 0.4, float("nan")])

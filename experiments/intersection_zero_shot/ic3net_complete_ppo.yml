@@ -148,3 +148,22 @@ TrustComm/Highway-v2:
   policy_kwargs: {msg_dim: 16}
   env_kwargs:
     config: {n_agents: 4, attackers: [0]}
+
+# Intersection8-v1 (Table II: 1-5 attackers of 8, experiments/paper/table2_intersection8_v1.yml): the same settings.
+TrustComm/Intersection8-v1:
+  policy: IC3NetPolicy
+  n_timesteps: !!float 1.5e5
+  n_envs: 4
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {msg_dim: 16}
+  env_kwargs:
+    config: {n_agents: 8, attackers: [0]}

@@ -13,7 +13,7 @@ name: highway-v2
 out: runs/campaign/highway-v2
 storage: null
 learner: ppo
-seeds: [0, 1]            # session 7; seeds 2-4 grow the grid later (a grown grid keeps its done cells)
+seeds: [0, 1, 2, 3, 4]   # seeds 0-1 session 7, 2-4 session 8 (a grown grid keeps its done cells)
 hyperparams:
   backend: batched
   n_envs: 64

@@ -180,7 +180,13 @@ class CampaignSpec:
         """The validated :class:`~sb3_trustcomm.config.RunConfig` of a training stage."""
         from sb3_trustcomm.config import validate_entry
 
-        cfg = validate_entry(self.entry(cell, stage), cell.env_id, self.methods[cell.method], self.learner)
+        try:
+            cfg = validate_entry(self.entry(cell, stage), cell.env_id, self.methods[cell.method], self.learner)
+        except ConfigError as e:  # a bad value the spec's hyperparams put there: name the spec, not the zoo file
+            top = (e.key or "").split(".")[1] if (e.key or "").count(".") else None
+            if top is not None and top in self.hyperparams and e.value == self.hyperparams[top]:
+                raise ConfigError(self.source, f"hyperparams.{top}", e.value, e.reason) from e
+            raise
         if cfg.method != cell.method:
             raise ConfigError(self.methods[cell.method], f"{cell.env_id}.policy", cfg.policy, f"is not method {cell.method!r}")
         return cfg
@@ -397,7 +403,34 @@ def check_spec(spec: CampaignSpec) -> None:
         for stage in ("pretrain", "retrain"):
             if stage in stages:
                 spec.run_config(cell, stage)
+    _check_attacker_counts(spec)
     _check_init_models(spec)
+
+
+def _n_agents(env_id: str, cfg: Any) -> int | None:
+    """Agents of a cell's env, read from the config dicts without building the env (None: not a TrustComm id)."""
+    from sb3_trustcomm.envs import ENV_IDS
+    from sb3_trustcomm.envs.scenarios import get_scenario_class
+
+    if cfg.n_agents is not None:
+        return int(cfg.n_agents)
+    reg = ENV_IDS.get(env_id)
+    if reg is None:
+        return None
+    base = {**get_scenario_class(reg["scenario"]).default_config(), **reg.get("base_config", {})}
+    return int(base["n_agents"]) if "n_agents" in base else None
+
+
+def _check_attacker_counts(spec: CampaignSpec) -> None:
+    """Every attacker count of a scenario fits its cells' teams (else the zero-shot stage would fail after training)."""
+    for cell in spec.cells():
+        sc = spec.scenario(cell.env_id)
+        if "zero_shot" not in sc.stages or not sc.attackers:
+            continue
+        n = _n_agents(cell.env_id, spec.run_config(cell, "pretrain"))
+        if n is not None and max(sc.attackers) > n:
+            where = f"scenarios.{cell.env_id}.attackers"
+            raise ConfigError(spec.source, where, list(sc.attackers), f"more attackers than the {n} agents of cell {cell.key}")
 
 
 def _check_init_models(spec: CampaignSpec) -> None:
