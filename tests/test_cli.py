@@ -179,6 +179,12 @@ def test_resume_with_n_extends_a_finished_run_and_other_flags_are_refused(
             main(["train", "--resume", "--out", str(run), *extra, "--no-progress-bar"])
         assert named in capsys.readouterr().err
     assert TrustCommPPO.load(run / "model.zip").num_timesteps == 384  # nothing was trained by the refused calls
+    meta = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps({**meta, "seed": 3}))  # a run of seed 3: an explicit --seed 0 changes it
+    with pytest.raises(SystemExit):
+        main(["train", "--resume", "--out", str(run), "--seed", "0", "--no-progress-bar"])
+    assert "--seed" in capsys.readouterr().err
+    assert main(["train", "--resume", "--out", str(run), "--seed", "3", "--no-progress-bar"]) == 0  # its own seed
 
 
 @pytest.mark.slow

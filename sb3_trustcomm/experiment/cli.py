@@ -197,7 +197,7 @@ def _check_resume_flags(parser: argparse.ArgumentParser, args: argparse.Namespac
         "--env": args.env is not None and args.env != meta["env_id"],
         "-c/--config": args.config is not None,
         "--method": args.method is not None and args.method != meta.get("method"),
-        "--seed": args.seed not in (0, meta["seed"]),
+        "--seed": args.seed is not None and args.seed != meta["seed"],
         "--checkpoint-freq": args.checkpoint_freq is not None and args.checkpoint_freq != meta["checkpoint_freq"],
         "--init-from": args.init_from is not None,
         "--backend": args.backend is not None and args.backend != meta.get("backend"),
@@ -239,7 +239,7 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         cfg = load_config(path, args.env, args.algo)
         if args.method is not None and cfg.method != args.method:
             parser.error(f"--method {args.method!r} but {path} configures policy {cfg.policy!r} (method {cfg.method!r})")
-        seed, total, freq = args.seed, args.n_timesteps or cfg.n_timesteps, args.checkpoint_freq
+        seed, total, freq = args.seed or 0, args.n_timesteps or cfg.n_timesteps, args.checkpoint_freq
         init_from = args.init_from
         if args.backend is not None:
             cfg = validate_entry({**cfg.raw, "backend": args.backend}, cfg.env_id, cfg.source, cfg.learner)
@@ -508,7 +508,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=sorted(METHODS), help="communication method (default: the config's, else trustcomm)")
     p.add_argument("--algo", choices=LEARNERS, default="ppo", help="learner (default ppo)")
     p.add_argument("-c", "--config", help="zoo YAML (default zoo_configs/<method>_<algo>.yml)")
-    p.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the model and the training envs")
+    p.add_argument("--seed", type=_nonneg_int, help="seed of the model and the training envs (default 0)")
     p.add_argument(
         "-n", "--n-timesteps", type=_positive_int, help="override the config's n_timesteps (with --resume: a new target)"
     )
