@@ -6,7 +6,7 @@
 #   trustcomm campaign status --spec experiments/paper/table2_intersection8_v1.yml
 #   trustcomm campaign report --spec experiments/paper/table2_intersection8_v1.yml   # -> report.md, Table II, figure
 #
-# Why 1e6 steps and one seed: what two cores give in a session next to the Highway-v2 seeds (RESULTS 13.10). A MAGIC
+# Why 1e6 steps: what two cores give for 5 seeds in a session next to the Highway-v2 seeds (RESULTS 14). A MAGIC
 # trained 9e5 steps on this id (runs/s7/probe_magic_i8, same learner) had a 20-45 % stochastic training success; the
 # full-information planner reaches 100 %, the sensor-only planner 40.5 % (RESULTS 7). The report's pretraining
 # table says the budget stopped every cell.
@@ -14,7 +14,7 @@ name: table2-intersection8-v1
 out: runs/campaign/table2-intersection8-v1
 storage: null
 learner: ppo
-seeds: [0]               # more seeds grow the grid later (a grown grid keeps its done cells)
+seeds: [0, 1, 2, 3, 4]   # session 8 (a grown grid keeps its done cells)
 hyperparams:
   backend: batched
   n_envs: 64
