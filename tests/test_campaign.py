@@ -243,6 +243,14 @@ def test_a_grown_grid_opens_its_own_study_and_keeps_the_done_cells(toy_campaign,
     states = cell_states(grown, open_study(grown))
     first, second = (c.key for c in grown.cells())
     assert states[first]["state"] == "done" and states[second]["state"] == "open"
+    assert not grown.cell_dir(grown.cells()[1]).exists()  # looking at a cell's lock creates nothing
+    from sb3_trustcomm.experiment.campaign.worker import cell_lock
+
+    with cell_lock(grown, grown.cells()[1]) as got:  # a worker of another study (the old grid's) trains it
+        assert got
+        assert cell_states(grown, open_study(grown))[second]["state"] == "running"
+        assert "running 1" in format_status(status(grown))
+    assert cell_states(grown, open_study(grown))[second]["state"] == "open"  # released: open again
     assert run_worker(grown, wait=False, log=lambda *_: None) == {"done": 2}
     cell0 = spec.cell_dir(spec.cells()[0])
     assert json.loads((cell0 / "cell.json").read_text())["segments"] == 1  # not run again

@@ -94,6 +94,24 @@ def _lock_free(spec: CampaignSpec, cell: Cell) -> bool:
         return got
 
 
+def _lock_held(spec: CampaignSpec, cell: Cell) -> bool:
+    """Whether a live process holds the cell's lock; read-only (creates no folder or lock file, unlike :func:`cell_lock`)."""
+    path = spec.cell_dir(cell) / ".lock"
+    try:
+        fd = os.open(path, os.O_RDWR)
+    except FileNotFoundError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return False
+    finally:
+        os.close(fd)
+
+
 def _cell_of(trial: Any) -> str | None:
     value = trial.params.get(PARAM)
     if value is None:
@@ -144,6 +162,10 @@ def cell_states(spec: CampaignSpec, study: Any) -> dict[str, dict[str, Any]]:
                 info["error"] = f"its worker died {deaths} times (max_retry={spec.max_retry})"
             else:  # interrupted (Ctrl-C), or reaped with its retry not yet queued: open again
                 info["state"] = "open"
+        if info["state"] == "open" and _lock_held(spec, Cell.from_key(key)):
+            # trained by a worker of another study on the same folders (the study of the grid before it grew):
+            # running, so this study's workers wait on it instead of claiming it again and again
+            info["state"] = "running"
     return out
 
 
