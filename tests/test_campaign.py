@@ -257,6 +257,37 @@ def test_a_grown_grid_opens_its_own_study_and_keeps_the_done_cells(toy_campaign,
     assert json.loads((grown.cell_dir(grown.cells()[1]) / "cell.json").read_text())["done"]
 
 
+def test_status_prices_each_cell_at_its_methods_measured_rate(tmp_path, monkeypatch):
+    """A slow method's open cell is not priced at the rate of a fast method's finished ones (the campaign-wide rate
+    would say 4.3 s here; TrustComm's own rate says 10.2 s)."""
+    from sb3_trustcomm.experiment.campaign import cells as cells_mod
+    from sb3_trustcomm.experiment.campaign import worker as worker_mod
+
+    spec = load_spec(
+        tiny_spec(
+            tmp_path, methods={"trustcomm": {"config": ZOO}, "magic": {"config": ZOO.replace("trustcomm_ppo", "magic_ppo")}}
+        )
+    )
+    walls = {("trustcomm", 0): 8.0, ("magic", 0): 1.0, ("magic", 1): 1.0}  # 400 steps each: 50 and 400 steps/s
+
+    def progress(spec, cell):
+        wall = walls.get((cell.method, cell.seed))
+        stages = {} if wall is None else {"pretrain": {"segment_wall_s": wall}}
+        return {"steps": 0 if wall is None else 400, "stage": None, "summary": {"stages": stages}}
+
+    def states(spec, study):
+        return {c.key: {"state": "done" if (c.method, c.seed) in walls else "open", "error": None} for c in spec.cells()}
+
+    monkeypatch.setattr(cells_mod, "cell_progress", progress)
+    monkeypatch.setattr(worker_mod, "cell_states", states)
+    st = status(spec)
+    left = spec.expected_steps(next(c for c in spec.cells() if (c.method, c.seed) == ("trustcomm", 1)))
+    assert st["remaining_steps"] == left
+    assert st["eta_s"] == pytest.approx(left / 50.0)
+    assert st["steps_per_s"] == pytest.approx(1200 / 10.0)
+    assert "ETA about" in format_status(st)
+
+
 def test_white_box_attack_on_a_method_without_trustnet_is_recorded_not_applicable(tmp_path):
     """adaptive_pgd needs TrustNet: on MAGIC the zero-shot stage records the row as not applicable (the error names
     the attack) instead of failing the cell, and the tables leave it out while PGD keeps its value."""

@@ -274,7 +274,11 @@ def run_worker(
 
 # ----------------------------------------------------------------------------------------------------------- status
 def status(spec: CampaignSpec) -> dict[str, Any]:
-    """Cells by state with their progress and the estimated time left (``campaign status``)."""
+    """Cells by state with their progress and the estimated time left (``campaign status``).
+
+    The ETA prices each cell's remaining steps at its method's measured rate (steps over the wall time of its stages
+    so far, evaluations included; the campaign-wide rate for a method not measured yet): methods differ several-fold
+    (on Intersection8-v1 IC3Net pretrains at ~2900 steps/s, TrustComm at a fraction of that)."""
     from sb3_trustcomm.experiment.campaign.cells import cell_progress
 
     study = open_study(spec)
@@ -282,6 +286,7 @@ def status(spec: CampaignSpec) -> dict[str, Any]:
     rows = []
     steps_done = wall_done = 0.0
     remaining = 0
+    by_method: dict[str, list[float]] = {}  # method -> [steps measured, wall s, steps remaining]
     for cell in spec.cells():
         info = states[cell.key]
         prog = cell_progress(spec, cell)
@@ -291,14 +296,21 @@ def status(spec: CampaignSpec) -> dict[str, Any]:
             expected = prog["steps"]
         steps_done += prog["steps"]
         wall_done += wall
+        m = by_method.setdefault(cell.method, [0.0, 0.0, 0.0])
+        if wall > 0:
+            m[0], m[1] = m[0] + prog["steps"], m[1] + wall
         if info["state"] in ("open", "queued", "running"):
             remaining += max(0, expected - prog["steps"])
+            m[2] += max(0, expected - prog["steps"])
         rows.append({"cell": cell.key, "state": info["state"], "stage": prog["stage"], "steps": prog["steps"],
                      "expected_steps": expected, "wall_s": wall, "error": info["error"]})  # fmt: skip
     counts = Counter(r["state"] for r in rows)
     running = max(1, counts["running"])
     rate = steps_done / wall_done if wall_done > 0 else None
-    eta = remaining / rate / running if rate else None
+    eta = None
+    if rate:
+        eta = sum(left / (steps / wall if wall > 0 and steps > 0 else rate) for steps, wall, left in by_method.values())
+        eta /= running
     return {"campaign": spec.name, "counts": dict(counts), "cells": rows, "remaining_steps": remaining,
             "steps_per_s": rate, "eta_s": eta, "workers": counts["running"]}  # fmt: skip
 
@@ -320,7 +332,8 @@ def format_status(st: dict[str, Any]) -> str:
         lines.append(f"remaining <= {st['remaining_steps']} training steps; ETA unknown (no training measured yet)")
     else:
         lines.append(
-            f"remaining <= {st['remaining_steps']} training steps at {st['steps_per_s']:.0f} steps/s per worker "
-            f"x {max(1, st['workers'])} worker(s): ETA <= {st['eta_s'] / 3600:.2f} h (pretraining may stop earlier)"
+            f"remaining <= {st['remaining_steps']} training steps, each method at its measured rate (all: "
+            f"{st['steps_per_s']:.0f} steps/s per worker) x {max(1, st['workers'])} worker(s): "
+            f"ETA about {st['eta_s'] / 3600:.2f} h (pretraining may stop earlier)"
         )
     return "\n".join(lines)
