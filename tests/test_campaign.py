@@ -390,6 +390,32 @@ def test_retrain_from_shipped_checkpoints_without_a_pretrain_stage(shipped, tmp_
         load_spec(tiny_spec(tmp_path / "d", retrain={**retrain, "init_from": str(tmp_path / "nowhere")}))
 
 
+def test_report_from_the_shipped_checkpoints_matches_the_campaigns(toy_campaign, shipped, tmp_path, capsys):
+    """``campaign report --shipped``: the same records as the campaign folders give, for the cells that ship (both
+    stages); a shipped eval JSON that fails its sha256 is refused by name."""
+    from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records
+    from sb3_trustcomm.experiment.cli import main
+
+    spec, _ = toy_campaign
+    root, _ = shipped
+    ours = shipped_records(spec, root)
+    cell = spec.cells()[0]
+    theirs = [r for r in collect_cells(spec) if (r["method"], r["seed"]) == (cell.method, cell.seed)]
+    assert [r["stage"] for r in ours] == ["zero_shot", "retrain_eval"] == [r["stage"] for r in theirs]
+    for a, b in zip(ours, theirs):
+        assert a["results"] == b["results"] and a["pretrain"] == b["pretrain"]
+    assert ours[1]["run_dir"] == root / cell.slug / "retrain"
+    out, grown = tmp_path / "rep", tmp_path / "grown.yml"
+    grown.write_text(yaml.safe_dump({**yaml.safe_load(Path(spec.source).read_text()), "seeds": [0, 1]}))
+    assert main(["campaign", "report", "--spec", str(grown), "--shipped", str(root), "--out", str(out)]) == 0
+    assert "of 1 of the spec's 2 cells" in (out / "report.md").read_text()  # seed 1 never shipped: left out, said
+    victim = root / cell.slug / "pretrain" / "eval.json"
+    victim.write_text(victim.read_text().replace("success", "sucess", 1))
+    with pytest.raises(SystemExit):
+        main(["campaign", "report", "--spec", str(grown), "--shipped", str(root), "--out", str(out)])
+    assert str(victim) in capsys.readouterr().err
+
+
 def test_manifest_size_limit_and_cli_refusal(shipped, monkeypatch, capsys):
     from sb3_trustcomm.experiment.campaign import manifest
     from sb3_trustcomm.experiment.cli import main

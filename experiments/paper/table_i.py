@@ -1,8 +1,10 @@
 """Table I next to the paper's: zero-shot success under the paper's PGD, from a campaign's finished cells.
 
     python experiments/paper/table_i.py --spec experiments/paper/intersection_v1.yml
+    python experiments/paper/table_i.py --spec experiments/paper/intersection_v1.yml --shipped   # from checkpoints/
 
-Reads the cells' ``zero_shot.json`` (``trustcomm campaign run`` writes them) and prints, per scenario and method, the
+Reads the cells' ``zero_shot.json`` (``trustcomm campaign run`` writes them; with ``--shipped``, the eval JSONs shipped
+in ``checkpoints/`` for the spec's cells, sha256-checked) and prints, per scenario and method, the
 clean success, the success under the paper's attack (PGD, epsilon 0.5, beta 0.3 by default: ``--attack``), what the
 attack cost, and the paper's Table I figure (mean ± std over training seeds in both). Our clean success is the
 pretrained model's on the same 102 test episodes; the paper pretrains every method to > 99 % first, so its columns
@@ -15,7 +17,7 @@ import argparse
 import math
 
 from sb3_trustcomm.experiment.campaign import load_spec
-from sb3_trustcomm.experiment.campaign.report import collect_cells
+from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records
 from sb3_trustcomm.experiment.campaign.stats import mean_std
 
 #: the paper's Table I (zero-shot success %, mean ± std over 5 seeds, after pretraining to > 99 %)
@@ -39,10 +41,11 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--spec", required=True, help="campaign spec")
     parser.add_argument("--attack", default=PAPER_ATTACK, help="condition label of the attack column")
+    parser.add_argument("--shipped", nargs="?", const="checkpoints", metavar="ROOT", help="read the shipped checkpoints")
     args = parser.parse_args(argv)
     spec = load_spec(args.spec)
     per: dict[tuple[str, str], dict[str, list[float]]] = {}
-    for rec in collect_cells(spec):
+    for rec in collect_cells(spec) if args.shipped is None else shipped_records(spec, args.shipped):
         if rec["stage"] != "zero_shot":
             continue
         rows = {r.get("attack_label"): r for r in rec["results"] if not r.get("not_applicable")}

@@ -47,16 +47,28 @@ def _campaign_status(args: argparse.Namespace, parser: argparse.ArgumentParser) 
 def _campaign_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from pathlib import Path
 
-    from sb3_trustcomm.experiment.campaign.report import collect_cells, write_report
+    from sb3_trustcomm.experiment.campaign.manifest import ManifestError
+    from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records, write_report
     from sb3_trustcomm.experiment.campaign.spec import load_spec
 
     spec = load_spec(args.spec)
-    records = collect_cells(spec)
-    if not records:
-        parser.error(f"campaign {spec.name}: no finished stage under {spec.out} yet")
-    path = write_report(
-        records, args.out or Path(spec.out) / "report", note=f"From `trustcomm campaign report --spec {args.spec}`."
-    )
+    if args.shipped is not None:
+        try:
+            records = shipped_records(spec, args.shipped)
+        except ManifestError as e:
+            parser.error(str(e))
+        if not records:
+            parser.error(f"campaign {spec.name}: none of its {len(spec.cells())} cells ships an eval.json in {args.shipped}")
+        evaluated = {(r["env"], r["method"], r["seed"]) for r in records}
+        note = (f"From `trustcomm campaign report --spec {args.spec} --shipped {args.shipped}`: the shipped eval JSONs "
+                f"of {len(evaluated)} of the spec's {len(spec.cells())} cells.")  # fmt: skip
+        out = args.out or Path(spec.out) / "report_shipped"
+    else:
+        records = collect_cells(spec)
+        if not records:
+            parser.error(f"campaign {spec.name}: no finished stage under {spec.out} yet")
+        note, out = f"From `trustcomm campaign report --spec {args.spec}`.", args.out or Path(spec.out) / "report"
+    path = write_report(records, out, note=note)
     print(path.read_text())
     print(f"report: {path}")
     return 0
@@ -123,7 +135,14 @@ def add_subcommands(sub: Any, positive_int: Any, nonneg_int: Any) -> None:
     q.set_defaults(func=_campaign_status)
     q = csub.add_parser("report", help="tables (mean ± std over seeds, bootstrap differences) and figures")
     q.add_argument("--spec", default=DEFAULT_SPEC)
-    q.add_argument("--out", help="folder (default <out>/report)")
+    q.add_argument("--out", help="folder (default <out>/report, or <out>/report_shipped with --shipped)")
+    q.add_argument(
+        "--shipped",
+        nargs="?",
+        const="checkpoints",
+        metavar="ROOT",
+        help="report the spec's cells from the shipped checkpoints (default ROOT: checkpoints) instead of <out>",
+    )
     q.set_defaults(func=_campaign_report)
 
     p = sub.add_parser("checkpoints", help="shipped checkpoints: add a finished run, verify checkpoints/manifest.json")

@@ -23,7 +23,15 @@ from sb3_trustcomm.experiment.campaign.spec import CampaignSpec
 from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, mean_std
 from sb3_trustcomm.io import atomic_write_json, atomic_write_text
 
-__all__ = ["ROBUSTNESS_METRICS", "collect_cells", "markdown_report", "robustness_table", "success_table", "write_report"]
+__all__ = [
+    "ROBUSTNESS_METRICS",
+    "collect_cells",
+    "markdown_report",
+    "robustness_table",
+    "shipped_records",
+    "success_table",
+    "write_report",
+]
 
 STAGE_TITLES = {"zero_shot": "zero-shot (pretrained model)", "retrain_eval": "after adversarial re-training"}
 
@@ -46,6 +54,34 @@ def collect_cells(spec: CampaignSpec) -> list[dict[str, Any]]:
                                             and r["seed"] == cell.seed for r in records):  # fmt: skip
             records.append({"env": cell.env_id, "method": cell.method, "seed": cell.seed, "stage": None,
                             "results": [], "run_dir": None, "pretrain": pretrain})  # fmt: skip
+    return records
+
+
+def shipped_records(spec: CampaignSpec, root: str | Path = "checkpoints") -> list[dict[str, Any]]:
+    """The records of :func:`collect_cells`, read from the shipped checkpoints instead of the campaign's folders.
+
+    For every cell of ``spec``: ``<root>/<cell slug>/pretrain/eval.json`` is its zero-shot evaluation and
+    ``<root>/<cell slug>/retrain/eval.json`` its evaluation after re-training (``trustcomm checkpoints add`` ships a
+    campaign stage's eval JSON there). Only files the manifest lists are read, and every sha256 is checked first
+    (:func:`~sb3_trustcomm.experiment.campaign.manifest.load_manifest`: a corrupt file is refused by name). Cells
+    that were not shipped are left out; the caller says how many were found.
+    """
+    from sb3_trustcomm.experiment.campaign.manifest import load_manifest
+
+    root = Path(root)
+    listed = {Path(f["path"]).as_posix() for e in load_manifest(root, verify=True) for f in [e, *e.get("files", [])]}
+    records = []
+    for cell in spec.cells():
+        done = root / cell.slug / "pretrain" / "done.json"
+        pretrain = json.loads(done.read_text()) if done.relative_to(root).as_posix() in listed else None
+        for folder, stage in (("pretrain", "zero_shot"), ("retrain", "retrain_eval")):
+            path = root / cell.slug / folder / "eval.json"
+            if path.relative_to(root).as_posix() not in listed:
+                continue
+            payload = json.loads(path.read_text())
+            run_dir = path.parent if stage == "retrain_eval" else None
+            records.append({"env": cell.env_id, "method": cell.method, "seed": cell.seed, "stage": stage,
+                            "results": payload["results"], "run_dir": run_dir, "pretrain": pretrain})  # fmt: skip
     return records
 
 

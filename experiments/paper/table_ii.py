@@ -1,0 +1,105 @@
+"""Table II next to the paper's: zero-shot success by number of attackers, from a campaign's cells or the shipped ones.
+
+    python experiments/paper/table_ii.py --spec experiments/paper/table2_intersection8_v1.yml
+    python experiments/paper/table_ii.py --spec experiments/paper/table2_intersection8_v1.yml --shipped   # checkpoints/
+
+Reads each cell's zero-shot evaluation (``zero_shot.json`` of the campaign; with ``--shipped`` the eval JSON shipped in
+``checkpoints/``, sha256-checked) and prints, per number of attackers, every method's success under the paper's attack
+(PGD, epsilon 0.5, beta 0.3 by default; ``--attack`` picks another row label) as mean ± std over training seeds, the
+paper's Table II figure beside it, and TrustComm minus each baseline with its 95 % bootstrap interval over seeds
+(``*``: the interval excludes 0). The paper pretrains every method to > 99 % on its own 8-agent intersection first;
+the clean row says how far ours got.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from sb3_trustcomm.experiment.campaign import load_spec
+from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, mean_std
+
+#: the paper's Table II (zero-shot success %, mean ± std, 8-agent intersection), by number of attackers
+PAPER_TABLE_II = {
+    1: {"magic": (41.3, 6.6), "ic3net": (25.6, 12.45), "trustcomm": (99.2, 1.4)},
+    2: {"magic": (44.5, 24.7), "ic3net": (26.0, 6.7), "trustcomm": (99.0, 1.3)},
+    3: {"magic": (41.7, 20.9), "ic3net": (19.6, 5.5), "trustcomm": (99.0, 1.3)},
+    4: {"magic": (44.1, 26.7), "ic3net": (16.2, 4.2), "trustcomm": (98.8, 1.3)},
+    5: {"magic": (45.1, 28.29), "ic3net": (3.8, 3.3), "trustcomm": (99.3, 1.2)},
+}
+PAPER_ATTACK = "pgd(epsilon=0.5,alpha=0.1,steps=10,beta=0.3)"
+ORDER = ("trustcomm", "magic", "ic3net")
+
+
+def _fmt(values: list[float]) -> str:
+    if not values:
+        return "-"
+    m, s = mean_std(values)
+    return f"{100 * m:.1f} ± {100 * s:.1f}" if len(values) > 1 and math.isfinite(s) else f"{100 * m:.1f}"
+
+
+def collect(records: list[dict], attack: str) -> tuple[dict, dict]:
+    """``({(method, attackers): {seed: success}}, {method: {seed: clean success}})`` of the zero-shot records."""
+    by: dict[tuple[str, int], dict[int, float]] = {}
+    clean: dict[str, dict[int, float]] = {}
+    for rec in records:
+        if rec["stage"] != "zero_shot":
+            continue
+        for row in rec["results"]:
+            if row.get("not_applicable") or row.get("success_rate_mean") is None:
+                continue
+            if row.get("attack_label") == "clean":
+                clean.setdefault(rec["method"], {})[rec["seed"]] = row["success_rate_mean"]
+            elif row.get("attack_label") == attack:
+                k = int(row.get("n_attackers_requested") or row.get("n_attackers") or 1)
+                by.setdefault((rec["method"], k), {})[rec["seed"]] = row["success_rate_mean"]
+    return by, clean
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--spec", required=True, help="campaign spec with an attackers list")
+    parser.add_argument("--attack", default=PAPER_ATTACK, help="condition label of the attacked rows")
+    parser.add_argument("--shipped", nargs="?", const="checkpoints", metavar="ROOT", help="read the shipped checkpoints")
+    args = parser.parse_args(argv)
+    spec = load_spec(args.spec)
+    records = collect_cells(spec) if args.shipped is None else shipped_records(spec, args.shipped)
+    by, clean = collect(records, args.attack)
+    if not by:
+        raise SystemExit(f"table_ii: no zero-shot row {args.attack!r} with attackers in the cells of {args.spec}")
+    methods = [m for m in ORDER if any(k[0] == m for k in by)] + sorted({k[0] for k in by} - set(ORDER))
+    counts = sorted({k[1] for k in by})
+    print(f"Attack: {args.attack}; ours: mean ± std over training seeds (n), 102 test episodes per cell")
+    print("| attackers | " + " | ".join(f"{m} (ours) | {m} (paper)" for m in methods) + " |")
+    print("|---|" + "---|---|" * len(methods))
+    print("| 0 (clean) | " + " | ".join(f"{_fmt(list(clean.get(m, {}).values()))} | > 99" for m in methods) + " |")
+    for k in counts:
+        cells = []
+        for m in methods:
+            v = list(by.get((m, k), {}).values())
+            paper = PAPER_TABLE_II.get(k, {}).get(m)
+            cells += [f"{_fmt(v)} (n={len(v)})", f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-"]
+        print(f"| {k} | " + " | ".join(cells) + " |")
+    if "trustcomm" not in methods:
+        return
+    print("\nTrustComm minus each baseline, points (95 % bootstrap interval over seeds; * = excludes 0)")
+    others = [m for m in methods if m != "trustcomm"]
+    print("| attackers | " + " | ".join(f"trustcomm - {m}" for m in others) + " |")
+    print("|---|" + "---|" * len(others))
+    for k in counts:
+        a = list(by.get(("trustcomm", k), {}).values())
+        cells = []
+        for m in others:
+            b = list(by.get((m, k), {}).values())
+            if len(a) < 2 or len(b) < 2:
+                cells.append("- (fewer than 2 seeds)")
+                continue
+            d = bootstrap_difference(a, b)
+            star = " *" if d.called else ""
+            cells.append(f"{100 * d.diff:+.1f} [{100 * d.low:+.1f}, {100 * d.high:+.1f}]{star}")
+        print(f"| {k} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
