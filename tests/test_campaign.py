@@ -402,7 +402,7 @@ def test_report_from_the_shipped_checkpoints_matches_the_campaigns(toy_campaign,
     cell = spec.cells()[0]
     theirs = [r for r in collect_cells(spec) if (r["method"], r["seed"]) == (cell.method, cell.seed)]
     assert [r["stage"] for r in ours] == ["zero_shot", "retrain_eval"] == [r["stage"] for r in theirs]
-    for a, b in zip(ours, theirs):
+    for a, b in zip(ours, theirs, strict=True):
         assert a["results"] == b["results"] and a["pretrain"] == b["pretrain"]
     assert ours[1]["run_dir"] == root / cell.slug / "retrain"
     out, grown = tmp_path / "rep", tmp_path / "grown.yml"
