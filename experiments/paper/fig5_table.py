@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from sb3_trustcomm.experiment.campaign import load_spec
-from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, mean_std
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct
 from sb3_trustcomm.experiment.logs import read_progress
 
 
@@ -87,11 +87,6 @@ def collect(spec_path: str, shipped: bool = False) -> dict:
     }
 
 
-def _fmt(values: list[float]) -> str:
-    m, s = mean_std(values)
-    return "n/a" if math.isnan(m) else f"{100 * m:.1f} ± {100 * s:.1f}"
-
-
 def _diff(d) -> str:
     if math.isnan(d.diff):
         return "n/a"
@@ -120,16 +115,14 @@ def table(res: dict) -> str:
             if method != "trustcomm" and tc:
                 tc_after = [c["after"][label] for c in tc.values() if label in c["after"]]
                 versus = _diff(bootstrap_difference([a for _, a in pairs], tc_after))
-            lines.append(
-                f"| {method} | {len(pairs)} | {label} | {_fmt([b for b, _ in pairs])} | {_fmt([a for _, a in pairs])} "
-                f"| {_diff(paired)} | {versus} |"
-            )
+            before, after = format_pct([b for b, _ in pairs], "n/a"), format_pct([a for _, a in pairs], "n/a")
+            lines.append(f"| {method} | {len(pairs)} | {label} | {before} | {after} | {_diff(paired)} | {versus} |")
     lines += ["", "Rollout success during re-training (stochastic actions; attack on from step 4000):", ""]
     lines += ["| method | first 2.4e4 steps | last 2e4 steps |", "|---|---|---|"]
     for method, seeds in res["cells"].items():
         head = [c["rollout"][0] for c in seeds.values()]
         tail = [c["rollout"][1] for c in seeds.values()]
-        lines.append(f"| {method} | {_fmt(head)} | {_fmt(tail)} |")
+        lines.append(f"| {method} | {format_pct(head, 'n/a')} | {format_pct(tail, 'n/a')} |")
     lines += ["", "`*`: the 95 % bootstrap interval over seeds excludes 0."]
     if res["missing"]:
         lines.append(f"Not re-trained yet (left out): {', '.join(res['missing'])}.")

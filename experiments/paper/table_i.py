@@ -14,11 +14,10 @@ and ours differ in what "clean" is, and the table says both.
 from __future__ import annotations
 
 import argparse
-import math
 
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records
-from sb3_trustcomm.experiment.campaign.stats import mean_std
+from sb3_trustcomm.experiment.campaign.stats import format_pct
 
 #: the paper's Table I (zero-shot success %, mean ± std over 5 seeds, after pretraining to > 99 %)
 PAPER_TABLE_I = {
@@ -28,13 +27,6 @@ PAPER_TABLE_I = {
 }
 PAPER_ATTACK = "pgd(epsilon=0.5,alpha=0.1,steps=10,beta=0.3)"
 ORDER = ("trustcomm", "magic", "ic3net", "nocomm")
-
-
-def _fmt(values: list[float]) -> str:
-    if not values:
-        return "-"
-    m, s = mean_std(values)
-    return f"{100 * m:.1f} ± {100 * s:.1f}" if len(values) > 1 and math.isfinite(s) else f"{100 * m:.1f}"
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -63,8 +55,8 @@ def main(argv: list[str] | None = None) -> None:
         family = next((k for k in PAPER_TABLE_I if k in env), None)
         paper = PAPER_TABLE_I.get(family or "", {}).get(method)
         paper_txt = f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-"
-        print(f"| {env} | {method} | {len(v['clean'])} | {_fmt(v['clean'])} | {_fmt(v['attack'])} | "
-              f"{_fmt(v['cost'])} | {paper_txt} |")  # fmt: skip
+        print(f"| {env} | {method} | {len(v['clean'])} | {format_pct(v['clean'])} | {format_pct(v['attack'])} | "
+              f"{format_pct(v['cost'])} | {paper_txt} |")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -14,11 +14,10 @@ the clean row says how far ours got.
 from __future__ import annotations
 
 import argparse
-import math
 
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records
-from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, mean_std
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct
 
 #: the paper's Table II (zero-shot success %, mean ± std, 8-agent intersection), by number of attackers
 PAPER_TABLE_II = {
@@ -30,13 +29,6 @@ PAPER_TABLE_II = {
 }
 PAPER_ATTACK = "pgd(epsilon=0.5,alpha=0.1,steps=10,beta=0.3)"
 ORDER = ("trustcomm", "magic", "ic3net")
-
-
-def _fmt(values: list[float]) -> str:
-    if not values:
-        return "-"
-    m, s = mean_std(values)
-    return f"{100 * m:.1f} ± {100 * s:.1f}" if len(values) > 1 and math.isfinite(s) else f"{100 * m:.1f}"
 
 
 def collect(records: list[dict], attack: str) -> tuple[dict, dict]:
@@ -73,13 +65,13 @@ def main(argv: list[str] | None = None) -> None:
     print(f"Attack: {args.attack}; ours: mean ± std over training seeds (n), 102 test episodes per cell")
     print("| attackers | " + " | ".join(f"{m} (ours) | {m} (paper)" for m in methods) + " |")
     print("|---|" + "---|---|" * len(methods))
-    print("| 0 (clean) | " + " | ".join(f"{_fmt(list(clean.get(m, {}).values()))} | > 99" for m in methods) + " |")
+    print("| 0 (clean) | " + " | ".join(f"{format_pct(list(clean.get(m, {}).values()))} | > 99" for m in methods) + " |")
     for k in counts:
         cells = []
         for m in methods:
             v = list(by.get((m, k), {}).values())
             paper = PAPER_TABLE_II.get(k, {}).get(m)
-            cells += [f"{_fmt(v)} (n={len(v)})", f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-"]
+            cells += [f"{format_pct(v)} (n={len(v)})", f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-"]
         print(f"| {k} | " + " | ".join(cells) + " |")
     if "trustcomm" not in methods:
         return

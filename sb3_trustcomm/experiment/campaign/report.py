@@ -20,7 +20,7 @@ from typing import Any
 
 from sb3_trustcomm.config import METHODS
 from sb3_trustcomm.experiment.campaign.spec import CampaignSpec
-from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, mean_std
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct, mean_std
 from sb3_trustcomm.io import atomic_write_json, atomic_write_text
 
 __all__ = [
@@ -123,10 +123,7 @@ _PERCENT = {"success %", "action flips %", "attacker blocked %", "AME certified 
 
 
 def _cell(values: Sequence[float]) -> str:
-    m, s = mean_std(values)
-    if not math.isfinite(m):
-        return "-"
-    return f"{100 * m:.1f} ± {100 * s:.1f} (n={len(values)})"
+    return format_pct(values, n=True)
 
 
 def success_table(records: Sequence[Mapping[str, Any]], stage: str, n_attackers: int = 1) -> str:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Difference", "bootstrap_difference", "mean_std"]
+__all__ = ["Difference", "bootstrap_difference", "format_pct", "mean_std"]
 
 
 def mean_std(values: Sequence[float]) -> tuple[float, float]:
@@ -27,6 +27,17 @@ def mean_std(values: Sequence[float]) -> tuple[float, float]:
     if x.size == 0:
         return math.nan, math.nan
     return float(x.mean()), float(x.std(ddof=1)) if x.size > 1 else 0.0
+
+
+def format_pct(values: Sequence[float], missing: str = "-", n: bool = False) -> str:
+    """``"85.5 ± 4.5"`` for success rates in [0, 1] (percent, one decimal; ``" (n=5)"`` appended with ``n``); the
+    mean alone for one value, ``missing`` for none."""
+    m, s = mean_std(values)
+    if not math.isfinite(m):
+        return missing
+    count = sum(1 for v in values if v is not None and math.isfinite(v))
+    text = f"{100 * m:.1f} ± {100 * s:.1f}" if count > 1 else f"{100 * m:.1f}"
+    return f"{text} (n={count})" if n else text
 
 
 @dataclass(frozen=True)
