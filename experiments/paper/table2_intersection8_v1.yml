@@ -6,15 +6,15 @@
 #   trustcomm campaign status --spec experiments/paper/table2_intersection8_v1.yml
 #   trustcomm campaign report --spec experiments/paper/table2_intersection8_v1.yml   # -> report.md, Table II, figure
 #
-# Why 1e6 steps: what two cores give for 5 seeds in a session next to the Highway-v2 seeds (RESULTS 14). A MAGIC
-# trained 9e5 steps on this id (runs/s7/probe_magic_i8, same learner) had a 20-45 % stochastic training success; the
-# full-information planner reaches 100 %, the sensor-only planner 40.5 % (RESULTS 7). The report's pretraining
-# table says the budget stopped every cell.
+# Why 1e6 steps: a cell costs IC3Net ~7 min, MAGIC ~8 min and TrustComm ~41 min of a core here (~410 steps/s, most of
+# it in the ToM LSTM's update), so 3 seeds x 3 methods fit a session next to the Highway-v2 seeds (RESULTS 14). At
+# 1e6 steps MAGIC's test success is 50-60 % and rising; the full-information planner reaches 100 %, the sensor-only
+# planner 40.5 % (RESULTS 7). The report's pretraining table says the budget stopped every cell.
 name: table2-intersection8-v1
 out: runs/campaign/table2-intersection8-v1
 storage: null
 learner: ppo
-seeds: [0, 1, 2, 3, 4]   # session 8 (a grown grid keeps its done cells)
+seeds: [0, 1, 2]         # session 8: 3 of the 5 seeds fit (TrustComm pretrains at ~410 steps/s here); a grown grid keeps its done cells
 hyperparams:
   backend: batched
   n_envs: 64
