@@ -205,6 +205,37 @@ def test_ceiling_stops_pretraining_and_the_table_says_so(toy_campaign):
     assert json.loads((cell_dir / "cell.json").read_text())["segments"] == 1
 
 
+def test_keep_best_ships_the_best_evaluated_model_and_keeps_the_last(tmp_path):
+    """``pretrain.keep: best``: model.zip is the model of the best pretraining evaluation (the first of equal ones),
+    the last one stays as last_model.zip, done.json and the report say which; finishing twice changes nothing."""
+    from sb3_trustcomm.experiment.campaign.cells import _finish_pretrain
+    from sb3_trustcomm.experiment.campaign.manifest import sha256_file
+    from sb3_trustcomm.experiment.campaign.report import collect_cells, pretrain_table
+
+    pretrain = {"budget": 384, "eval_freq": 128, "eval_episodes": 2, "eval_seeds": [100], "keep": "best"}
+    stages = {TOY: {"ceiling": None, "stages": ["pretrain", "zero_shot"]}}
+    spec = load_spec(tiny_spec(tmp_path, seeds=[0], scenarios=stages, pretrain=pretrain))
+    assert run_worker(spec, wait=False, log=lambda *_: None) == {"done": 1}
+    run = spec.cell_dir(spec.cells()[0]) / "pretrain"
+    state = json.loads((run / "ceiling.json").read_text())
+    evals = state["evals"]
+    first_best = max(evals, key=lambda e: (e["success"], -e["timesteps"]))
+    assert state["best"] == {"timesteps": first_best["timesteps"], "success": first_best["success"]}
+    assert _model_steps(run / "model.zip") == first_best["timesteps"] < _model_steps(run / "last_model.zip") == 384
+    assert sha256_file(run / "model.zip") == sha256_file(run / "best_model.zip")
+    done = json.loads((run / "done.json").read_text())
+    assert done["kept"] == "best" and done["best_timesteps"] == first_best["timesteps"]
+    zero = json.loads((run.parent / "zero_shot.json").read_text())
+    assert zero["model"].endswith("pretrain/model.zip")  # the zero-shot stage evaluated the kept model
+    assert f"best, at {first_best['timesteps']}" in pretrain_table(collect_cells(spec))
+    cfg = spec.run_config(spec.cells()[0], "pretrain")
+    before = sha256_file(run / "last_model.zip")
+    assert _finish_pretrain(run, cfg, state)["kept"] == "best"  # idempotent: the last model is not overwritten
+    assert sha256_file(run / "last_model.zip") == before and _model_steps(run / "model.zip") == first_best["timesteps"]
+    with pytest.raises(ConfigError, match=r"pretrain\.keep"):
+        load_spec(tiny_spec(tmp_path, pretrain={**pretrain, "keep": "newest"}))
+
+
 def test_ceiling_evaluation_in_lockstep_gives_the_sequential_success(toy_campaign):
     """The stop callback's test evaluation with ``evaluation.n_envs`` > 1 plays the same episodes with the same
     outcomes as one at a time, so the ceiling decision does not depend on it."""

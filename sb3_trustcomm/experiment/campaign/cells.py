@@ -18,6 +18,8 @@ timesteps as a clean run.
 from __future__ import annotations
 
 import json
+import os
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -30,6 +32,9 @@ from sb3_trustcomm.experiment.provenance import git_commit
 from sb3_trustcomm.io import atomic_write_json
 
 __all__ = ["CeilingStopCallback", "cell_progress", "run_cell", "training_wall_s"]
+
+BEST_MODEL = "best_model.zip"  # pretrain.keep: best -- the best evaluated model so far (becomes model.zip at the end)
+LAST_MODEL = "last_model.zip"  # the model training ended with, once model.zip is the best one
 
 
 def _read(path: Path) -> dict[str, Any] | None:
@@ -46,6 +51,10 @@ class CeilingStopCallback(BaseCallback):
     ``learn`` before that rollout is trained on. ``target=None`` only records the curve (no early stop).
     ``n_envs``: episodes per seed block in lockstep (the campaign passes ``evaluation.n_envs``, capped at
     ``n_episodes``); clean, the outcomes are those of ``n_envs=1`` (``tests/test_vectorised_eval.py``).
+    ``keep_best`` (``pretrain.keep: best``): every evaluation that beats the best so far saves the model to
+    ``best_model.zip`` beside ``state_path`` (atomically) and records ``best: {timesteps, success}``; the stage then
+    ships that model instead of the last one (:func:`_finish_pretrain`). The pick uses only the pretraining
+    evaluation's seeds, never the test seeds, as SB3's ``EvalCallback(best_model_save_path=...)`` does.
     """
 
     def __init__(
@@ -57,9 +66,11 @@ class CeilingStopCallback(BaseCallback):
         seeds: list[int],
         state_path,
         n_envs: int = 1,
+        keep_best: bool = False,
     ):
         super().__init__(0)
         self.n_envs = max(1, min(int(n_envs), int(n_episodes)))
+        self.keep_best = bool(keep_best)
         self.cfg, self.target = cfg, target
         self.eval_freq, self.n_episodes, self.seeds = int(eval_freq), int(n_episodes), list(seeds)
         self.state_path = Path(state_path)
@@ -80,6 +91,12 @@ class CeilingStopCallback(BaseCallback):
         t0 = time.perf_counter()
         success = success_under(self.model, self.cfg, None, self.n_episodes, tuple(self.seeds), n_envs=self.n_envs)
         self.state["evals"].append({"timesteps": n, "success": success, "wall_s": time.perf_counter() - t0})
+        best = self.state.get("best")
+        if self.keep_best and (best is None or success > best["success"]):
+            from sb3_trustcomm.io import atomic_save_model
+
+            atomic_save_model(self.model, self.state_path.parent / BEST_MODEL)
+            self.state["best"] = {"timesteps": n, "success": success}
         if self.target is not None and success >= self.target:
             from sb3_trustcomm.experiment.training import AtomicCheckpointCallback
 
@@ -111,6 +128,9 @@ def _train_stage(spec: CampaignSpec, cell: Cell, stage: str, run_dir: Path, init
             state["evals"] = [e for e in state["evals"] if e["timesteps"] <= start]
             if state.get("stopped_at") is not None and state["stopped_at"] > start:
                 state.update(stopped_by=None, stopped_at=None)
+            if (state.get("best") or {}).get("timesteps", -1) > start:  # saved by the run being redone: forget it
+                state["best"] = None
+                (run_dir / BEST_MODEL).unlink(missing_ok=True)
             atomic_write_json(run_dir / "ceiling.json", state)
         sc = spec.scenario(cell.env_id)
         p = spec.pretrain
@@ -123,6 +143,7 @@ def _train_stage(spec: CampaignSpec, cell: Cell, stage: str, run_dir: Path, init
             p["eval_seeds"],
             run_dir / "ceiling.json",
             n_envs=spec.evaluation.get("n_envs", 1),
+            keep_best=p["keep"] == "best",
         )
         extra.append(stopper)
         if state and state.get("stopped_by") == "ceiling" and (run_dir / "model.zip").is_file():
@@ -150,16 +171,27 @@ def _train_stage(spec: CampaignSpec, cell: Cell, stage: str, run_dir: Path, init
 
 
 def _finish_pretrain(run_dir: Path, cfg: Any, state: dict[str, Any]) -> dict[str, Any]:
+    """Record why pretraining ended; with a ``best`` record (``pretrain.keep: best``), ``model.zip`` becomes the best
+    evaluated model and the last one stays as ``last_model.zip`` (idempotent: a kill between the two renames is
+    finished by the next call)."""
     if state.get("stopped_by") is None:
         state.update(stopped_by="budget", stopped_at=cfg.n_timesteps)
         atomic_write_json(run_dir / "ceiling.json", state)
     evals = state.get("evals") or []
-    return {
+    out = {
         "stopped_by": state["stopped_by"],
         "stopped_at": state["stopped_at"],
         "target": state.get("target"),
         "last_test_success": evals[-1]["success"] if evals else None,
     }
+    best = state.get("best")
+    if best is not None and (run_dir / BEST_MODEL).is_file():
+        if not (run_dir / LAST_MODEL).is_file():
+            os.replace(run_dir / "model.zip", run_dir / LAST_MODEL)
+        shutil.copyfile(run_dir / BEST_MODEL, run_dir / "model.zip.tmp")
+        os.replace(run_dir / "model.zip.tmp", run_dir / "model.zip")
+        out.update(kept="best", best_timesteps=best["timesteps"], best_test_success=best["success"])
+    return out
 
 
 def _eval_stage(spec: CampaignSpec, cell: Cell, model_path: Path) -> dict[str, Any]:

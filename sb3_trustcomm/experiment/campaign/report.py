@@ -213,18 +213,22 @@ def attackers_table(records: Sequence[Mapping[str, Any]], stage: str) -> str:
 
 
 def pretrain_table(records: Sequence[Mapping[str, Any]]) -> str:
-    """Per cell: pretraining steps, what ended it (ceiling or budget), the last test success, the target."""
-    seen, lines = set(), ["| scenario | method | seed | steps | ended by | test success % | target % | wall (s) |",
-                          "|" + "---|" * 8]  # fmt: skip
+    """Per cell: pretraining steps, what ended it (ceiling or budget), the test success of the kept model, the
+    target, and which model was kept (the last one, or with ``pretrain.keep: best`` the best evaluated one)."""
+    seen, lines = set(), ["| scenario | method | seed | steps | ended by | test success % | target % | wall (s) | kept |",
+                          "|" + "---|" * 9]  # fmt: skip
     for r in sorted(records, key=lambda r: (r["env"], str(r["method"]), r["seed"])):
         p, key = r.get("pretrain"), (r["env"], r["method"], r["seed"])
         if not p or key in seen:
             continue
         seen.add(key)
         pct = lambda v: "-" if v is None else f"{100 * v:.1f}"  # noqa: E731
+        best = p.get("kept") == "best"
+        success = p.get("best_test_success") if best else p.get("last_test_success")
+        kept = f"best, at {p.get('best_timesteps')} (last: {pct(p.get('last_test_success'))})" if best else "last"
         lines.append(f"| {r['env']} | {r['method']} | {r['seed']} | {p.get('num_timesteps', '-')} | "
-                     f"{p.get('stopped_by', '-')} | {pct(p.get('last_test_success'))} | {pct(p.get('target'))} | "
-                     f"{float(p.get('wall_s') or 0):.0f} |")  # fmt: skip
+                     f"{p.get('stopped_by', '-')} | {pct(success)} | {pct(p.get('target'))} | "
+                     f"{float(p.get('wall_s') or 0):.0f} | {kept} |")  # fmt: skip
     return "\n".join(lines) if seen else ""
 
 

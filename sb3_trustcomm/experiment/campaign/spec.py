@@ -6,6 +6,9 @@ stages every cell runs. One *cell* is ``(scenario, method, seed)``; its stages r
 ``pretrain``
     clean training (the method config's attack callback removed) until the deterministic test success reaches
     ``ceiling - margin`` (the scenario's planner ceiling) or the step budget ``pretrain.budget``, whichever first;
+    ``pretrain.keep: best`` keeps the model of the best pretraining evaluation instead of the last one (default
+    ``last``): budget-stopped policies swing between updates (an 8-agent MAGIC at 50 % on the evaluation seeds at 9.8e5
+    steps scored 18 % at 1e6);
 ``zero_shot``
     evaluation of the pretrained model, clean and under every attack of ``evaluation.attacks``, for every attacker
     count of the scenario (Table I: 1; Table II: 1-5);
@@ -199,7 +202,7 @@ def _is_attack_callback(cb: Any) -> bool:
 
 # ---------------------------------------------------------------------------------------------------------- loading
 _TOP = {f.name for f in dataclasses.fields(CampaignSpec)} - {"source"}
-_PRETRAIN = {"budget": None, "margin": 0.03, "eval_freq": 20_000, "eval_episodes": 50, "eval_seeds": [1000]}
+_PRETRAIN = {"budget": None, "margin": 0.03, "eval_freq": 20_000, "eval_episodes": 50, "eval_seeds": [1000], "keep": "last"}
 _EVAL = {"n_episodes": 100, "seeds": [0], "attacks": ["pgd"], "n_envs": 1}
 _RETRAIN = {"n_timesteps": 200_000, "attack_start": 4000, "attack": "pgd", "init_from": None}
 _SCENARIO = {f.name for f in dataclasses.fields(ScenarioSpec)}
@@ -292,6 +295,10 @@ def _load_stage_blocks(source: str, data: Mapping[str, Any]) -> tuple[dict, dict
     pretrain["eval_freq"] = _int(source, "pretrain.eval_freq", pretrain["eval_freq"], 1)
     pretrain["eval_episodes"] = _int(source, "pretrain.eval_episodes", pretrain["eval_episodes"], 1)
     pretrain["eval_seeds"] = list(_ints(source, "pretrain.eval_seeds", pretrain["eval_seeds"]))
+    if pretrain["keep"] not in ("last", "best"):
+        raise ConfigError(
+            source, "pretrain.keep", pretrain["keep"], "expected 'last' (the final model) or 'best' (best evaluated)"
+        )
     if not isinstance(pretrain["margin"], (int, float)) or not 0 <= pretrain["margin"] < 1:
         raise ConfigError(source, "pretrain.margin", pretrain["margin"], "expected a success-rate margin in [0, 1)")
     evaluation = _block(source, data, "evaluation", _EVAL)
