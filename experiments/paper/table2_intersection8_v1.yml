@@ -33,6 +33,8 @@ pretrain:
   eval_freq: 81920        # every 20 rollouts of 4096 steps
   eval_episodes: 50
   eval_seeds: [1000]      # never used by the final evaluation (seeds 0-2 below)
+  keep: best              # the model of the best of these evaluations, not the last: at 1e6 steps the policies
+                          # swing between updates (MAGIC seed 0: 50 % on seed 1000 at 9.8e5 steps, 18 % at 1e6)
 evaluation:               # 3 blocks x 34 = 102 test episodes per condition, the same episodes for every method
   n_episodes: 34
   seeds: [0, 1, 2]
