@@ -74,6 +74,31 @@ def test_tom_shape_range_and_weight_sharing() -> None:
     assert torch.allclose(tom(hist[:, perm]), pred[:, perm], atol=1e-6)
 
 
+def test_tom_unrolled_cells_are_nn_lstm_in_value_and_gradient() -> None:
+    """The autograd path unrolls ``torch.lstm_cell`` for speed; it is ``nn.LSTM`` on the same weights (outputs and
+    every parameter's gradient), and the no-grad path is ``nn.LSTM`` itself."""
+    torch.manual_seed(0)
+    tom = ToMPredictor(P, D, hidden_dim=12)
+    hist = torch.rand(B, N, HIST, P) * 2 - 1
+
+    def reference(x):
+        _, (h, _) = tom.lstm(x.reshape(B * N, HIST, P))
+        return torch.tanh(tom.fc(h[-1])).reshape(B, N, -1)
+
+    grads = []
+    for fn in (tom, reference):
+        tom.zero_grad()
+        out = fn(hist)
+        (out * torch.linspace(-1, 1, out.numel()).reshape(out.shape)).sum().backward()
+        grads.append((out.detach(), [p.grad.clone() for p in tom.parameters()]))
+    (ours, g_ours), (ref, g_ref) = grads
+    assert torch.allclose(ours, ref, atol=1e-6)
+    for a, b in zip(g_ours, g_ref, strict=True):
+        assert torch.allclose(a, b, atol=1e-5, rtol=1e-4)
+    with torch.no_grad():
+        assert torch.allclose(tom(hist), ref, atol=1e-6)
+
+
 # -- TrustNet --------------------------------------------------------------------------------------------------------
 def test_trustnet_range_and_initial_trust() -> None:
     net = TrustNet(D, 16, init_trust=0.9)

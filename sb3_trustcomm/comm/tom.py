@@ -29,7 +29,21 @@ class ToMPredictor(nn.Module):
         self.fc = nn.Linear(hidden_dim, msg_dim)
 
     def forward(self, pose_history: Tensor) -> Tensor:
-        """:param pose_history: ``(B, N, Hist, pose_dim)``; :return: ``m_ToM`` ``(B, N, D)`` in ``(-1, 1)``"""
+        """:param pose_history: ``(B, N, Hist, pose_dim)``; :return: ``m_ToM`` ``(B, N, D)`` in ``(-1, 1)``
+
+        Under autograd the window is unrolled with ``torch.lstm_cell`` on ``self.lstm``'s own weights (the same
+        function and state dict as ``self.lstm(x)``, to float rounding: ``tests/test_comm_modules.py``). Written out for
+        speed: on CPU, ``nn.LSTM``'s backward (``mkldnn_rnn_layer_backward``) costs 1.7x the unrolled cells' at the
+        training shape (2048 x 8 senders x 8 steps), and a TrustComm minibatch update on 8 agents takes 17 % less CPU
+        time with it (RESULTS 14). Without autograd (rollouts, evaluation) ``nn.LSTM`` is the faster one and is used.
+        """
         b, n, t, p = pose_history.shape
-        _, (h_last, _) = self.lstm(pose_history.reshape(b * n, t, p))
-        return torch.tanh(self.fc(h_last[-1])).reshape(b, n, -1)
+        lstm = self.lstm
+        if not torch.is_grad_enabled():
+            _, (h_last, _) = lstm(pose_history.reshape(b * n, t, p))
+            return torch.tanh(self.fc(h_last[-1])).reshape(b, n, -1)
+        x = pose_history.reshape(b * n, t, p).transpose(0, 1)  # (Hist, B*N, pose_dim): one slice per step
+        h = c = x.new_zeros(b * n, lstm.hidden_size)
+        for k in range(t):
+            h, c = torch.lstm_cell(x[k], (h, c), lstm.weight_ih_l0, lstm.weight_hh_l0, lstm.bias_ih_l0, lstm.bias_hh_l0)
+        return torch.tanh(self.fc(h)).reshape(b, n, -1)
