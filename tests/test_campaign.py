@@ -107,6 +107,7 @@ def test_paper_spec_loads_and_names_only_known_methods_and_attacks():
         "lanemerge_v2.yml",
         "fig5_intersection_v1.yml",
         "fig5_lanemerge_v2.yml",
+        "fig5_highway_v2.yml",
         "table2_intersection_v1.yml",
         "table2_intersection8_v1.yml",
         "highway_v2.yml",
