@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> None:
             paper = PAPER_TABLE_II.get(k, {}).get(m)
             cells += [f"{format_pct(v)} (n={len(v)})", f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-"]
         print(f"| {k} | " + " | ".join(cells) + " |")
-    if "trustcomm" not in methods:
+    if "trustcomm" not in methods or len(methods) < 2:
         return
     print("\nTrustComm minus each baseline, points (95 % bootstrap interval over seeds; * = excludes 0)")
     others = [m for m in methods if m != "trustcomm"]
