@@ -40,3 +40,23 @@ def test_fig5_table_from_the_shipped_retrained_cells(spec_name, monkeypatch):
     # adaptive PGD needs TrustNet: n/a for the baselines, a number for TrustComm
     assert re.search(r"^\| magic \| \d \| adaptive_pgd\(epsilon=1.0\) \| n/a", text, re.M)
     assert re.search(r"^\| trustcomm \| \d \| adaptive_pgd\(epsilon=1.0\) \| \d", text, re.M)
+
+
+def test_table_ii_from_the_shipped_intersection8_cells(monkeypatch, capsys):
+    """Table II next to the paper's regenerates from checkpoints/ alone: every method, 1-5 attackers, every seed."""
+    monkeypatch.chdir(ROOT)
+    spec_path = "experiments/paper/table2_intersection8_v1.yml"
+    from sb3_trustcomm.experiment.campaign import load_spec
+
+    spec = load_spec(spec_path)
+    if not all((ROOT / "checkpoints" / c.slug / "pretrain" / "eval.json").is_file() for c in spec.cells()):
+        pytest.skip("the Intersection8-v1 cells are not shipped")
+    table_ii = _load("table_ii")
+    table_ii.main(["--spec", spec_path, "--shipped"])
+    text = capsys.readouterr().out
+    n = len(spec.seeds)
+    for k in range(1, 6):
+        row = re.search(rf"^\| {k} \| (.+) \|$", text, re.M)
+        assert row and row.group(1).count(f"(n={n})") == 3, row  # trustcomm, magic, ic3net
+    assert "99.2 ± 1.4" in text  # the paper's TrustComm figure for 1 attacker sits beside ours
+    assert re.search(r"^\| 5 \| [+-]\d+\.\d \[", text, re.M)  # TrustComm - MAGIC at 5 attackers, with its interval
