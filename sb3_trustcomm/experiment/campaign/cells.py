@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -29,7 +28,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_trustcomm.experiment.campaign.spec import CampaignSpec, Cell
 from sb3_trustcomm.experiment.logs import training_wall_s
 from sb3_trustcomm.experiment.provenance import git_commit
-from sb3_trustcomm.io import atomic_write_json
+from sb3_trustcomm.io import atomic_write_bytes, atomic_write_json
 
 __all__ = ["CeilingStopCallback", "cell_progress", "run_cell", "training_wall_s"]
 
@@ -188,8 +187,7 @@ def _finish_pretrain(run_dir: Path, cfg: Any, state: dict[str, Any]) -> dict[str
     if best is not None and (run_dir / BEST_MODEL).is_file():
         if not (run_dir / LAST_MODEL).is_file():
             os.replace(run_dir / "model.zip", run_dir / LAST_MODEL)
-        shutil.copyfile(run_dir / BEST_MODEL, run_dir / "model.zip.tmp")
-        os.replace(run_dir / "model.zip.tmp", run_dir / "model.zip")
+        atomic_write_bytes(run_dir / "model.zip", (run_dir / BEST_MODEL).read_bytes())
         out.update(kept="best", best_timesteps=best["timesteps"], best_test_success=best["success"])
     return out
 
