@@ -289,6 +289,32 @@ def test_a_grown_grid_opens_its_own_study_and_keeps_the_done_cells(toy_campaign,
     assert json.loads((grown.cell_dir(grown.cells()[1]) / "cell.json").read_text())["done"]
 
 
+def test_a_dead_workers_cell_is_open_in_status_not_running(tmp_path):
+    """A worker killed mid-cell leaves its Optuna trial RUNNING; once nobody holds the cell's lock past the claim
+    grace, ``status`` shows the cell open (with why) and counts no worker for it, before any worker reaps it. A live
+    worker's claim (lock held, or younger than the grace) stays running; status itself changes nothing."""
+    from optuna.trial import TrialState
+
+    from sb3_trustcomm.experiment.campaign.worker import PARAM, cell_lock
+
+    spec = load_spec(tiny_spec(tmp_path, claim_grace_s=0.2))
+    study = open_study(spec)
+    first = spec.cells()[0]
+    study.enqueue_trial({PARAM: first.key})
+    trial = study.ask()  # claimed: RUNNING, as a worker's trial before its first stage
+    assert cell_states(spec, study)[first.key]["state"] == "running"  # within the grace: the lock may be coming
+    time.sleep(0.3)
+    with cell_lock(spec, first) as got:  # a live worker holds it
+        assert got
+        assert cell_states(spec, study)[first.key]["state"] == "running"
+    info = cell_states(spec, study)[first.key]  # lock free past the grace: the worker died
+    assert info["state"] == "open" and "died" in info["note"]
+    st = status(spec)
+    assert st["workers"] == 0 and st["counts"] == {"open": 2}
+    assert "its worker died" in format_status(st)
+    assert study.get_trials(deepcopy=False)[trial.number].state == TrialState.RUNNING  # status reaped nothing
+
+
 def test_status_prices_each_cell_at_its_methods_measured_rate(tmp_path, monkeypatch):
     """A slow method's open cell is not priced at the rate of a fast method's finished ones (the campaign-wide rate
     would say 4.3 s here; TrustComm's own rate says 10.2 s)."""

@@ -267,6 +267,21 @@ def test_gat_self_loop_isolated_row_and_pair_level_senders() -> None:
     assert torch.allclose(node, pair, atol=1e-6)
 
 
+def test_gat_pair_aggregation_is_the_attention_weighted_sum_in_value_and_gradient() -> None:
+    """``aggregate_pairs`` (multiply + sum, for speed) is ``einsum("bijh,bijho->biho")``: outputs and gradients."""
+    from sb3_trustcomm.comm.gat import aggregate_pairs
+
+    att = torch.rand(B, N, N, 3, requires_grad=True)
+    v = torch.randn(B, N, N, 3, 5, requires_grad=True)
+    ours = aggregate_pairs(att, v)
+    ref = torch.einsum("bijh,bijho->biho", att, v)
+    assert ours.shape == (B, N, 3, 5) and torch.allclose(ours, ref, atol=1e-6)
+    w = torch.randn_like(ref)
+    g_ours = torch.autograd.grad((ours * w).sum(), (att, v))
+    g_ref = torch.autograd.grad((ref * w).sum(), (att, v))
+    assert all(torch.allclose(a, b, atol=1e-6) for a, b in zip(g_ours, g_ref))
+
+
 def test_gat_passes_straight_through_gradient_to_adjacency() -> None:
     gat = GraphAttention(H, 8)
     logits = torch.randn(B, N, N, 2, requires_grad=True)

@@ -28,7 +28,7 @@ PAPER_TABLE_II = {
     5: {"magic": (45.1, 28.29), "ic3net": (3.8, 3.3), "trustcomm": (99.3, 1.2)},
 }
 PAPER_ATTACK = "pgd(epsilon=0.5,alpha=0.1,steps=10,beta=0.3)"
-ORDER = ("trustcomm", "magic", "ic3net")
+ORDER = ("trustcomm", "magic", "ic3net", "nocomm")
 
 
 def collect(records: list[dict], attack: str) -> tuple[dict, dict]:

@@ -24,6 +24,15 @@ from torch import Tensor, nn
 __all__ = ["GraphAttention"]
 
 
+def aggregate_pairs(attention: Tensor, v: Tensor) -> Tensor:
+    """``out[b, i, h] = sum_j attention[b, i, j, h] * v[b, i, j, h]`` for pair-level senders ``(B, N, N, h, o)``.
+
+    A broadcast multiply and a sum, not ``einsum("bijh,bijho->biho")``: the same sums in less CPU time for forward +
+    backward at the training shape (``benchmarks/gat_pair.py`` runs both side by side).
+    """
+    return (attention.unsqueeze(-1) * v).sum(dim=2)
+
+
 class GraphAttention(nn.Module):
     """Multi-head masked graph attention layer.
 
@@ -107,7 +116,7 @@ class GraphAttention(nn.Module):
         attention = F.softmax(scores, dim=2) * weights.unsqueeze(-1)  # exact zeros off-graph, ST gradient on G
 
         if pair_level:
-            out = torch.einsum("bijh,bijho->biho", attention[:, :, :n], v)
+            out = aggregate_pairs(attention[:, :, :n], v)
         else:
             out = torch.einsum("bijh,bjho->biho", attention[:, :, :n], v)
         if self.self_loop:

@@ -134,10 +134,16 @@ def _folder_done(spec: CampaignSpec, cell: Cell) -> bool:
 
 
 def cell_states(spec: CampaignSpec, study: Any) -> dict[str, dict[str, Any]]:
-    """``{cell key: {"state": done|running|queued|failed|open, "trials": [...], "error": str|None}}``."""
+    """``{cell key: {"state": done|running|queued|failed|open, "trials": [...], "error": str|None, "note": str|None}}``.
+
+    A RUNNING trial whose lock nobody holds past ``claim_grace_s`` (its worker died) is open, with a note.
+    """
     from optuna.trial import TrialState
 
-    out: dict[str, dict[str, Any]] = {c.key: {"state": "open", "trials": [], "error": None} for c in spec.cells()}
+    out: dict[str, dict[str, Any]] = {
+        c.key: {"state": "open", "trials": [], "error": None, "note": None} for c in spec.cells()
+    }
+    now = time.time()
     for t in study.get_trials(deepcopy=False):
         key = _cell_of(t)
         if key in out and not t.user_attrs.get("duplicate"):
@@ -148,7 +154,14 @@ def cell_states(spec: CampaignSpec, study: Any) -> dict[str, dict[str, Any]]:
         if TrialState.COMPLETE in states or _folder_done(spec, Cell.from_key(key)):
             info["state"] = "done"
         elif TrialState.RUNNING in states:
-            info["state"] = "running"
+            running = [t for t in trials if t.state == TrialState.RUNNING]
+            if all(_claim_old(spec, t, now) for t in running) and not _lock_held(spec, Cell.from_key(key)):
+                # its worker died (nobody holds the lock past the claim grace): the next worker reaps the trial and
+                # resumes the cell from its checkpoint; until then it is open, not running
+                info["state"] = "open"
+                info["note"] = "its worker died; the next worker resumes it from its checkpoint"
+            else:
+                info["state"] = "running"
         elif TrialState.WAITING in states:
             info["state"] = "queued"
         elif trials:
@@ -169,6 +182,11 @@ def cell_states(spec: CampaignSpec, study: Any) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _claim_old(spec: CampaignSpec, trial: Any, now: float) -> bool:
+    """The trial was claimed longer than ``claim_grace_s`` ago (a worker takes the cell's lock within that grace)."""
+    return trial.datetime_start is not None and now - trial.datetime_start.timestamp() >= spec.claim_grace_s
+
+
 def reap_stale(spec: CampaignSpec, study: Any) -> list[int]:
     """Mark RUNNING trials of dead workers FAIL (their cell lock is free) and queue their retries; returns their numbers."""
     from optuna.storages import RetryFailedTrialCallback
@@ -181,7 +199,7 @@ def reap_stale(spec: CampaignSpec, study: Any) -> list[int]:
         retry = RetryFailedTrialCallback(max_retry=spec.max_retry)
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         key = _cell_of(t)
-        if key is None or t.datetime_start is None or now - t.datetime_start.timestamp() < spec.claim_grace_s:
+        if key is None or not _claim_old(spec, t, now):
             continue
         if not _lock_free(spec, Cell.from_key(key)):
             continue
@@ -303,7 +321,8 @@ def status(spec: CampaignSpec) -> dict[str, Any]:
             remaining += max(0, expected - prog["steps"])
             m[2] += max(0, expected - prog["steps"])
         rows.append({"cell": cell.key, "state": info["state"], "stage": prog["stage"], "steps": prog["steps"],
-                     "expected_steps": expected, "wall_s": wall, "error": info["error"]})  # fmt: skip
+                     "expected_steps": expected, "wall_s": wall, "error": info["error"],
+                     "note": info.get("note")})  # fmt: skip
     counts = Counter(r["state"] for r in rows)
     running = max(1, counts["running"])
     rate = steps_done / wall_done if wall_done > 0 else None
@@ -319,7 +338,7 @@ def format_status(st: dict[str, Any]) -> str:
     """The ``campaign status`` text: one line per cell, then the totals and the ETA."""
     lines = [f"campaign {st['campaign']}"]
     for r in st["cells"]:
-        extra = f"  error: {r['error']}" if r["error"] else ""
+        extra = f"  error: {r['error']}" if r["error"] else (f"  ({r['note']})" if r.get("note") else "")
         stage = r["stage"] or "-"
         lines.append(f"  {r['state']:8s} {r['cell']:48s} stage={stage:12s} steps={r['steps']}/{r['expected_steps']}{extra}")
     c = st["counts"]
