@@ -14,7 +14,7 @@ name: table2-intersection8-v1
 out: runs/campaign/table2-intersection8-v1
 storage: null
 learner: ppo
-seeds: [0, 1, 2]         # session 8: 3 of the 5 seeds fit (TrustComm pretrains at ~410 steps/s here); a grown grid keeps its done cells
+seeds: [0, 1, 2, 3, 4]   # seeds 0-2 session 8, 3-4 session 9 (a grown grid keeps its done cells)
 hyperparams:
   backend: batched
   n_envs: 64
@@ -25,6 +25,7 @@ methods:
   trustcomm: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
   magic: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
   ic3net: {config: experiments/intersection_zero_shot/ic3net_complete_ppo.yml}
+  nocomm: {config: experiments/intersection_zero_shot/nocomm_complete_ppo.yml}   # reference row (session 9): what messages buy
 scenarios:
   TrustComm/Intersection8-v1: {ceiling: 1.0, attackers: [1, 2, 3, 4, 5], stages: [pretrain, zero_shot]}
 pretrain:
