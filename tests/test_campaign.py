@@ -122,7 +122,10 @@ def test_session_specs_check_before_any_training(name, monkeypatch):
     spec = load_spec(ROOT / "experiments" / "paper" / name)
     check_spec(spec)
     paper = {"trustcomm", "magic", "ic3net"}
-    assert {c.method for c in spec.cells()} == (paper if name.startswith(("fig5", "table2")) else paper | {"nocomm", "ame"})
+    expected = {"table2_intersection8_v1.yml": paper | {"nocomm"}}.get(
+        name, paper if name.startswith(("fig5", "table2")) else paper | {"nocomm", "ame"}
+    )
+    assert {c.method for c in spec.cells()} == expected
 
 
 # ----------------------------------------------------------------------------------------------------- statistics
