@@ -279,7 +279,7 @@ def test_gat_pair_aggregation_is_the_attention_weighted_sum_in_value_and_gradien
     w = torch.randn_like(ref)
     g_ours = torch.autograd.grad((ours * w).sum(), (att, v))
     g_ref = torch.autograd.grad((ref * w).sum(), (att, v))
-    assert all(torch.allclose(a, b, atol=1e-6) for a, b in zip(g_ours, g_ref))
+    assert all(torch.allclose(a, b, atol=1e-6) for a, b in zip(g_ours, g_ref, strict=True))
 
 
 def test_gat_passes_straight_through_gradient_to_adjacency() -> None:

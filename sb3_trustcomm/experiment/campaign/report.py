@@ -214,7 +214,8 @@ def attackers_table(records: Sequence[Mapping[str, Any]], stage: str) -> str:
 
 def pretrain_table(records: Sequence[Mapping[str, Any]]) -> str:
     """Per cell: pretraining steps, what ended it (ceiling or budget), the test success of the kept model, the
-    target, and which model was kept (the last one, or with ``pretrain.keep: best`` the best evaluated one)."""
+    target, and which model was kept (the last one, or with ``pretrain.keep: best`` the best evaluated one; its
+    "last evaluation" is the pretraining's last evaluation, which may be an update or more before the final model)."""
     seen, lines = set(), ["| scenario | method | seed | steps | ended by | test success % | target % | wall (s) | kept |",
                           "|" + "---|" * 9]  # fmt: skip
     for r in sorted(records, key=lambda r: (r["env"], str(r["method"]), r["seed"])):
@@ -225,7 +226,7 @@ def pretrain_table(records: Sequence[Mapping[str, Any]]) -> str:
         pct = lambda v: "-" if v is None else f"{100 * v:.1f}"  # noqa: E731
         best = p.get("kept") == "best"
         success = p.get("best_test_success") if best else p.get("last_test_success")
-        kept = f"best, at {p.get('best_timesteps')} (last: {pct(p.get('last_test_success'))})" if best else "last"
+        kept = f"best, at {p.get('best_timesteps')} (last evaluation: {pct(p.get('last_test_success'))})" if best else "last"
         lines.append(f"| {r['env']} | {r['method']} | {r['seed']} | {p.get('num_timesteps', '-')} | "
                      f"{p.get('stopped_by', '-')} | {pct(success)} | {pct(p.get('target'))} | "
                      f"{float(p.get('wall_s') or 0):.0f} | {kept} |")  # fmt: skip
