@@ -267,19 +267,35 @@ def test_gat_self_loop_isolated_row_and_pair_level_senders() -> None:
     assert torch.allclose(node, pair, atol=1e-6)
 
 
-def test_gat_pair_aggregation_is_the_attention_weighted_sum_in_value_and_gradient() -> None:
-    """``aggregate_pairs`` (multiply + sum, for speed) is ``einsum("bijh,bijho->biho")``: outputs and gradients."""
-    from sb3_trustcomm.comm.gat import aggregate_pairs
+def test_gat_factored_pair_level_senders_equal_the_projected_pairs_in_value_and_gradient() -> None:
+    """Pair-level senders are never projected one by one (for speed); scores and output equal the definition on
+    ``W_s s_ij`` (``e_ij = LeakyReLU(a_r . W_r x_i + a_s . W_s s_ij)``, ``out_i = sum_j alpha_ij W_s s_ij``), and so
+    do the gradients of every parameter and input."""
+    import torch.nn.functional as F
 
-    att = torch.rand(B, N, N, 3, requires_grad=True)
-    v = torch.randn(B, N, N, 3, 5, requires_grad=True)
-    ours = aggregate_pairs(att, v)
-    ref = torch.einsum("bijh,bijho->biho", att, v)
-    assert ours.shape == (B, N, 3, 5) and torch.allclose(ours, ref, atol=1e-6)
+    gat = GraphAttention(H, 8, n_heads=3, concat=True, self_loop=True, sender_dim=D)
+    x = torch.randn(B, N, H, requires_grad=True)
+    senders = torch.randn(B, N, N, D, requires_grad=True)
+    own = torch.randn(B, N, D, requires_grad=True)
+    adj = comm_mask()
+    ours = gat(x, adj, senders=senders, self_sender=own)
+
+    def project(lin, z):
+        return lin(z).reshape(*z.shape[:-1], 3, 8)
+
+    q, v, v_self = project(gat.w_recv, x), project(gat.w_send, senders), project(gat.w_send, own)
+    recv = (q * gat.a_recv).sum(-1)  # (B, N, h)
+    scores = torch.cat([recv[:, :, None] + (v * gat.a_send).sum(-1), (recv + (v_self * gat.a_send).sum(-1))[:, :, None]], 2)
+    weights = torch.cat([adj, torch.ones(B, N, 1)], dim=2)
+    scores = F.leaky_relu(scores, gat.negative_slope).masked_fill(~(weights > 0)[..., None], float("-inf"))
+    alpha = F.softmax(scores, dim=2) * weights[..., None]
+    ref = (alpha[:, :, :N, :, None] * v).sum(2) + alpha[:, :, N, :, None] * v_self
+    ref = ref.reshape(B, N, -1) + gat.bias
+    assert torch.allclose(ours, ref, atol=1e-5)
     w = torch.randn_like(ref)
-    g_ours = torch.autograd.grad((ours * w).sum(), (att, v))
-    g_ref = torch.autograd.grad((ref * w).sum(), (att, v))
-    assert all(torch.allclose(a, b, atol=1e-6) for a, b in zip(g_ours, g_ref, strict=True))
+    inputs = (x, senders, own, *gat.parameters())
+    for a, b in zip(torch.autograd.grad((ours * w).sum(), inputs), torch.autograd.grad((ref * w).sum(), inputs), strict=True):
+        assert torch.allclose(a, b, atol=1e-5)
 
 
 def test_gat_passes_straight_through_gradient_to_adjacency() -> None:

@@ -24,15 +24,6 @@ from torch import Tensor, nn
 __all__ = ["GraphAttention"]
 
 
-def aggregate_pairs(attention: Tensor, v: Tensor) -> Tensor:
-    """``out[b, i, h] = sum_j attention[b, i, j, h] * v[b, i, j, h]`` for pair-level senders ``(B, N, N, h, o)``.
-
-    A broadcast multiply and a sum, not ``einsum("bijh,bijho->biho")``: the same sums in less CPU time for forward +
-    backward at the training shape (``benchmarks/gat_pair.py`` runs both side by side).
-    """
-    return (attention.unsqueeze(-1) * v).sum(dim=2)
-
-
 class GraphAttention(nn.Module):
     """Multi-head masked graph attention layer.
 
@@ -75,6 +66,26 @@ class GraphAttention(nn.Module):
     def _project(self, linear: nn.Linear, x: Tensor) -> Tensor:
         return linear(x).reshape(*x.shape[:-1], self.n_heads, self.out_dim)
 
+    def _send_weight(self) -> Tensor:
+        """The sender projection as ``(h, o, S)``: ``W_s s`` reshaped to ``(h, o)`` is ``einsum("hos,s->ho")``."""
+        return self.w_send.weight.reshape(self.n_heads, self.out_dim, -1)
+
+    def _pair_scores(self, senders: Tensor) -> Tensor:
+        """``a_s . W_s s_ij`` per head for pair-level senders ``(B, N, N, S)`` -> ``(B, N, N, h)``.
+
+        Computed as ``s_ij . (W_s^T a_s)``, never forming ``W_s s_ij`` (``(B, N, N, h, o)``: 16.7 M numbers at the
+        training shape, the largest tensor of a TrustComm update); the projection has no bias, so this is exact up
+        to float rounding (``benchmarks/gat_pair.py`` compares it with the materialised form).
+        """
+        u = torch.einsum("ho,hos->hs", self.a_send, self._send_weight())  # (h, S)
+        return senders @ u.t()
+
+    def _pair_aggregate(self, attention: Tensor, senders: Tensor) -> Tensor:
+        """``sum_j alpha_ij W_s s_ij`` per head -> ``(B, N, h, o)``: the attention-weighted sum of the raw sender
+        features first (a batched matmul in the S-dim space), then one projection per head (linearity of ``W_s``)."""
+        mixed = attention.transpose(2, 3) @ senders  # (B, N, h, N) @ (B, N, N, S) -> (B, N, h, S)
+        return torch.einsum("bihs,hos->biho", mixed, self._send_weight())
+
     def forward(
         self,
         x: Tensor,
@@ -96,12 +107,15 @@ class GraphAttention(nn.Module):
         """
         senders = x if senders is None else senders
         b, n = x.shape[:2]
+        pair_level = senders.dim() == 4
         q = self._project(self.w_recv, x)  # (B, N, h, o)
-        v = self._project(self.w_send, senders)  # (B, N, h, o) or (B, N, N, h, o)
-        pair_level = v.dim() == 5
         score_recv = (q * self.a_recv).sum(-1).unsqueeze(2)  # (B, N, 1, h)
-        score_send = (v * self.a_send).sum(-1)
-        scores = score_recv + (score_send if pair_level else score_send.unsqueeze(1))  # (B, N, N, h)
+        if pair_level:
+            score_send = self._pair_scores(senders)  # (B, N, N, h)
+        else:
+            v = self._project(self.w_send, senders)  # (B, N, h, o)
+            score_send = (v * self.a_send).sum(-1).unsqueeze(1)
+        scores = score_recv + score_send  # (B, N, N, h)
         weights = adj
         if self.self_loop:
             v_self = self._project(self.w_send, x if self_sender is None else self_sender)  # (B, N, h, o)
@@ -116,7 +130,7 @@ class GraphAttention(nn.Module):
         attention = F.softmax(scores, dim=2) * weights.unsqueeze(-1)  # exact zeros off-graph, ST gradient on G
 
         if pair_level:
-            out = aggregate_pairs(attention[:, :, :n], v)
+            out = self._pair_aggregate(attention[:, :, :n], senders)
         else:
             out = torch.einsum("bijh,bjho->biho", attention[:, :, :n], v)
         if self.self_loop:
