@@ -43,20 +43,26 @@ def test_fig5_table_from_the_shipped_retrained_cells(spec_name, monkeypatch):
 
 
 def test_table_ii_from_the_shipped_intersection8_cells(monkeypatch, capsys):
-    """Table II next to the paper's regenerates from checkpoints/ alone: every method, 1-5 attackers, every seed."""
+    """Table II next to the paper's regenerates from checkpoints/ alone: every shipped method, 1-5 attackers, every
+    shipped seed (the spec may name cells not shipped yet: a grown grid)."""
     monkeypatch.chdir(ROOT)
     spec_path = "experiments/paper/table2_intersection8_v1.yml"
     from sb3_trustcomm.experiment.campaign import load_spec
 
     spec = load_spec(spec_path)
-    if not all((ROOT / "checkpoints" / c.slug / "pretrain" / "eval.json").is_file() for c in spec.cells()):
+    shipped = [c for c in spec.cells() if (ROOT / "checkpoints" / c.slug / "pretrain" / "eval.json").is_file()]
+    if not {"trustcomm", "magic"} <= {c.method for c in shipped}:
         pytest.skip("the Intersection8-v1 cells are not shipped")
     table_ii = _load("table_ii")
     table_ii.main(["--spec", spec_path, "--shipped"])
     text = capsys.readouterr().out
-    n = len(spec.seeds)
+    methods = [m for m in table_ii.ORDER if any(c.method == m for c in shipped)]
+    header = re.search(r"^\| attackers \| (.+) \|$", text, re.M).group(1)
+    assert [h.split(" (")[0] for h in header.split(" | ")[::2]] == methods  # a column pair per shipped method
     for k in range(1, 6):
         row = re.search(rf"^\| {k} \| (.+) \|$", text, re.M)
-        assert row and row.group(1).count(f"(n={n})") == 3, row  # trustcomm, magic, ic3net
+        assert row, k
+        counts = re.findall(r"\(n=(\d+)\)", row.group(1))
+        assert [int(x) for x in counts] == [sum(c.method == m for c in shipped) for m in methods], row  # every seed
     assert "99.2 ± 1.4" in text  # the paper's TrustComm figure for 1 attacker sits beside ours
     assert re.search(r"^\| 5 \| [+-]\d+\.\d \[", text, re.M)  # TrustComm - MAGIC at 5 attackers, with its interval
