@@ -40,6 +40,28 @@ def test_read_progress_merges_resume_segments(tmp_path: Path) -> None:
     assert list(cols["rollout/success_rate"]) == [0.1, 0.2, 0.5, 0.6]
 
 
+def test_training_wall_s_counts_a_resumed_segment_once(tmp_path: Path) -> None:
+    """A resumed segment continues ``time/time_elapsed`` (make_logger's offset): its wall time is its own part, not
+    its end value again (the sum of the segments' ends double-counted every resumed run). A segment whose clock
+    starts again (runs logged before the offset) adds all of its time; rows without a time are skipped."""
+    from sb3_trustcomm.experiment.logs import training_wall_s
+
+    head = "time/total_timesteps,time/time_elapsed\n"
+    continued = tmp_path / "continued"
+    continued.mkdir()
+    (continued / "progress.1.csv").write_text(head + "1024,10\n2048,20\n")
+    (continued / "progress.2.csv").write_text(head + "3072,31\n4096,40\n")
+    (continued / "progress.csv").write_text(head + "5120,52\n6144,,\n7168,60\n")
+    assert training_wall_s(continued) == 60.0  # 20 + (40 - 20) + (60 - 40)
+    restarted = tmp_path / "restarted"
+    restarted.mkdir()
+    (restarted / "progress.1.csv").write_text(head + "1024,10\n2048,20\n")
+    (restarted / "progress.csv").write_text(head + "3072,3\n4096,15\n")
+    assert training_wall_s(restarted) == 35.0  # 20 + 15
+    (restarted / "progress.csv").unlink()
+    assert training_wall_s(restarted) == 20.0 and training_wall_s(tmp_path / "missing") == 0.0
+
+
 def test_read_monitor(tmp_path: Path) -> None:
     mon = tmp_path / "monitor"
     mon.mkdir()

@@ -100,12 +100,23 @@ def learning_curve(run_dir: str | os.PathLike, metric_name: str = "success") -> 
 
 
 def training_wall_s(run_dir: str | Path) -> float:
-    """Training wall time of a run folder: the last ``time/time_elapsed`` of every ``progress*.csv`` (one per
-    resumed segment), summed. Steps after a segment's last log line are not counted."""
-    total = 0.0
-    for path in Path(run_dir).glob("progress*.csv"):
+    """Training wall time of a run folder, over its ``progress.<k>.csv`` segments (one per resume) and the live
+    ``progress.csv``, in that order. A resumed segment continues ``time/time_elapsed`` from the kept rows of the
+    one before (:func:`~sb3_trustcomm.experiment.run_folder.make_logger`), so it adds only its own part; a segment
+    whose clock starts again below the previous end (runs logged before that offset existed) adds all of its time.
+    Steps after a segment's last log line, and steps cut back to a checkpoint on resume, are not counted."""
+    run_dir = Path(run_dir)
+    files = [*sorted(run_dir.glob("progress.*.csv"), key=lambda p: int(p.stem.split(".")[1])), run_dir / "progress.csv"]
+    total = previous_end = 0.0
+    for path in files:
+        if not path.is_file():
+            continue
         with open(path, newline="") as f:
-            rows = [r for r in csv.DictReader(f) if r.get("time/time_elapsed")]
-        if rows:
-            total += max(float(r["time/time_elapsed"]) for r in rows)
+            elapsed = [_float(r.get("time/time_elapsed")) for r in csv.DictReader(f)]
+        elapsed = [e for e in elapsed if np.isfinite(e)]
+        if not elapsed:
+            continue
+        start = previous_end if elapsed[0] >= previous_end else 0.0  # a continued clock, or one started again
+        total += max(elapsed) - start
+        previous_end = max(elapsed)
     return total
