@@ -414,6 +414,24 @@ def test_manifest_entries_and_sha_check(shipped):
         load_manifest(root)
 
 
+def test_re_adding_an_unchanged_run_leaves_its_shipped_files_and_sha256_as_they_are(toy_campaign, shipped):
+    """The slimmed model zip keeps the source members' timestamps, so adding the same run again (to refresh its
+    metadata) writes the same bytes: no new sha256, no churn in the shipped files."""
+    import zipfile
+
+    from sb3_trustcomm.experiment.campaign.manifest import add_run, load_manifest
+
+    spec, _ = toy_campaign
+    root, entries = shipped
+    run = spec.cell_dir(spec.cells()[0]) / "pretrain"
+    before = (root / entries[0]["path"]).read_bytes()
+    with zipfile.ZipFile(run / "model.zip") as src, zipfile.ZipFile(root / entries[0]["path"]) as dst:
+        assert [i.date_time for i in dst.infolist()] == [src.getinfo(i.filename).date_time for i in dst.infolist()]
+    again = add_run(run, root=root)
+    assert again["sha256"] == entries[0]["sha256"] and (root / again["path"]).read_bytes() == before
+    assert [e["sha256"] for e in load_manifest(root)] == [e["sha256"] for e in entries]  # in place, same order
+
+
 def test_retrain_from_shipped_checkpoints_without_a_pretrain_stage(shipped, tmp_path):
     """``retrain.init_from``: a scenario without ``pretrain`` evaluates and re-trains each cell's shipped checkpoint
     (sha256 checked before anything runs); a missing cell or a corrupt file is refused naming it; bad stages too."""

@@ -109,7 +109,7 @@ def slim_model_zip(src: str | Path, dst: str | Path) -> Path:
 
     The moments are two thirds of a zip and play no part in evaluating or rendering a model. The zip still loads
     with ``load_model`` (the optimizer keeps its parameter groups, so SB3's exact-match load holds); training from it
-    (``--init-from``) starts with fresh Adam moments. Written atomically.
+    (``--init-from``) starts with fresh Adam moments. Written atomically; the same ``src`` gives the same bytes.
     """
     import io
 
@@ -127,7 +127,9 @@ def slim_model_zip(src: str | Path, dst: str | Path) -> Path:
                 out = io.BytesIO()
                 torch.save(state, out)
                 data = out.getvalue()
-            zout.writestr(info.filename, data)
+            # the source member's name and timestamp, not now: the same model slims to the same bytes (and sha256)
+            # every time, so re-adding a run whose model did not change leaves its shipped file as it is
+            zout.writestr(zipfile.ZipInfo(info.filename, date_time=info.date_time), data, zipfile.ZIP_DEFLATED)
     return atomic_write_bytes(dst, buf.getvalue())
 
 
@@ -204,7 +206,11 @@ def add_run(
     manifest = root / "manifest.json"
     previous = manifest.read_text() if manifest.is_file() else None
     entries = json.loads(previous) if previous else []
-    entries = [e for e in entries if e["path"] != entry["path"]] + [entry]
+    paths = [e["path"] for e in entries]
+    if entry["path"] in paths:  # replaced where it stands: the manifest's order does not churn
+        entries[paths.index(entry["path"])] = entry
+    else:
+        entries.append(entry)
     atomic_write_json(manifest, entries)
     try:
         load_manifest(root)  # size limit and every sha256, including the new files
