@@ -65,4 +65,6 @@ def test_table_ii_from_the_shipped_intersection8_cells(monkeypatch, capsys):
         counts = re.findall(r"\(n=(\d+)\)", row.group(1))
         assert [int(x) for x in counts] == [sum(c.method == m for c in shipped) for m in methods], row  # every seed
     assert "99.2 ± 1.4" in text  # the paper's TrustComm figure for 1 attacker sits beside ours
+    clean = re.search(r"^\| 0 \(clean\) \| (.+) \|$", text, re.M).group(1).split(" | ")
+    assert clean[1::2] == ["> 99" if m in table_ii.PAPER_TABLE_II[1] else "-" for m in methods]  # no paper NoComm
     assert re.search(r"^\| 5 \| [+-]\d+\.\d \[", text, re.M)  # TrustComm - MAGIC at 5 attackers, with its interval

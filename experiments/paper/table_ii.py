@@ -65,7 +65,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"Attack: {args.attack}; ours: mean ± std over training seeds (n), 102 test episodes per cell")
     print("| attackers | " + " | ".join(f"{m} (ours) | {m} (paper)" for m in methods) + " |")
     print("|---|" + "---|---|" * len(methods))
-    print("| 0 (clean) | " + " | ".join(f"{format_pct(list(clean.get(m, {}).values()))} | > 99" for m in methods) + " |")
+    in_paper = {m for row in PAPER_TABLE_II.values() for m in row}  # the paper has no NoComm row
+    print("| 0 (clean) | " + " | ".join(
+        f"{format_pct(list(clean.get(m, {}).values()))} | {'> 99' if m in in_paper else '-'}" for m in methods
+    ) + " |")  # fmt: skip
     for k in counts:
         cells = []
         for m in methods:
