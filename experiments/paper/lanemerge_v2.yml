@@ -12,7 +12,7 @@ name: lanemerge-v2
 out: runs/campaign/lanemerge-v2
 storage: null
 learner: ppo
-seeds: [0, 1, 2]
+seeds: [0, 1, 2, 3, 4]   # seeds 0-2 session 6; 3-4 started session 9 (a grown grid keeps its done cells)
 methods:
   trustcomm: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
   magic: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
