@@ -31,12 +31,18 @@ def _float(v: Any) -> float:
         return math.nan
 
 
+def _progress_files(run_dir: str | os.PathLike) -> list[Path]:
+    """A run's progress logs in training order: the ``progress.<k>.csv`` segments left by resumes, then the live
+    ``progress.csv`` (which may not exist)."""
+    run_dir = Path(run_dir)
+    segments = sorted(run_dir.glob("progress.*.csv"), key=lambda p: int(p.stem.split(".")[1]))
+    return [*segments, run_dir / "progress.csv"]
+
+
 def read_progress(run_dir: str | os.PathLike) -> dict[str, np.ndarray]:
     """SB3 ``progress.csv`` (plus ``progress.<k>.csv`` segments left by ``--resume``) as columns sorted by timesteps."""
-    run_dir = Path(run_dir)
-    files = [*sorted(run_dir.glob("progress.*.csv"), key=lambda p: int(p.stem.split(".")[1])), run_dir / "progress.csv"]
     rows: list[dict[str, str]] = []
-    for f in files:
+    for f in _progress_files(run_dir):
         if f.is_file() and f.stat().st_size > 0:
             rows.extend(_read_csv(f))
     if not rows:
@@ -105,10 +111,8 @@ def training_wall_s(run_dir: str | Path) -> float:
     one before (:func:`~sb3_trustcomm.experiment.run_folder.make_logger`), so it adds only its own part; a segment
     whose clock starts again below the previous end (runs logged before that offset existed) adds all of its time.
     Steps after a segment's last log line, and steps cut back to a checkpoint on resume, are not counted."""
-    run_dir = Path(run_dir)
-    files = [*sorted(run_dir.glob("progress.*.csv"), key=lambda p: int(p.stem.split(".")[1])), run_dir / "progress.csv"]
     total = previous_end = 0.0
-    for path in files:
+    for path in _progress_files(run_dir):
         if not path.is_file():
             continue
         with open(path, newline="") as f:
