@@ -432,6 +432,28 @@ def test_re_adding_an_unchanged_run_leaves_its_shipped_files_and_sha256_as_they_
     assert [e["sha256"] for e in load_manifest(root)] == [e["sha256"] for e in entries]  # in place, same order
 
 
+def test_a_run_resumed_on_another_checkout_lists_every_commit(toy_campaign, tmp_path):
+    """``git_commit`` is the checkout a run started on; a run resumed on other checkouts (run.json ``resumed``) also
+    ships ``git_commits``, first to last, so a model trained across a code change says so. One checkout: no key."""
+    import json
+    import shutil
+
+    from sb3_trustcomm.experiment.campaign.manifest import add_run
+
+    spec, _ = toy_campaign
+    run = tmp_path / "cell" / "pretrain"
+    shutil.copytree(spec.cell_dir(spec.cells()[0]) / "pretrain", run)
+    meta = json.loads((run / "run.json").read_text())
+    first = meta["git_commit"] or "a" * 40
+    same = {**meta, "git_commit": first, "resumed": [{"from_timesteps": 64, "git_commit": first}]}
+    (run / "run.json").write_text(json.dumps(same))
+    assert "git_commits" not in add_run(run, root=tmp_path / "one")
+    moved = {**same, "resumed": [*same["resumed"], {"from_timesteps": 96, "git_commit": "b" * 40}]}
+    (run / "run.json").write_text(json.dumps(moved))
+    entry = add_run(run, root=tmp_path / "two")
+    assert entry["git_commit"] == first and entry["git_commits"] == [first, "b" * 40]
+
+
 def test_retrain_from_shipped_checkpoints_without_a_pretrain_stage(shipped, tmp_path):
     """``retrain.init_from``: a scenario without ``pretrain`` evaluates and re-trains each cell's shipped checkpoint
     (sha256 checked before anything runs); a missing cell or a corrupt file is refused naming it; bad stages too."""

@@ -149,6 +149,14 @@ def test_resume_after_interruption_reaches_the_same_total(tmp_path: Path, tiny_c
     assert list(steps) == [128, 256, 384]  # first segment + resumed segment, nothing lost or repeated
     assert (run / "progress.1.csv").is_file()
     assert read_progress(run)["attack/enabled"][-1] == 1.0  # the attack is re-attached after the reload
+    import json
+
+    from sb3_trustcomm.experiment.provenance import git_commit
+
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["resumed"] == [{"from_timesteps": 256, "git_commit": git_commit()}]  # provenance of the 2nd segment
+    assert main(["train", "--resume", "--out", str(run), "--no-progress-bar"]) == 0  # finished: a no-op, not a resume
+    assert json.loads((run / "run.json").read_text())["resumed"] == meta["resumed"]
 
 
 def test_resume_with_n_extends_a_finished_run_and_other_flags_are_refused(

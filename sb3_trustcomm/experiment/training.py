@@ -286,6 +286,12 @@ def _train_locked(
             },
         )
         _yaml_write(run_dir / "config.yml", {cfg.env_id: {**cfg.to_entry(), "n_timesteps": float(total)}})
+    elif start < total and (run_dir / "run.json").is_file():
+        # provenance of a resumed run: run.json's git_commit is the checkout that started it; each resume adds the
+        # checkout (and step) it continued from, so a model trained across a code change says so
+        meta = json.loads((run_dir / "run.json").read_text())
+        meta["resumed"] = [*meta.get("resumed", []), {"from_timesteps": start, "git_commit": git_commit()}]
+        _json_write(run_dir / "run.json", meta)
 
     monitor_kwargs = {} if not resume else {"override_existing": False}
     cfg = copy.deepcopy(cfg)

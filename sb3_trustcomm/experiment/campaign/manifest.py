@@ -6,6 +6,7 @@ The manifest is a JSON list, one entry per checkpoint::
      "sha256": "...", "env": "TrustComm/LaneMerge-v1", "method": "trustcomm", "seed": 0,
      "command": "trustcomm campaign run --spec experiments/paper/campaign.yml", "git_commit": "...",
      "timesteps": 200000, "wall_s": 1234.5, "stage": "pretrain",
+     "git_commits": ["...", "..."],   # only for a run resumed on another checkout: every one, first to last
      "files": [{"path": ".../run.json", "sha256": "..."}, {"path": ".../eval.json", "sha256": "..."}]}
 
 :func:`add_run` copies a finished run folder's ``model.zip`` (+ ``run.json``, ``config.yml`` and the eval JSON) in
@@ -203,6 +204,9 @@ def add_run(
         "optimizer_state": "dropped (evaluation only; Adam moments reset)" if slim else "kept",
         "files": files,
     }
+    later = [r.get("git_commit") for r in meta.get("resumed", []) if r.get("git_commit")]
+    if any(c != entry["git_commit"] for c in later):  # trained across a code change: every checkout, in order
+        entry["git_commits"] = list(dict.fromkeys([entry["git_commit"], *later]))
     manifest = root / "manifest.json"
     previous = manifest.read_text() if manifest.is_file() else None
     entries = json.loads(previous) if previous else []
