@@ -179,6 +179,18 @@ def test_mean_std_and_bootstrap_interval():
     assert 0.85 <= hits / 200 <= 0.99
 
 
+def test_success_trend_is_the_later_half_slope_in_points_per_1e5_steps():
+    from sb3_trustcomm.experiment.campaign.stats import success_trend
+
+    flat_then_rising = [{"timesteps": t, "success": 0.1 if t <= 2e5 else 0.1 + 0.05 * (t - 2e5) / 1e5}
+                        for t in (1e5, 2e5, 3e5, 4e5, 5e5, 6e5)]  # fmt: skip
+    assert success_trend(flat_then_rising) == pytest.approx(5.0)  # evaluations 4-6 only: +5 points per 1e5 steps
+    assert success_trend(flat_then_rising, per_steps=1e6) == pytest.approx(50.0)
+    falling = [{"timesteps": 1e5 * k, "success": 1 - 0.1 * k} for k in range(1, 6)]
+    assert success_trend(falling) == pytest.approx(-10.0)
+    assert success_trend(falling[:3]) is None and success_trend([]) is None  # too few evaluations for a slope
+
+
 # ------------------------------------------------------------------------------------------------------ one worker
 @pytest.fixture(scope="module")
 def toy_campaign(tmp_path_factory):
@@ -231,7 +243,12 @@ def test_keep_best_ships_the_best_evaluated_model_and_keeps_the_last(tmp_path):
     assert done["kept"] == "best" and done["best_timesteps"] == first_best["timesteps"]
     zero = json.loads((run.parent / "zero_shot.json").read_text())
     assert zero["model"].endswith("pretrain/model.zip")  # the zero-shot stage evaluated the kept model
-    assert f"best, at {first_best['timesteps']}" in pretrain_table(collect_cells(spec))
+    table = pretrain_table(collect_cells(spec))
+    assert f"best, at {first_best['timesteps']}" in table
+    from sb3_trustcomm.experiment.campaign.stats import success_trend
+
+    slope = success_trend(evals)  # the evaluation history reaches the table (None: too few evaluations, "-")
+    assert "trend (pts / 1e5 steps)" in table and (f"| {slope:+.1f} |" if slope is not None else "| - |") in table
     cfg = spec.run_config(spec.cells()[0], "pretrain")
     before = sha256_file(run / "last_model.zip")
     assert _finish_pretrain(run, cfg, state)["kept"] == "best"  # idempotent: the last model is not overwritten

@@ -20,13 +20,14 @@ from typing import Any
 
 from sb3_trustcomm.config import METHODS
 from sb3_trustcomm.experiment.campaign.spec import CampaignSpec
-from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct, mean_std
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct, mean_std, success_trend
 from sb3_trustcomm.io import atomic_write_json, atomic_write_text
 
 __all__ = [
     "ROBUSTNESS_METRICS",
     "collect_cells",
     "markdown_report",
+    "pretrain_summary",
     "robustness_table",
     "shipped_records",
     "success_table",
@@ -36,13 +37,21 @@ __all__ = [
 STAGE_TITLES = {"zero_shot": "zero-shot (pretrained model)", "retrain_eval": "after adversarial re-training"}
 
 
+def pretrain_summary(done: Path, history: Path | None) -> dict[str, Any]:
+    """A pretraining's ``done.json``, with its evaluation history (``ceiling.json``'s ``evals``) where there is one."""
+    summary = json.loads(done.read_text())
+    if history is not None and history.is_file():
+        summary["evals"] = json.loads(history.read_text()).get("evals", [])
+    return summary
+
+
 def collect_cells(spec: CampaignSpec) -> list[dict[str, Any]]:
     """Records of every evaluated stage in the campaign's cell folders (unfinished stages are left out)."""
     records = []
     for cell in spec.cells():
         cell_dir = spec.cell_dir(cell)
         done = cell_dir / "pretrain" / "done.json"
-        pretrain = json.loads(done.read_text()) if done.is_file() else None
+        pretrain = pretrain_summary(done, cell_dir / "pretrain" / "ceiling.json") if done.is_file() else None
         for stage in ("zero_shot", "retrain_eval"):
             path = cell_dir / f"{stage}.json"
             if path.is_file():
@@ -72,8 +81,9 @@ def shipped_records(spec: CampaignSpec, root: str | Path = "checkpoints") -> lis
     listed = {Path(f["path"]).as_posix() for e in load_manifest(root, verify=True) for f in [e, *e.get("files", [])]}
     records = []
     for cell in spec.cells():
-        done = root / cell.slug / "pretrain" / "done.json"
-        pretrain = json.loads(done.read_text()) if done.relative_to(root).as_posix() in listed else None
+        done, history = root / cell.slug / "pretrain" / "done.json", root / cell.slug / "pretrain" / "ceiling.json"
+        shipped = done.relative_to(root).as_posix() in listed
+        pretrain = pretrain_summary(done, history if history.relative_to(root).as_posix() in listed else None) if shipped else None
         for folder, stage in (("pretrain", "zero_shot"), ("retrain", "retrain_eval")):
             path = root / cell.slug / folder / "eval.json"
             if path.relative_to(root).as_posix() not in listed:
@@ -215,9 +225,11 @@ def attackers_table(records: Sequence[Mapping[str, Any]], stage: str) -> str:
 def pretrain_table(records: Sequence[Mapping[str, Any]]) -> str:
     """Per cell: pretraining steps, what ended it (ceiling or budget), the test success of the kept model, the
     target, and which model was kept (the last one, or with ``pretrain.keep: best`` the best evaluated one; its
-    "last evaluation" is the pretraining's last evaluation, which may be an update or more before the final model)."""
-    seen, lines = set(), ["| scenario | method | seed | steps | ended by | test success % | target % | wall (s) | kept |",
-                          "|" + "---|" * 9]  # fmt: skip
+    "last evaluation" is the pretraining's last evaluation, which may be an update or more before the final model).
+    "trend" is :func:`~sb3_trustcomm.experiment.campaign.stats.success_trend`: the slope of test success over the later
+    half of the pretraining's evaluations, in points per 1e5 steps (was a budget-stopped cell still climbing?)."""
+    seen, lines = set(), ["| scenario | method | seed | steps | ended by | test success % | target % | trend (pts / 1e5 "
+                          "steps) | wall (s) | kept |", "|" + "---|" * 10]  # fmt: skip
     for r in sorted(records, key=lambda r: (r["env"], str(r["method"]), r["seed"])):
         p, key = r.get("pretrain"), (r["env"], r["method"], r["seed"])
         if not p or key in seen:
@@ -227,8 +239,10 @@ def pretrain_table(records: Sequence[Mapping[str, Any]]) -> str:
         best = p.get("kept") == "best"
         success = p.get("best_test_success") if best else p.get("last_test_success")
         kept = f"best, at {p.get('best_timesteps')} (last evaluation: {pct(p.get('last_test_success'))})" if best else "last"
+        slope = success_trend(p.get("evals") or [])
+        trend = "-" if slope is None else f"{slope:+.1f}"
         lines.append(f"| {r['env']} | {r['method']} | {r['seed']} | {p.get('num_timesteps', '-')} | "
-                     f"{p.get('stopped_by', '-')} | {pct(success)} | {pct(p.get('target'))} | "
+                     f"{p.get('stopped_by', '-')} | {pct(success)} | {pct(p.get('target'))} | {trend} | "
                      f"{float(p.get('wall_s') or 0):.0f} | {kept} |")  # fmt: skip
     return "\n".join(lines) if seen else ""
 

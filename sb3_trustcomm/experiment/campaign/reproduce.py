@@ -102,7 +102,9 @@ def _evaluate_entry(
                           env_kwargs=env_kwargs, n_attackers=n, label=label, n_envs=n_envs)  # fmt: skip
         rows.append({**result.to_dict(), "attack_label": label, "n_attackers_requested": n})
     stage = STAGE_OF.get(entry.get("stage", "train"), "zero_shot")
-    pretrain = json.loads((folder / "done.json").read_text()) if (folder / "done.json").is_file() else None
+    from sb3_trustcomm.experiment.campaign.report import pretrain_summary
+
+    pretrain = pretrain_summary(folder / "done.json", folder / "ceiling.json") if (folder / "done.json").is_file() else None
     record = {"env": entry["env"], "method": entry["method"], "seed": entry["seed"], "stage": stage, "results": rows,
               "run_dir": str(folder) if stage == "retrain_eval" else None, "pretrain": pretrain}  # fmt: skip
     compare = []

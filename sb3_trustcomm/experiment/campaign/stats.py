@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Difference", "bootstrap_difference", "format_pct", "mean_std"]
+__all__ = ["Difference", "bootstrap_difference", "format_pct", "mean_std", "success_trend"]
 
 
 def mean_std(values: Sequence[float]) -> tuple[float, float]:
@@ -77,3 +77,15 @@ def bootstrap_difference(
     mb = xb[rng.integers(0, xb.size, size=(n_boot, xb.size))].mean(axis=1)
     low, high = np.quantile(ma - mb, [(1 - level) / 2, (1 + level) / 2])
     return Difference(float(xa.mean() - xb.mean()), float(low), float(high), int(xa.size), int(xb.size), level)
+
+
+def success_trend(evals: Sequence[dict], per_steps: float = 1e5) -> float | None:
+    """Where a budget-stopped pretraining was heading: the least-squares slope of test success (points per
+    ``per_steps`` steps) over the later half of its evaluations (``[{"timesteps", "success"}, ...]`` as in
+    ``ceiling.json``); ``None`` with fewer than 4 evaluations. A slope, not a forecast: each evaluation is a few
+    dozen episodes, so a single cell's value is noisy; read it over seeds."""
+    points = [(float(e["timesteps"]), float(e["success"])) for e in evals if e.get("success") is not None]
+    if len(points) < 4:
+        return None
+    x, y = np.asarray(points[len(points) // 2 :]).T
+    return float(np.polyfit(x / per_steps, 100 * y, 1)[0])
