@@ -191,6 +191,20 @@ def test_success_trend_is_the_later_half_slope_in_points_per_1e5_steps():
     assert success_trend(falling[:3]) is None and success_trend([]) is None  # too few evaluations for a slope
 
 
+def test_pretrain_summary_table_over_seeds():
+    from sb3_trustcomm.experiment.campaign.report import pretrain_summary_table
+
+    def record(seed, slope, success, stopped_by="budget"):
+        evals = [{"timesteps": 1e5 * k, "success": 0.01 * slope * k} for k in range(1, 7)]
+        done = {"stopped_by": stopped_by, "kept": "last", "last_test_success": success, "evals": evals}
+        return {"env": "E", "method": "magic", "seed": seed, "stage": "zero_shot", "results": [], "pretrain": done}
+
+    records = [record(0, 2.0, 0.5), record(1, 4.0, 0.7), record(2, 6.0, 0.9, "ceiling"), record(2, 6.0, 0.9, "ceiling")]
+    row = pretrain_summary_table(records).splitlines()[2]  # a seed listed twice (two stages) counts once
+    assert row == "| E | magic | 3 | 2 / 3 | 70.0 ± 20.0 | +4.0 ± 2.0 |"
+    assert pretrain_summary_table([{**records[0], "pretrain": None}]) == ""
+
+
 # ------------------------------------------------------------------------------------------------------ one worker
 @pytest.fixture(scope="module")
 def toy_campaign(tmp_path_factory):

@@ -28,6 +28,7 @@ __all__ = [
     "collect_cells",
     "markdown_report",
     "pretrain_summary",
+    "pretrain_summary_table",
     "robustness_table",
     "shipped_records",
     "success_table",
@@ -82,8 +83,8 @@ def shipped_records(spec: CampaignSpec, root: str | Path = "checkpoints") -> lis
     records = []
     for cell in spec.cells():
         done, history = root / cell.slug / "pretrain" / "done.json", root / cell.slug / "pretrain" / "ceiling.json"
-        shipped = done.relative_to(root).as_posix() in listed
-        pretrain = pretrain_summary(done, history if history.relative_to(root).as_posix() in listed else None) if shipped else None
+        history = history if history.relative_to(root).as_posix() in listed else None  # only what the manifest lists
+        pretrain = pretrain_summary(done, history) if done.relative_to(root).as_posix() in listed else None
         for folder, stage in (("pretrain", "zero_shot"), ("retrain", "retrain_eval")):
             path = root / cell.slug / folder / "eval.json"
             if path.relative_to(root).as_posix() not in listed:
@@ -247,11 +248,34 @@ def pretrain_table(records: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines) if seen else ""
 
 
+def pretrain_summary_table(records: Sequence[Mapping[str, Any]]) -> str:
+    """Per scenario and method, over training seeds (mean ± std): the kept model's test success and the
+    :func:`pretrain_table` trend, with how many cells the budget (not the ceiling) stopped."""
+    cells: dict[tuple[str, str], dict[tuple, Mapping[str, Any]]] = defaultdict(dict)
+    for r in records:
+        if r.get("pretrain"):
+            cells[(r["env"], r["method"])][r["seed"]] = r["pretrain"]
+    if not cells:
+        return ""
+    lines = ["| scenario | method | seeds | stopped by the budget | test success % | trend (pts / 1e5 steps) |",
+             "|" + "---|" * 6]  # fmt: skip
+    for env in sorted({e for e, _ in cells}):
+        for method in _method_order([m for e, m in cells if e == env]):
+            runs = list(cells[(env, method)].values())
+            success = [p.get("best_test_success") if p.get("kept") == "best" else p.get("last_test_success") for p in runs]
+            slopes = [t for p in runs if (t := success_trend(p.get("evals") or [])) is not None]
+            m, sd = mean_std(slopes)
+            trend = "-" if not slopes else f"{m:+.1f} ± {sd:.1f}" if len(slopes) > 1 else f"{m:+.1f}"
+            budget = sum(p.get("stopped_by") == "budget" for p in runs)
+            lines.append(f"| {env} | {method} | {len(runs)} | {budget} / {len(runs)} | {format_pct(success)} | {trend} |")
+    return "\n".join(lines)
+
+
 def markdown_report(records: Sequence[Mapping[str, Any]], note: str = "") -> str:
     """All tables as one markdown document."""
     parts = ["# Campaign report", ""] + ([note, ""] if note else [])
     if table := pretrain_table(records):
-        parts += ["## Pretraining", "", table, ""]
+        parts += ["## Pretraining", "", pretrain_summary_table(records), "", "Per cell:", "", table, ""]
     for stage, title in STAGE_TITLES.items():
         if table := success_table(records, stage):
             parts += [f"## Table I, {title}: success % (mean ± std over training seeds)", "", table, ""]
