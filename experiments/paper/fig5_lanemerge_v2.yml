@@ -15,7 +15,7 @@ name: fig5-lanemerge-v2
 out: runs/campaign/fig5-lanemerge-v2
 storage: null
 learner: ppo
-seeds: [0, 1, 2]         # the shipped LaneMerge-v2 cells (3 training seeds)
+seeds: [0, 1, 2, 3, 4]   # the shipped LaneMerge-v2 cells (seeds 0-2 session 7; 3-4 session 10)
 hyperparams:
   backend: batched
   n_envs: 64
