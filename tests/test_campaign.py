@@ -573,7 +573,9 @@ def test_reproduce_quick_reevaluates_every_shipped_checkpoint(shipped, tmp_path)
     assert "2 episodes x 1 seed(s) per condition" in text  # the reduced protocol is stated
     assert "Shipped vs re-evaluated" in text and "Table I, zero-shot" in text and "after adversarial" in text
     assert "| ceiling |" in text  # the pretraining table comes back from the shipped done.json
+    assert f"| {TOY} | trustcomm | 1 | 0 / 1 |" in text  # the pretrained cell's summary, not the re-trained one's
     evaluated = json.loads((tmp_path / "repro" / "evaluations.json").read_text())
+    assert [r["pretrain"] is not None for r in evaluated] == [e["stage"] == "pretrain" for e in entries]
     assert len(evaluated) == len(entries) and all(len(r["results"]) == 3 for r in evaluated)
     assert (tmp_path / "repro" / f"fig5_{TOY.replace('/', '-')}.png").is_file()
 

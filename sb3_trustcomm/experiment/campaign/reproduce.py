@@ -104,7 +104,9 @@ def _evaluate_entry(
     stage = STAGE_OF.get(entry.get("stage", "train"), "zero_shot")
     from sb3_trustcomm.experiment.campaign.report import pretrain_summary
 
-    pretrain = pretrain_summary(folder / "done.json", folder / "ceiling.json") if (folder / "done.json").is_file() else None
+    # the pretraining summary belongs to the pretrained model; a re-trained one's done.json is its own stage's summary
+    has_summary = stage == "zero_shot" and (folder / "done.json").is_file()
+    pretrain = pretrain_summary(folder / "done.json", folder / "ceiling.json") if has_summary else None
     record = {"env": entry["env"], "method": entry["method"], "seed": entry["seed"], "stage": stage, "results": rows,
               "run_dir": str(folder) if stage == "retrain_eval" else None, "pretrain": pretrain}  # fmt: skip
     compare = []
