@@ -251,7 +251,7 @@ def pretrain_table(records: Sequence[Mapping[str, Any]]) -> str:
 def pretrain_summary_table(records: Sequence[Mapping[str, Any]]) -> str:
     """Per scenario and method, over training seeds (mean ± std): the kept model's test success and the
     :func:`pretrain_table` trend, with how many cells the budget (not the ceiling) stopped."""
-    cells: dict[tuple[str, str], dict[tuple, Mapping[str, Any]]] = defaultdict(dict)
+    cells: dict[tuple[str, str], dict[int, Mapping[str, Any]]] = defaultdict(dict)
     for r in records:
         if r.get("pretrain"):
             cells[(r["env"], r["method"])][r["seed"]] = r["pretrain"]
