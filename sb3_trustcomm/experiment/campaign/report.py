@@ -223,6 +223,11 @@ def attackers_table(records: Sequence[Mapping[str, Any]], stage: str) -> str:
     return "\n".join(lines)
 
 
+def _kept_success(p: Mapping[str, Any]) -> float | None:
+    """Test success of the model a pretraining kept: the best evaluated one (``keep: best``) or the last."""
+    return p.get("best_test_success") if p.get("kept") == "best" else p.get("last_test_success")
+
+
 def pretrain_table(records: Sequence[Mapping[str, Any]]) -> str:
     """Per cell: pretraining steps, what ended it (ceiling or budget), the test success of the kept model, the
     target, and which model was kept (the last one, or with ``pretrain.keep: best`` the best evaluated one; its
@@ -238,7 +243,7 @@ def pretrain_table(records: Sequence[Mapping[str, Any]]) -> str:
         seen.add(key)
         pct = lambda v: "-" if v is None else f"{100 * v:.1f}"  # noqa: E731
         best = p.get("kept") == "best"
-        success = p.get("best_test_success") if best else p.get("last_test_success")
+        success = _kept_success(p)
         kept = f"best, at {p.get('best_timesteps')} (last evaluation: {pct(p.get('last_test_success'))})" if best else "last"
         slope = success_trend(p.get("evals") or [])
         trend = "-" if slope is None else f"{slope:+.1f}"
@@ -262,7 +267,7 @@ def pretrain_summary_table(records: Sequence[Mapping[str, Any]]) -> str:
     for env in sorted({e for e, _ in cells}):
         for method in _method_order([m for e, m in cells if e == env]):
             runs = list(cells[(env, method)].values())
-            success = [p.get("best_test_success") if p.get("kept") == "best" else p.get("last_test_success") for p in runs]
+            success = [_kept_success(p) for p in runs]
             slopes = [t for p in runs if (t := success_trend(p.get("evals") or [])) is not None]
             m, sd = mean_std(slopes)
             trend = "-" if not slopes else f"{m:+.1f} ± {sd:.1f}" if len(slopes) > 1 else f"{m:+.1f}"
