@@ -48,6 +48,7 @@ ATTACK_CALLBACK_NAMES = ("sb3_trustcomm.callbacks.AttackCallback", "sb3_trustcom
 #: keys consumed by rl-zoo itself or by our env construction (not passed to the algorithm)
 ZOO_KEYS = {
     "n_timesteps", "n_envs", "policy", "policy_kwargs", "env_kwargs", "callback", "monitor_kwargs", "normalize", "backend",
+    "recipe",
 }  # fmt: skip
 #: simulator backends an entry may name with ``backend:`` (default highway-env; batched: sb3_trustcomm.batched)
 BACKENDS = ("highway-env", "batched")

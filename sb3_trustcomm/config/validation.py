@@ -277,13 +277,31 @@ def _validate_callbacks(
     return callbacks, attack, attack_start
 
 
+def _expand_recipe(source: str, env_id: str, entry: Mapping[str, Any], learner: str) -> dict[str, Any]:
+    """The entry with its ``recipe:`` (:mod:`sb3_trustcomm.config.recipes`) expanded under its own keys."""
+    from sb3_trustcomm.config.recipes import RECIPES, apply_recipe
+
+    name = entry.get("recipe")
+    if name is None:
+        return dict(entry)
+    if not isinstance(name, str) or name not in RECIPES:
+        raise ConfigError(
+            source, f"{env_id}.recipe", name, f"unknown recipe{_hint(str(name), RECIPES)}; known: {sorted(RECIPES)}"
+        )
+    if learner != "ppo":
+        raise ConfigError(
+            source, f"{env_id}.recipe", name, f"recipes set PPO hyper-parameters; this config's learner is {learner}"
+        )
+    return apply_recipe(entry)
+
+
 def validate_entry(entry: Mapping[str, Any], env_id: str, source: str = "<config>", learner: str | None = None) -> RunConfig:
     """Validate one zoo entry and return it as a :class:`RunConfig`."""
     learner = learner or _learner_from_path(source)
     if learner not in LEARNERS:
         raise ConfigError(source, "<learner>", learner, f"expected one of {LEARNERS}")
     _validate_env_id(source, env_id)
-    entry = dict(entry)
+    entry = _expand_recipe(source, env_id, entry, learner)
     _validate_algo_keys(source, env_id, entry, learner)
     n_timesteps, n_envs = _validate_counts(source, env_id, entry)
     policy, method, policy_kwargs = _validate_policy(source, env_id, entry)

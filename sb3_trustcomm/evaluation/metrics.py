@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["precision_recall", "roc_auc"]
+__all__ = ["precision_recall", "roc_auc", "wilson_interval"]
 
 
 def roc_auc(labels: np.ndarray, scores: np.ndarray) -> float:
@@ -49,3 +49,20 @@ def _mean_std(values: Sequence[float]) -> tuple[float, float]:
     if v.size == 0:
         return float("nan"), float("nan")
     return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a success rate (95 % by default): ``(low, high)`` in [0, 1].
+
+    Written here rather than imported: three lines, and it keeps scipy / statsmodels out of the dependencies. Unlike
+    the normal approximation it stays inside [0, 1] and is not degenerate at 0 or n successes (500 of 500 gives
+    [0.992, 1.0], not [1.0, 1.0]), which is where the operating-point figures live.
+    """
+    if n <= 0:
+        raise ValueError(f"wilson_interval: n must be >= 1, got {n}")
+    if not 0 <= successes <= n:
+        raise ValueError(f"wilson_interval: successes must be in [0, n={n}], got {successes}")
+    p, z2 = successes / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return max(0.0, centre - half), min(1.0, centre + half)

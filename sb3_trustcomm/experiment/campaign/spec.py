@@ -330,6 +330,28 @@ def _need_init_from(source: str, scenarios: Sequence[ScenarioSpec], retrain: Map
             raise ConfigError(source, where, list(sc.stages), "without pretrain, retrain.init_from must be set")
 
 
+def _check_disjoint_episodes(source: str, pretrain: Mapping[str, Any], evaluation: Mapping[str, Any]) -> None:
+    """The test episodes (``evaluation``) share none with the episodes that stop pretraining or pick its best model
+    (``pretrain.eval_seeds``): a figure measured on the episodes that chose the model would be optimistic."""
+    from sb3_trustcomm.evaluation.seeding import overlapping_episodes
+
+    shared_blocks = sorted(set(evaluation["seeds"]) & set(pretrain["eval_seeds"]))
+    if shared_blocks:
+        raise ConfigError(
+            source, "evaluation.seeds", evaluation["seeds"],
+            f"shares seed block(s) {shared_blocks} with pretrain.eval_seeds (the stopping / selection episodes); "
+            "test episodes must be disjoint from them",
+        )  # fmt: skip
+    shared = overlapping_episodes(
+        evaluation["seeds"], evaluation["n_episodes"], pretrain["eval_seeds"], pretrain["eval_episodes"]
+    )
+    if shared:
+        raise ConfigError(
+            source, "evaluation.seeds", evaluation["seeds"],
+            f"{len(shared)} test episode(s) are also stopping / selection episodes of pretrain.eval_seeds",
+        )  # fmt: skip
+
+
 def load_spec(path: str | os.PathLike) -> CampaignSpec:
     """Read and validate a campaign YAML (everything but the env registry and zoo entries: see :func:`check_spec`)."""
     source = str(path)
@@ -353,6 +375,7 @@ def load_spec(path: str | os.PathLike) -> CampaignSpec:
         raise ConfigError(source, "scenarios", raw_sc, "expected a mapping {env id: {ceiling: ..., ...}}")
     scenarios = tuple(_load_scenario(source, env_id, sc, methods) for env_id, sc in raw_sc.items())
     pretrain, evaluation, retrain = _load_stage_blocks(source, data)
+    _check_disjoint_episodes(source, pretrain, evaluation)
     _need_init_from(source, scenarios, retrain)
     hyper = data.get("hyperparams") or {}
     if not isinstance(hyper, Mapping):

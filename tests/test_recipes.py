@@ -1,0 +1,139 @@
+"""Pretraining recipes (``recipe:`` in zoo entries) and the test episodes' disjointness from the stopping episodes."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import pytest
+import yaml
+
+from sb3_trustcomm.config import ConfigError, load_config, validate_entry
+from sb3_trustcomm.config.recipes import RECIPES, apply_recipe
+from sb3_trustcomm.evaluation.metrics import wilson_interval
+from sb3_trustcomm.evaluation.seeding import derive_seed, episode_seeds, overlapping_episodes
+from sb3_trustcomm.experiment.campaign.spec import load_spec
+
+ENV = "TrustComm/Intersection-v1"
+BASE = {
+    "policy": "MagicPolicy",
+    "n_timesteps": 1000,
+    "backend": "batched",
+    "policy_kwargs": {"graph": "learned", "msg_dim": 16},
+    "env_kwargs": {"config": {"n_agents": 4, "attackers": [0]}},
+}
+
+
+def test_recipe_sets_learner_keys_and_entry_keys_win():
+    cfg = validate_entry({**BASE, "recipe": "operating_point"}, ENV, "x_ppo.yml")
+    assert cfg.algo_kwargs["n_epochs"] == 10 and cfg.algo_kwargs["batch_size"] == 1024
+    assert cfg.n_envs == 64
+    assert cfg.policy_kwargs == {"hidden_dim": 128, "latent_dim": 128, "critic_dim": 128, "graph": "learned", "msg_dim": 16}
+    own = validate_entry(
+        {**BASE, "recipe": "operating_point", "n_epochs": 3, "policy_kwargs": {"hidden_dim": 32}}, ENV, "x_ppo.yml"
+    )
+    assert (
+        own.algo_kwargs["n_epochs"] == 3 and own.policy_kwargs["hidden_dim"] == 32 and own.policy_kwargs["latent_dim"] == 128
+    )
+
+
+def test_recipe_round_trips_through_the_saved_config(tmp_path):
+    """A run's config.yml holds the expanded keys beside ``recipe``: reloading it gives the same RunConfig even if the
+    recipe were redefined (the saved keys win)."""
+    cfg = validate_entry({**BASE, "recipe": "operating_point"}, ENV, "x_ppo.yml")
+    path = tmp_path / "config_ppo.yml"
+    path.write_text(yaml.safe_dump({ENV: cfg.to_entry()}))
+    again = load_config(path, ENV)
+    assert again.algo_kwargs == cfg.algo_kwargs and again.policy_kwargs == cfg.policy_kwargs
+    saved = yaml.safe_load(path.read_text())[ENV]
+    assert saved["recipe"] == "operating_point" and saved["n_epochs"] == 10
+
+
+def test_apply_recipe_leaves_its_input_alone_and_plain_entries_unchanged():
+    entry = {**BASE, "recipe": "baseline"}
+    before = copy.deepcopy(entry)
+    apply_recipe(entry)
+    assert entry == before
+    assert apply_recipe(BASE) == BASE
+    assert set(RECIPES) >= {"baseline", "operating_point"}
+
+
+@pytest.mark.parametrize("bad", ["opp", 3, "operating-point"])
+def test_unknown_recipe_names_the_key(bad):
+    with pytest.raises(ConfigError, match=r"Intersection-v1\.recipe.*unknown recipe"):
+        validate_entry({**BASE, "recipe": bad}, ENV, "x_ppo.yml")
+
+
+def test_recipe_refused_for_a2c():
+    with pytest.raises(ConfigError, match="recipe.*a2c"):
+        validate_entry({**BASE, "recipe": "operating_point"}, ENV, "x_a2c.yml")
+
+
+def test_shipped_base_configs_load_for_every_paper_scenario():
+    for method in ("magic", "trustcomm", "ic3net", "nocomm"):
+        for env_id in (
+            "TrustComm/Intersection-v1",
+            "TrustComm/LaneMerge-v2",
+            "TrustComm/Highway-v2",
+            "TrustComm/Intersection8-v1",
+        ):
+            cfg = load_config(f"experiments/operating_point/{method}_base.yml", env_id)
+            assert cfg.algo_kwargs["n_epochs"] == RECIPES["operating_point"].n_epochs
+
+
+# ------------------------------------------------------------------------------------------ episode disjointness
+def test_episode_seeds_are_what_evaluate_plays():
+    assert episode_seeds([3, 4], 5) == {derive_seed(b, i) for b in (3, 4) for i in range(5)}
+    assert len(episode_seeds(range(20, 30), 50)) == 500  # no collisions among 500 test episodes
+
+
+def test_overlap_found_when_a_test_block_is_a_stopping_block():
+    assert overlapping_episodes([1000, 20], 10, [1000], 50) == episode_seeds([1000], 10)
+    assert overlapping_episodes(list(range(20, 30)), 50, [1000, 1001, 1002, 1003], 50) == set()
+
+
+def _spec(tmp_path, eval_seeds, test_seeds):
+    text = f"""
+name: t
+out: {tmp_path / "out"}
+seeds: [0]
+methods: {{magic: {{config: zoo_configs/magic_ppo.yml}}}}
+scenarios: {{TrustComm/Intersection-v1: {{ceiling: 1.0, stages: [pretrain]}}}}
+pretrain: {{budget: 1000, eval_seeds: {eval_seeds}, eval_episodes: 20}}
+evaluation: {{n_episodes: 10, seeds: {test_seeds}, attacks: [pgd]}}
+"""
+    path = tmp_path / "spec.yml"
+    path.write_text(text)
+    return path
+
+
+def test_campaign_spec_refuses_test_episodes_shared_with_stopping(tmp_path):
+    with pytest.raises(ConfigError, match=r"evaluation\.seeds.*pretrain\.eval_seeds"):
+        load_spec(_spec(tmp_path, [1000, 5], [0, 5]))
+    assert load_spec(_spec(tmp_path, [1000], [0, 1])).evaluation["seeds"] == [0, 1]
+
+
+def test_shipped_specs_have_disjoint_test_episodes():
+    import glob
+
+    for path in glob.glob("experiments/paper/*.yml") + glob.glob("experiments/operating_point/recipe_*.yml"):
+        spec = load_spec(path)
+        assert not overlapping_episodes(
+            spec.evaluation["seeds"],
+            spec.evaluation["n_episodes"],
+            spec.pretrain["eval_seeds"],
+            spec.pretrain["eval_episodes"],
+        ), path
+
+
+# ------------------------------------------------------------------------------------------------ intervals
+def test_wilson_interval_known_values_and_edges():
+    low, high = wilson_interval(500, 500)
+    assert high == 1.0 and 0.99 < low < 0.9925  # 500 / 500 does not certify 100 %
+    low, high = wilson_interval(0, 10)
+    assert low == 0.0 and math.isclose(high, 0.2775, abs_tol=1e-3)
+    low, high = wilson_interval(477, 500)  # the long MAGIC run's 95.4 %
+    assert math.isclose(low, 0.932, abs_tol=1e-3) and math.isclose(high, 0.969, abs_tol=1e-3)
+    for bad in [(1, 0), (-1, 5), (6, 5)]:
+        with pytest.raises(ValueError):
+            wilson_interval(*bad)
