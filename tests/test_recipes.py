@@ -65,7 +65,7 @@ def test_unknown_recipe_names_the_key(bad):
 
 
 def test_recipe_refused_for_a2c():
-    with pytest.raises(ConfigError, match="recipe.*a2c"):
+    with pytest.raises(ConfigError, match=r"recipe.*a2c"):
         validate_entry({**BASE, "recipe": "operating_point"}, ENV, "x_a2c.yml")
 
 
