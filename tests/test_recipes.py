@@ -137,3 +137,29 @@ def test_wilson_interval_known_values_and_edges():
     for bad in [(1, 0), (-1, 5), (6, 5)]:
         with pytest.raises(ValueError):
             wilson_interval(*bad)
+
+
+# ------------------------------------------------------------------------------------------------ learning
+@pytest.mark.slow
+def test_operating_point_recipe_beats_baseline_at_a_small_budget(tmp_path):
+    """Same method (MAGIC, learned scheduler), env, seed and budget (16 rollouts of 64 worlds x 64 steps = 65,536
+    steps) on the batched backend: the operating-point recipe's greedy clean success on 100 stopping-style episodes
+    is above the baseline recipe's. Measured on this machine (one core): baseline ~0.35-0.45 rollout success at this
+    budget, operating_point ~0.75-0.8 (``benchmarks/time_to_target.py``)."""
+    import torch
+
+    from sb3_trustcomm.config import load_zoo_file
+    from sb3_trustcomm.experiment.training import train
+    from sb3_trustcomm.experiment.tuning import success_under
+
+    torch.set_num_threads(1)
+    base = dict(load_zoo_file("experiments/operating_point/magic_base.yml")["default"])
+    results = {}
+    for recipe in ("baseline", "operating_point"):
+        keys = set(RECIPES[recipe].entry()) - {"policy_kwargs"}
+        entry = {k: v for k, v in base.items() if k not in keys}
+        entry.update(recipe=recipe, n_timesteps=65_536, env_kwargs={"config": {"n_agents": 4, "attackers": [0]}})
+        cfg = validate_entry(entry, ENV, "experiments/operating_point/magic_base.yml", "ppo")
+        model = train(cfg, tmp_path / recipe, seed=0)
+        results[recipe] = success_under(model, cfg, None, 50, (1000, 1001), n_envs=50)
+    assert results["operating_point"] > results["baseline"] + 0.05, results
