@@ -59,8 +59,9 @@ def load_zoo_file(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
     return dict(data)
 
 
-def load_config(path: str | os.PathLike, env_id: str, learner: str | None = None) -> RunConfig:
-    """Load ``path`` and validate the entry for ``env_id`` (falling back to ``default`` like rl-zoo)."""
+def load_config(path: str | os.PathLike, env_id: str, learner: str | None = None, backend: str | None = None) -> RunConfig:
+    """Load ``path`` and validate the entry for ``env_id`` (falling back to ``default`` like rl-zoo). ``backend``
+    replaces the entry's ``backend:`` before the entry is validated (``trustcomm train --backend``)."""
     source = str(path)
     data = load_zoo_file(source)
     if env_id in data:
@@ -71,6 +72,8 @@ def load_config(path: str | os.PathLike, env_id: str, learner: str | None = None
         close = difflib.get_close_matches(env_id, [str(k) for k in data], n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise ConfigError(source, env_id, env_id, f"no entry for this env id; entries: {sorted(map(str, data))}{hint}")
+    if backend is not None:
+        entry = {**entry, "backend": backend}
     return validate_entry(entry, env_id, source, learner)
 
 

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["get_policy_attack", "policy_eta_trust", "policy_trust_scores"]
+__all__ = ["check_attack_fits", "get_policy_attack", "policy_eta_trust", "policy_trust_scores"]
 
 
 def _policy_of(model: Any) -> Any:
@@ -32,6 +32,18 @@ def _set_policy_attack(policy: Any, attack: Any) -> None:
             return
         raise TypeError(f"{type(policy).__name__} has no set_attack(...): it cannot be evaluated under a message attack")
     setter(attack)
+
+
+def check_attack_fits(model: Any, attack: Any) -> None:
+    """Attach ``attack`` to ``model``'s policy and put the previous one back: raises, before any episode is played,
+    what the evaluation would raise at its start (``MissingModuleError``: the attack needs modules the policy lacks,
+    e.g. ``adaptive_pgd`` on MAGIC; ``TypeError``: the policy has no attack slot)."""
+    policy = _policy_of(model)
+    previous = get_policy_attack(policy)
+    try:
+        _set_policy_attack(policy, attack)
+    finally:
+        _set_policy_attack(policy, previous)
 
 
 def policy_eta_trust(policy: Any) -> float | None:

@@ -38,7 +38,6 @@ from sb3_trustcomm.config import (
     default_config_path,
     load_config,
     parse_attack_spec,
-    validate_entry,
 )
 from sb3_trustcomm.experiment.run_folder import RunFolderError
 from sb3_trustcomm.experiment.run_resolve import model_method, resolve_run
@@ -236,13 +235,11 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         if args.env is None:
             parser.error("train needs --env (or --resume --out RUN_DIR)")
         path = args.config or default_config_path(args.method or "trustcomm", args.algo)
-        cfg = load_config(path, args.env, args.algo)
+        cfg = load_config(path, args.env, args.algo, backend=args.backend)  # --backend before the checks
         if args.method is not None and cfg.method != args.method:
             parser.error(f"--method {args.method!r} but {path} configures policy {cfg.policy!r} (method {cfg.method!r})")
         seed, total, freq = args.seed or 0, args.n_timesteps or cfg.n_timesteps, args.checkpoint_freq
         init_from = args.init_from
-        if args.backend is not None:
-            cfg = validate_entry({**cfg.raw, "backend": args.backend}, cfg.env_id, cfg.source, cfg.learner)
         if init_from is not None:
             init_path = Path(init_from)
             init_path = init_path / "model.zip" if init_path.is_dir() else init_path

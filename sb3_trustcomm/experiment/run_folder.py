@@ -32,6 +32,7 @@ __all__ = [
     "log_positions",
     "make_logger",
     "prepare_run_folder",
+    "remove_run_files",
     "restore_monitor_clocks",
     "run_folder_lock",
 ]
@@ -112,6 +113,13 @@ def prepare_run_folder(run_dir: str | os.PathLike, resume: bool = False, force: 
             f"run folder {str(run_dir)!r} already holds a run ({_describe_run(run_dir)}; {', '.join(present)}): "
             "continue it with --resume, overwrite it with --force, or give another --out"
         )
+    remove_run_files(run_dir)
+
+
+def remove_run_files(run_dir: str | os.PathLike) -> None:
+    """Delete the files and folders a run writes (:data:`RUN_FILES`, :data:`RUN_DIRS`, :data:`RUN_GLOBS`), nothing
+    else: ``--force``, and a start that failed before its first checkpoint (nothing to resume from)."""
+    run_dir = Path(run_dir)
     for name in RUN_FILES:
         (run_dir / name).unlink(missing_ok=True)
     for name in RUN_DIRS:

@@ -10,6 +10,7 @@ Optuna objective all call into this module (the library never imports the comman
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import json
 import os
@@ -27,6 +28,8 @@ from sb3_trustcomm.experiment.provenance import git_commit
 __all__ = [
     "AtomicCheckpointCallback",
     "CheckpointError",
+    "check_attacks_fit",
+    "check_trainable",
     "detect_learner",
     "evaluate_model",
     "load_model",
@@ -210,6 +213,49 @@ def load_vec_normalize(path: str | os.PathLike, venv: Any) -> Any:
 
 
 # -------------------------------------------------------------------------------------------------------------- train
+def check_trainable(cfg: RunConfig, init_from: str | os.PathLike | None = None) -> None:
+    """Build what :func:`train` builds (the entry's envs, reset once; the model; its callbacks; the ``init_from``
+    weights loaded into it) and throw it away, writing nothing.
+
+    The file checks (:func:`~sb3_trustcomm.config.validate_entry`) see keys and values; some errors only show when the
+    env or the policy is built: an env config key or value the scenario refuses, AME's ``ablate_k`` >= ``n_agents``,
+    a key the batched backend does not take, weights of another architecture. They come back here as one
+    :class:`ConfigError` naming the config file and the env id.
+    """
+    import warnings
+
+    where = f"{cfg.source}: {cfg.env_id}"
+    env = None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # SB3's mini-batch size notes belong to the real run, not to this probe
+            env = cfg.make_env(seed=0)
+            env.reset()
+            model = cfg.build_model(env, seed=0)
+            cfg.build_callbacks()
+    except (KeyboardInterrupt, MemoryError):
+        raise
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    except Exception as exc:  # a ValueError / TypeError / AssertionError of the env, the policy or SB3
+        raise ConfigError(f"{where}: cannot build the env or the model: {type(exc).__name__}: {exc}") from None
+    finally:
+        if env is not None:
+            env.close()
+    if init_from is not None:
+        _load_init_weights(model, cfg, init_from)
+
+
+def _load_init_weights(model: Any, cfg: RunConfig, init_from: str | os.PathLike) -> None:
+    try:
+        model.set_parameters(str(init_from), exact_match=True, device=model.device)
+    except (ValueError, RuntimeError, KeyError) as exc:
+        raise ConfigError(
+            f"--init-from {str(init_from)!r}: its weights do not fit this config's policy "
+            f"({cfg.policy}, policy_kwargs={cfg.policy_kwargs}): {exc}"
+        ) from None
+
+
 def train(
     cfg: RunConfig,
     out_dir: str | os.PathLike,
@@ -225,8 +271,12 @@ def train(
 ):
     """Train ``cfg`` into ``out_dir`` (see the module docstring for the layout); returns the model.
 
-    The folder is locked for the whole run (a second process on it gets :class:`RunFolderError`), and a folder that
-    already holds a run is refused unless ``resume`` (continue it) or ``force`` (delete its run files first).
+    Before the folder is touched, :func:`check_trainable` builds the env, the model and the callbacks once, so a
+    config that only fails when they are built is refused with nothing written (a failed start never blocks the next
+    ``train`` into the same folder; a run that fails before its first checkpoint is removed, as there is nothing to
+    resume from). The folder is locked for the whole run (a second process on it gets
+    :class:`RunFolderError`), and a folder that already holds a run is refused unless ``resume`` (continue it) or
+    ``force`` (delete its run files first).
 
     With ``init_from`` (a model zip of the same method and architecture) the new run starts from those weights and
     optimizer state with its own step counter: the paper's adversarial re-training phase (Sec. V.B), where a pretrained
@@ -235,13 +285,30 @@ def train(
     With ``resume=True`` the last checkpoint in ``out_dir/checkpoints`` is loaded and training continues to the same
     total (``learn(total - num_timesteps, reset_num_timesteps=False)``).
     """
-    from sb3_trustcomm.experiment.run_folder import prepare_run_folder, run_folder_lock
+    from sb3_trustcomm.experiment.run_folder import prepare_run_folder, remove_run_files, run_folder_lock
 
-    with run_folder_lock(out_dir) as run_dir:
-        prepare_run_folder(run_dir, resume=resume, force=force)
-        return _train_locked(
-            cfg, run_dir, seed, total_timesteps, checkpoint_freq, progress_bar, resume, verbose, extra_callbacks, init_from
-        )
+    if not resume:  # a resumed run was checked when it started; its folder already exists
+        check_trainable(cfg, init_from)
+    existed = Path(out_dir).exists()
+    failed_start = False
+    try:
+        with run_folder_lock(out_dir) as run_dir:
+            prepare_run_folder(run_dir, resume=resume, force=force)
+            try:
+                return _train_locked(
+                    cfg, run_dir, seed, total_timesteps, checkpoint_freq, progress_bar, resume, verbose, extra_callbacks,
+                    init_from,
+                )  # fmt: skip
+            except BaseException:
+                if not resume and not (run_dir / "checkpoints" / "latest.json").is_file():
+                    remove_run_files(run_dir)  # nothing to resume from: leave no run behind to block the next start
+                    failed_start = True
+                raise
+    finally:
+        if failed_start and not existed:  # the folder was made for this run: remove it (only the lock file is left)
+            (Path(out_dir) / ".lock").unlink(missing_ok=True)
+            with contextlib.suppress(OSError):
+                Path(out_dir).rmdir()
 
 
 def _train_locked(
@@ -310,13 +377,7 @@ def _train_locked(
     else:
         model = cfg.build_model(env, seed=seed, verbose=verbose)
         if init_from is not None:
-            try:
-                model.set_parameters(str(init_from), exact_match=True, device=model.device)
-            except (ValueError, RuntimeError, KeyError) as exc:
-                raise ConfigError(
-                    f"--init-from {str(init_from)!r}: its weights do not fit this config's policy "
-                    f"({cfg.policy}, policy_kwargs={cfg.policy_kwargs}): {exc}"
-                ) from None
+            _load_init_weights(model, cfg, init_from)
     model.set_logger(make_logger(run_dir, verbose, purge_step=start + 1 if latest else None, time_offset=cut["time_offset"]))
     ckpt = AtomicCheckpointCallback(checkpoint_freq, ckpt_dir, verbose=verbose, monitor_dir=run_dir / "monitor")
     callbacks = [*cfg.build_callbacks(), ckpt, *extra_callbacks]
@@ -353,6 +414,7 @@ def evaluate_model(
     vec_normalize: Any = None,
     progress: Callable[[str], None] | None = None,
     n_envs: int = 1,
+    n_attackers: int = 1,
 ) -> list[dict[str, Any]]:
     """Run the evaluation harness clean (None) and under each attack (same seeds, so the same episodes).
 
@@ -362,7 +424,11 @@ def evaluate_model(
     ``vec_normalize``: the run's VecNormalize statistics (an object or a ``vecnormalize.pkl`` path), applied to the
     observations of a model trained with ``normalize``. ``progress``: called with one line per finished seed block
     (condition, seed, success so far). ``n_envs``: envs in lockstep per seed block (``evaluate(..., n_envs=...)``).
+    ``n_attackers``: attackers drawn per episode when ``env_kwargs`` fixes no ``attackers`` indices.
     Returns one ``EvaluationResult.to_dict()`` per condition, with ``attack_label``.
+
+    :raises ConfigError: before any episode is played, for an attack the model's policy cannot take (e.g.
+        ``adaptive_pgd``, ``selective`` or ``mimic`` on a policy without TrustNet), naming the attack.
     """
     if isinstance(vec_normalize, (str, os.PathLike)):
         vec_normalize = read_vec_normalize(vec_normalize)
@@ -373,6 +439,7 @@ def evaluate_model(
     duplicates = sorted({s for i, s in enumerate(seeds) if s in seeds[:i]})
     if duplicates:
         raise ValueError(f"seeds={seeds} repeats {duplicates}: a repeated seed replays the same episodes")
+    check_attacks_fit(model, attacks)
     results = []
     for k, spec in enumerate(attacks):
         label = spec.label() if spec is not None else "clean"
@@ -397,9 +464,25 @@ def evaluate_model(
             normalize_obs=normalize_obs,
             on_block=on_block if progress is not None else None,
             n_envs=n_envs,
+            n_attackers=n_attackers,
         )
         results.append({**result.to_dict(), "attack_label": label})
     return results
+
+
+def check_attacks_fit(model: Any, attacks: Sequence[AttackSpec | None]) -> None:
+    """:class:`ConfigError` naming the first attack of ``attacks`` that ``model``'s policy cannot take (checked by
+    attaching each one, before any episode is played)."""
+    from sb3_trustcomm.attacks import resolve_attack
+    from sb3_trustcomm.evaluation.policy_access import check_attack_fits
+
+    for spec in attacks:
+        if spec is None:
+            continue
+        try:
+            check_attack_fits(model, resolve_attack(spec.to_dict()))
+        except (TypeError, ValueError) as exc:  # MissingModuleError is a ValueError
+            raise ConfigError(f"attack {spec.label()!r} cannot be evaluated on this model: {exc}") from None
 
 
 def read_vec_normalize(path: str | os.PathLike) -> Any:
