@@ -280,6 +280,69 @@ def _check_batched_id(parser: argparse.ArgumentParser, env_id: str) -> None:
         parser.error(f"--backend batched: {env_id!r} is not simulated by the batched backend ({list(BATCHED_ENV_IDS)})")
 
 
+def _evaluate_out(parser: argparse.ArgumentParser, out: str | None, model_path: Path) -> Path:
+    """``--out``, else ``<run>/eval.json``; never a file of a shipped checkpoint set unless asked: a folder that a
+    ``manifest.json`` above it lists is refused as the default (the shipped eval.json's sha256 is in the manifest),
+    and a file the manifest lists is refused even as ``--out``."""
+    from sb3_trustcomm.experiment.campaign.manifest import listing_manifest
+
+    if out is not None:
+        listing = listing_manifest(out)
+        if listing and listing[1]:
+            parser.error(
+                f"--out {out!r} is listed with its sha256 in {listing[0]}: write the evaluation elsewhere "
+                "(`trustcomm checkpoints add RUN --eval FILE` ships a new one)"
+            )
+        return Path(out)
+    default = model_path.parent / "eval.json"
+    listing = listing_manifest(default)
+    if listing:
+        root = listing[0].parent.resolve()
+        folder = model_path.parent.resolve()
+        rel = folder.relative_to(root).as_posix().replace("/", "_") if folder.is_relative_to(root) else folder.name
+        parser.error(
+            f"{model_path.parent} is a shipped checkpoint folder (listed in {listing[0]}): evaluate writes into it only "
+            f"when asked; pass --out PATH, e.g. --out eval_output/{rel}.json"
+        )
+    return default
+
+
+def _note_beside_eval(run_dir: Path, env_kwargs: dict[str, Any] | None, n_attackers: int) -> None:
+    """Say on stderr, before the work, when the evaluation shipped beside the model (``<run>/eval.json`` or the
+    campaign stage's JSON) used other attackers or env kwargs than this one, and which flags give its protocol."""
+    import json
+
+    from sb3_trustcomm.experiment.run_resolve import beside_eval_json
+
+    beside = beside_eval_json(run_dir)
+    try:
+        shipped = json.loads(beside.read_text()) if beside is not None else None
+    except (OSError, ValueError):
+        return
+    if not isinstance(shipped, dict) or not isinstance(shipped.get("env_kwargs"), dict):
+        return
+    theirs, ours = dict(shipped["env_kwargs"].get("config") or {}), dict((env_kwargs or {}).get("config") or {})
+    rows = [r for r in shipped.get("results") or [] if isinstance(r, dict)]
+    counts = sorted({int(r.get("n_attackers_requested") or r.get("n_attackers") or 1) for r in rows}) or [1]
+    drawn = "attackers" not in theirs
+    same_attackers = (n_attackers in counts) if drawn else theirs["attackers"] == ours.get("attackers")
+    rest_theirs = {k: v for k, v in theirs.items() if k != "attackers"}
+    rest_ours = {k: v for k, v in ours.items() if k != "attackers"}
+    if same_attackers and drawn == ("attackers" not in ours) and rest_theirs == rest_ours:
+        return
+    how = f"{'/'.join(map(str, counts))} attacker(s) drawn per episode" if drawn else f"attackers {theirs['attackers']}"
+    mine = f"{n_attackers} drawn per episode" if "attackers" not in ours else f"attackers {ours['attackers']}"
+    flags = [f"--n-attackers {counts[0]}" if drawn else f"--attackers {' '.join(map(str, theirs['attackers']))}"]
+    if rest_theirs != rest_ours:
+        flags.append(f"a -c config whose env_kwargs.config is {rest_theirs}")
+    print(
+        f"note: {beside} was evaluated with {how} (env_kwargs {shipped['env_kwargs']}); this evaluation, with the "
+        f"run's config (or -c): {mine} (env_kwargs {env_kwargs or {}}). To evaluate as it was, add {' and '.join(flags)}",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
 def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     _unique(parser, "--seeds", args.seeds)
     _unique(parser, "--attackers", args.attackers)
@@ -290,11 +353,17 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     if run.error:
         parser.error(run.error)
     model_path, meta, env_id = run.model_path, run.meta, run.env_id
-    out = _check_output_file(parser, "--out", args.out or model_path.parent / "eval.json")
-    env_kwargs = run.env_kwargs
+    out = _check_output_file(parser, "--out", _evaluate_out(parser, args.out, model_path))
+    env_kwargs, n_attackers = run.env_kwargs, 1
+    if args.attackers is not None and args.n_attackers is not None:
+        parser.error("--attackers fixes the attacker indices, --n-attackers draws them per episode: give one of them")
     if args.attackers is not None:
         env_kwargs = copy.deepcopy(env_kwargs or {})
         env_kwargs.setdefault("config", {})["attackers"] = args.attackers
+    if args.n_attackers is not None:
+        env_kwargs, n_attackers = copy.deepcopy(env_kwargs or {}), args.n_attackers
+        (env_kwargs.get("config") or {}).pop("attackers", None)
+    _note_beside_eval(model_path.parent, env_kwargs, n_attackers)
     if args.all_attacks:
         attacks: list[AttackSpec | None] = [None, *(parse_attack_spec(a) for a in DEFAULT_EVAL_ATTACKS)]
     else:
@@ -333,6 +402,7 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         vec_normalize=run.vec_normalize,
         progress=progress,
         n_envs=args.n_envs,
+        n_attackers=n_attackers,
     )
     payload = {
         "model": str(model_path),
@@ -532,11 +602,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--all-attacks", action="store_true", help=f"evaluate under {', '.join(DEFAULT_EVAL_ATTACKS)}")
     p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")
+    p.add_argument("--n-attackers", type=_nonneg_int, help="draw this many attackers at random per episode instead of "
+                   "the config's fixed indices (the protocol of the campaign's and the shipped evaluations)")  # fmt: skip
     p.add_argument("--n-episodes", type=_positive_int, default=100, help="episodes per seed")
     p.add_argument("--seeds", type=_nonneg_int, nargs="+", default=[0, 1, 2], help="one block of episodes per seed (distinct)")
     p.add_argument("--n-envs", type=_positive_int, default=1, help="envs stepped in lockstep per seed block: the same "
                    "episodes, policy and attack batched (default 1: one episode at a time)")  # fmt: skip
-    p.add_argument("--out", help="JSON path (default <run>/eval.json)")
+    p.add_argument("--out", help="JSON path (default <run>/eval.json; required for a shipped checkpoint folder, "
+                   "one a manifest.json lists, whose files evaluate never overwrites)")  # fmt: skip
     p.add_argument(
         "--backend",
         choices=list(BACKENDS),

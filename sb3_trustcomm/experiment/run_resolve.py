@@ -25,7 +25,10 @@ import yaml
 
 from sb3_trustcomm.config import LEARNERS, POLICY_TO_METHOD, ConfigError, load_config
 
-__all__ = ["RunInfo", "model_method", "read_zoo_yaml", "resolve_run"]
+__all__ = ["RunInfo", "beside_eval_json", "model_method", "read_zoo_yaml", "resolve_run"]
+
+#: a campaign stage folder's evaluation, one level up (``<cell>/pretrain`` -> ``<cell>/zero_shot.json``)
+STAGE_EVAL_JSON = {"pretrain": "zero_shot.json", "retrain": "retrain_eval.json"}
 
 
 class _ZooLoader(yaml.SafeLoader):
@@ -115,6 +118,15 @@ def _zoo_attack(hyper: dict[str, Any]) -> Any:
                 if name in ATTACK_CALLBACK_NAMES and isinstance(kwargs, dict):
                     return kwargs.get("attack")
     return None
+
+
+def beside_eval_json(run_dir: str | os.PathLike) -> Path | None:
+    """The evaluation shipped beside a run folder's model: ``<run>/eval.json``, else a campaign stage folder's JSON
+    (:data:`STAGE_EVAL_JSON`); None when there is none."""
+    run_dir = Path(run_dir)
+    stage = STAGE_EVAL_JSON.get(run_dir.name)
+    candidates = [run_dir / "eval.json", *([run_dir.parent / stage] if stage else [])]
+    return next((c for c in candidates if c.is_file()), None)
 
 
 def resolve_run(model_arg: str | os.PathLike, env_arg: str | None = None, config_arg: str | None = None) -> RunInfo:

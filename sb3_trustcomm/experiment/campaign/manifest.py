@@ -33,6 +33,7 @@ __all__ = [
     "ManifestError",
     "add_run",
     "entry_env_kwargs",
+    "listing_manifest",
     "load_manifest",
     "sha256_file",
     "slim_model_zip",
@@ -127,6 +128,27 @@ def load_manifest(root: str | Path = "checkpoints", verify: bool = True, allow_e
     if verify and total > MAX_TOTAL_BYTES:
         raise ManifestError(f"{manifest}: checkpoints total {total / 2**20:.1f} MB > {MAX_TOTAL_BYTES / 2**20:.0f} MB")
     return entries
+
+
+def listing_manifest(path: str | Path) -> tuple[Path, bool] | None:
+    """``(manifest, listed)`` when ``path`` lies in a shipped checkpoint folder: the nearest ``manifest.json`` above
+    it lists a file in ``path``'s folder; ``listed`` says whether it lists ``path`` itself (its sha256 would no longer
+    match if it were written). A manifest that cannot be read counts as listing every folder below it. None otherwise.
+    """
+    target = Path(path).resolve()
+    folder = target.parent
+    for root in [folder, *folder.parents]:
+        manifest = root / "manifest.json"
+        if not manifest.is_file():
+            continue
+        try:
+            entries = _read_entries(manifest, root)
+        except ManifestError:
+            return manifest, True
+        listed = {(root / item["path"]).resolve() for e in entries for item in (e, *e.get("files", []))}
+        if target in listed or any(p.parent == folder for p in listed):
+            return manifest, target in listed
+    return None
 
 
 def entry_env_kwargs(root: str | Path, entry: dict[str, Any]) -> dict[str, Any] | None:
@@ -228,9 +250,9 @@ def _eval_json(run_dir: Path, eval_json: str | Path | None) -> Path | None:
             raise ManifestError(f"--eval {str(eval_json)!r}: no such file")
         found: Path | None = Path(eval_json)
     else:
-        stage_eval = {"pretrain": "zero_shot.json", "retrain": "retrain_eval.json"}.get(run_dir.name)
-        candidates = [run_dir / "eval.json", *([run_dir.parent / stage_eval] if stage_eval else [])]
-        found = next((c for c in candidates if c.is_file()), None)
+        from sb3_trustcomm.experiment.run_resolve import beside_eval_json
+
+        found = beside_eval_json(run_dir)
     if found is not None:
         _read_json_object(found, "eval JSON")
     return found
