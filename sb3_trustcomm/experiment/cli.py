@@ -430,6 +430,10 @@ def _cmd_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     _unique(parser, "report input", [str(Path(p).resolve()) for p in args.inputs])
     if not args.inputs and not args.storage:
         parser.error("report needs eval JSON files / run folders and/or --storage")
+    if args.storage:
+        from sb3_trustcomm.experiment.storage import parse_storage
+
+        parse_storage(args.storage)
     inputs = [Path(p) for p in args.inputs]
     missing = [str(p) for p in inputs if not p.exists()]
     if missing:
@@ -511,6 +515,10 @@ def _cmd_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         if v is not None
     }
     study_cfg = study_cfg.replace(**overrides)
+    if study_cfg.storage is not None:  # before the study folder or any trial: one parser, one error naming the value
+        from sb3_trustcomm.experiment.storage import parse_storage
+
+        parse_storage(study_cfg.storage, *(("command line", "--storage") if args.storage else (str(study_path), "storage")))
     if args.attack is not None:
         study_cfg = study_cfg.replace(attack=args.attack.to_dict())
     study = tuning.run_study(

@@ -107,9 +107,11 @@ def _report_evals(evals: list[Path], out_dir: Path) -> list[str]:
 def _report_study(storage: str, study_name: str | None, out_dir: Path) -> list[str]:
     import optuna
 
-    from sb3_trustcomm.experiment.storage import make_storage
+    from sb3_trustcomm.experiment.storage import open_storage_read_only
 
-    st = make_storage(storage)
+    st = open_storage_read_only(storage)  # a report reads: it creates no storage file, schema or study
+    if st is None:
+        raise FileNotFoundError(f"--storage {storage!r}: no Optuna storage there (nothing to report)")
     names = [study_name] if study_name else [s.study_name for s in optuna.get_all_study_summaries(st)]
     md: list[str] = []
     for name in names:

@@ -17,12 +17,74 @@ from typing import Any
 
 from sb3_trustcomm.experiment.study import StudyConfig
 
-__all__ = ["create_study", "make_pruner", "make_sampler", "make_storage"]
+__all__ = ["STORAGE_FORMS", "create_study", "make_pruner", "make_sampler", "make_storage", "open_storage_read_only",
+           "parse_storage"]  # fmt: skip
+
+STORAGE_FORMS = "a .db/.sqlite/.sqlite3 SQLite file, a .log journal file, or an RDB URL (postgresql://..., sqlite:///...)"
+"""What a storage string may be (every error about one names them)."""
 
 
 # ------------------------------------------------------------------------------------------------------------ storage
-def make_storage(storage: str | None, default_dir: str | os.PathLike = ".") -> Any:
-    """Optuna storage from a CLI string (see the module docstring); None -> ``<default_dir>/study.db``."""
+def parse_storage(storage: Any, source: str = "command line", key: str = "--storage") -> tuple[str, str]:
+    """The one parser of a storage string: ``("journal", path)``, ``("sqlite", path)`` or ``("rdb", url)``.
+
+    :raises ConfigError: naming ``source``, ``key``, the value and :data:`STORAGE_FORMS` for anything else (a
+        ``study.txt``, an empty string, a URL SQLAlchemy cannot parse or whose dialect it does not know).
+    """
+    from sb3_trustcomm.config import ConfigError
+
+    if not isinstance(storage, str) or not storage.strip():
+        raise ConfigError(source, key, storage, f"expected {STORAGE_FORMS}")
+    if "://" in storage:
+        from sqlalchemy.engine import make_url
+        from sqlalchemy.exc import ArgumentError, NoSuchModuleError
+
+        try:
+            make_url(storage).get_dialect()
+        except (ArgumentError, NoSuchModuleError, ValueError) as e:
+            reason = f"not an RDB URL SQLAlchemy can use ({e}); expected {STORAGE_FORMS}"
+            raise ConfigError(source, key, storage, reason) from None
+        return "rdb", storage
+    if storage.endswith(".log"):
+        return "journal", storage
+    if storage.endswith((".db", ".sqlite", ".sqlite3")):
+        return "sqlite", storage
+    raise ConfigError(source, key, storage, f"expected {STORAGE_FORMS}")
+
+
+def open_storage_read_only(storage: str, source: str = "command line", key: str = "--storage") -> Any | None:
+    """The Optuna storage of ``storage`` opened without writing anything: no folder, file, schema or study is
+    created (``campaign status`` / ``report``). None when a file storage does not exist yet (no study in it)."""
+    from optuna.storages import JournalStorage, RDBStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    kind, target = parse_storage(storage, source, key)
+    if kind == "journal":
+        return JournalStorage(JournalFileBackend(target)) if Path(target).is_file() else None
+    if kind == "sqlite":
+        if not Path(target).is_file():
+            return None
+        target = f"sqlite:///{Path(target).resolve()}"
+    if target.startswith("sqlite:///"):
+        path = target[len("sqlite:///") :]
+        if path and path != ":memory:" and not Path(path).is_file():
+            return None
+    import sqlalchemy
+
+    engine = sqlalchemy.create_engine(target)
+    try:  # optuna's own check writes its version row into an empty database: look first
+        if not sqlalchemy.inspect(engine).has_table("version_info"):
+            return None
+    finally:
+        engine.dispose()
+    return RDBStorage(target, skip_table_creation=True)
+
+
+def make_storage(storage: str | None, default_dir: str | os.PathLike = ".", source: str = "command line",
+                 key: str = "--storage") -> Any:  # fmt: skip
+    """Optuna storage from a CLI string (see the module docstring); None -> ``<default_dir>/study.db``. The string
+    is checked by :func:`parse_storage` (``source``, ``key``: where it came from, for the error) before anything is
+    created."""
     import optuna
     from optuna.storages import JournalStorage, RDBStorage
 
@@ -35,12 +97,11 @@ def make_storage(storage: str | None, default_dir: str | os.PathLike = ".") -> A
     if storage is None:
         Path(default_dir).mkdir(parents=True, exist_ok=True)
         storage = str(Path(default_dir) / "study.db")
-    if storage.endswith(".log"):
+    kind, storage = parse_storage(storage, source, key)
+    if kind == "journal":
         Path(storage).parent.mkdir(parents=True, exist_ok=True)
         return JournalStorage(JournalFileBackend(storage))
-    if "://" not in storage:
-        if not storage.endswith((".db", ".sqlite", ".sqlite3")):
-            raise ValueError(f"storage {storage!r}: expected a .db/.sqlite file, a .log journal file or an RDB URL")
+    if kind == "sqlite":
         Path(storage).parent.mkdir(parents=True, exist_ok=True)
         storage = f"sqlite:///{Path(storage).resolve()}"
     kwargs: dict[str, Any] = {"engine_kwargs": {"connect_args": {"timeout": 60}}} if storage.startswith("sqlite") else {}

@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+from pathlib import Path
 from typing import Any
 
 __all__ = ["add_subcommands"]
@@ -25,33 +27,42 @@ __all__ = ["add_subcommands"]
 DEFAULT_SPEC = "experiments/paper/campaign.yml"
 
 
-def _campaign_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm.experiment.campaign.spec import load_spec
-    from sb3_trustcomm.experiment.campaign.worker import run_worker
+def _checked_spec(args: argparse.Namespace, parser: argparse.ArgumentParser) -> Any:
+    """``--spec`` loaded and checked against the registries and the shipped checkpoints (:func:`check_spec`): a bad
+    env id, zoo entry, ``out`` or ``retrain.init_from`` checkpoint ends as one error naming it, before any work."""
+    from sb3_trustcomm.experiment.campaign.manifest import ManifestError
+    from sb3_trustcomm.experiment.campaign.spec import check_spec, load_spec
 
     spec = load_spec(args.spec)
+    try:
+        check_spec(spec)
+    except ManifestError as e:
+        parser.error(f"{args.spec}: retrain.init_from: {e}")
+    return spec
+
+
+def _campaign_run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_trustcomm.experiment.campaign.worker import run_worker
+
+    spec = _checked_spec(args, parser)
     counts = run_worker(spec, worker_id=args.worker_id, max_cells=args.max_cells, poll_s=args.poll, wait=not args.no_wait)
     print(f"campaign {spec.name}: {counts}")
     return 0
 
 
 def _campaign_status(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_trustcomm.experiment.campaign.spec import load_spec
     from sb3_trustcomm.experiment.campaign.worker import format_status, status
 
-    st = status(load_spec(args.spec))
+    st = status(_checked_spec(args, parser))  # read-only: no storage, study or folder is created
     print(json.dumps(st, indent=2, default=str) if args.json else format_status(st))
     return 0
 
 
 def _campaign_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from pathlib import Path
-
     from sb3_trustcomm.experiment.campaign.manifest import ManifestError
     from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records, write_report
-    from sb3_trustcomm.experiment.campaign.spec import load_spec
 
-    spec = load_spec(args.spec)
+    spec = _checked_spec(args, parser)
     if args.shipped is not None:
         try:
             records = shipped_records(spec, args.shipped)
@@ -103,12 +114,30 @@ def _checkpoints_verify(args: argparse.Namespace, parser: argparse.ArgumentParse
     return 0
 
 
+def _positive_float(value: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        v = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a finite number of seconds > 0, got {value!r}")
+    return v
+
+
 def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_trustcomm.experiment.campaign.manifest import ManifestError
     from sb3_trustcomm.experiment.campaign.reproduce import reproduce_full, reproduce_quick
+    from sb3_trustcomm.experiment.cli import _check_output_dir, _unique
 
+    _unique(parser, "--seeds", args.seeds)  # before the checkpoints are read: the checks cost nothing
+    if args.out is not None:
+        _check_output_dir(parser, "--out", args.out)
     try:
         if args.full:
+            spec = _checked_spec(argparse.Namespace(spec=args.spec), parser)
+            if args.out is None:
+                _check_output_dir(parser, "--out", Path(spec.out) / "report")
             reproduce_full(args.spec, args.out)
         else:
             reproduce_quick(args.root, args.out or "reproduce_output", n_episodes=args.n_episodes, seeds=tuple(args.seeds),
@@ -167,7 +196,7 @@ def add_subcommands(sub: Any, positive_int: Any, nonneg_int: Any) -> None:
     p.add_argument("--spec", default=DEFAULT_SPEC)
     p.add_argument("--n-episodes", type=positive_int, help="--quick: episodes per seed and condition "
                    "(default: as many, 5-20, as fit --budget-s, estimated from the shipped wall times)")  # fmt: skip
-    p.add_argument("--budget-s", type=float, default=780.0, help="--quick: evaluation wall time to aim at (s)")
+    p.add_argument("--budget-s", type=_positive_float, default=780.0, help="--quick: evaluation wall time to aim at (s)")
     p.add_argument("--seeds", type=nonneg_int, nargs="+", default=[0], help="--quick: evaluation seeds")
     p.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="--quick: checkpoints evaluated in parallel")
     p.add_argument("--n-envs", type=positive_int, default=None, help="--quick: envs stepped in lockstep per seed block "

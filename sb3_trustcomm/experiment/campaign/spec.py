@@ -364,8 +364,10 @@ def load_spec(path: str | os.PathLike) -> CampaignSpec:
     if learner not in ("ppo", "a2c"):
         raise ConfigError(source, "learner", learner, "expected 'ppo' or 'a2c'")
     storage = data.get("storage")
-    if storage is not None and not isinstance(storage, str):
-        raise ConfigError(source, "storage", storage, "expected a .db/.log path or an RDB URL")
+    if storage is not None:
+        from sb3_trustcomm.experiment.storage import parse_storage
+
+        parse_storage(storage, source, "storage")
     grace = data.get("claim_grace_s", 30.0)
     if isinstance(grace, bool) or not isinstance(grace, (int, float)) or grace <= 0:
         raise ConfigError(source, "claim_grace_s", grace, "expected seconds > 0")
@@ -399,6 +401,8 @@ def check_spec(spec: CampaignSpec) -> None:
     from sb3_trustcomm.config import _ensure_envs_registered
 
     _ensure_envs_registered()
+    if Path(spec.out).exists() and not Path(spec.out).is_dir():
+        raise ConfigError(spec.source, "out", spec.out, "is a file, not a folder: give the campaign's output folder")
     ours = sorted(k for k in gym.registry if k.startswith("TrustComm/"))
     for sc in spec.scenarios:
         if sc.env_id not in gym.registry:

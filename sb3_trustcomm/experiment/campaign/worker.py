@@ -32,7 +32,7 @@ from typing import Any
 
 from sb3_trustcomm.experiment.campaign.spec import CampaignSpec, Cell, check_spec
 
-__all__ = ["cell_lock", "cell_states", "open_study", "reap_stale", "run_worker", "status", "study_name"]
+__all__ = ["cell_lock", "cell_states", "open_study", "read_study", "reap_stale", "run_worker", "status", "study_name"]
 
 PARAM = "cell"
 
@@ -52,7 +52,7 @@ def open_study(spec: CampaignSpec, worker_id: int = 0) -> Any:
 
     from sb3_trustcomm.experiment.storage import make_storage
 
-    storage = make_storage(spec.storage_url(), spec.out)
+    storage = make_storage(spec.storage_url(), spec.out, source=spec.source, key="storage")
     sampler = optuna.samplers.GridSampler({PARAM: [c.key for c in spec.cells()]}, seed=worker_id)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     for attempt in range(5):
@@ -133,10 +133,28 @@ def _folder_done(spec: CampaignSpec, cell: Cell) -> bool:
     return all(stages.get(s, {}).get("done") for s in spec.scenario(cell.env_id).stages)
 
 
+def read_study(spec: CampaignSpec) -> Any | None:
+    """The campaign's study if its storage holds one, opened read-only (no file, schema or study is created); None
+    when no worker has started yet."""
+    import optuna
+
+    from sb3_trustcomm.experiment.storage import open_storage_read_only
+
+    storage = open_storage_read_only(spec.storage_url(), spec.source, "storage")
+    if storage is None:
+        return None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    try:
+        return optuna.load_study(study_name=study_name(spec), storage=storage)
+    except KeyError:  # no study of this grid in the storage yet
+        return None
+
+
 def cell_states(spec: CampaignSpec, study: Any) -> dict[str, dict[str, Any]]:
     """``{cell key: {"state": done|running|queued|failed|open, "trials": [...], "error": str|None, "note": str|None}}``.
 
-    A RUNNING trial whose lock nobody holds past ``claim_grace_s`` (its worker died) is open, with a note.
+    A RUNNING trial whose lock nobody holds past ``claim_grace_s`` (its worker died) is open, with a note. ``study``
+    None (no worker has started): states from the cell folders only.
     """
     from optuna.trial import TrialState
 
@@ -144,7 +162,7 @@ def cell_states(spec: CampaignSpec, study: Any) -> dict[str, dict[str, Any]]:
         c.key: {"state": "open", "trials": [], "error": None, "note": None} for c in spec.cells()
     }
     now = time.time()
-    for t in study.get_trials(deepcopy=False):
+    for t in study.get_trials(deepcopy=False) if study is not None else []:
         key = _cell_of(t)
         if key in out and not t.user_attrs.get("duplicate"):
             out[key]["trials"].append(t)
@@ -292,15 +310,16 @@ def run_worker(
 
 # ----------------------------------------------------------------------------------------------------------- status
 def status(spec: CampaignSpec) -> dict[str, Any]:
-    """Cells by state with their progress and the estimated time left (``campaign status``).
+    """Cells by state with their progress and the estimated time left (``campaign status``); checks the spec
+    (:func:`check_spec`) and writes nothing.
 
     The ETA prices each cell's remaining steps at its method's measured rate (steps over the wall time of its stages
     so far, evaluations included; the campaign-wide rate for a method not measured yet): methods differ several-fold
     (on Intersection8-v1 IC3Net pretrains at ~2900 steps/s, TrustComm at a fraction of that)."""
     from sb3_trustcomm.experiment.campaign.cells import cell_progress
 
-    study = open_study(spec)
-    states = cell_states(spec, study)
+    check_spec(spec)
+    states = cell_states(spec, read_study(spec))  # read-only: creates no storage, study or folder
     rows = []
     steps_done = wall_done = 0.0
     remaining = 0
