@@ -289,7 +289,7 @@ def train(
 
     if not resume:  # a resumed run was checked when it started; its folder already exists
         check_trainable(cfg, init_from)
-    existed = Path(out_dir).exists()
+    existed, lock_existed = Path(out_dir).exists(), (Path(out_dir) / ".lock").exists()
     failed_start = False
     try:
         with run_folder_lock(out_dir) as run_dir:
@@ -305,10 +305,12 @@ def train(
                     failed_start = True
                 raise
     finally:
-        if failed_start and not existed:  # the folder was made for this run: remove it (only the lock file is left)
-            (Path(out_dir) / ".lock").unlink(missing_ok=True)
-            with contextlib.suppress(OSError):
-                Path(out_dir).rmdir()
+        if failed_start:  # the lock is released: its file goes if this call made it, and so does a folder made for it
+            if not lock_existed:
+                (Path(out_dir) / ".lock").unlink(missing_ok=True)
+            if not existed:
+                with contextlib.suppress(OSError):
+                    Path(out_dir).rmdir()
 
 
 def _train_locked(

@@ -398,6 +398,8 @@ def _write_all(writes: list[tuple[Path, bytes]], check: Any = None) -> None:
         for target, saved in reversed(kept):
             if saved is None:
                 target.unlink(missing_ok=True)
+            elif target.exists() and os.path.samefile(saved, target):  # not replaced yet (rename of a hard link
+                saved.unlink()  # onto itself does nothing, so the saved name has to go by itself)
             else:
                 os.replace(saved, target)
         for folder in reversed(created):
