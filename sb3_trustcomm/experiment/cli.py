@@ -5,6 +5,7 @@ Subcommands::
     trustcomm train    --env TrustComm/Intersection-v1 --method trustcomm [--config zoo_configs/trustcomm_ppo.yml]
                        [--seed 0] [-n 20000] [--out runs/x] [--checkpoint-freq 4096] [--resume]
     trustcomm evaluate runs/x/model.zip [--attack pgd:epsilon=0.5,beta=0.3 ...] [--n-episodes 100] [--seeds 0 1 2]
+                       [--attackers 0 | --n-attackers 1] [--out eval.json]
     trustcomm tune     [--study tuning/trustcomm_intersection.yml] [--storage study.db|study.log|postgresql://...]
     trustcomm report   runs/x results/eval.json ... --out report/
     trustcomm render   runs/x/model.zip --env TrustComm/Intersection-v1 --attack pgd --out render/
@@ -15,7 +16,12 @@ Subcommands::
 The run-folder layout and the resume semantics are documented in :mod:`sb3_trustcomm.experiment.training`, which holds the
 Python API these subcommands call (``train``, ``evaluate_model``, ``load_model``).
 
-Bad input (unknown env id, bad attack spec, config errors) ends as an argparse error naming the value, exit code 2.
+Bad input (unknown env id, bad attack spec, config errors) ends as an argparse error naming the value, exit code 2,
+before any expensive work or write. ``evaluate`` writes ``<run>/eval.json`` by default, except into a shipped
+checkpoint folder (one a ``manifest.json`` above it lists): there it asks for ``--out`` and never overwrites a listed
+file. It evaluates with the env kwargs of the run's config (``config.yml``, as rl-zoo does); when the eval JSON shipped
+beside the model used another protocol (the campaign draws the attackers per episode, ``--n-attackers``), it says so
+before the work, with the flags that give that protocol.
 """
 
 from __future__ import annotations

@@ -9,8 +9,10 @@
     trustcomm reproduce --quick [--root checkpoints] [--n-episodes 20] [--out reproduce_output]
     trustcomm reproduce --full  [--spec experiments/paper/campaign.yml]
 
-Start as many ``campaign run`` processes as there are cores (each ``--threads 1``), on one machine or several that
-share the storage and the spec's ``out`` folder; each takes the next open cell.
+Every verb checks the spec first (env ids, zoo entries, ``out``, the ``retrain.init_from`` checkpoints); ``status`` and
+``report`` only read (no ``campaign.db``, schema or study is created). Start as many ``campaign run`` processes as
+there are cores (each ``--threads 1``), on one machine or several that share the storage and the spec's ``out``
+folder; each takes the next open cell.
 """
 
 from __future__ import annotations
