@@ -71,12 +71,18 @@ def open_storage_read_only(storage: str, source: str = "command line", key: str 
             return None
     import sqlalchemy
 
-    engine = sqlalchemy.create_engine(target)
-    try:  # optuna's own check writes its version row into an empty database: look first
-        if not sqlalchemy.inspect(engine).has_table("version_info"):
-            return None
-    finally:
-        engine.dispose()
+    from sb3_trustcomm.config import ConfigError
+
+    try:
+        engine = sqlalchemy.create_engine(target)
+        try:  # optuna's own check writes its version row into an empty database: look first
+            if not sqlalchemy.inspect(engine).has_table("version_info"):
+                return None
+        finally:
+            engine.dispose()
+    except (ImportError, sqlalchemy.exc.SQLAlchemyError) as e:  # no driver, server down, no such database
+        reason = str(getattr(e, "orig", None) or e).strip().splitlines()[0]
+        raise ConfigError(source, key, storage, f"cannot be read: {type(e).__name__}: {reason}") from None
     return RDBStorage(target, skip_table_creation=True)
 
 

@@ -350,7 +350,8 @@ def add_run(
         "optimizer_state": "dropped (evaluation only; Adam moments reset)" if slim else "kept",
         "files": [{"path": rel, "sha256": sha[rel]} for rel in new_files if rel != path],
     }
-    later = [r.get("git_commit") for r in meta.get("resumed", []) if isinstance(r, dict) and r.get("git_commit")]
+    resumed = meta.get("resumed") if isinstance(meta.get("resumed"), list) else []
+    later = [r.get("git_commit") for r in resumed if isinstance(r, dict) and r.get("git_commit")]
     if any(c != entry["git_commit"] for c in later):  # trained across a code change: every checkout, in order
         entry["git_commits"] = list(dict.fromkeys([entry["git_commit"], *later]))
     paths = [Path(e["path"]).as_posix() for e in entries]
@@ -411,6 +412,9 @@ def _write_all(writes: list[tuple[Path, bytes]], check: Any = None) -> None:
 
 
 def _train_command(meta: dict[str, Any]) -> str:
+    missing = [k for k in ("config", "n_timesteps") if k not in meta]
+    if missing:
+        raise ManifestError(f"run metadata lacks {missing} to write the training command from: give --command")
     cmd = f"trustcomm train --env {meta['env_id']} --method {meta['method']} -c {meta['config']} --seed {meta['seed']}"
     cmd += f" -n {meta['n_timesteps']}"
     if meta.get("init_from"):
