@@ -219,6 +219,17 @@ def test_evaluate_refuses_an_attack_the_policy_cannot_take_before_any_episode(mo
     assert not out.exists()
 
 
+def test_render_and_tune_refuse_an_attack_the_policy_cannot_take_before_any_work(tmp_path, capsys):
+    err = refused(["render", str(MAGIC), "--attack", "adaptive_pgd", "--out", str(tmp_path / "render")], capsys)
+    assert "attack 'adaptive_pgd'" in err and not (tmp_path / "render").exists()
+    study = {"study_name": "magic-toy", "mode": "defence", "env_id": TOY, "method": "magic", "n_timesteps": 128,
+             "attack": {"name": "adaptive_pgd", "epsilon": 0.5}, "n_eval_episodes": 1, "n_evaluations": 1,
+             "search_space": {"learning_rate": {"type": "float", "low": 1.0e-4, "high": 3.0e-3}}}  # fmt: skip
+    (tmp_path / "study.yml").write_text(yaml.safe_dump(study))
+    err = refused(["tune", "--study", str(tmp_path / "study.yml"), "--n-trials", "1", "--out", str(tmp_path / "t")], capsys)
+    assert "attack 'adaptive_pgd" in err and "MagicPolicy" in err and not (tmp_path / "t").exists()  # no study.db
+
+
 TINY = """
 TrustComm/CommRelay-v0:
   policy: {policy}

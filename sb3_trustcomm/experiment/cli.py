@@ -472,6 +472,9 @@ def _cmd_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     if args.attackers is not None:
         config = {**config, "attackers": args.attackers}
     model = load_model(model_path, learner=run.learner)
+    from sb3_trustcomm.experiment.training import check_attacks_fit
+
+    check_attacks_fit(model, [args.attack])  # before the episode is played or a frame written
     out = render_episode(
         model,
         env_id,

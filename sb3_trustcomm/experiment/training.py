@@ -213,9 +213,10 @@ def load_vec_normalize(path: str | os.PathLike, venv: Any) -> Any:
 
 
 # -------------------------------------------------------------------------------------------------------------- train
-def check_trainable(cfg: RunConfig, init_from: str | os.PathLike | None = None) -> None:
+def check_trainable(cfg: RunConfig, init_from: str | os.PathLike | None = None) -> Any:
     """Build what :func:`train` builds (the entry's envs, reset once; the model; its callbacks; the ``init_from``
-    weights loaded into it) and throw it away, writing nothing.
+    weights loaded into it), writing nothing; returns the untrained model (its env closed), e.g. to check that an
+    attack fits its policy (:func:`check_attacks_fit`).
 
     The file checks (:func:`~sb3_trustcomm.config.validate_entry`) see keys and values; some errors only show when the
     env or the policy is built: an env config key or value the scenario refuses, AME's ``ablate_k`` >= ``n_agents``,
@@ -244,6 +245,7 @@ def check_trainable(cfg: RunConfig, init_from: str | os.PathLike | None = None) 
             env.close()
     if init_from is not None:
         _load_init_weights(model, cfg, init_from)
+    return model
 
 
 def _load_init_weights(model: Any, cfg: RunConfig, init_from: str | os.PathLike) -> None:

@@ -157,6 +157,26 @@ def _attack_objective(cfg: StudyConfig, trial: Any, run: RunConfig, model: Any) 
     return float(sum(values) / len(values))
 
 
+def _check_before_trials(cfg: StudyConfig, base_entry: Mapping[str, Any]) -> Any:
+    """Before the study is created or a trial runs: the trained entry builds (defence: env, model, callbacks, as
+    :func:`~sb3_trustcomm.experiment.training.check_trainable`) and the objective's attack fits the policy (e.g. no
+    ``adaptive_pgd`` on MAGIC), so a study that cannot score a trial fails with one error, not once per trial.
+    Returns the model attacked by an attack study (loaded once), else None."""
+    from sb3_trustcomm.experiment.training import check_attacks_fit, check_trainable, load_model
+
+    if cfg.mode == "attack":
+        model = load_model(cfg.model)
+        check_attacks_fit(model, [parse_attack_spec(cfg.attack or {"name": "pgd"}, cfg.source)])
+        return model
+    entry = dict(base_entry)
+    if cfg.n_timesteps is not None:
+        entry["n_timesteps"] = float(cfg.n_timesteps)
+    run = validate_entry(entry, cfg.env_id, str(cfg.zoo_path()), cfg.learner)
+    attack = cfg.attack or (run.attack.to_dict() if run.attack else {"name": "pgd"})
+    check_attacks_fit(check_trainable(run), [parse_attack_spec(attack, cfg.source)])
+    return None
+
+
 def run_study(
     cfg: StudyConfig,
     n_trials: int = 10,
@@ -176,6 +196,7 @@ def run_study(
         raise ConfigError(str(cfg.zoo_path()), cfg.env_id, cfg.env_id, "no entry for the study's env id")
     base_entry = data[cfg.env_id]
     check_search_space(cfg, base_entry)
+    model = _check_before_trials(cfg, base_entry)
     study = create_study(cfg, out_dir, worker_id)
     if "config" not in study.user_attrs:
         study.set_user_attr("config", {k: v for k, v in dataclasses.asdict(cfg).items() if k != "search_space"})
@@ -184,10 +205,7 @@ def run_study(
         study.set_user_attr("command", " ".join(sys.argv))
 
     if cfg.mode == "attack":
-        from sb3_trustcomm.experiment.training import load_model
-
         run = validate_entry(base_entry, cfg.env_id, str(cfg.zoo_path()), cfg.learner)
-        model = load_model(cfg.model)
 
         def inner(trial: Any) -> float:
             return _attack_objective(cfg, trial, run, model)
