@@ -268,7 +268,8 @@ def test_evaluate_says_how_the_eval_beside_the_model_was_made(tmp_path, capsys):
     assert "note:" not in capsys.readouterr().err
     rows = json.loads((tmp_path / "b.json").read_text())["results"]
     assert all(r["n_attackers"] == 1 for r in rows)
-    refused([*base, "--n-attackers", "1", "--attackers", "0"], capsys)
+    assert "give one of them" in refused([*base, "--n-attackers", "1", "--attackers", "0"], capsys)
+    assert "more attackers than the 3 agents" in refused([*base, "--n-attackers", "4"], capsys)
 
 
 # ---------------------------------------------------------------------------------------------------------- train

@@ -323,10 +323,14 @@ def _note_beside_eval(run_dir: Path, env_kwargs: dict[str, Any] | None, n_attack
     beside = beside_eval_json(run_dir)
     try:
         shipped = json.loads(beside.read_text()) if beside is not None else None
-    except (OSError, ValueError):
+        if isinstance(shipped, dict) and isinstance(shipped.get("env_kwargs"), dict):
+            _print_protocol_note(beside, shipped, env_kwargs, n_attackers)
+    except (OSError, ValueError, TypeError, AttributeError):  # a note only: an odd eval JSON says nothing
         return
-    if not isinstance(shipped, dict) or not isinstance(shipped.get("env_kwargs"), dict):
-        return
+
+
+def _print_protocol_note(beside: Path, shipped: dict[str, Any], env_kwargs: dict[str, Any] | None, n_attackers: int) -> None:
+    """The note of :func:`_note_beside_eval`, printed only when the protocols differ."""
     theirs, ours = dict(shipped["env_kwargs"].get("config") or {}), dict((env_kwargs or {}).get("config") or {})
     rows = [r for r in shipped.get("results") or [] if isinstance(r, dict)]
     counts = sorted({int(r.get("n_attackers_requested") or r.get("n_attackers") or 1) for r in rows}) or [1]
@@ -367,8 +371,13 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         env_kwargs = copy.deepcopy(env_kwargs or {})
         env_kwargs.setdefault("config", {})["attackers"] = args.attackers
     if args.n_attackers is not None:
+        from sb3_trustcomm.config.registry import env_default_config
+
         env_kwargs, n_attackers = copy.deepcopy(env_kwargs or {}), args.n_attackers
         (env_kwargs.get("config") or {}).pop("attackers", None)
+        n_agents = (env_kwargs.get("config") or {}).get("n_agents") or (env_default_config(env_id) or {}).get("n_agents")
+        if isinstance(n_agents, int) and n_attackers > n_agents:
+            parser.error(f"--n-attackers {n_attackers}: more attackers than the {n_agents} agents of {env_id}")
     _note_beside_eval(model_path.parent, env_kwargs, n_attackers)
     if args.all_attacks:
         attacks: list[AttackSpec | None] = [None, *(parse_attack_spec(a) for a in DEFAULT_EVAL_ATTACKS)]
@@ -619,7 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--all-attacks", action="store_true", help=f"evaluate under {', '.join(DEFAULT_EVAL_ATTACKS)}")
     p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")
-    p.add_argument("--n-attackers", type=_nonneg_int, help="draw this many attackers at random per episode instead of "
+    p.add_argument("--n-attackers", type=_positive_int, help="draw this many attackers at random per episode instead of "
                    "the config's fixed indices (the protocol of the campaign's and the shipped evaluations)")  # fmt: skip
     p.add_argument("--n-episodes", type=_positive_int, default=100, help="episodes per seed")
     p.add_argument("--seeds", type=_nonneg_int, nargs="+", default=[0, 1, 2], help="one block of episodes per seed (distinct)")
