@@ -5,6 +5,7 @@ Subcommands::
     trustcomm train    --env TrustComm/Intersection-v1 --method trustcomm [--config zoo_configs/trustcomm_ppo.yml]
                        [--seed 0] [-n 20000] [--out runs/x] [--checkpoint-freq 4096] [--resume]
     trustcomm evaluate runs/x/model.zip [--attack pgd:epsilon=0.5,beta=0.3 ...] [--n-episodes 100] [--seeds 0 1 2]
+                       [--attackers 0 | --n-attackers 1] [--out eval.json]
     trustcomm tune     [--study tuning/trustcomm_intersection.yml] [--storage study.db|study.log|postgresql://...]
     trustcomm report   runs/x results/eval.json ... --out report/
     trustcomm render   runs/x/model.zip --env TrustComm/Intersection-v1 --attack pgd --out render/
@@ -15,7 +16,12 @@ Subcommands::
 The run-folder layout and the resume semantics are documented in :mod:`sb3_trustcomm.experiment.training`, which holds the
 Python API these subcommands call (``train``, ``evaluate_model``, ``load_model``).
 
-Bad input (unknown env id, bad attack spec, config errors) ends as an argparse error naming the value, exit code 2.
+Bad input (unknown env id, bad attack spec, config errors) ends as an argparse error naming the value, exit code 2,
+before any expensive work or write. ``evaluate`` writes ``<run>/eval.json`` by default, except into a shipped
+checkpoint folder (one a ``manifest.json`` above it lists): there it asks for ``--out`` and never overwrites a listed
+file. It evaluates with the env kwargs of the run's config (``config.yml``, as rl-zoo does); when the eval JSON shipped
+beside the model used another protocol (the campaign draws the attackers per episode, ``--n-attackers``), it says so
+before the work, with the flags that give that protocol.
 """
 
 from __future__ import annotations
@@ -38,7 +44,6 @@ from sb3_trustcomm.config import (
     default_config_path,
     load_config,
     parse_attack_spec,
-    validate_entry,
 )
 from sb3_trustcomm.experiment.run_folder import RunFolderError
 from sb3_trustcomm.experiment.run_resolve import model_method, resolve_run
@@ -236,13 +241,11 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         if args.env is None:
             parser.error("train needs --env (or --resume --out RUN_DIR)")
         path = args.config or default_config_path(args.method or "trustcomm", args.algo)
-        cfg = load_config(path, args.env, args.algo)
+        cfg = load_config(path, args.env, args.algo, backend=args.backend)  # --backend before the checks
         if args.method is not None and cfg.method != args.method:
             parser.error(f"--method {args.method!r} but {path} configures policy {cfg.policy!r} (method {cfg.method!r})")
         seed, total, freq = args.seed or 0, args.n_timesteps or cfg.n_timesteps, args.checkpoint_freq
         init_from = args.init_from
-        if args.backend is not None:
-            cfg = validate_entry({**cfg.raw, "backend": args.backend}, cfg.env_id, cfg.source, cfg.learner)
         if init_from is not None:
             init_path = Path(init_from)
             init_path = init_path / "model.zip" if init_path.is_dir() else init_path
@@ -283,6 +286,73 @@ def _check_batched_id(parser: argparse.ArgumentParser, env_id: str) -> None:
         parser.error(f"--backend batched: {env_id!r} is not simulated by the batched backend ({list(BATCHED_ENV_IDS)})")
 
 
+def _evaluate_out(parser: argparse.ArgumentParser, out: str | None, model_path: Path) -> Path:
+    """``--out``, else ``<run>/eval.json``; never a file of a shipped checkpoint set unless asked: a folder that a
+    ``manifest.json`` above it lists is refused as the default (the shipped eval.json's sha256 is in the manifest),
+    and a file the manifest lists is refused even as ``--out``."""
+    from sb3_trustcomm.experiment.campaign.manifest import listing_manifest
+
+    if out is not None:
+        listing = listing_manifest(out)
+        if listing and listing[1]:
+            parser.error(
+                f"--out {out!r} is listed with its sha256 in {listing[0]}: write the evaluation elsewhere "
+                "(`trustcomm checkpoints add RUN --eval FILE` ships a new one)"
+            )
+        return Path(out)
+    default = model_path.parent / "eval.json"
+    listing = listing_manifest(default)
+    if listing:
+        root = listing[0].parent.resolve()
+        folder = model_path.parent.resolve()
+        rel = folder.relative_to(root).as_posix().replace("/", "_") if folder.is_relative_to(root) else folder.name
+        parser.error(
+            f"{model_path.parent} is a shipped checkpoint folder (listed in {listing[0]}): evaluate writes into it only "
+            f"when asked; pass --out PATH, e.g. --out eval_output/{rel}.json"
+        )
+    return default
+
+
+def _note_beside_eval(run_dir: Path, env_kwargs: dict[str, Any] | None, n_attackers: int) -> None:
+    """Say on stderr, before the work, when the evaluation shipped beside the model (``<run>/eval.json`` or the
+    campaign stage's JSON) used other attackers or env kwargs than this one, and which flags give its protocol."""
+    import json
+
+    from sb3_trustcomm.experiment.run_resolve import beside_eval_json
+
+    beside = beside_eval_json(run_dir)
+    try:
+        shipped = json.loads(beside.read_text()) if beside is not None else None
+        if isinstance(shipped, dict) and isinstance(shipped.get("env_kwargs"), dict):
+            _print_protocol_note(beside, shipped, env_kwargs, n_attackers)
+    except (OSError, ValueError, TypeError, AttributeError):  # a note only: an odd eval JSON says nothing
+        return
+
+
+def _print_protocol_note(beside: Path, shipped: dict[str, Any], env_kwargs: dict[str, Any] | None, n_attackers: int) -> None:
+    """The note of :func:`_note_beside_eval`, printed only when the protocols differ."""
+    theirs, ours = dict(shipped["env_kwargs"].get("config") or {}), dict((env_kwargs or {}).get("config") or {})
+    rows = [r for r in shipped.get("results") or [] if isinstance(r, dict)]
+    counts = sorted({int(r.get("n_attackers_requested") or r.get("n_attackers") or 1) for r in rows}) or [1]
+    drawn = "attackers" not in theirs
+    same_attackers = (n_attackers in counts) if drawn else theirs["attackers"] == ours.get("attackers")
+    rest_theirs = {k: v for k, v in theirs.items() if k != "attackers"}
+    rest_ours = {k: v for k, v in ours.items() if k != "attackers"}
+    if same_attackers and drawn == ("attackers" not in ours) and rest_theirs == rest_ours:
+        return
+    how = f"{'/'.join(map(str, counts))} attacker(s) drawn per episode" if drawn else f"attackers {theirs['attackers']}"
+    mine = f"{n_attackers} drawn per episode" if "attackers" not in ours else f"attackers {ours['attackers']}"
+    flags = [f"--n-attackers {counts[0]}" if drawn else f"--attackers {' '.join(map(str, theirs['attackers']))}"]
+    if rest_theirs != rest_ours:
+        flags.append(f"a -c config whose env_kwargs.config is {rest_theirs}")
+    print(
+        f"note: {beside} was evaluated with {how} (env_kwargs {shipped['env_kwargs']}); this evaluation, with the "
+        f"run's config (or -c): {mine} (env_kwargs {env_kwargs or {}}). To evaluate as it was, add {' and '.join(flags)}",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
 def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     _unique(parser, "--seeds", args.seeds)
     _unique(parser, "--attackers", args.attackers)
@@ -293,11 +363,22 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     if run.error:
         parser.error(run.error)
     model_path, meta, env_id = run.model_path, run.meta, run.env_id
-    out = _check_output_file(parser, "--out", args.out or model_path.parent / "eval.json")
-    env_kwargs = run.env_kwargs
+    out = _check_output_file(parser, "--out", _evaluate_out(parser, args.out, model_path))
+    env_kwargs, n_attackers = run.env_kwargs, 1
+    if args.attackers is not None and args.n_attackers is not None:
+        parser.error("--attackers fixes the attacker indices, --n-attackers draws them per episode: give one of them")
     if args.attackers is not None:
         env_kwargs = copy.deepcopy(env_kwargs or {})
         env_kwargs.setdefault("config", {})["attackers"] = args.attackers
+    if args.n_attackers is not None:
+        from sb3_trustcomm.config.registry import env_default_config
+
+        env_kwargs, n_attackers = copy.deepcopy(env_kwargs or {}), args.n_attackers
+        (env_kwargs.get("config") or {}).pop("attackers", None)
+        n_agents = (env_kwargs.get("config") or {}).get("n_agents") or (env_default_config(env_id) or {}).get("n_agents")
+        if isinstance(n_agents, int) and n_attackers > n_agents:
+            parser.error(f"--n-attackers {n_attackers}: more attackers than the {n_agents} agents of {env_id}")
+    _note_beside_eval(model_path.parent, env_kwargs, n_attackers)
     if args.all_attacks:
         attacks: list[AttackSpec | None] = [None, *(parse_attack_spec(a) for a in DEFAULT_EVAL_ATTACKS)]
     else:
@@ -336,6 +417,7 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         vec_normalize=run.vec_normalize,
         progress=progress,
         n_envs=args.n_envs,
+        n_attackers=n_attackers,
     )
     payload = {
         "model": str(model_path),
@@ -363,6 +445,10 @@ def _cmd_report(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     _unique(parser, "report input", [str(Path(p).resolve()) for p in args.inputs])
     if not args.inputs and not args.storage:
         parser.error("report needs eval JSON files / run folders and/or --storage")
+    if args.storage:
+        from sb3_trustcomm.experiment.storage import parse_storage
+
+        parse_storage(args.storage)
     inputs = [Path(p) for p in args.inputs]
     missing = [str(p) for p in inputs if not p.exists()]
     if missing:
@@ -395,6 +481,9 @@ def _cmd_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     if args.attackers is not None:
         config = {**config, "attackers": args.attackers}
     model = load_model(model_path, learner=run.learner)
+    from sb3_trustcomm.experiment.training import check_attacks_fit
+
+    check_attacks_fit(model, [args.attack])  # before the episode is played or a frame written
     out = render_episode(
         model,
         env_id,
@@ -444,6 +533,10 @@ def _cmd_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         if v is not None
     }
     study_cfg = study_cfg.replace(**overrides)
+    if study_cfg.storage is not None:  # before the study folder or any trial: one parser, one error naming the value
+        from sb3_trustcomm.experiment.storage import parse_storage
+
+        parse_storage(study_cfg.storage, *(("command line", "--storage") if args.storage else (str(study_path), "storage")))
     if args.attack is not None:
         study_cfg = study_cfg.replace(attack=args.attack.to_dict())
     study = tuning.run_study(
@@ -535,11 +628,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--all-attacks", action="store_true", help=f"evaluate under {', '.join(DEFAULT_EVAL_ATTACKS)}")
     p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")
+    p.add_argument("--n-attackers", type=_positive_int, help="draw this many attackers at random per episode instead of "
+                   "the config's fixed indices (the protocol of the campaign's and the shipped evaluations)")  # fmt: skip
     p.add_argument("--n-episodes", type=_positive_int, default=100, help="episodes per seed")
     p.add_argument("--seeds", type=_nonneg_int, nargs="+", default=[0, 1, 2], help="one block of episodes per seed (distinct)")
     p.add_argument("--n-envs", type=_positive_int, default=1, help="envs stepped in lockstep per seed block: the same "
                    "episodes, policy and attack batched (default 1: one episode at a time)")  # fmt: skip
-    p.add_argument("--out", help="JSON path (default <run>/eval.json)")
+    p.add_argument("--out", help="JSON path (default <run>/eval.json; required for a shipped checkpoint folder, "
+                   "one a manifest.json lists, whose files evaluate never overwrites)")  # fmt: skip
     p.add_argument(
         "--backend",
         choices=list(BACKENDS),
