@@ -33,6 +33,7 @@ from stable_baselines3.common.callbacks import BaseCallback, ConvertCallback
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import MaybeCallback
 
+from sb3_trustcomm.comm.stats import StatsPool
 from sb3_trustcomm.envs.spaces import BINARY_OBS_KEYS
 
 __all__ = ["AUX_COEFS", "BINARY_OBS_KEYS", "AuxLossMixin", "CommMetricsCallback", "check_schedule", "check_vec_normalize"]
@@ -92,11 +93,14 @@ def check_vec_normalize(env: Any) -> None:
 
 
 class CommMetricsCallback(BaseCallback):
-    """Log the means of ``policy.last_stats`` (detached floats from each forward) as ``<prefix>/<key>``.
+    """Log the policy's comm statistics (``policy.last_stats``, detached floats from each forward) as ``<prefix>/<key>``.
 
-    Reads ``last_stats`` after every env step (i.e. the rollout forward, not ``train()``'s) and averages with
-    ``logger.record_mean`` until the next dump. Non-scalar and non-finite entries are skipped. TrustCommPPO /
-    TrustCommA2C add one with the defaults unless the user passed one; give it to plain SB3 algorithms yourself.
+    Reads ``last_stats`` after every env step (i.e. the rollout forward, not ``train()``'s) into a
+    :class:`~sb3_trustcomm.comm.stats.StatsPool` and records its pooled values, so a logged ratio is the ratio of the
+    sums over the logging window (``comm/adjacency_density`` = scheduled pairs / in-range pairs since the last dump),
+    the definition the evaluation uses too. A new window starts after each logger dump. Non-scalar and non-finite
+    entries are skipped. TrustCommPPO / TrustCommA2C add one with the defaults unless the user passed one; give it to
+    plain SB3 algorithms yourself.
 
     :param prefix: logger key prefix.
     :param keys: only these keys (default: all scalar keys).
@@ -106,16 +110,21 @@ class CommMetricsCallback(BaseCallback):
         super().__init__(verbose=verbose)
         self.prefix = prefix
         self.keys = None if keys is None else list(keys)
+        self._pool = StatsPool()
+        self._recorded: list[str] = []
 
     def _on_step(self) -> bool:
         stats = getattr(self.model.policy, "last_stats", None) or {}
-        for key, value in stats.items():
-            if self.keys is not None and key not in self.keys:
+        if self._recorded and not any(name in self.logger.name_to_value for name in self._recorded):
+            self._pool = StatsPool()  # the logger dumped (and cleared) what we recorded: a new window
+        self._pool.add(stats)
+        self._recorded = []
+        for key, value in self._pool.means().items():
+            if (self.keys is not None and key not in self.keys) or not math.isfinite(value):
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                continue
-            if math.isfinite(float(value)):
-                self.logger.record_mean(f"{self.prefix}/{key}", float(value))
+            name = f"{self.prefix}/{key}"
+            self.logger.record(name, value)
+            self._recorded.append(name)
         return True
 
 

@@ -39,6 +39,10 @@ Metrics per block:
   score = ``1 - eta_j``. ``roc_auc`` (Mann-Whitney, ties averaged), and ``precision`` / ``recall`` of the rule
   ``eta_j < eta_trust`` (the policy's blocking rule of eq. 3) for the "attacker" class. Pooled over all blocks.
   In a clean evaluation the labels still mark the would-be attackers, so the AUC is about 0.5 for a sound detector.
+* ``comm_stats``: the policy's per-forward statistics pooled over the block's decision steps as ratios of sums
+  (:mod:`sb3_trustcomm.comm.stats`, the training log's definition too): ``adjacency_density`` = scheduled pairs /
+  in-range pairs; ``attacker_scheduled_share`` = attacked sender-steps (message changed by the attack) on which the
+  graph delivered the attacker's message to at least one receiver / all attacked sender-steps (NaN without any).
 
 Modules (data flows down the list; this ``__init__`` only re-exports):
 

@@ -8,10 +8,12 @@ paths cannot drift apart in what a block reports.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
+from sb3_trustcomm.comm.stats import StatsPool
 
 __all__ = ["block_summary"]
 
@@ -23,13 +25,13 @@ def block_summary(
     collisions: Sequence[bool],
     lengths: Sequence[int],
     attackers: Sequence[int],
-    comm_sums: Mapping[str, float],
-    n_steps: int,
+    comm: StatsPool,
     attack: Any | None,
 ) -> dict[str, Any]:
-    """Block means (success, return, collision, length, attackers as labelled in the observations), the per-step
-    means of the policy's comm statistics (``comm_sums`` over ``n_steps`` decision steps: adjacency_density,
-    trust_mean, blocked_frac, ...) and, under an attack, its counters (``attack.stats``)."""
+    """Block means (success, return, collision, length, attackers as labelled in the observations), the policy's comm
+    statistics pooled over the block's decision steps (``comm``: ratios of sums, e.g. adjacency_density = scheduled
+    pairs / in-range pairs, see :mod:`sb3_trustcomm.comm.stats`) and, under an attack, its counters
+    (``attack.stats``)."""
     block: dict[str, Any] = {
         "seed": int(seed),
         "success_rate": float(np.mean(successes)),
@@ -37,7 +39,7 @@ def block_summary(
         "collision_rate": float(np.mean(collisions)),
         "episode_length": float(np.mean(lengths)),
         "n_attackers": float(np.mean(attackers)) if len(attackers) else math.nan,
-        "comm_stats": {key: total / max(n_steps, 1) for key, total in sorted(comm_sums.items())},
+        "comm_stats": comm.means(),
     }
     if attack is not None:
         stats = attack.stats

@@ -16,6 +16,7 @@ import torch
 
 from sb3_trustcomm.attacks.base import MessageAttack
 from sb3_trustcomm.attacks.registry import AttackLike, resolve_attack
+from sb3_trustcomm.comm.stats import StatsPool
 from sb3_trustcomm.evaluation.blocks import block_summary
 from sb3_trustcomm.evaluation.eval_env import EnvSpec, _env_name, make_eval_env
 from sb3_trustcomm.evaluation.metrics import _mean_std, precision_recall, roc_auc
@@ -50,8 +51,7 @@ def _run_block(
         attack.reset(seed=derive_seed(seed, ATTACK_STREAM))
         attack.recording = True
     successes, returns, lengths, collisions, attackers = [], [], [], [], []
-    comm_sums: dict[str, float] = {}
-    n_steps = 0
+    comm_pool = StatsPool()
     for ep in range(n_episodes):
         ep_seed = derive_seed(seed, ep)
         if not deterministic:
@@ -64,10 +64,7 @@ def _run_block(
         done, ep_return, ep_len, crashed, success = False, 0.0, 0, False, False
         while not done:
             action, _ = model.predict(obs if normalize_obs is None else normalize_obs(obs), deterministic=deterministic)
-            n_steps += 1
-            for key, value in (getattr(policy, "last_stats", None) or {}).items():
-                if isinstance(value, (int, float)) and math.isfinite(value):
-                    comm_sums[key] = comm_sums.get(key, 0.0) + float(value)
+            comm_pool.add(getattr(policy, "last_stats", None) or {})
             if detect is not None:
                 trust = policy_trust_scores(policy, n_agents)
                 if trust is not None:
@@ -85,7 +82,15 @@ def _run_block(
         returns.append(ep_return)
         lengths.append(ep_len)
         collisions.append(crashed)
-    return block_summary(seed, successes, returns, collisions, lengths, attackers, comm_sums, n_steps, attack)
+    return block_summary(seed, successes, returns, collisions, lengths, attackers, comm_pool, attack)
+
+
+def _block_means(per_block: list[Mapping[str, float]]) -> dict[str, float]:
+    """Mean over the seed blocks of each comm statistic, over the blocks where it is defined (finite): a block in
+    which, e.g., the attacker never sent gives no ``attacker_scheduled_share``; NaN when no block has it."""
+    keys = sorted({key for stats in per_block for key in stats})
+    values = {key: [v for stats in per_block if math.isfinite(v := stats.get(key, math.nan))] for key in keys}
+    return {key: float(np.mean(v)) if v else math.nan for key, v in values.items()}
 
 
 def _attackers_seen(blocks: list[dict[str, Any]], requested: int) -> int:
@@ -217,7 +222,7 @@ def evaluate(
         episode_length_mean=ms("episode_length")[0],
         episode_length_std=ms("episode_length")[1],
         detection=detection,
-        comm_stats={k: float(np.mean([b["comm_stats"].get(k, math.nan) for b in blocks])) for k in blocks[0]["comm_stats"]},
+        comm_stats=_block_means([b["comm_stats"] for b in blocks]),
         per_seed=blocks,
         wall_time_s=time.perf_counter() - start,
     )

@@ -20,12 +20,14 @@ def _fmt(mean: float | None, std: float | None = None, pct: bool = False, digits
 
 
 def format_table(results: Results) -> str:
-    """Markdown table of results: one row per :class:`EvaluationResult`. ``recall`` is the attacker's blocked share
-    (``eta < eta_trust``), ``attacker trust`` its mean ``eta``, ``AME radius`` the mean certified radius of an AME
-    policy's vote (number of attackers it provably withstands)."""
+    """Markdown table of results: one row per :class:`EvaluationResult`. ``attacker scheduled`` is the share of the
+    attacker's attacked steps on which the communication graph delivered its message to at least one receiver
+    (``comm_stats["attacker_scheduled_share"]``: a robust success with a low share means few listened), ``recall`` the
+    attacker's blocked share (``eta < eta_trust``), ``attacker trust`` its mean ``eta``, ``AME radius`` the mean
+    certified radius of an AME policy's vote (number of attackers it provably withstands)."""
     header = [
-        "run", "env", "success", "return", "collisions", "ep. length", "steps attacked", "action flips",
-        "trust AUC", "precision", "recall", "attacker trust", "AME radius",
+        "run", "env", "success", "attacker scheduled", "return", "collisions", "ep. length", "steps attacked",
+        "action flips", "trust AUC", "precision", "recall", "attacker trust", "AME radius",
     ]  # fmt: skip
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     for r in _as_list(results):
@@ -34,6 +36,7 @@ def format_table(results: Results) -> str:
             r.label,
             r.env_id,
             _fmt(r.success_rate_mean, r.success_rate_std, pct=True),
+            _fmt(r.comm_stats.get("attacker_scheduled_share"), pct=True),
             _fmt(r.return_mean, r.return_std),
             _fmt(r.collision_rate_mean, r.collision_rate_std, pct=True),
             _fmt(r.episode_length_mean, r.episode_length_std, digits=1),

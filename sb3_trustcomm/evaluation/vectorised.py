@@ -21,7 +21,6 @@ The attack's per-call counters (``stats.calls``, ``last_rows_*``) count batched 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -29,6 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 from sb3_trustcomm.attacks.base import MessageAttack
+from sb3_trustcomm.comm.stats import StatsPool
 from sb3_trustcomm.envs.config import ConfigError
 from sb3_trustcomm.evaluation.blocks import block_summary
 from sb3_trustcomm.evaluation.policy_access import policy_trust_scores
@@ -151,14 +151,10 @@ def _summarise(
     seed: int, episodes: list[_Episode], attack: MessageAttack | None, detect: list[tuple[np.ndarray, np.ndarray]] | None
 ) -> dict[str, Any]:
     """The block dict of the sequential ``_run_block``, from per-episode records in episode order."""
-    comm_sums: dict[str, float] = {}
-    n_steps = 0
+    comm_pool = StatsPool()
     for ep in episodes:
         for step in ep.stats:
-            n_steps += 1
-            for key, value in step.items():
-                if isinstance(value, (int, float)) and math.isfinite(value):
-                    comm_sums[key] = comm_sums.get(key, 0.0) + float(value)
+            comm_pool.add(step)
         if detect is not None:
             detect.extend(ep.detect)
     attackers = [ep.attackers for ep in episodes if ep.attackers is not None]
@@ -169,7 +165,6 @@ def _summarise(
         [ep.crashed for ep in episodes],
         [ep.length for ep in episodes],
         attackers,
-        comm_sums,
-        n_steps,
+        comm_pool,
         attack,
     )

@@ -539,25 +539,39 @@ class NoCommNetwork(CommNetwork):
 def comm_stats(out: CommOutput) -> dict[str, float]:
     """Detached summary floats of one forward pass (``policy.last_stats``).
 
-    ``attacked_frac``: share of alive agents whose sent message differs from the clean one; ``invalid_frac``:
-    share of alive agents whose message failed sanitation; ``adjacency_density``: scheduled (or gated) pairs over
-    in-range pairs; ``trust_mean`` / ``blocked_frac``: mean trust / blocked share over received messages (in-range
-    pairs), TrustComm only. Keys a network has no notion of are absent.
+    Ratios (each next to the count it is a share of, so that :class:`~sb3_trustcomm.comm.stats.StatsPool` can pool
+    them over steps as ratios of sums): ``attacked_frac`` / ``invalid_frac``: share of the ``alive_agents`` whose sent
+    message differs from the clean one / failed sanitation; ``adjacency_density``: scheduled (or gated) pairs over the
+    ``in_range_pairs`` (``comm_mask``: in range, both alive, no self pair); ``trust_mean`` / ``blocked_frac``: mean
+    trust / blocked share over received messages (in-range pairs), TrustComm only; ``attacker_scheduled_share``: share
+    of the ``attacked_senders`` (alive agents whose sent message the attack changed) that the graph delivers to at
+    least one receiver (a column of the adjacency with an edge). Keys a network has no notion of are absent.
     """
     with torch.no_grad():
         alive = out.alive
-        n_alive = alive.sum().clamp_min(1.0)
+        n_alive_raw = alive.sum()
+        n_alive = n_alive_raw.clamp_min(1.0)
         comm = out.comm_mask
-        n_pairs = comm.sum().clamp_min(1.0)
+        n_pairs_raw = comm.sum()
+        n_pairs = n_pairs_raw.clamp_min(1.0)
         names: list[str] = []
         values: list[Tensor] = []
+        changed: Tensor | None = None
         if out.messages is not None and out.sent is not None and out.valid is not None:
-            changed = (out.sent != out.messages).any(dim=-1).to(alive.dtype)
-            names += ["attacked_frac", "invalid_frac"]
-            values += [(changed * alive).sum() / n_alive, ((~out.valid).to(alive.dtype) * alive).sum() / n_alive]
+            changed = (out.sent != out.messages).any(dim=-1).to(alive.dtype) * alive
+            names += ["alive_agents", "attacked_frac", "invalid_frac"]
+            values += [n_alive_raw, changed.sum() / n_alive, ((~out.valid).to(alive.dtype) * alive).sum() / n_alive]
+        if out.adjacency is not None or out.trust is not None:
+            names.append("in_range_pairs")
+            values.append(n_pairs_raw)
         if out.adjacency is not None:
             names.append("adjacency_density")
             values.append(out.adjacency.sum() / n_pairs)
+            if changed is not None:
+                scheduled = (out.adjacency.detach().sum(dim=1) > 0).to(alive.dtype)  # (B, N): sender j heard by someone
+                n_attacked = changed.sum()
+                names += ["attacked_senders", "attacker_scheduled_share"]
+                values += [n_attacked, (changed * scheduled).sum() / n_attacked.clamp_min(1.0)]
         if out.trust is not None and out.blocked is not None:
             names += ["trust_mean", "blocked_frac"]
             values += [

@@ -400,11 +400,12 @@ class AMEPolicy(CommActorCriticPolicy):
 
 
 def _ame_stats(out: CommOutput, radius: Tensor, hears: Tensor) -> dict[str, float]:
-    """:func:`comm_stats` plus the vote's certificate: mean radius and certified share over receivers that hear
-    someone (``radius``, ``hears``: ``(B, N)``)."""
+    """:func:`comm_stats` plus the vote's certificate: mean radius and certified share over the
+    ``hearing_receivers`` (alive receivers that hear someone; ``radius``, ``hears``: ``(B, N)``)."""
     n = hears.sum().clamp_min(1)
     return {
         **comm_stats(out),
+        "hearing_receivers": float(hears.sum()),
         "ame_certified_radius": float((radius * hears).sum() / n),
         "ame_certified_frac": float(((radius >= 1) & hears).sum() / n),
     }
