@@ -1,0 +1,164 @@
+"""The learned communication graph: one density definition for training logs and evaluation (hand-counted), the
+attacker's share of scheduled steps, and that an unscheduled attacker reaches no one."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from sb3_trustcomm.comm.stats import StatsPool
+from sb3_trustcomm.envs.toy import CommRelayEnv
+from sb3_trustcomm.evaluation import evaluate, format_table
+from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
+
+# short range and dead agents: the in-range pairs change from step to step and some steps have none
+SPARSE = {"n_agents": 4, "horizon": 6, "comm_range": 1.2, "speed": 0.5, "dead_prob": 0.3, "attackers": (0,)}
+
+
+def _record_forwards(policy) -> list[dict[str, torch.Tensor]]:
+    """Wrap ``policy.comm_forward`` so every forward's graph (``last_comm``) is kept: the recorded episode."""
+    record: list[dict[str, torch.Tensor]] = []
+    original = policy.comm_forward
+
+    def recording(obs):
+        out = original(obs)
+        record.append({key: value.clone() for key, value in policy.last_comm.items()})
+        return out
+
+    policy.comm_forward = recording
+    return record
+
+
+def _hand_density(steps: list[dict[str, torch.Tensor]]) -> tuple[float, float]:
+    """(sum of scheduled pairs, sum of in-range pairs) counted edge by edge, no tensor reductions over pairs."""
+    scheduled = in_range = 0
+    for step in steps:
+        adj, comm, alive = step["adjacency"].numpy(), step["comm_mask"].numpy(), step["alive"].numpy()
+        for b in range(adj.shape[0]):
+            for i in range(adj.shape[1]):
+                for j in range(adj.shape[2]):
+                    if i != j and alive[b, i] > 0.5 and alive[b, j] > 0.5 and comm[b, i, j] > 0.5:
+                        in_range += 1
+                        scheduled += int(adj[b, i, j] > 0.5)
+                    else:
+                        assert adj[b, i, j] == 0.0  # never scheduled outside comm_mask
+    return scheduled, in_range
+
+
+@pytest.fixture(scope="module")
+def learned_magic():
+    return TrustCommPPO("MagicPolicy", CommRelayEnv(SPARSE), n_steps=16, batch_size=16, seed=0, device="cpu")
+
+
+def test_evaluation_density_is_scheduled_over_in_range_pairs_by_hand_count(learned_magic):
+    policy = learned_magic.policy
+    record = _record_forwards(policy)
+    try:
+        result = evaluate(learned_magic, CommRelayEnv, n_episodes=3, seeds=[0], env_kwargs={"config": SPARSE})
+    finally:
+        del policy.comm_forward
+    scheduled, in_range = _hand_density(record)
+    pairs_per_step = [float(s["comm_mask"].sum()) for s in record]
+    # the case that separates the definitions: steps without any in-range pair, and a varying number of pairs
+    assert 0.0 in pairs_per_step and len(set(pairs_per_step)) > 2
+    assert 0 < scheduled < in_range
+    assert result.comm_stats["adjacency_density"] == pytest.approx(scheduled / in_range, rel=1e-6)
+    assert result.comm_stats["in_range_pairs"] == pytest.approx(in_range / len(record), rel=1e-6)
+    per_step_mean = np.mean([float(s["adjacency"].sum()) / max(float(s["comm_mask"].sum()), 1.0) for s in record])
+    assert abs(per_step_mean - scheduled / in_range) > 0.02  # the old per-step mean is a different number
+
+
+def test_vectorised_evaluation_pools_the_same_way(learned_magic):
+    cfg = {"config": SPARSE}
+    seq = evaluate(learned_magic, CommRelayEnv, n_episodes=4, seeds=[0, 1], env_kwargs=cfg)
+    vec = evaluate(learned_magic, CommRelayEnv, n_episodes=4, seeds=[0, 1], env_kwargs=cfg, n_envs=3)
+    for key in ("adjacency_density", "in_range_pairs", "attacked_frac"):
+        assert vec.comm_stats[key] == pytest.approx(seq.comm_stats[key], abs=1e-9)
+    # the result's value is the mean of the per-block pooled ratios
+    blocks = [b["comm_stats"]["adjacency_density"] for b in seq.per_seed]
+    assert seq.comm_stats["adjacency_density"] == pytest.approx(np.mean(blocks))
+
+
+class _GraphRecorder(BaseCallback):
+    """Keeps the graph of the rollout forward after every env step (what CommMetricsCallback reads)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rollouts: list[list[dict[str, torch.Tensor]]] = []
+
+    def _on_rollout_start(self) -> None:
+        self.rollouts.append([])
+
+    def _on_step(self) -> bool:
+        self.rollouts[-1].append({k: v.clone() for k, v in self.model.policy.last_comm.items()})
+        return True
+
+
+@pytest.mark.parametrize("policy", ["MagicPolicy", "TrustCommPolicy"])
+def test_training_log_density_is_the_same_hand_count(tmp_path, policy):
+    """``comm/adjacency_density`` of each progress.csv row = scheduled / in-range pairs of that rollout, pooled over
+    both envs and all steps (and ``comm/trust_mean`` the mean trust over the rollout's in-range pairs)."""
+    env = DummyVecEnv([lambda s=s: CommRelayEnv({**SPARSE, "horizon": 5}) for s in range(2)])
+    env.seed(3)
+    model = TrustCommPPO(policy, env, n_steps=8, batch_size=16, n_epochs=1, seed=0, device="cpu")
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    recorder = _GraphRecorder()
+    model.learn(48, callback=recorder)  # 3 rollouts of 8 steps x 2 envs, one log row each
+    with open(tmp_path / "progress.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(recorder.rollouts) == 3
+    for row, steps in zip(rows, recorder.rollouts, strict=True):
+        scheduled, in_range = _hand_density(steps)
+        assert float(row["comm/adjacency_density"]) == pytest.approx(scheduled / in_range, rel=1e-6)
+        if policy == "TrustCommPolicy":
+            trust_sum = sum(float((s["trust"].unsqueeze(1) * s["comm_mask"]).sum()) for s in steps)
+            assert float(row["comm/trust_mean"]) == pytest.approx(trust_sum / in_range, rel=1e-5)
+
+
+def test_stats_pool_ratio_of_sums_and_empty_denominator():
+    pool = StatsPool()
+    pool.add({"adjacency_density": 1.0, "in_range_pairs": 2.0, "extra": 4.0})
+    pool.add({"adjacency_density": 0.0, "in_range_pairs": 0.0, "extra": 2.0, "skip": [1, 2], "nan": math.nan})
+    pool.add({"adjacency_density": 0.25, "in_range_pairs": 8.0, "extra": 0.0, "flag": True})
+    means = pool.means()
+    assert means["adjacency_density"] == pytest.approx((2.0 + 0.0 + 2.0) / 10.0)  # not mean(1, 0, 0.25)
+    assert means["extra"] == pytest.approx(2.0) and means["in_range_pairs"] == pytest.approx(10.0 / 3)
+    assert set(means) == {"adjacency_density", "in_range_pairs", "extra"}
+    empty = StatsPool()
+    empty.add({"attacker_scheduled_share": 0.0, "attacked_senders": 0.0})
+    assert math.isnan(empty.means()["attacker_scheduled_share"])  # no attacked step: undefined, not 0
+
+
+# --------------------------------------------------------------------------- the attacks see the graph
+def test_attacker_scheduled_share_by_hand_count_and_in_the_table(learned_magic):
+    policy = learned_magic.policy
+    record = _record_forwards(policy)
+    try:
+        attacked = evaluate(
+            learned_magic, CommRelayEnv, attack=("gaussian", {"sigma": 0.5}), n_episodes=3, seeds=[0],
+            env_kwargs={"config": SPARSE},
+        )  # fmt: skip
+    finally:
+        del policy.comm_forward
+    clean = evaluate(learned_magic, CommRelayEnv, n_episodes=3, seeds=[0], env_kwargs={"config": SPARSE})
+    senders = heard = 0
+    for step in record:  # the attacker (agent 0, alive) sends noise on every step: all its steps are attacked
+        if step["alive"][0, 0] > 0.5:
+            senders += 1
+            heard += int(step["adjacency"][0, :, 0].sum() > 0)
+    assert 0 < heard < senders
+    assert attacked.comm_stats["attacker_scheduled_share"] == pytest.approx(heard / senders)
+    assert math.isnan(clean.comm_stats["attacker_scheduled_share"])  # no attacked step
+    lines = format_table([clean, attacked]).splitlines()
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    col = header.index("attacker scheduled")
+    assert header[col - 1] == "success"
+    assert lines[2].strip("|").split("|")[col].strip() == "-"
+    assert lines[3].strip("|").split("|")[col].strip() == f"{100 * heard / senders:.1f}%"
