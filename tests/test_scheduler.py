@@ -162,3 +162,84 @@ def test_attacker_scheduled_share_by_hand_count_and_in_the_table(learned_magic):
     assert header[col - 1] == "success"
     assert lines[2].strip("|").split("|")[col].strip() == "-"
     assert lines[3].strip("|").split("|")[col].strip() == f"{100 * heard / senders:.1f}%"
+
+
+# few iterations (the property does not depend on them); replay: the previous call's messages (2nd call attacked)
+ATTACK_PARAMS = {
+    "pgd": {"steps": 3},
+    "adaptive_pgd": {"steps": 3, "restarts": 1},
+    "selective": {"steps": 3, "restarts": 1, "block_steps": 2},
+    "mimic": {"rounds": 2, "candidates": 3},
+    "replay": {"delay": 1},
+}
+
+
+def _attack(name: str):
+    from sb3_trustcomm.attacks import make_attack
+
+    return make_attack(name, **ATTACK_PARAMS.get(name, {}), track_flips=False, seed=0)
+
+
+def _batch(cfg: dict, n: int = 6) -> dict[str, np.ndarray]:
+    """``n`` observations of one CommRelay episode stacked as a batch."""
+    env, rows = CommRelayEnv(cfg), []
+    obs, _ = env.reset(seed=1)
+    for _ in range(n):
+        rows.append(obs)
+        obs, *_ = env.step(np.zeros(cfg["n_agents"], dtype=int))
+    return {key: np.stack([r[key] for r in rows]) for key in rows[0]}
+
+
+def _close_attacker_columns(net) -> None:
+    """The scheduler decides not to schedule the attacker (its column of G is 0); everything after it runs as is."""
+    schedule = type(net).schedule
+
+    def closed(obs, enc, used):
+        return schedule(net, obs, enc, used) * (1.0 - obs.attacker).unsqueeze(1)
+
+    net.schedule = closed
+
+
+def _outputs(policy, obs_tensor, attack) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(per-agent logits, values, G) of the last forward with ``attack`` attached (replay: the second one)."""
+    policy.set_attack(attack)
+    try:
+        with torch.no_grad():
+            for _ in range(2 if getattr(attack, "name", "") == "replay" else 1):
+                out = policy.comm_forward(obs_tensor)
+        return policy.action_net.per_agent(out.latent_pi), policy.value_net(out.latent_vf), out.adjacency
+    finally:
+        policy.set_attack(None)
+
+
+@pytest.mark.parametrize("policy_name", ["MagicPolicy", "TrustCommPolicy", "AMEPolicy"])
+def test_an_unscheduled_attacker_reaches_no_one_under_every_attack(policy_name):
+    """For every registered attack (white-box adaptive ones where the policy has the modules they need): the attacker's
+    message moves no other edge of the learned graph, and once its column of G is closed no agent's action logits and
+    no value change. With the column open the same attacks do change the receivers' logits (the test can fail)."""
+    from sb3_trustcomm.attacks import available_attacks
+    from sb3_trustcomm.comm.view import MissingModuleError
+
+    cfg = {"n_agents": 4, "horizon": 8, "comm_range": 3.0, "attackers": (0,)}  # everyone hears the attacker
+    model = TrustCommPPO(policy_name, CommRelayEnv(cfg), n_steps=16, batch_size=16, seed=0, device="cpu")
+    policy = model.policy
+    obs, _ = policy.obs_to_tensor(_batch(cfg))
+    clean_logits, _, clean_graph = _outputs(policy, obs, None)
+    changed_open, tried = [], []
+    for name in available_attacks():
+        try:
+            logits, _, graph = _outputs(policy, obs, _attack(name))
+        except MissingModuleError:
+            continue  # e.g. adaptive_pgd on MAGIC: refused before anything runs
+        tried.append(name)
+        assert torch.equal(graph[:, :, 1:], clean_graph[:, :, 1:]), name  # only the attacker's own column may move
+        changed_open.append(not torch.allclose(logits[:, 1:], clean_logits[:, 1:], atol=1e-6))
+    assert tried and sum(changed_open) >= len(tried) // 2, dict(zip(tried, changed_open, strict=True))
+
+    _close_attacker_columns(policy.mlp_extractor)
+    closed_logits, closed_values, closed_graph = _outputs(policy, obs, None)
+    assert closed_graph[:, :, 0].sum() == 0 and closed_graph[:, :, 1:].sum() > 0
+    for name in tried:
+        logits, values, _ = _outputs(policy, obs, _attack(name))
+        assert torch.allclose(logits, closed_logits, atol=1e-6, rtol=0), name
+        assert torch.allclose(values, closed_values, atol=1e-6, rtol=0), name
