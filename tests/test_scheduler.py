@@ -243,3 +243,75 @@ def test_an_unscheduled_attacker_reaches_no_one_under_every_attack(policy_name):
         logits, values, _ = _outputs(policy, obs, _attack(name))
         assert torch.allclose(logits, closed_logits, atol=1e-6, rtol=0), name
         assert torch.allclose(values, closed_values, atol=1e-6, rtol=0), name
+
+
+# --------------------------------------------------------------------------- the gate learns who is needed
+N_SYMBOL = 4
+
+
+def _relay_batch(size: int, gen: torch.Generator):
+    """Receiver 0 must output the symbol only sender 1 sees; sender 2 sees an independent symbol (useless to 0)."""
+    from sb3_trustcomm.policies.networks import CommObs
+
+    n = 3
+    needed, useless = torch.randint(N_SYMBOL, (size,), generator=gen), torch.randint(N_SYMBOL, (size,), generator=gen)
+    obs = torch.zeros(size, n, 2 * N_SYMBOL)
+    rows = torch.arange(size)
+    obs[rows, 1, needed] = 1.0
+    obs[rows, 2, N_SYMBOL + useless] = 1.0
+    obs[:, 0] = 0.1 * torch.rand(size, 2 * N_SYMBOL, generator=gen)  # the receiver sees nothing useful
+    pose = torch.rand(size, n, 4, generator=gen)
+    comm = (1.0 - torch.eye(n)).expand(size, n, n).clone()
+    cobs = CommObs(obs, pose, pose.unsqueeze(2).repeat(1, 1, 2, 1), comm, torch.ones(size, n), torch.zeros(size, n))
+    return cobs, needed
+
+
+@pytest.fixture(scope="module")
+def trained_gate():
+    """The real MAGIC network (hashed-Gumbel scheduler + 2 GAT rounds) trained by supervision of receiver 0 only:
+    the scheduler learns through its straight-through gradient alone. Returns the gate and accuracy before/after."""
+    from torch import nn
+
+    from sb3_trustcomm.policies.networks import MagicNetwork
+
+    torch.manual_seed(0)
+    net = MagicNetwork(3, 2 * N_SYMBOL, 4, hidden_dim=32, msg_dim=8, latent_dim=32, critic_dim=4, sched_hidden=16,
+                       gat_hidden=8, gat_heads=2)  # fmt: skip
+    head = nn.Linear(32, N_SYMBOL)
+    opt = torch.optim.Adam([*net.parameters(), *head.parameters()], lr=3e-3)
+    test_obs, test_target = _relay_batch(512, torch.Generator().manual_seed(1))
+
+    def measure() -> dict[str, float]:
+        with torch.no_grad():
+            out = net(test_obs)
+            accuracy = (head(out.latent_pi[:, 0]).argmax(-1) == test_target).float().mean()
+            return {"needed": float(out.adjacency[:, 0, 1].mean()), "useless": float(out.adjacency[:, 0, 2].mean()),
+                    "accuracy": float(accuracy)}  # fmt: skip
+
+    before = measure()
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(150):
+        cobs, target = _relay_batch(64, gen)
+        loss = torch.nn.functional.cross_entropy(head(net(cobs).latent_pi[:, 0]), target)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return before, measure()
+
+
+def test_trained_scheduler_opens_the_gate_of_the_needed_sender(trained_gate):
+    before, after = trained_gate
+    assert before["needed"] < 0.7 and before["accuracy"] < 0.5  # starts about half open, at chance
+    assert after["accuracy"] > 0.95  # solved: only possible by hearing sender 1
+    assert after["needed"] > 0.95  # the gate of the needed sender opened (hard Gumbel samples, held-out batch)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured limitation (issue 28): the straight-through gradient reaches only open edges (a closed edge is "
+    "masked before the GAT softmax) and acts on an open edge as a gain, so the scheduler opens every useful-looking "
+    "edge and never learns to close a useless one; a density cost closes all of them (the needed one too)",
+)
+def test_trained_scheduler_closes_the_gate_of_the_useless_sender(trained_gate):
+    _, after = trained_gate
+    assert after["useless"] < after["needed"] - 0.3
