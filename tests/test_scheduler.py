@@ -315,3 +315,57 @@ def test_trained_scheduler_opens_the_gate_of_the_needed_sender(trained_gate):
 def test_trained_scheduler_closes_the_gate_of_the_useless_sender(trained_gate):
     _, after = trained_gate
     assert after["useless"] < after["needed"] - 0.3
+
+
+# --------------------------------------------------------------------------- configs with either graph
+GRAPH_CONFIG = """
+TrustComm/CommRelay-v0:
+  policy: {policy}
+  n_timesteps: !!float 64
+  n_envs: 2
+  n_steps: 16
+  batch_size: 32
+  n_epochs: 1
+  policy_kwargs: {{graph: {graph}, msg_dim: 4, hidden_dim: 16, latent_dim: 16, critic_dim: 16}}
+  env_kwargs:
+    config: {{n_agents: 4, horizon: 6, comm_range: 1.2, speed: 0.5, dead_prob: 0.3, attackers: [0]}}
+"""
+
+
+@pytest.mark.parametrize("graph", ["learned", "complete"])
+@pytest.mark.parametrize("policy", ["MagicPolicy", "TrustCommPolicy"])
+def test_config_with_either_graph_trains_saves_and_loads(tmp_path, policy, graph):
+    """``trustcomm train`` with ``policy_kwargs.graph``: the option reaches the network, survives save / load, and the
+    complete graph's density is exactly 1 in the training log and in the evaluation (every in-range pair heard)."""
+    from sb3_trustcomm.experiment.cli import main
+    from sb3_trustcomm.experiment.logs import read_progress
+
+    config = tmp_path / "cfg.yml"
+    config.write_text(GRAPH_CONFIG.format(policy=policy, graph=graph))
+    run = tmp_path / "run"
+    argv = ["train", "--env", "TrustComm/CommRelay-v0", "-c", str(config), "--out", str(run), "--no-progress-bar"]
+    assert main(argv) == 0
+    loaded = TrustCommPPO.load(run / "model.zip", device="cpu")
+    assert type(loaded.policy).__name__ == policy and loaded.policy.mlp_extractor.config.graph == graph
+    density = read_progress(run)["comm/adjacency_density"]
+    env_kwargs = {"config": {**SPARSE, "horizon": 6}}
+    result = evaluate(loaded, CommRelayEnv, n_episodes=2, seeds=[0], env_kwargs=env_kwargs)
+    if graph == "complete":
+        assert all(d == 1.0 for d in density) and result.comm_stats["adjacency_density"] == 1.0
+    else:
+        # the scheduler is in use: an untrained gate is about half open
+        assert all(0.0 < d < 1.0 for d in density) and 0.0 < result.comm_stats["adjacency_density"] < 1.0
+    obs, _ = CommRelayEnv(SPARSE).reset(seed=2)
+    again = TrustCommPPO.load(run / "model.zip", device="cpu")
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], again.predict(obs, deterministic=True)[0])
+
+
+def test_config_with_an_unknown_graph_is_refused_naming_it(tmp_path):
+    from sb3_trustcomm.config import load_config
+    from sb3_trustcomm.envs.config import ConfigError
+
+    config = tmp_path / "cfg.yml"
+    config.write_text(GRAPH_CONFIG.format(policy="MagicPolicy", graph="full"))
+    with pytest.raises(ConfigError, match="graph") as info:
+        load_config(config, "TrustComm/CommRelay-v0")
+    assert "full" in str(info.value)
