@@ -369,3 +369,39 @@ def test_config_with_an_unknown_graph_is_refused_naming_it(tmp_path):
     with pytest.raises(ConfigError, match="graph") as info:
         load_config(config, "TrustComm/CommRelay-v0")
     assert "full" in str(info.value)
+
+
+# --------------------------------------------------------------------------- Fig. 6
+def _fig6_main():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "experiments" / "paper" / "fig6.py"
+    spec = importlib.util.spec_from_file_location("fig6", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.main
+
+
+def test_fig6_script_draws_graph_and_trust_of_an_attacked_episode(tmp_path, capsys):
+    model = TrustCommPPO("TrustCommPolicy", CommRelayEnv(SPARSE), n_steps=16, batch_size=16, seed=0, device="cpu")
+    model.save(tmp_path / "model.zip")
+    out = tmp_path / "fig6"
+    argv = [str(tmp_path / "model.zip"), "--env", "TrustComm/CommRelay-v0", "--attack", "gaussian:sigma=0.5",
+            "--max-steps", "5", "--panels", "3", "--out", str(out)]  # fmt: skip
+    assert _fig6_main()(argv) == 0
+    assert (out / "fig6.png").stat().st_size > 10_000 and (out / "trust_heatmap.png").is_file()
+    episode = __import__("json").loads((out / "episode.json").read_text())
+    assert episode["attackers"] == [0] and len(episode["adjacency"]) == 5
+    share = float(np.mean([np.asarray(a)[:, 0].sum() > 0 for a in episode["adjacency"]]))
+    assert f"{share:.2f}" in capsys.readouterr().out
+
+
+def test_fig6_script_refuses_a_model_without_a_learned_scheduler(tmp_path, capsys):
+    model = TrustCommPPO("TrustCommPolicy", CommRelayEnv(SPARSE), n_steps=16, batch_size=16, seed=0, device="cpu",
+                         policy_kwargs={"graph": "complete"})  # fmt: skip
+    model.save(tmp_path / "model.zip")
+    out = tmp_path / "fig6"
+    with pytest.raises(SystemExit):
+        _fig6_main()([str(tmp_path / "model.zip"), "--env", "TrustComm/CommRelay-v0", "--out", str(out)])
+    assert "graph='complete'" in capsys.readouterr().err and not out.exists()

@@ -3,6 +3,7 @@
 * :func:`plot_learning_curves` - success rate / return vs timesteps with the attack start dashed (paper Fig. 5), from
   the run folders' logs (:mod:`~sb3_trustcomm.experiment.logs`);
 * :func:`plot_trust_heatmap` and :func:`plot_comm_graph` - trust over an episode and the communication graph (Fig. 6);
+  :func:`plot_episode_sequence` - both in one figure, the graph at a few steps of an episode above the trust heatmap;
 * :func:`plot_success_vs_attackers` - zero-shot success vs number of attackers (Fig. 7 / Table II), and
   :func:`plot_metric_vs_attackers` for any other metric (team return, action flips);
 * :func:`plot_optuna` - optimisation history, intermediate values (pruning) and parameter importances."""
@@ -16,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -26,6 +28,7 @@ from sb3_trustcomm.experiment.logs import learning_curve, read_run_meta
 __all__ = [
     "draw_comm_graph",
     "plot_comm_graph",
+    "plot_episode_sequence",
     "plot_learning_curves",
     "plot_metric_vs_attackers",
     "plot_optuna",
@@ -199,6 +202,76 @@ def plot_comm_graph(
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(title)
     ax.grid(alpha=0.3)
+    return save_figure(fig, path)
+
+
+def plot_episode_sequence(
+    episode: Mapping[str, Any],
+    path: str | os.PathLike,
+    n_panels: int = 4,
+    eta_trust: float | None = None,
+    title: str | None = None,
+) -> Path:
+    """Fig. 6 as one figure: the communication graph at ``n_panels`` evenly spaced steps of an episode (top row), the
+    trust in each sender over the episode (grey: nobody hears it) and how many receivers the graph delivers each
+    attacker's message to, step by step (bottom).
+
+    :param episode: what :func:`~sb3_trustcomm.experiment.render.render_episode` writes to ``episode.json``:
+        ``positions`` ``(T, N, 2)``, ``adjacency`` ``(T, N, N)`` (receiver, sender), ``trust`` / ``blocked``
+        ``(T, N)`` or None per step (a network without TrustNet), ``attackers``
+    :raises ValueError: for an episode without steps or without the graph
+    """
+    positions, adjacency = episode.get("positions") or [], episode.get("adjacency") or []
+    if not positions or len(adjacency) != len(positions) or any(a is None for a in adjacency):
+        raise ValueError("episode has no steps with a communication graph (positions and adjacency per step needed)")
+    pos, adj = np.asarray(positions, dtype=float), np.asarray(adjacency, dtype=float)
+    steps, n = adj.shape[0], adj.shape[1]
+    attackers = [int(a) for a in episode.get("attackers") or []]
+    trust_rows, blocked_rows = episode.get("trust") or [None] * steps, episode.get("blocked") or [None] * steps
+    has_trust = all(t is not None for t in trust_rows)
+    trust = np.asarray(trust_rows, dtype=float) if has_trust else None
+    blocked = np.asarray(blocked_rows, dtype=bool) if all(b is not None for b in blocked_rows) else None
+    shown = sorted({round(float(x)) for x in np.linspace(0, steps - 1, min(n_panels, steps))})
+    fig = plt.figure(figsize=(3.2 * len(shown), 6.4))
+    grid = fig.add_gridspec(2, len(shown), height_ratios=[1.3, 1.0])
+    lo, hi = pos.reshape(-1, 2).min(axis=0), pos.reshape(-1, 2).max(axis=0)
+    pad = 0.08 * max(float((hi - lo).max()), 1e-6)
+    for k, t in enumerate(shown):
+        ax = fig.add_subplot(grid[0, k])
+        draw_comm_graph(
+            ax, pos[t], adj[t] > 0.5, None if trust is None else trust[t], None if blocked is None else blocked[t],
+            attackers,
+        )  # fmt: skip
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(hi[1] + pad, lo[1] - pad)  # image convention: y grows downwards (pixels, as the frames)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(f"step {t}: {int((adj[t] > 0.5).sum())} links", fontsize=9)
+    bottom = fig.add_subplot(grid[1, :])
+    if trust is not None:
+        heard = adj.sum(axis=1) > 0  # (T, N): sender j delivered to someone
+        cmap = plt.get_cmap("RdYlGn").with_extremes(bad="0.85")
+        im = bottom.imshow(
+            np.where(heard, trust, np.nan).T, aspect="auto", cmap=cmap, vmin=0.0, vmax=1.0, interpolation="nearest"
+        )
+        cbar = fig.colorbar(im, ax=bottom, pad=0.08)
+        cbar.set_label("trust $\\eta_j$")
+        if eta_trust is not None:
+            cbar.ax.axhline(eta_trust, color="k", linewidth=1.5)
+        bottom.set_yticks(range(n))
+        bottom.set_yticklabels([f"agent {j}" + (" (attacker)" if j in attackers else "") for j in range(n)])
+    for t in shown:
+        bottom.axvline(t, color="k", linewidth=0.6, alpha=0.4)
+    if attackers:
+        listeners = bottom.twinx() if trust is not None else bottom
+        for j in attackers:
+            listeners.step(range(steps), adj[:, :, j].sum(axis=1), where="mid", color="k", linewidth=1.2,
+                           label=f"receivers of agent {j}")  # fmt: skip
+        listeners.set_ylim(-0.2, n - 0.8)
+        listeners.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+        listeners.set_ylabel("receivers of the attacker")
+    bottom.set_xlabel("step")
+    fig.suptitle(title or "Communication graph and trust over an attacked episode")
     return save_figure(fig, path)
 
 
