@@ -54,11 +54,9 @@ class StatsPool:
     def __init__(self) -> None:
         self._numerators: dict[str, float] = {}
         self._denominators: dict[str, float] = {}
-        self.n_steps = 0
 
     def add(self, stats: Mapping[str, object]) -> None:
         """Add the stats of one step (non-numeric and non-finite entries are skipped)."""
-        self.n_steps += 1
         values = {key: v for key, raw in stats.items() if (v := _number(raw)) is not None}
         for key, value in values.items():
             weight_key = STAT_WEIGHTS.get(key)
