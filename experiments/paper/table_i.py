@@ -18,14 +18,8 @@ import argparse
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records
 from sb3_trustcomm.experiment.campaign.stats import format_pct
+from sb3_trustcomm.experiment.results_doc import PAPER_ATTACK, PAPER_TABLE_I
 
-#: the paper's Table I (zero-shot success %, mean ± std over 5 seeds, after pretraining to > 99 %)
-PAPER_TABLE_I = {
-    "Highway": {"ic3net": (75.5, 8.5), "magic": (90.83, 6.4), "trustcomm": (99.3, 1.2)},
-    "Intersection": {"ic3net": (34.0, 12.45), "magic": (52.04, 25.3), "trustcomm": (99.0, 1.3)},
-    "LaneMerge": {"ic3net": (32.5, 9.5), "magic": (84.0, 12.8), "trustcomm": (97.6, 2.1)},
-}
-PAPER_ATTACK = "pgd(epsilon=0.5,alpha=0.1,steps=10,beta=0.3)"
 ORDER = ("trustcomm", "magic", "ic3net", "nocomm")
 
 

@@ -18,16 +18,8 @@ import argparse
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records
 from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct
+from sb3_trustcomm.experiment.results_doc import PAPER_ATTACK, PAPER_TABLE_II
 
-#: the paper's Table II (zero-shot success %, mean ± std, 8-agent intersection), by number of attackers
-PAPER_TABLE_II = {
-    1: {"magic": (41.3, 6.6), "ic3net": (25.6, 12.45), "trustcomm": (99.2, 1.4)},
-    2: {"magic": (44.5, 24.7), "ic3net": (26.0, 6.7), "trustcomm": (99.0, 1.3)},
-    3: {"magic": (41.7, 20.9), "ic3net": (19.6, 5.5), "trustcomm": (99.0, 1.3)},
-    4: {"magic": (44.1, 26.7), "ic3net": (16.2, 4.2), "trustcomm": (98.8, 1.3)},
-    5: {"magic": (45.1, 28.29), "ic3net": (3.8, 3.3), "trustcomm": (99.3, 1.2)},
-}
-PAPER_ATTACK = "pgd(epsilon=0.5,alpha=0.1,steps=10,beta=0.3)"
 ORDER = ("trustcomm", "magic", "ic3net", "nocomm")
 
 

@@ -1,0 +1,86 @@
+"""The generated tables of RESULTS.md and README.md equal what the shipped checkpoints give (results_doc --check)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from sb3_trustcomm.experiment import results_doc
+
+ROOT = Path(__file__).resolve().parents[1]
+#: blocks RESULTS.md must carry: Table I of every scenario, Table II, Fig. 5 of every scenario, the worst case
+REQUIRED_RESULTS_BLOCKS = {
+    "table_i highway_v2",
+    "table_i intersection_v1",
+    "table_i lanemerge_v2",
+    "table_ii table2_intersection8_v1",
+    "table_ii_diff table2_intersection8_v1",
+    "fig5 fig5_highway_v2",
+    "fig5 fig5_intersection_v1",
+    "fig5 fig5_lanemerge_v2",
+    "worst_case",
+}
+
+
+def _blocks(path: Path) -> set[str]:
+    return set(re.findall(r"<!-- generated: ([^>]*?) -->", path.read_text(encoding="utf-8")))
+
+
+@pytest.fixture
+def in_repo(monkeypatch):
+    monkeypatch.chdir(ROOT)
+    if not (ROOT / "checkpoints" / "manifest.json").is_file():
+        pytest.skip("no shipped checkpoints")
+
+
+def test_results_and_readme_tables_equal_the_regenerated_ones(in_repo, capsys):
+    assert REQUIRED_RESULTS_BLOCKS <= _blocks(ROOT / "RESULTS.md")
+    assert "headline" in _blocks(ROOT / "README.md")
+    rc = results_doc.main(["--check", "RESULTS.md", "README.md"])
+    assert rc == 0, (
+        "a generated table differs from checkpoints/ (run python -m sb3_trustcomm.experiment.results_doc):\n"
+        + capsys.readouterr().err
+    )
+
+
+def test_a_figure_edited_by_hand_is_caught_and_rewritten(in_repo, tmp_path, capsys):
+    doc = tmp_path / "RESULTS.md"
+    text = (ROOT / "RESULTS.md").read_text(encoding="utf-8")
+    block = re.search(r"<!-- generated: table_i lanemerge_v2 -->\n(.*?)<!-- end generated -->", text, re.S)
+    row = re.search(r"^\| TrustComm \| \d+ \| (\d+\.\d) ", block.group(1), re.M)
+    edited = text[: block.start(1) + row.start(1)] + "99.9" + text[block.start(1) + row.end(1) :]
+    doc.write_text(edited, encoding="utf-8")
+    assert results_doc.main(["--check", str(doc)]) == 1
+    assert "table_i lanemerge_v2" in capsys.readouterr().err
+    assert doc.read_text(encoding="utf-8") == edited  # --check writes nothing
+    assert results_doc.main([str(doc)]) == 0
+    assert doc.read_text(encoding="utf-8") == text
+
+
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        ("<!-- generated: table_i no_such_spec -->\n<!-- end generated -->\n", "no_such_spec"),
+        ("<!-- generated: table_iii lanemerge_v2 -->\n<!-- end generated -->\n", "unknown generated block"),
+        ("<!-- generated: headline -->\n| stale |\n", "has no '<!-- end generated -->'"),
+    ],
+)
+def test_a_bad_block_is_refused_by_name_and_no_document_is_written(in_repo, tmp_path, capsys, bad, message):
+    good = tmp_path / "a.md"
+    stale = "<!-- generated: table_i lanemerge_v2 -->\n| stale |\n<!-- end generated -->\n"
+    good.write_text(stale, encoding="utf-8")
+    broken = tmp_path / "b.md"
+    broken.write_text("text\n" + bad, encoding="utf-8")
+    with pytest.raises(SystemExit) as exc:
+        results_doc.main([str(good), str(broken)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "b.md" in err
+    assert good.read_text(encoding="utf-8") == stale  # rendered first, written only if every block renders
+
+
+def test_a_missing_document_is_refused(in_repo, tmp_path):
+    with pytest.raises(SystemExit):
+        results_doc.main([str(tmp_path / "nope.md")])
