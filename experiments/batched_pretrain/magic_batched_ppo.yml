@@ -1,11 +1,11 @@
-# Issue 12 targets: a pretraining run of Intersection-v1 on the batched backend (large-batch learner settings of
-# RESULTS 5.1: 64 worlds x 64 steps, minibatch 2048, 4 epochs), and a policy trained on one backend evaluated on
+# A pretraining run of Intersection-v1 on the batched backend (large-batch learner settings
+# (docs/notes/training-cost.md: 64 worlds x 64 steps, minibatch 2048, 4 epochs), and a policy trained on one backend evaluated on
 # the other. Same network and PPO constants as experiments/intersection_zero_shot/magic_complete_ppo.yml.
 #
 #   trustcomm train --env TrustComm/Intersection-v1 --method magic -c experiments/batched_pretrain/magic_batched_ppo.yml --out runs/batched_magic
 #   trustcomm evaluate runs/batched_magic --attackers 0 --n-episodes 50 --seeds 0 1          # on highway-env
 #
-# LaneMerge-v1 (issue 9's open question: its 20 s limit or the training budget?): the same learner for 1e6 steps,
+# LaneMerge-v1 (the open question: its 20 s limit or the training budget?): the same learner for 1e6 steps,
 #   trustcomm train --env TrustComm/LaneMerge-v1 --method magic -c experiments/batched_pretrain/magic_batched_ppo.yml --out runs/batched_magic_lanemerge
 TrustComm/Intersection-v1:
   policy: MagicPolicy
@@ -65,7 +65,7 @@ TrustComm/LaneMerge-v2:
   env_kwargs:
     config: {n_agents: 4, attackers: [0]}
 
-# Highway-v1 and Intersection8-v1 (session 7): the same learner, for the learnability probes of RESULTS 13.
+# Highway-v1 and Intersection8-v1: the same learner, for the learnability probes of docs/notes/v1-to-v2.md.
 TrustComm/Highway-v1:
   policy: MagicPolicy
   backend: batched

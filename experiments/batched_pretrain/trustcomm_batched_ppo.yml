@@ -1,7 +1,7 @@
-# Issue 12: TrustComm pretraining on Intersection-v1 with the batched backend and the large-batch learner settings of
-# RESULTS 5.1 (64 worlds x 64 steps = 4096 samples per rollout, minibatch 2048, 4 epochs; the ToM LSTM and the
+# TrustComm pretraining on Intersection-v1 with the batched backend and the large-batch learner settings
+# (docs/notes/training-cost.md: 64 worlds x 64 steps = 4096 samples per rollout, minibatch 2048, 4 epochs; the ToM LSTM and the
 # TrustNet / f_Rec losses run over the whole minibatch). Same network, PPO constants and auxiliary-loss weights as
-# experiments/intersection_zero_shot/trustcomm_complete_ppo.yml (the highway-env-trained TrustComm of RESULTS 10/11),
+# experiments/intersection_zero_shot/trustcomm_complete_ppo.yml (the highway-env-trained TrustComm of the Table I grid),
 # and the same n_timesteps as magic_batched_ppo.yml next to it. Clean pretraining (no attack during training).
 #
 #   trustcomm train --env TrustComm/Intersection-v1 -c experiments/batched_pretrain/trustcomm_batched_ppo.yml --seed 0 --out runs/batched_trustcomm

@@ -17,7 +17,7 @@ TrustComm/Intersection8-v0:
   env_kwargs:
     config: {n_agents: 8, attackers: [0]}
 
-# v1 scenarios (issue 9, the default of run.sh): the same settings as the v0 entries above.
+# v1 scenarios (the default of run.sh): the same settings as the v0 entries above.
 TrustComm/Intersection8-v1:
   policy: MagicPolicy
   n_timesteps: !!float 1e5

@@ -56,7 +56,7 @@ TrustComm/LaneMerge-v0:
   env_kwargs:
     config: {n_agents: 4, attackers: [0]}
 
-# v1 scenarios (issue 9, the default of run.sh): the same settings as the v0 entries above.
+# v1 scenarios (the default of run.sh): the same settings as the v0 entries above.
 TrustComm/Intersection-v1:
   policy: AMEPolicy
   n_timesteps: !!float 1.5e5

@@ -1,4 +1,4 @@
-# First measured results (RESULTS.md): clean pretraining on 4-agent Intersection, then zero-shot evaluation under PGD.
+# First measured results (docs/notes/v0-first-results.md): clean pretraining on 4-agent Intersection, then zero-shot evaluation under PGD.
 # No AttackCallback here: the policy never sees an attacker during training (the paper's zero-shot protocol).
 # Agent 0 is marked as the attacker in the env config; that only matters once an attack is attached at evaluation.
 TrustComm/Intersection-v0:
@@ -19,7 +19,7 @@ TrustComm/Intersection-v0:
   env_kwargs:
     config: {n_agents: 4, attackers: [0]}
 
-# v1 scenarios (issue 9, the default of run.sh): the same settings as the v0 entries above.
+# v1 scenarios (the default of run.sh): the same settings as the v0 entries above.
 TrustComm/Intersection-v1:
   policy: MagicPolicy
   n_timesteps: !!float 2e5

@@ -24,7 +24,7 @@ TrustComm/Intersection-v0:
         start_timestep: 4000
         attack: {name: pgd, epsilon: 0.5, alpha: 0.2, steps: 5, beta: 0.0}
 
-# v1 scenarios (issue 9, the default of run.sh): the same settings as the v0 entries above.
+# v1 scenarios (the default of run.sh): the same settings as the v0 entries above.
 TrustComm/Intersection-v1:
   policy: MagicPolicy
   n_timesteps: !!float 3e4

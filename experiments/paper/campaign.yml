@@ -1,4 +1,4 @@
-# The paper's grid (issue 14): Table I, Table II and Fig. 5 on the v1 scenarios, 5 training seeds.
+# The paper's grid: Table I, Table II and Fig. 5 on the v1 scenarios, 5 training seeds.
 #
 #   trustcomm campaign run    --spec experiments/paper/campaign.yml     # one per core, any number of machines
 #   trustcomm campaign status --spec experiments/paper/campaign.yml
@@ -9,7 +9,7 @@
 # only runnable once the scenarios v1 have landed (and the zoo configs have entries for them).
 #
 # Ceilings: success of the scenario's full-information reference planner (what perfect communication gives), as
-# issue 14 asks, measured over 200 fixed seeds in RESULTS.md section 7 (`benchmarks/scenario_ceiling.py`): 100 % on
+# the protocol asks, measured over 200 fixed seeds in RESULTS.md section 1 (`benchmarks/scenario_ceiling.py`): 100 % on
 # all four v1 ids, hence 1.0 (LaneMerge-v2 plays v1's episodes with a longer limit: the same 100 %). Pretraining stops at ceiling - margin or at the
 # budget, whichever first; the report's pretraining table says which.
 name: paper-v1
@@ -27,7 +27,7 @@ methods:
 scenarios:
   TrustComm/Highway-v1: {ceiling: 1.0}
   TrustComm/Intersection-v1: {ceiling: 1.0}
-  TrustComm/LaneMerge-v2: {ceiling: 1.0}          # v1 + 40 s: at 20 s the learners time out (README, RESULTS 10)
+  TrustComm/LaneMerge-v2: {ceiling: 1.0}          # v1 + 40 s: at 20 s the learners time out (docs/notes/v1-to-v2.md)
   TrustComm/Intersection8-v1:                      # Table II: 1-5 attackers of 8, zero-shot
     ceiling: 1.0
     methods: [trustcomm, magic, ic3net]

@@ -14,7 +14,7 @@ name: fig5-highway-v2
 out: runs/campaign/fig5-highway-v2
 storage: null
 learner: ppo
-seeds: [0, 1, 2, 3, 4]   # every shipped Highway-v2 seed (highway_v2.yml, all 25 cells); run session 10
+seeds: [0, 1, 2, 3, 4]   # every shipped Highway-v2 seed (highway_v2.yml, all 25 cells)
 hyperparams:
   backend: batched
   n_envs: 64

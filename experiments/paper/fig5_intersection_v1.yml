@@ -6,11 +6,11 @@
 #   trustcomm campaign report --spec experiments/paper/fig5_intersection_v1.yml    # -> report.md, fig5_*.png
 #
 # Re-training: 2e5 steps, the paper's PGD (eps 0.5, 10 steps, beta 0.3) on from step 4000, as in the paper. It runs on
-# the batched backend with the large-batch learner of RESULTS 5.1 (64 worlds x 64 steps, minibatch 2048, 4 epochs,
+# the batched backend with the large-batch learner (docs/notes/training-cost.md: 64 worlds x 64 steps, minibatch 2048, 4 epochs,
 # the rollout's PGD messages replayed in train(): PPO-exact). The pretraining used highway-env with 4 x 256 steps,
 # minibatch 256 and 10 epochs, so the learner settings change at the start of re-training (the weights do not); the
-# batched backend plays highway-env's episodes of the v1 ids to ~1e-6 m (RESULTS 8). Evaluation after re-training:
-# on highway-env, the Table I episodes (3 blocks x 34), fewer attacks than Table I to fit a session.
+# batched backend plays highway-env's episodes of the v1 ids to ~1e-6 m (RESULTS.md section 8). Evaluation after re-training:
+# on highway-env, the Table I episodes (3 blocks x 34), fewer attacks than Table I to keep a cell short.
 name: fig5-intersection-v1
 out: runs/campaign/fig5-intersection-v1
 storage: null

@@ -6,16 +6,16 @@
 #   trustcomm campaign report --spec experiments/paper/fig5_lanemerge_v2.yml    # -> report.md, fig5_*.png
 #
 # Re-training: 2e5 steps, the paper's PGD (eps 0.5, 10 steps, beta 0.3) on from step 4000, as in the paper. It runs on
-# the batched backend with the large-batch learner of RESULTS 5.1 (64 worlds x 64 steps, minibatch 2048, 4 epochs,
+# the batched backend with the large-batch learner (docs/notes/training-cost.md: 64 worlds x 64 steps, minibatch 2048, 4 epochs,
 # the rollout's PGD messages replayed in train(): PPO-exact). The pretraining used highway-env with 4 x 256 steps,
 # minibatch 256 and 10 epochs, so the learner settings change at the start of re-training (the weights do not); the
-# batched backend plays highway-env's episodes of the v1 ids to ~1e-6 m (RESULTS 8). Evaluation after re-training:
-# on highway-env, the Table I episodes (3 blocks x 34), fewer attacks than Table I to fit a session.
+# batched backend plays highway-env's episodes of the v1 ids to ~1e-6 m (RESULTS.md section 8). Evaluation after re-training:
+# on highway-env, the Table I episodes (3 blocks x 34), fewer attacks than Table I to keep a cell short.
 name: fig5-lanemerge-v2
 out: runs/campaign/fig5-lanemerge-v2
 storage: null
 learner: ppo
-seeds: [0, 1, 2, 3, 4]   # the shipped LaneMerge-v2 cells (seeds 0-2 session 7; 3-4 session 10)
+seeds: [0, 1, 2, 3, 4]   # the shipped LaneMerge-v2 cells
 hyperparams:
   backend: batched
   n_envs: 64

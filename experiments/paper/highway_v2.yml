@@ -6,14 +6,14 @@
 #   trustcomm campaign report --spec experiments/paper/highway_v2.yml     # -> runs/campaign/highway-v2/report/
 #
 # Why batched and 5e5 steps: on highway-env a 1.5e5-step cell costs 10-25 min of a core; on the batched backend with the
-# large-batch learner of RESULTS 5.1 (64 worlds x 64 steps, minibatch 2048, 4 epochs) 5e5 steps cost 4-12 min, and
-# the batched backend plays highway-env's episodes of the road ids to ~1e-6 m (RESULTS 8). Evaluation is on highway-env.
-# Why v2: a MAGIC trained 3e5 steps on Highway-v1 scores 0 % at 17 s and 57.5 % at 34 s (RESULTS 13.6).
+# large-batch learner (docs/notes/training-cost.md: 64 worlds x 64 steps, minibatch 2048, 4 epochs) 5e5 steps cost 4-12 min, and
+# the batched backend plays highway-env's episodes of the road ids to ~1e-6 m (RESULTS.md section 8). Evaluation is on highway-env.
+# Why v2: a MAGIC trained 3e5 steps on Highway-v1 scores 0 % at 17 s and 57.5 % at 34 s (docs/notes/v1-to-v2.md).
 name: highway-v2
 out: runs/campaign/highway-v2
 storage: null
 learner: ppo
-seeds: [0, 1, 2, 3, 4]   # seeds 0-1 session 7, 2-4 session 8 (a grown grid keeps its done cells)
+seeds: [0, 1, 2, 3, 4]   # a grown grid keeps its done cells
 hyperparams:
   backend: batched
   n_envs: 64
@@ -25,9 +25,9 @@ methods:
   magic: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
   ic3net: {config: experiments/intersection_zero_shot/ic3net_complete_ppo.yml}
   nocomm: {config: experiments/intersection_zero_shot/nocomm_complete_ppo.yml}   # reference row: what messages buy
-  ame: {config: experiments/intersection_zero_shot/ame_complete_ppo.yml}         # certified baseline (issue 13)
+  ame: {config: experiments/intersection_zero_shot/ame_complete_ppo.yml}         # certified baseline
 scenarios:
-  TrustComm/Highway-v2: {ceiling: 1.0, stages: [pretrain, zero_shot]}   # planners: RESULTS 13.6
+  TrustComm/Highway-v2: {ceiling: 1.0, stages: [pretrain, zero_shot]}   # planners: RESULTS.md section 1
 pretrain:
   budget: 500000
   margin: 0.03
@@ -42,7 +42,7 @@ evaluation:               # 3 blocks x 34 = 102 test episodes per condition, the
     - pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.3          # the paper's attack (eq. 2 gate beta = 0.3)
     - pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.0          # every step attacked
     - pgd:epsilon=1.0,alpha=0.2,steps=10,beta=0.0          # epsilon sweep: the whole (-1, 1) box
-    - adaptive_pgd:epsilon=0.5                             # knows TrustNet (issue 13); n/a for methods without it
+    - adaptive_pgd:epsilon=0.5                             # knows TrustNet; n/a for methods without it
     - adaptive_pgd:epsilon=1.0
     - gaussian
     - nan

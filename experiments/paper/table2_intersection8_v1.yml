@@ -7,14 +7,14 @@
 #   trustcomm campaign report --spec experiments/paper/table2_intersection8_v1.yml   # -> report.md, Table II, figure
 #
 # Why 1e6 steps: a cell costs IC3Net ~7 min, MAGIC ~8 min and TrustComm ~41 min of a core here (~410 steps/s, most of
-# it in the ToM LSTM's update), so 3 seeds x 3 methods fit a session next to the Highway-v2 seeds (RESULTS 14). At
+# it in the ToM LSTM's update), so the grid stays within a few core-hours per seed. At
 # 1e6 steps MAGIC's test success is 50-60 % and rising; the full-information planner reaches 100 %, the sensor-only
-# planner 40.5 % (RESULTS 7). The report's pretraining table says the budget stopped every cell.
+# planner 40.5 % (RESULTS.md section 1). The report's pretraining table says the budget stopped every cell.
 name: table2-intersection8-v1
 out: runs/campaign/table2-intersection8-v1
 storage: null
 learner: ppo
-seeds: [0, 1, 2, 3, 4]   # seeds 0-2 session 8, 3-4 session 9 (a grown grid keeps its done cells)
+seeds: [0, 1, 2, 3, 4]   # a grown grid keeps its done cells
 hyperparams:
   backend: batched
   n_envs: 64
@@ -25,7 +25,7 @@ methods:
   trustcomm: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
   magic: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
   ic3net: {config: experiments/intersection_zero_shot/ic3net_complete_ppo.yml}
-  nocomm: {config: experiments/intersection_zero_shot/nocomm_complete_ppo.yml}   # reference row (session 9): what messages buy
+  nocomm: {config: experiments/intersection_zero_shot/nocomm_complete_ppo.yml}   # reference row: what messages buy
 scenarios:
   TrustComm/Intersection8-v1: {ceiling: 1.0, attackers: [1, 2, 3, 4, 5], stages: [pretrain, zero_shot]}
 pretrain:
@@ -43,7 +43,7 @@ evaluation:               # 3 blocks x 34 = 102 test episodes per condition, the
   attacks:
     - pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.3          # the paper's attack (eq. 2 gate beta = 0.3)
     - pgd:epsilon=1.0,alpha=0.2,steps=10,beta=0.0          # the whole (-1, 1) box, every step
-    - adaptive_pgd:epsilon=1.0                             # knows TrustNet (issue 13); n/a for MAGIC and IC3Net
+    - adaptive_pgd:epsilon=1.0                             # knows TrustNet; n/a for MAGIC and IC3Net
 retrain: {n_timesteps: 200000, attack_start: 4000, attack: "pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.3"}
 checkpoint_freq: 40960
 max_retry: 3

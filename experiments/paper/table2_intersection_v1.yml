@@ -1,7 +1,7 @@
 # Table II's question (success against the number of attackers) on TrustComm/Intersection-v1, zero-shot, from the
 # shipped pretrained checkpoints (checkpoints/TrustComm-Intersection-v1/, the cells of intersection_v1.yml):
 # 1, 2 and 3 attackers of the 4 agents, drawn per episode. The paper asks it with 1-5 of 8 agents on
-# Intersection8-v1 (campaign.yml's row); RESULTS 13 says why that row is not run.
+# Intersection8-v1 (campaign.yml's row); its 8-agent row is table2_intersection8_v1.yml.
 #
 #   trustcomm campaign run    --spec experiments/paper/table2_intersection_v1.yml   # evaluation only; one worker per core
 #   trustcomm campaign report --spec experiments/paper/table2_intersection_v1.yml   # -> report.md, Table II, figure

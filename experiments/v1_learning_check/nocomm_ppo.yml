@@ -1,4 +1,4 @@
-# NoComm with the settings of experiments/intersection_zero_shot/*_complete_ppo.yml (issue 9 item 7: the NoComm gap).
+# NoComm with the settings of experiments/intersection_zero_shot/*_complete_ppo.yml (what messages buy over no communication).
 TrustComm/LaneMerge-v1:
   policy: NoCommPolicy
   n_timesteps: !!float 1.5e5
