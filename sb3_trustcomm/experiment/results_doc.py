@@ -95,7 +95,19 @@ def _short(label: str) -> str:
     return {"nan": "NaN"}.get(name, name) + eps
 
 
+#: ``(spec name, root) -> (spec, records)`` of one rendering pass (:func:`update_document` / :func:`main` clear it), so
+#: each spec's files are read and sha256-checked once per pass, not once per block
+_CACHE: dict[tuple[str, str], tuple[Any, list[dict[str, Any]]]] = {}
+
+
 def _records(spec_name: str, root: str | Path) -> tuple[Any, list[dict[str, Any]]]:
+    key = (spec_name, str(root))
+    if key not in _CACHE:
+        _CACHE[key] = _read_records(spec_name, root)
+    return _CACHE[key]
+
+
+def _read_records(spec_name: str, root: str | Path) -> tuple[Any, list[dict[str, Any]]]:
     path = SPEC_DIR / f"{spec_name}.yml"
     if not path.is_file():
         raise ResultsDocError(f"no campaign spec {path} (the block's second word names a spec under {SPEC_DIR}/)")
@@ -298,6 +310,7 @@ def update_document(text: str, source: str = "<doc>", root: str | Path = "checkp
     """``(text with every generated block rewritten, names of the blocks that changed)``.
 
     Raises :class:`ResultsDocError` naming ``source`` for a start marker without its end, or an unknown block."""
+    _CACHE.clear()
     starts = [m.group("name") for m in _START.finditer(text)]
     blocks = list(_BLOCK.finditer(text))
     if len(starts) != len(blocks) or any(_START.search(m.group("body")) for m in blocks):
@@ -317,19 +330,26 @@ def update_document(text: str, source: str = "<doc>", root: str | Path = "checkp
     return "".join(pieces), changed
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Rewrite (or with ``--check`` compare) the generated blocks of the given documents; 1 if any differs."""
-    from sb3_trustcomm.io import atomic_write_text
-
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m sb3_trustcomm.experiment.results_doc``."""
     p = argparse.ArgumentParser(prog="python -m sb3_trustcomm.experiment.results_doc", description=__doc__.splitlines()[0])
     p.add_argument("docs", nargs="*", default=["RESULTS.md", "README.md"], help="documents (default RESULTS.md README.md)")
     p.add_argument("--root", default="checkpoints", help="shipped checkpoint folder (with manifest.json)")
     p.add_argument("--check", action="store_true", help="write nothing; exit 1 naming each block that differs")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Rewrite (or with ``--check`` compare) the generated blocks of the given documents; 1 if any differs."""
+    from sb3_trustcomm.io import atomic_write_text
+
+    p = build_parser()
     args = p.parse_args(argv)
     missing = [d for d in args.docs if not Path(d).is_file()]
     if missing:
         p.error(f"no such document: {', '.join(missing)}")
     updates: list[tuple[Path, str, list[str]]] = []
+    _CACHE.clear()
     try:  # render everything before writing anything, so a bad block leaves every file as it was
         for doc in map(Path, args.docs):
             text = doc.read_text(encoding="utf-8")
