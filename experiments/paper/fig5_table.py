@@ -2,7 +2,7 @@
 
 Reads a Fig. 5 campaign spec (``fig5_intersection_v1.yml``, ``fig5_lanemerge_v2.yml``): *before* is the shipped
 pretrained cell's zero-shot evaluation (``<init_from>/<cell slug>/pretrain/eval.json``, the Table I evaluation of
-RESULTS 11-12), *after* is the campaign's ``<out>/<cell slug>/retrain_eval.json`` (same episodes: eval seeds and
+RESULTS.md section 2), *after* is the campaign's ``<out>/<cell slug>/retrain_eval.json`` (same episodes: eval seeds and
 episode counts are checked to match). Per method and condition: mean ± std over training seeds before and after,
 the paired after - before difference with its 95 % percentile-bootstrap interval over seeds, and, after
 re-training, each method against TrustComm (unpaired, :func:`~sb3_trustcomm.experiment.campaign.stats.bootstrap_difference`).

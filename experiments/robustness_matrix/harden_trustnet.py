@@ -10,7 +10,7 @@ Per round: the ``adaptive_pgd`` attack (agent 0 the attacker, each epsilon) is r
 on the states of ``--episodes`` clean greedy episodes (env seeds 10000+, disjoint from the evaluation seeds); its
 sent messages are negatives, every alive sender's clean message a positive (the attacker's own clean message too,
 unless ``--no-attacker-positives``: without it, the first version blocked the attacker's clean messages 44 % of the
-time, RESULTS section 9), and TrustNet takes ``--train-steps``
+time, docs/notes/hardening.md), and TrustNet takes ``--train-steps``
 Adam steps on the class-balanced BCE plus its original self-supervised corruption loss (so it keeps detecting
 random corruption). The next round attacks the fine-tuned TrustNet again (the attack reads it through the view).
 Writes ``<out>/model.zip``, ``run.json`` (with a ``hardening`` record) and ``config.yml``; evaluate it with
@@ -110,7 +110,7 @@ def main() -> int:
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-attacker-positives", dest="attacker_positives", action="store_false",
-                   help="leave the attacker's clean messages out of the positives (the first version, RESULTS 9)")  # fmt: skip
+                   help="leave the attacker's clean messages out of the positives (the first version, docs/notes/hardening.md)")  # fmt: skip
     args = p.parse_args()
     torch.set_num_threads(1)
     run, out = Path(args.run), Path(args.out)
