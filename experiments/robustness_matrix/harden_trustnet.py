@@ -110,7 +110,7 @@ def main() -> int:
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-attacker-positives", dest="attacker_positives", action="store_false",
-                   help="leave the attacker's clean messages out of the positives (the first version, docs/notes/hardening.md)")  # fmt: skip
+                   help="leave the attacker's clean messages out of the positives (the first version)")  # fmt: skip
     args = p.parse_args()
     torch.set_num_threads(1)
     run, out = Path(args.run), Path(args.out)
