@@ -152,7 +152,7 @@ def table_i(spec_name: str, root: str | Path = "checkpoints") -> str:
     labels = ["clean"] + [a.label() for a in spec.attacks]
     methods = _order([m for m, _, _ in values])
     env_id = spec.scenarios[0].env_id
-    head = ["method", "seeds", *(_short(lb) for lb in labels), "paper, PGD (paper), zero-shot"]
+    head = ["method", "seeds", *(_short(lb) for lb in labels), "paper, zero-shot under its PGD"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in methods:
         seeds = values.get((m, "clean", 1), {})
@@ -244,7 +244,7 @@ def fig5(spec_name: str, root: str | Path = "checkpoints") -> str:
 
 def headline(root: str | Path = "checkpoints") -> str:
     """Clean and paper's-PGD success of TrustComm, MAGIC and IC3Net on each scenario, the paper's figure beside."""
-    head = ["scenario", "method", "seeds", "clean", "PGD (paper)", "paper, PGD (paper)"]
+    head = ["scenario", "method", "seeds", "clean", "PGD (paper)", "paper, zero-shot under its PGD"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name in (*HEADLINE_SPECS, HEADLINE_TABLE_II):
         spec, records = _records(name, root)
