@@ -9,7 +9,7 @@ $(BIN)/activate: setup.cfg constraints.txt pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -c constraints.txt torch==2.13.0
-	$(BIN)/pip install --quiet -c constraints.txt -e ".[tests,zoo]"
+	$(BIN)/pip install --quiet -c constraints.txt -e ".[tests,zoo,postgres]"
 	touch $(BIN)/activate
 
 venv: $(BIN)/activate

@@ -15,6 +15,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from sb3_trustcomm.experiment.db_driver import check_rdb_driver
 from sb3_trustcomm.experiment.study import StudyConfig
 
 __all__ = ["create_study", "make_pruner", "make_sampler", "make_storage"]
@@ -43,6 +44,7 @@ def make_storage(storage: str | None, default_dir: str | os.PathLike = ".") -> A
             raise ValueError(f"storage {storage!r}: expected a .db/.sqlite file, a .log journal file or an RDB URL")
         Path(storage).parent.mkdir(parents=True, exist_ok=True)
         storage = f"sqlite:///{Path(storage).resolve()}"
+    check_rdb_driver(storage)  # a missing DB driver is one line, not a traceback after five retries
     kwargs: dict[str, Any] = {"engine_kwargs": {"connect_args": {"timeout": 60}}} if storage.startswith("sqlite") else {}
     params = inspect.signature(RDBStorage.__init__).parameters
     retry_kw = "heartbeat_stale_trial_callback" if "heartbeat_stale_trial_callback" in params else "failed_trial_callback"
