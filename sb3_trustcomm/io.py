@@ -7,6 +7,10 @@ Every writer follows the same protocol, so a crash or an exception never leaves 
 3. ``os.replace`` it onto the target (atomic on POSIX and Windows),
 4. best-effort ``fsync`` of the directory so the rename itself is durable.
 
+The file gets the mode a plain ``open(path, "w")`` would give it (``mkstemp`` alone makes it 0600): a file that is
+replaced keeps its mode, a new one gets ``0666`` less the process umask (0644 under the usual umask 022, like the
+files SB3 and TensorBoard write).
+
 On any exception the temporary file is removed and the previous content of the target (if any) is untouched.
 """
 
@@ -49,6 +53,28 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
+def _umask() -> int:
+    """The process umask, read without changing it where ``/proc`` says it (Linux), else by setting and restoring."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _target_mode(target: Path) -> int:
+    """The permission bits ``target`` should get: its own if it exists, else ``0666 & ~umask``."""
+    try:
+        return target.stat().st_mode & 0o7777
+    except OSError:
+        return 0o666 & ~_umask()
+
+
 @contextlib.contextmanager
 def atomic_open(path: PathLike, mode: str = "w", encoding: str | None = "utf-8") -> Iterator[IO[Any]]:
     """Open a temporary file next to ``path``; on a clean exit it atomically replaces ``path``.
@@ -70,6 +96,7 @@ def atomic_open(path: PathLike, mode: str = "w", encoding: str | None = "utf-8")
     fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     tmp = Path(tmp_name)
     try:
+        os.fchmod(fd, _target_mode(target))
         if "b" in mode:
             f: IO[Any] = os.fdopen(fd, mode)
         else:

@@ -1,4 +1,5 @@
-"""Atomic writes: a failure at any point leaves the previous file (or nothing) and no temporary files."""
+"""Atomic writes: a failure at any point leaves the previous file (or nothing) and no temporary files; the files get
+the mode a plain ``open`` gives (the umask for a new file, the old mode for a replaced one)."""
 
 from __future__ import annotations
 
@@ -79,3 +80,38 @@ def test_atomic_save_model_exact_path_and_loadable(tmp_path):
     loaded = PPO.load(path, device="cpu")
     obs = np.zeros(4, dtype=np.float32)
     assert loaded.predict(obs, deterministic=True)[0] == model.predict(obs, deterministic=True)[0]
+
+
+@pytest.fixture
+def umask():
+    """Set the process umask for one test, restoring it afterwards."""
+    old = os.umask(0o022)
+    yield os.umask
+    os.umask(old)
+
+
+def test_new_files_respect_the_umask_and_replaced_files_keep_their_mode(tmp_path, umask):
+    from sb3_trustcomm.io import atomic_write_bytes
+
+    umask(0o022)
+    assert oct(atomic_write_json(tmp_path / "a.json", {"x": 1}).stat().st_mode & 0o777) == "0o644"
+    assert oct(atomic_write_bytes(tmp_path / "b.bin", b"1").stat().st_mode & 0o777) == "0o644"
+    umask(0o077)
+    assert oct(atomic_write_text(tmp_path / "c.txt", "1").stat().st_mode & 0o777) == "0o600"
+    umask(0o002)
+    assert oct(atomic_write_text(tmp_path / "d.txt", "1").stat().st_mode & 0o777) == "0o664"
+    os.chmod(tmp_path / "a.json", 0o640)  # a replaced file keeps its mode, as with open(path, "w")
+    assert oct(atomic_write_json(tmp_path / "a.json", {"x": 2}).stat().st_mode & 0o777) == "0o640"
+
+
+def test_every_file_of_a_training_run_is_0644_under_umask_022(tmp_path, umask):
+    """What ``trustcomm train`` writes (model, run.json, config, logs, monitor) has the same mode as SB3's own files."""
+    from sb3_trustcomm.experiment.cli import main
+
+    umask(0o022)
+    out = tmp_path / "run"
+    argv = ["train", "--env", "TrustComm/CommRelay-v0", "-n", "64", "--out", str(out), "--no-progress-bar", "-v", "0"]
+    assert main(argv) == 0
+    modes = {str(p.relative_to(out)): oct(p.stat().st_mode & 0o777) for p in out.rglob("*") if p.is_file()}
+    assert "model.zip" in modes and "run.json" in modes
+    assert {k: v for k, v in modes.items() if v != "0o644"} == {}
