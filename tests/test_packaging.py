@@ -1,8 +1,10 @@
-"""Packaging (issue 10): the shipped zoo configs and study configs are package data, so a non-editable install
-works from any folder; LICENSE is in the wheel."""
+"""Packaging (issues 10, 26): the shipped zoo configs, study configs and the demo's two checkpoints are package data,
+so a non-editable install works from any folder (``trustcomm demo``, the shipped campaign specs' ``zoo_configs/...``
+paths); LICENSE is in the wheel."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -25,6 +27,10 @@ def _build_wheel(tmp_path: Path) -> Path:
     for name in ("zoo_configs", "tuning"):
         shutil.copytree(ROOT / name, src / name, ignore=ignore)
     shutil.copytree(ROOT / "sb3_trustcomm", src / "sb3_trustcomm", symlinks=True, ignore=ignore)
+    for link in (src / "sb3_trustcomm" / "data" / "demo_checkpoints").rglob("*"):  # the demo's run folders
+        if link.is_symlink():
+            target = (ROOT / link.relative_to(src)).resolve()
+            shutil.copytree(target, src / target.relative_to(ROOT), ignore=ignore)
     cmd = [sys.executable, "-m", "pip", "wheel", str(src), "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp_path)]
     subprocess.run(cmd, check=True, capture_output=True, timeout=300)
     [wheel] = tmp_path.glob("sb3_trustcomm-*.whl")
@@ -51,11 +57,16 @@ def test_wheel_ships_configs_studies_and_license(tmp_path: Path) -> None:
     for path in sorted((ROOT / "tuning").glob("*.yml")):
         assert f"sb3_trustcomm/data/tuning/{path.name}" in names
     assert "sb3_trustcomm/data/tuning/README.md" in names
+    demo = ROOT / "sb3_trustcomm" / "data" / "demo_checkpoints"
+    entries = json.loads((demo / "manifest.json").read_text())
+    listed = {e["path"] for e in entries} | {f["path"] for e in entries for f in e["files"]}
+    shipped = {n.removeprefix("sb3_trustcomm/data/demo_checkpoints/") for n in names if "/demo_checkpoints/" in n}
+    assert shipped == listed | {"manifest.json"}  # every listed file, nothing else
     assert any(n.endswith("licenses/LICENSE") for n in names)
 
 
 @pytest.mark.slow
-def test_installed_package_trains_and_tunes_from_another_folder(tmp_path: Path) -> None:
+def test_installed_package_trains_tunes_and_demos_from_another_folder(tmp_path: Path) -> None:
     wheel = _build_wheel(tmp_path)
     site = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)], check=True)
@@ -72,3 +83,53 @@ def test_installed_package_trains_and_tunes_from_another_folder(tmp_path: Path) 
     tune += ["--n-eval-episodes", "1", "--n-evaluations", "1", "--out", "t"]
     subprocess.run(tune, cwd=elsewhere, env=env, check=True, capture_output=True, timeout=600)
     assert (elsewhere / "t" / "trials.csv").is_file()
+    demo = [sys.executable, "-m", "sb3_trustcomm", "demo", "--n-episodes", "1", "--out", "d"]
+    done = subprocess.run(demo, cwd=elsewhere, env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert str(site / "sb3_trustcomm" / "data" / "demo_checkpoints") in done.stdout  # the installed copy, sha256 ok
+    assert (elsewhere / "d" / "summary.json").is_file()
+
+
+def test_demo_package_data_is_the_demo_picks_of_the_shipped_manifest() -> None:
+    """``data/demo_checkpoints`` holds exactly what ``trustcomm demo`` picks from ``checkpoints/``, byte for byte."""
+    from sb3_trustcomm.config.loading import shipped_path
+    from sb3_trustcomm.experiment.demo import DEMO_ENV, pick_checkpoints
+
+    picked = pick_checkpoints(ROOT / "checkpoints", DEMO_ENV)
+    packaged = pick_checkpoints(shipped_path("demo_checkpoints"), DEMO_ENV)  # every sha256 verified
+    assert [e for e, _ in packaged] == [e for e, _ in picked], (
+        "sb3_trustcomm/data/demo_checkpoints/manifest.json must list checkpoints/manifest.json's entries of the demo "
+        "picks (and link their run folders)"
+    )
+    assert [p.resolve() for _, p in packaged] == [p.resolve() for _, p in picked]
+
+
+def test_demo_reads_the_packaged_checkpoints_outside_a_checkout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from sb3_trustcomm.config.loading import shipped_path
+    from sb3_trustcomm.experiment.demo import checkpoint_root
+
+    monkeypatch.chdir(tmp_path)
+    assert checkpoint_root() == shipped_path("demo_checkpoints")
+    assert checkpoint_root("mine") == Path("mine")  # an explicit folder is never replaced
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "manifest.json").write_text("[]")
+    assert checkpoint_root() == Path("checkpoints")  # a local checkpoint set wins
+
+
+def test_campaign_spec_zoo_config_paths_resolve_outside_a_checkout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from sb3_trustcomm.config import ConfigError
+    from sb3_trustcomm.config.loading import shipped_path
+    from sb3_trustcomm.experiment.campaign.spec import load_spec
+
+    monkeypatch.chdir(tmp_path)
+    spec = load_spec(ROOT / "experiments" / "paper" / "campaign.yml")
+    assert spec.methods["trustcomm"] == str(shipped_path("zoo_configs", "trustcomm_ppo.yml"))
+    assert all(Path(p).is_file() for p in spec.methods.values())
+    (tmp_path / "zoo_configs").mkdir()  # a file of that name in the working directory still wins
+    (tmp_path / "zoo_configs" / "trustcomm_ppo.yml").write_bytes((ROOT / "zoo_configs" / "trustcomm_ppo.yml").read_bytes())
+    assert load_spec(ROOT / "experiments" / "paper" / "campaign.yml").methods["trustcomm"] == "zoo_configs/trustcomm_ppo.yml"
+    bad = tmp_path / "bad.yml"
+    text = (ROOT / "experiments" / "paper" / "campaign.yml").read_text()
+    bad.write_text(text.replace("zoo_configs/magic_ppo.yml", "zoo_configs/no_such.yml"))
+    with pytest.raises(ConfigError, match=r"methods\.magic\.config.*zoo_configs/no_such\.yml"):
+        load_spec(bad)

@@ -14,7 +14,15 @@ from sb3_trustcomm.config.errors import ConfigError
 from sb3_trustcomm.config.run_config import RunConfig
 from sb3_trustcomm.config.validation import validate_entry
 
-__all__ = ["default_config_path", "load_config", "load_zoo_file", "shipped_path", "shipped_study_path", "validate_file"]
+__all__ = [
+    "default_config_path",
+    "load_config",
+    "load_zoo_file",
+    "resolve_shipped",
+    "shipped_path",
+    "shipped_study_path",
+    "validate_file",
+]
 
 
 def shipped_path(*parts: str) -> Path:
@@ -24,6 +32,19 @@ def shipped_path(*parts: str) -> Path:
     (one copy of each file); a wheel (``pip install .``) holds real copies, so the defaults work from any folder.
     """
     return Path(__file__).resolve().parents[1] / "data" / Path(*parts)
+
+
+def resolve_shipped(path: str | os.PathLike) -> str:
+    """``path`` where it names a file; else, for a relative ``zoo_configs/<name>`` or ``tuning/<name>`` (the form the
+    shipped campaign specs and docs use, relative to a checkout's root), the package's copy where it has one; else
+    ``path`` unchanged, for the caller to report as missing. So the shipped specs work from any folder after
+    ``pip install .``, and a file of that name in the working directory still wins."""
+    text = os.fspath(path)
+    parts = Path(text).parts
+    if os.path.isfile(text) or Path(text).is_absolute() or len(parts) != 2 or parts[0] not in ("zoo_configs", "tuning"):
+        return text
+    shipped = shipped_path(*parts)
+    return str(shipped) if shipped.is_file() else text
 
 
 def default_config_path(method: str, learner: str = "ppo") -> Path:
@@ -43,7 +64,7 @@ def shipped_study_path(name: str | os.PathLike) -> Path | None:
 
 def load_zoo_file(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
     """Read a zoo YAML file (``yaml.safe_load``, as rl-zoo does): ``{env_id: entry}``."""
-    source = str(path)
+    source = resolve_shipped(path)
     if not os.path.isfile(source):
         raise ConfigError(source, "<file>", source, "no such config file")
     try:
@@ -61,7 +82,7 @@ def load_zoo_file(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
 
 def load_config(path: str | os.PathLike, env_id: str, learner: str | None = None) -> RunConfig:
     """Load ``path`` and validate the entry for ``env_id`` (falling back to ``default`` like rl-zoo)."""
-    source = str(path)
+    source = resolve_shipped(path)
     data = load_zoo_file(source)
     if env_id in data:
         entry = data[env_id]

@@ -598,7 +598,8 @@ def build_parser() -> argparse.ArgumentParser:
         "demo", help="shipped TrustComm vs MAGIC checkpoints: clean, PGD, adaptive PGD; table, GIF, plots (--train: short run)"
     )
     p.add_argument("--out", default="demo_output", help="output folder (overwritten)")
-    p.add_argument("--checkpoints", default="checkpoints", help="shipped checkpoint folder (with manifest.json)")
+    p.add_argument("--checkpoints", default=None, help="checkpoint folder with manifest.json (default ./checkpoints, "
+                   "else the demo's two checkpoints installed with the package)")  # fmt: skip
     p.add_argument("--train", action="store_true", help="train a short TrustComm run instead (PGD on at step 4000)")
     p.add_argument("--env", type=_registered_env, default=None, help="env id (default: TrustComm/Intersection-v1)")
     p.add_argument("-n", "--n-timesteps", type=_positive_int, default=None, help="training steps (--train only)")

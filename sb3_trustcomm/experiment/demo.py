@@ -24,7 +24,16 @@ from typing import Any
 
 from sb3_trustcomm.config import ConfigError
 
-__all__ = ["DEMO_ADAPTIVE", "DEMO_ENV", "DEMO_EPISODES", "DEMO_METHODS", "DEMO_PGD", "pick_checkpoints", "run_demo"]
+__all__ = [
+    "DEMO_ADAPTIVE",
+    "DEMO_ENV",
+    "DEMO_EPISODES",
+    "DEMO_METHODS",
+    "DEMO_PGD",
+    "checkpoint_root",
+    "pick_checkpoints",
+    "run_demo",
+]
 
 DEMO_ENV = "TrustComm/Intersection-v1"
 DEMO_METHODS = ("trustcomm", "magic")
@@ -33,6 +42,20 @@ DEMO_EPISODES = 10
 DEMO_PGD: dict[str, Any] = {"name": "pgd", "epsilon": 0.5, "alpha": 0.1, "steps": 10, "beta": 0.0}
 DEMO_ADAPTIVE: dict[str, Any] = {"name": "adaptive_pgd", "epsilon": 0.5}
 _LABELS = {"trustcomm": "TrustComm", "magic": "MAGIC", "ic3net": "IC3Net", "nocomm": "NoComm", "ame": "AME"}
+
+
+def checkpoint_root(checkpoints: str | Path | None = None) -> Path:
+    """The checkpoint folder the demo reads: ``checkpoints`` as given; by default ``./checkpoints`` where it has a
+    manifest (a source checkout), else the copy of the demo's two checkpoints installed with the package
+    (``sb3_trustcomm/data/demo_checkpoints``, its manifest the two entries of ``checkpoints/manifest.json``)."""
+    if checkpoints is not None:
+        return Path(checkpoints)
+    local = Path("checkpoints")
+    if (local / "manifest.json").is_file():
+        return local
+    from sb3_trustcomm.config.loading import shipped_path
+
+    return shipped_path("demo_checkpoints")
 
 
 def pick_checkpoints(
@@ -70,12 +93,14 @@ def stage_done(name: str, timings: dict[str, float], t0: float) -> None:
 
 def run_demo(
     out_dir: str | Path = "demo_output",
-    checkpoints: str | Path = "checkpoints",
+    checkpoints: str | Path | None = None,
     env_id: str | None = None,
     n_episodes: int | None = None,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Run the demo (see the module docstring); returns a summary dict (also written to ``<out>/summary.json``)."""
+    """Run the demo (see the module docstring); returns a summary dict (also written to ``<out>/summary.json``).
+
+    ``checkpoints`` None: see :func:`checkpoint_root`."""
     from sb3_trustcomm.comm.view import MissingModuleError
     from sb3_trustcomm.evaluation import evaluate, format_table
     from sb3_trustcomm.experiment.campaign.manifest import entry_env_kwargs
@@ -90,6 +115,7 @@ def run_demo(
     out = Path(out_dir)
     timings: dict[str, float] = {}
     t_all = t0 = time.perf_counter()
+    checkpoints = checkpoint_root(checkpoints)
     picked = pick_checkpoints(checkpoints, env_id)
     for entry, path in picked:
         print(f"[demo] {entry['method']}: {path} ({entry['timesteps']} steps, seed {entry['seed']}, sha256 ok)")

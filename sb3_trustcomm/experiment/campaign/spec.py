@@ -41,6 +41,7 @@ from typing import Any
 import yaml
 
 from sb3_trustcomm.config import ATTACK_CALLBACK_NAMES, METHODS, AttackSpec, ConfigError, parse_attack_spec
+from sb3_trustcomm.config.loading import resolve_shipped
 
 __all__ = ["STAGES", "CampaignSpec", "Cell", "ScenarioSpec", "check_spec", "load_spec"]
 
@@ -255,7 +256,7 @@ def _load_methods(source: str, data: Mapping[str, Any]) -> dict[str, str]:
         if not isinstance(mspec, Mapping):
             raise ConfigError(source, f"methods.{m}", mspec, "expected a mapping with 'config'")
         _unknown(source, f"methods.{m}.", mspec, {"config"})
-        out[m] = str(mspec.get("config") or f"zoo_configs/{m}_{data.get('learner', 'ppo')}.yml")
+        out[m] = resolve_shipped(str(mspec.get("config") or f"zoo_configs/{m}_{data.get('learner', 'ppo')}.yml"))
         if not os.path.isfile(out[m]):
             raise ConfigError(source, f"methods.{m}.config", out[m], "no such zoo config file")
     return out
