@@ -263,6 +263,7 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         verbose=args.verbose,
         init_from=init_from,
         force=args.force,
+        log_every_s=None if args.progress_bar else 60.0,  # plain lines where there is no bar (a log file)
     )
     wall = time.perf_counter() - t0
     print(f"trained {cfg.method}/{cfg.learner} on {cfg.env_id}: {model.num_timesteps} timesteps in {wall:.1f}s")

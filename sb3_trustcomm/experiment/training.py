@@ -222,6 +222,7 @@ def train(
     extra_callbacks: Sequence[Any] = (),
     init_from: str | os.PathLike | None = None,
     force: bool = False,
+    log_every_s: float | None = None,
 ):
     """Train ``cfg`` into ``out_dir`` (see the module docstring for the layout); returns the model.
 
@@ -234,9 +235,17 @@ def train(
 
     With ``resume=True`` the last checkpoint in ``out_dir/checkpoints`` is loaded and training continues to the same
     total (``learn(total - num_timesteps, reset_num_timesteps=False)``).
+
+    ``log_every_s`` (without ``progress_bar``): print plain progress lines (steps, steps/s, ETA) to stdout at most
+    that many seconds apart and at each tenth of the steps, for logs that are not a terminal
+    (:class:`~sb3_trustcomm.experiment.progress.TrainProgressCallback`).
     """
     from sb3_trustcomm.experiment.run_folder import prepare_run_folder, run_folder_lock
 
+    if log_every_s is not None and not progress_bar:
+        from sb3_trustcomm.experiment.progress import TrainProgressCallback
+
+        extra_callbacks = [*extra_callbacks, TrainProgressCallback(log_every_s)]
     with run_folder_lock(out_dir) as run_dir:
         prepare_run_folder(run_dir, resume=resume, force=force)
         return _train_locked(
@@ -373,7 +382,10 @@ def evaluate_model(
     duplicates = sorted({s for i, s in enumerate(seeds) if s in seeds[:i]})
     if duplicates:
         raise ValueError(f"seeds={seeds} repeats {duplicates}: a repeated seed replays the same episodes")
+    from sb3_trustcomm.experiment.progress import Rate
+
     results = []
+    overall = Rate(len(attacks) * len(seeds) * int(n_episodes))  # episodes of every condition: the ETA of the command
     for k, spec in enumerate(attacks):
         label = spec.label() if spec is not None else "clean"
         t0 = time.perf_counter()
@@ -383,7 +395,8 @@ def evaluate_model(
             progress(  # type: ignore[misc]
                 f"[evaluate] {k + 1}/{len(attacks)} {label}: seed {blocks[-1]['seed']} done ({len(blocks)}/{len(seeds)}"
                 f" blocks of {n_episodes} episodes), success {done[-1]:.2f}, mean so far {sum(done) / len(done):.2f}"
-                f" ({time.perf_counter() - t0:.0f}s)"
+                f" ({time.perf_counter() - t0:.0f}s); all: "
+                + overall.describe((k * len(seeds) + len(blocks)) * int(n_episodes), "episodes")
             )
 
         result = evaluate(

@@ -214,7 +214,19 @@ def run_study(
         with heartbeat.beating(trial):
             return inner(trial)
 
-    callbacks: list[Any] = [log, lambda study, trial: fail_dead_trials(study)]
+    from sb3_trustcomm.experiment.progress import Rate, format_duration
+
+    pace = Rate(n_trials)
+    ended: list[int] = []
+
+    def report(study: Any, trial: Any) -> None:  # one line per finished trial of this worker, with the ETA of the rest
+        ended.append(trial.number)
+        value = "" if trial.value is None else f" value {trial.value:.4g}"
+        left = f", timeout in {format_duration(timeout - pace.elapsed())}" if timeout is not None else ""
+        print(f"[tune] trial {trial.number} {trial.state.name.lower()}{value}; this worker: "
+              f"{pace.describe(len(ended), 'trials')}{left}", flush=True)  # fmt: skip
+
+    callbacks: list[Any] = [log, lambda study, trial: fail_dead_trials(study), report]
     if max_total_trials is not None:
         callbacks.append(MaxTrialsCallback(max_total_trials, states=counted))
     optuna.logging.set_verbosity(optuna.logging.WARNING)

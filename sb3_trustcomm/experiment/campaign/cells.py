@@ -158,6 +158,7 @@ def _train_stage(spec: CampaignSpec, cell: Cell, stage: str, run_dir: Path, init
         force=not resume,  # a cell killed before its first checkpoint starts afresh (train refuses reuse otherwise)
         extra_callbacks=extra,
         init_from=None if resume else init_from,
+        log_every_s=60.0,
     )
     info: dict[str, Any] = {
         "num_timesteps": int(model.num_timesteps),

@@ -31,6 +31,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from sb3_trustcomm.experiment.campaign.spec import CampaignSpec, Cell, check_spec
+from sb3_trustcomm.experiment.progress import Rate
 
 __all__ = ["cell_lock", "cell_states", "open_study", "reap_stale", "run_worker", "status", "study_name"]
 
@@ -266,10 +267,18 @@ def run_worker(
     rng = random.Random(worker_id)
     objective = _objective(spec, f"trustcomm campaign run --spec {spec.source}", log)
     n_done = 0
+    pace: Rate | None = None
+    logged: int | None = None
     while max_cells is None or n_done < max_cells:
         reap_stale(spec, study)
         states = cell_states(spec, study)
         counts = Counter(v["state"] for v in states.values())
+        pace = pace or Rate(len(states), done=counts["done"])  # cells finished by every worker since this one started
+        if counts["done"] != logged:
+            logged = counts["done"]
+            waiting = counts["open"] + counts["queued"]
+            log(f"[campaign] {spec.name}: {pace.describe(counts['done'], 'cells')} ({counts['running']} running, "
+                f"{waiting} open, {counts['failed']} failed; ETA priced per step: campaign status)")  # fmt: skip
         if counts["open"] + counts["queued"] == 0:
             if counts["running"] and wait:
                 time.sleep(poll_s)  # a running cell may still die and need a worker
