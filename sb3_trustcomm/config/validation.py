@@ -27,6 +27,7 @@ from sb3_trustcomm.config.registry import (
     policy_class,
 )
 from sb3_trustcomm.config.run_config import RunConfig
+from sb3_trustcomm.policies.configs import SB3_POLICY_KWARGS, from_sb3_kwargs
 
 __all__ = ["validate_entry"]
 
@@ -243,6 +244,16 @@ def _validate_policy(source: str, env_id: str, entry: Mapping[str, Any]) -> tupl
         raise ConfigError(source, f"{env_id}.policy_kwargs", policy_kwargs, "expected a YAML mapping (not a string)")
     accepted, config_class = _policy_params(pcls)
     fields = {f.name for f in dataclasses.fields(config_class)} if config_class is not None else set()
+    if config_class is not None and any(k in policy_kwargs for k in SB3_POLICY_KWARGS):  # SB3's names: ours, or why not
+        for k in SB3_POLICY_KWARGS:
+            try:
+                from_sb3_kwargs({k: policy_kwargs[k]} if k in policy_kwargs else {})
+            except ValueError as e:
+                raise ConfigError(source, f"{env_id}.policy_kwargs.{k}", policy_kwargs[k], str(e)) from None
+        try:
+            policy_kwargs = from_sb3_kwargs(policy_kwargs)
+        except ValueError as e:  # the SB3 key contradicts the field given directly
+            raise ConfigError(source, f"{env_id}.policy_kwargs", dict(policy_kwargs), str(e)) from None
     for k, v in policy_kwargs.items():
         key = f"{env_id}.policy_kwargs.{k}"
         if accepted is not None and k not in accepted:

@@ -41,10 +41,13 @@ class CommRelayEnv(gym.Env):
 
     :param config: overrides of :meth:`default_config`; an unknown key or a bad value raises ``ValueError``
         naming it
-    :param render_mode: unsupported, must be None
+    :param render_mode: None or ``"rgb_array"`` (what SB3's ``make_vec_env`` asks for): :meth:`render` draws the
+        box, the communication links and the agents (scout green, attackers red, others blue, dead grey)
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}
+    #: side of the square image :meth:`render` returns, in pixels
+    RENDER_SIZE = 128
 
     @staticmethod
     def default_config() -> dict[str, Any]:
@@ -63,8 +66,11 @@ class CommRelayEnv(gym.Env):
 
     def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None) -> None:
         super().__init__()
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not supported by CommRelayEnv (only None)")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode {render_mode!r} is not supported by CommRelayEnv: None or one of {self.metadata['render_modes']}"
+            )
+        self.render_mode = render_mode
         self.config = self._validate(config or {})
         cfg = self.config
         self.n_agents: int = cfg["n_agents"]
@@ -193,6 +199,28 @@ class CommRelayEnv(gym.Env):
             info["team_accuracy"] = self._correct_sum / self.horizon
             info["is_success"] = bool(info["team_accuracy"] >= self.config["success_threshold"])
         return self._observation(), reward, terminated, False, info
+
+    def render(self) -> np.ndarray | None:
+        """An ``(S, S, 3)`` uint8 image of the current state with ``render_mode="rgb_array"``, else None."""
+        if self.render_mode != "rgb_array":
+            return None
+        size = self.RENDER_SIZE
+        img = np.full((size, size, 3), 255, dtype=np.uint8)
+        px = np.clip(((self._pos + 1.0) / 2.0 * (size - 1)).round().astype(int), 0, size - 1)
+        comm = self._observation()["comm_mask"] > 0
+        for i, j in zip(*np.nonzero(np.triu(comm)), strict=True):  # links as grey dotted lines
+            for t in np.linspace(0.0, 1.0, 2 * size)[::3]:
+                x, y = (px[i] + t * (px[j] - px[i])).round().astype(int)
+                img[y, x] = (190, 190, 190)
+        for i in range(self.n_agents):
+            colour = (150, 150, 150) if not self._alive[i] else (40, 90, 220)
+            if self._alive[i] and self._attacker[i]:
+                colour = (220, 40, 40)
+            if self._alive[i] and i == self._scout:
+                colour = (30, 170, 60)
+            x, y = px[i]
+            img[max(0, y - 3) : y + 4, max(0, x - 3) : x + 4] = colour
+        return img
 
 
 def register_toy() -> None:

@@ -8,9 +8,10 @@ Every field is JSON-able (int, float, str), so a config round-trips through ``po
 * every int field must be ``> 0``;
 * a field may add a range or a set of choices through ``field(metadata={"check": (predicate, "what is valid")})``.
 
-:meth:`CommNetConfig.from_kwargs` is the entry point (unknown names raise, listing the valid ones). The networks
-read their config as attributes (``self.config.msg_dim``); ``config/`` reads the fields of these classes to check a
-YAML file's ``policy_kwargs`` before anything is built.
+:meth:`CommNetConfig.from_kwargs` is the entry point (unknown names raise, listing the valid ones);
+:func:`from_sb3_kwargs` first turns SB3's ``activation_fn`` / ``net_arch`` into these fields where they mean the same.
+The networks read their config as attributes (``self.config.msg_dim``); ``config/`` reads the fields of these
+classes to check a YAML file's ``policy_kwargs`` before anything is built.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from typing import Any, TypeVar
 from sb3_trustcomm.comm.encoder import ACTIVATIONS
 from sb3_trustcomm.comm.scheduler import GUMBEL_NOISE
 
-__all__ = ["CommNetConfig", "MagicConfig", "TrustCommConfig"]
+__all__ = ["SB3_POLICY_KWARGS", "CommNetConfig", "MagicConfig", "TrustCommConfig", "from_sb3_kwargs"]
 
 _C = TypeVar("_C", bound="CommNetConfig")
 _TYPES = {"int": int, "float": float, "str": str}
@@ -103,3 +104,72 @@ class TrustCommConfig(MagicConfig):
     init_trust: float = field(default=0.9, metadata=_check(lambda v: 0.0 < v < 1.0, "a float in (0, 1)"))
     # share of messages corrupted in TrustNet's self-supervised side pass
     p_corrupt: float = field(default=0.3, metadata=_check(lambda v: 0.0 <= v <= 1.0, "a probability in [0, 1]"))
+
+
+#: SB3's ``policy_kwargs`` that :func:`from_sb3_kwargs` maps onto the fields of :class:`CommNetConfig`
+SB3_POLICY_KWARGS = ("activation_fn", "net_arch")
+_NET_ARCH_HELP = (
+    "these networks have an encoder of hidden_dim units, then communication, then an actor of one layer of latent_dim "
+    "units and a critic of two layers of critic_dim units: set latent_dim / critic_dim / hidden_dim, or give "
+    "net_arch=dict(pi=[latent_dim], vf=[critic_dim, critic_dim])"
+)
+
+
+def _activation_name(value: Any) -> str:
+    """``nn.ReLU`` (the class, or the string ``"nn.ReLU"`` / ``"torch.nn.ReLU"`` / ``"ReLU"``) -> ``"relu"``."""
+    if isinstance(value, type):
+        for name, cls in ACTIVATIONS.items():
+            if value is cls:
+                return name
+    elif isinstance(value, str):
+        name = value.removeprefix("torch.").removeprefix("nn.").lower()
+        if name in ACTIVATIONS:
+            return name
+    shown = getattr(value, "__name__", value)
+    raise ValueError(
+        f"activation_fn={shown!r} is not one of these networks' activations; use activation: one of "
+        f"{sorted(ACTIVATIONS)} (activation_fn nn.ReLU / nn.Tanh / nn.ELU / nn.GELU map onto it)"
+    )
+
+
+def _net_arch_sizes(value: Any) -> dict[str, int]:
+    """SB3's ``net_arch`` -> ``{latent_dim, critic_dim}`` where it describes these heads exactly, else ValueError."""
+
+    def sizes(v: Any) -> list[int] | None:
+        ok = isinstance(v, (list, tuple)) and all(isinstance(n, int) and not isinstance(n, bool) and n > 0 for n in v)
+        return list(v) if ok else None
+
+    if isinstance(value, dict) and value and set(value) <= {"pi", "vf"}:
+        out: dict[str, int] = {}
+        pi, vf = sizes(value.get("pi", [0])), sizes(value.get("vf", [0, 0]))
+        if "pi" in value:
+            if pi is None or len(pi) != 1:
+                raise ValueError(f"net_arch pi={value['pi']!r}: the actor is one layer; {_NET_ARCH_HELP}")
+            out["latent_dim"] = pi[0]
+        if "vf" in value:
+            if vf is None or len(vf) != 2 or vf[0] != vf[1]:
+                raise ValueError(f"net_arch vf={value['vf']!r}: the critic is two equal layers; {_NET_ARCH_HELP}")
+            out["critic_dim"] = vf[0]
+        return out
+    raise ValueError(f"net_arch={value!r} does not describe these networks; {_NET_ARCH_HELP}")
+
+
+def from_sb3_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """``kwargs`` with SB3's ``activation_fn`` and ``net_arch`` replaced by the fields they mean here.
+
+    ``activation_fn=nn.ReLU`` -> ``activation="relu"`` (any of :data:`ACTIVATIONS`); ``net_arch=dict(pi=[L],
+    vf=[Lv, Lv])`` -> ``latent_dim=L, critic_dim=Lv`` (either key alone maps its half). Anything these networks do
+    not have (a two-layer actor, a shared list ``[64, 64]``, another activation) raises ``ValueError`` naming the
+    SB3 key and the keys to use, as does a value that contradicts the same field given directly.
+    """
+    out = {k: v for k, v in kwargs.items() if k not in SB3_POLICY_KWARGS}
+    mapped: dict[str, tuple[str, Any]] = {}
+    if "activation_fn" in kwargs:
+        mapped["activation"] = ("activation_fn", _activation_name(kwargs["activation_fn"]))
+    if "net_arch" in kwargs:
+        mapped.update({k: ("net_arch", v) for k, v in _net_arch_sizes(kwargs["net_arch"]).items()})
+    for field_name, (sb3_key, value) in mapped.items():
+        if field_name in out and out[field_name] != value:
+            raise ValueError(f"{sb3_key} means {field_name}={value!r} but {field_name}={out[field_name]!r} is also given")
+        out[field_name] = value
+    return out

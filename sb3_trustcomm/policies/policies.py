@@ -36,6 +36,7 @@ from torch import Tensor, nn
 
 from sb3_trustcomm.comm.view import CommView, MissingModuleError
 from sb3_trustcomm.policies.ame import AMENetwork
+from sb3_trustcomm.policies.configs import from_sb3_kwargs
 from sb3_trustcomm.policies.networks import (
     AUX_TERMS,
     CommNetwork,
@@ -162,6 +163,7 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         self.n_agents, self.obs_dim, self.pose_dim, self.history, self.n_actions = _check_spaces(
             observation_space, action_space
         )
+        comm_config = from_sb3_kwargs(comm_config)  # SB3's activation_fn / net_arch, where they mean our fields
         self._net_config = self.network_class.config_class.from_kwargs(comm_config)  # validated before super() builds
         self.last_stats: dict[str, float] = {}
         #: when True, every forward pass also fills :attr:`last_stats_rows` (one :func:`comm_stats` dict per batch row);
