@@ -665,7 +665,7 @@ def test_two_workers_one_killed_mid_cell_total_steps_match_a_clean_run(tmp_path)
         assert summary["segments"] == (2 if c == cell else 1)  # the other cell was never trained twice
     killed = spec.cell_dir(cell)
     assert json.loads((killed / "pretrain" / "done.json").read_text())["resumed"] is True
-    assert list((killed / "pretrain").glob("progress.1.csv"))  # the resumed segment's log
+    assert [p.name for p in (killed / "pretrain").glob("progress*.csv")] == ["progress.csv"]  # resumed: appended
     study = open_study(spec)
     states = cell_states(spec, study)
     assert len(states[cell.key]["trials"]) >= 2  # the dead worker's trial, then its retry

@@ -147,7 +147,10 @@ def test_resume_after_interruption_reaches_the_same_total(tmp_path: Path, tiny_c
     assert read_latest_checkpoint(run / "checkpoints")["num_timesteps"] == 384
     steps = read_progress(run)["time/total_timesteps"]
     assert list(steps) == [128, 256, 384]  # first segment + resumed segment, nothing lost or repeated
-    assert (run / "progress.1.csv").is_file()
+    import csv
+
+    assert [r["time/total_timesteps"] for r in csv.DictReader(open(run / "progress.csv"))] == ["128", "256", "384"]
+    assert not list(run.glob("progress.*.csv"))  # the resumed run appended to progress.csv
     assert read_progress(run)["attack/enabled"][-1] == 1.0  # the attack is re-attached after the reload
     import json
 

@@ -154,6 +154,14 @@ def test_resume_cuts_every_log_back_to_the_checkpoint(tmp_path: Path) -> None:
     events.Reload()
     steps = [e.step for e in events.Scalars("rollout/ep_rew_mean")]
     assert steps == sorted(set(steps)) and steps[-1] == 512, steps  # no step twice: the lost 384 is hidden
+    # one log, appended: no progress.<k>.csv segment, and one event file per training process, none of them empty
+    assert sorted(p.name for p in run.glob("progress*.csv")) == ["progress.csv"]
+    files = sorted(run.glob("events.out.tfevents.*"))
+    assert len(files) == 2
+    for path in files:
+        acc = EventAccumulator(str(path))
+        acc.Reload()
+        assert acc.Tags()["scalars"], f"{path.name} holds no scalar"
 
 
 # ------------------------------------------------------------------------------------------------- corrupt files
@@ -243,3 +251,23 @@ def test_evaluate_records_the_model_method(run: Path) -> None:
     (run / "run.json").write_text(json.dumps({k: v for k, v in meta.items() if k != "method"}))
     assert main(["evaluate", str(run), "--n-episodes", "1", "--seeds", "0", "--attack", "gaussian"]) == 0
     assert json.loads((run / "eval.json").read_text())["method"] == "trustcomm"
+
+
+def test_a_resumed_logger_appends_to_progress_csv_and_a_new_column_pads_the_kept_rows(tmp_path: Path) -> None:
+    from sb3_trustcomm.experiment.run_folder import make_logger
+
+    (tmp_path / "progress.csv").write_text("time/total_timesteps,time/time_elapsed\n128,1.5\n256,3\n")
+    logger = make_logger(tmp_path, purge_step=257, time_offset=3.0)
+    logger.record("time/total_timesteps", 384)
+    logger.record("time/time_elapsed", 1)
+    logger.dump(384)
+    logger.record("time/total_timesteps", 512)
+    logger.record("time/time_elapsed", 2)
+    logger.record("attack/enabled", 1.0)  # a column the kept rows do not have
+    logger.dump(512)
+    logger.close()
+    rows = list(csv.DictReader(open(tmp_path / "progress.csv")))
+    assert [r["time/total_timesteps"] for r in rows] == ["128", "256", "384", "512"]
+    assert [float(r["time/time_elapsed"]) for r in rows] == [1.5, 3.0, 4.0, 5.0]  # continued from the kept rows
+    assert [r["attack/enabled"] for r in rows] == ["", "", "", "1.0"]
+    assert len(list(tmp_path.glob("events.out.tfevents.*"))) == 1  # one writer, no empty file beside it

@@ -8,9 +8,10 @@
 * :func:`log_positions` / :func:`cut_logs_to_checkpoint`: a checkpoint records how many episode rows each
   ``monitor/*.monitor.csv`` held; a resume truncates the episode logs to those rows, cuts ``progress.csv`` to rows
   with ``time/total_timesteps <= checkpoint`` and tells TensorBoard to purge later steps, so no log keeps the
-  experience played between the checkpoint and the crash (the model never trained on it). Time columns stay
-  monotonic: the monitors keep their original ``t_start`` (:func:`restore_monitor_clocks`) and the new progress
-  segment continues ``time/time_elapsed`` from the kept rows (:func:`make_logger`).
+  experience played between the checkpoint and the crash (the model never trained on it). The resumed run appends
+  to ``progress.csv`` and writes one new event file. Time columns stay monotonic: the monitors keep their original
+  ``t_start`` (:func:`restore_monitor_clocks`) and the appended rows continue ``time/time_elapsed`` from the kept
+  ones (:func:`make_logger`).
 """
 
 from __future__ import annotations
@@ -172,15 +173,13 @@ def _cut_monitors(monitor_dir: Path, latest: dict[str, Any], n_envs: int) -> dic
 
 
 def _cut_progress(run_dir: Path, num_timesteps: int) -> float:
-    """Keep progress rows with ``time/total_timesteps <= num_timesteps`` (the live file becomes segment k); returns
-    the last kept ``time/time_elapsed`` (the offset of the next segment)."""
+    """Keep progress rows with ``time/total_timesteps <= num_timesteps`` in ``progress.csv`` (and in the
+    ``progress.<k>.csv`` segments that runs resumed by older versions left); returns the last kept
+    ``time/time_elapsed`` (the offset of the rows the resumed run appends)."""
     segments = sorted(run_dir.glob("progress.*.csv"), key=lambda p: int(p.stem.split(".")[1]))
     live = run_dir / "progress.csv"
     if live.is_file():
-        k = int(segments[-1].stem.split(".")[1]) + 1 if segments else 1
-        target = run_dir / f"progress.{k}.csv"
-        os.replace(live, target)
-        segments.append(target)
+        segments.append(live)
     elapsed = 0.0
     for path in segments:
         with open(path, newline="") as f:
@@ -198,7 +197,7 @@ def _cut_progress(run_dir: Path, num_timesteps: int) -> float:
                 elapsed = max(elapsed, float(row.get("time/time_elapsed") or 0.0))
             except ValueError:
                 pass
-        if len(kept) != len(rows):
+        if len(kept) != len(rows) or path == live:  # the live file always: the resumed run appends to whole lines
             from io import StringIO
 
             buf = StringIO()
@@ -232,26 +231,43 @@ def restore_monitor_clocks(venv: Any, clocks: dict[int, float]) -> None:
 def make_logger(run_dir: str | os.PathLike, verbose: int = 0, purge_step: int | None = None, time_offset: float = 0.0):
     """SB3 logger writing ``progress.csv`` + TensorBoard events (+ stdout) into ``run_dir``.
 
-    After a resume, ``purge_step`` hides the TensorBoard events at or after it (those of the lost steps) and
-    ``time_offset`` is added to ``time/time_elapsed`` so the column continues from the kept rows.
+    After a resume (``purge_step`` given) the rows are appended to the kept ``progress.csv``, ``time_offset`` is
+    added to ``time/time_elapsed`` so the column continues from them, and the one new TensorBoard event file hides
+    the events at or after ``purge_step`` (those of the lost steps).
     """
     from stable_baselines3.common.logger import CSVOutputFormat, HumanOutputFormat, Logger, TensorBoardOutputFormat
 
     class _OffsetCSV(CSVOutputFormat):
+        def __init__(self, filename: str, append: bool) -> None:
+            if not (append and os.path.isfile(filename)):
+                super().__init__(filename)
+                return
+            # SB3 opens with "w+" (emptying the file); open the kept rows for update instead, at their end, with
+            # SB3's own attributes, so a new column still rewrites the header and pads the rows above
+            self.file = open(filename, "r+")
+            header = self.file.readline()
+            self.keys: list[str] = next(csv.reader([header])) if header.strip() else []
+            self.separator, self.quotechar = ",", '"'
+            self.file.seek(0, os.SEEK_END)
+
         def write(self, key_values: dict[str, Any], key_excluded: dict[str, Any], step: int = 0) -> None:
             if time_offset and "time/time_elapsed" in key_values:
                 key_values = {**key_values, "time/time_elapsed": key_values["time/time_elapsed"] + time_offset}
             super().write(key_values, key_excluded, step)
 
+    class _TensorBoard(TensorBoardOutputFormat):
+        def __init__(self, folder: str) -> None:
+            if purge_step is None:
+                super().__init__(folder)
+                return
+            from torch.utils.tensorboard import SummaryWriter  # one writer (one event file), purging the lost steps
+
+            self.writer = SummaryWriter(log_dir=folder, purge_step=int(purge_step))
+            self._is_closed = False
+
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    tensorboard = TensorBoardOutputFormat(str(run_dir))
-    if purge_step is not None:
-        from torch.utils.tensorboard import SummaryWriter
-
-        tensorboard.writer.close()
-        tensorboard.writer = SummaryWriter(log_dir=str(run_dir), purge_step=int(purge_step))
-    formats = [_OffsetCSV(str(run_dir / "progress.csv")), tensorboard]
+    formats = [_OffsetCSV(str(run_dir / "progress.csv"), append=purge_step is not None), _TensorBoard(str(run_dir))]
     if verbose:
         formats.append(HumanOutputFormat(sys.stdout))
     return Logger(str(run_dir), formats)
