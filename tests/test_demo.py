@@ -47,6 +47,9 @@ def test_demo_evaluates_both_shipped_methods_and_writes_every_output(shipped, tm
     assert magic["method"] == "magic" and [r["label"] for r in magic["results"]] == ["MAGIC clean", "MAGIC PGD"]
     printed = capsys.readouterr().out
     assert "TrustComm adaptive PGD" in printed and "sha256 ok" in printed
+    report = Path(summary["outputs"]["report"]).read_text()
+    assert "| pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.0 |" in report and "| adaptive_pgd:epsilon=0.5 |" in report
+    assert "{'name'" not in report and "'params'" not in report  # the attack as the CLI takes it, not a raw dict
 
 
 def test_demo_refuses_a_corrupt_checkpoint_by_name_before_evaluating(shipped, tmp_path):

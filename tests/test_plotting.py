@@ -137,6 +137,17 @@ def test_markdown_table() -> None:
     assert len(lines) == 4 and "| pgd | 50.0 |" in lines[3] and "0.9" in lines[3]
 
 
+def test_report_names_attacks_as_the_cli_takes_them_and_says_which_success_is_which(tmp_path: Path) -> None:
+    row = {**_result("x", 0.5), "attack": {"name": "pgd", "params": {"epsilon": 0.5, "steps": 10}}}
+    row.pop("attack_label", None)
+    assert "| pgd:epsilon=0.5,steps=10 | 50.0 |" in results_markdown_table({"results": [row]})
+    p = tmp_path / "eval.json"
+    p.write_text(json.dumps({"method": "trustcomm", "env_id": "TrustComm/CommRelay-v0", "results": [row]}))
+    text = write_report([fake_run(tmp_path, "trustcomm", [1024, 2048], [0.2, 0.4]), p], tmp_path / "rep").read_text()
+    assert "training success % (last logged)" in text and "not an evaluation" in text
+    assert "success %: evaluation episodes (greedy actions)" in text and "{'name'" not in text
+
+
 def test_report_with_attacker_counts_and_study(tmp_path: Path) -> None:
     evals = []
     for n in (1, 2, 3):

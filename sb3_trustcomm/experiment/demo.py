@@ -106,7 +106,7 @@ def run_demo(
     from sb3_trustcomm.experiment.campaign.manifest import entry_env_kwargs
     from sb3_trustcomm.experiment.figures import plot_learning_curves
     from sb3_trustcomm.experiment.render import render_episode
-    from sb3_trustcomm.experiment.report import write_report
+    from sb3_trustcomm.experiment.report import attack_cli_string, write_report
     from sb3_trustcomm.experiment.training import load_model
     from sb3_trustcomm.io import atomic_write_json
 
@@ -136,7 +136,7 @@ def run_demo(
             except MissingModuleError:  # adaptive PGD needs TrustNet: no such row for MAGIC
                 continue
             results.append(result)
-            rows.append(result.to_dict())
+            rows.append({**result.to_dict(), "attack_label": attack_cli_string(attack) if attack else "clean"})
         payloads.append({"model": str(path), "env_id": env_id, "method": method, "seed": entry["seed"],
                          "n_episodes": episodes, "seeds": [seed], "env_kwargs": env_kwargs, "results": rows})  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)

@@ -16,13 +16,26 @@ from sb3_trustcomm.evaluation.results import SUCCESS_KEYS, SUCCESS_STD_KEYS, met
 from sb3_trustcomm.experiment.figures import plot_learning_curves, plot_optuna, plot_success_vs_attackers
 from sb3_trustcomm.experiment.logs import learning_curve, read_run_meta
 
-__all__ = ["check_eval_json", "results_markdown_table", "write_report"]
+__all__ = ["attack_cli_string", "check_eval_json", "results_markdown_table", "write_report"]
 
 
 def _fmt(v: float, pct: bool = False) -> str:
     if not np.isfinite(v):
         return "-"
     return f"{100 * v:.1f}" if pct else f"{v:.3g}"
+
+
+def attack_cli_string(attack: Mapping[str, Any]) -> str:
+    """An attack dict as ``trustcomm evaluate --attack`` takes it: ``{"name": "pgd", "epsilon": 0.5}`` (or an
+    evaluation row's ``{"name": "pgd", "params": {...}}``) -> ``pgd:epsilon=0.5``."""
+    params = attack.get("params") if isinstance(attack.get("params"), Mapping) else attack
+    items = ",".join(f"{k}={v}" for k, v in params.items() if k not in ("name", "params"))
+    return f"{attack.get('name', '?')}:{items}" if items else str(attack.get("name", "?"))
+
+
+def _attack_cell(row: Mapping[str, Any]) -> str:
+    attack = row.get("attack_label") or row.get("attack") or "clean"
+    return attack_cli_string(attack) if isinstance(attack, Mapping) else str(attack)
 
 
 def results_markdown_table(payload: Mapping[str, Any]) -> str:
@@ -35,7 +48,7 @@ def results_markdown_table(payload: Mapping[str, Any]) -> str:
             "| "
             + " | ".join(
                 [
-                    str(r.get("attack_label") or r.get("attack") or "clean"),
+                    _attack_cell(r),
                     _fmt(metric(r, SUCCESS_KEYS), True),
                     _fmt(metric(r, SUCCESS_STD_KEYS), True),
                     _fmt(metric(r, ("team_return_mean", "return_mean", "team_return", "mean_return"))),
@@ -70,7 +83,9 @@ def _report_runs(run_dirs: list[Path], out_dir: Path) -> list[str]:
     for metric_name in ("success", "return"):
         fig = plot_learning_curves(labels, out_dir / f"learning_curves_{metric_name}.png", metric_name)
         md += [f"![learning curves ({metric_name})]({fig.name})", ""]
-    md += ["## Runs", "", "| run | method | env | timesteps | final success % |", "|---|---|---|---|---|"]
+    md += ["## Runs", "", "Training success: SB3's rollout success rate over the last training episodes (exploring, "
+           "attacked where the run's attack was on), not an evaluation.", "",
+           "| run | method | env | timesteps | training success % (last logged) |", "|---|---|---|---|---|"]  # fmt: skip
     for d in run_dirs:
         meta = read_run_meta(d)
         x, y = learning_curve(d, "success")
@@ -87,12 +102,13 @@ def _report_evals(evals: list[Path], out_dir: Path) -> list[str]:
         payload = json.loads(Path(e).read_text())
         title = f"{payload.get('method') or ''} {payload.get('env_id') or ''}".strip() or str(e)
         episodes = f"{payload.get('n_episodes', '?')} episodes x seeds {payload.get('seeds', '?')}"
-        md += [f"## Evaluation: {title}", "", f"`{e}`, {episodes}", "", results_markdown_table(payload), ""]
+        md += [f"## Evaluation: {title}", "", f"`{e}`, {episodes}; success %: evaluation episodes (greedy actions)", "",
+               results_markdown_table(payload), ""]  # fmt: skip
         n_att = _attack_count(payload)
         if n_att is None:
             continue
         for r in payload.get("results", []):
-            label = r.get("attack_label") or r.get("attack") or "clean"
+            label = _attack_cell(r)
             if label == "clean" and n_att > 0:
                 continue
             by_attackers.setdefault(f"{payload.get('method') or 'model'} / {label}", []).append(
