@@ -266,6 +266,7 @@ def _cmd_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         verbose=args.verbose,
         init_from=init_from,
         force=args.force,
+        log_every_s=None if args.progress_bar else 60.0,  # plain lines where there is no bar (a log file)
     )
     wall = time.perf_counter() - t0
     print(f"trained {cfg.method}/{cfg.learner} on {cfg.env_id}: {model.num_timesteps} timesteps in {wall:.1f}s")
@@ -694,7 +695,8 @@ def build_parser() -> argparse.ArgumentParser:
         "demo", help="shipped TrustComm vs MAGIC checkpoints: clean, PGD, adaptive PGD; table, GIF, plots (--train: short run)"
     )
     p.add_argument("--out", default="demo_output", help="output folder (overwritten)")
-    p.add_argument("--checkpoints", default="checkpoints", help="shipped checkpoint folder (with manifest.json)")
+    p.add_argument("--checkpoints", default=None, help="checkpoint folder with manifest.json (default ./checkpoints, "
+                   "else the demo's two checkpoints installed with the package)")  # fmt: skip
     p.add_argument("--train", action="store_true", help="train a short TrustComm run instead (PGD on at step 4000)")
     p.add_argument("--env", type=_registered_env, default=None, help="env id (default: TrustComm/Intersection-v1)")
     p.add_argument("-n", "--n-timesteps", type=_positive_int, default=None, help="training steps (--train only)")
