@@ -1,14 +1,14 @@
-# Recipe comparison on Intersection-v1, MAGIC with the learned scheduler, recipe "today" (see magic_today_learned.yml).
+# Recipe comparison on Intersection-v1, MAGIC with the learned scheduler, recipe "baseline" (see magic_baseline_learned.yml).
 # Pretraining only: greedy clean success every 2e5 steps on 200 stopping episodes (eval seeds 1000-1003), stop at
 # 99 %; the final models are then evaluated on fresh episodes (seeds 20-29) that no stop or choice used.
-#   trustcomm campaign run --spec experiments/operating_point/recipe_intersection_v1_today.yml
-name: recipe-intersection-v1-today
-out: runs/operating_point/recipe-today
+#   trustcomm campaign run --spec experiments/operating_point/recipe_intersection_v1_baseline.yml
+name: recipe-intersection-v1-baseline
+out: runs/operating_point/recipe-baseline
 storage: null
 learner: ppo
 seeds: [0]
 methods:
-  magic: {config: experiments/operating_point/magic_today_learned.yml}
+  magic: {config: experiments/operating_point/magic_baseline_learned.yml}
 scenarios:
   TrustComm/Intersection-v1: {ceiling: 1.0, stages: [pretrain]}
 pretrain:

@@ -1,4 +1,4 @@
-# Today's batched recipe (experiments/batched_pretrain/magic_batched_ppo.yml) with the learned Gumbel scheduler:
+# The baseline batched recipe (experiments/batched_pretrain/magic_batched_ppo.yml) with the learned Gumbel scheduler:
 # the baseline row of the recipe comparison in recipe_intersection_v1_*.yml.
 TrustComm/Intersection-v1:
   policy: MagicPolicy

@@ -1,0 +1,20 @@
+# Candidate operating-point recipe: 5x the gradient steps per rollout (10 epochs of minibatch 1024 instead of 4 of
+# 2048) and twice the width (hidden 128, latents 128), complete graph (G = comm_mask). Same rollout (64 worlds x 64 steps).
+TrustComm/Intersection-v1:
+  policy: MagicPolicy
+  backend: batched
+  n_timesteps: !!float 4e6
+  n_envs: 64
+  n_steps: 64
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {graph: complete, msg_dim: 16, hidden_dim: 128, latent_dim: 128, critic_dim: 128}
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
