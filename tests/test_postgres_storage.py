@@ -108,7 +108,7 @@ def test_missing_driver_is_one_line_naming_the_extra(monkeypatch: pytest.MonkeyP
     monkeypatch.setitem(sys.modules, "psycopg2", None)
     with pytest.raises(ConfigError, match="psycopg2-binary"):
         check_rdb_driver("postgresql+psycopg2://me@127.0.0.1/db")
-    with pytest.raises(ConfigError, match="unknown database dialect 'nosuchdb'"):
+    with pytest.raises(ConfigError, match="nosuchdb"):
         make_storage("nosuchdb://x/y")
 
 

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -45,6 +44,7 @@ from sb3_trustcomm.config import (
     load_config,
     parse_attack_spec,
 )
+from sb3_trustcomm.experiment.cli_checks import _check_output_dir, _check_output_file, _unique
 from sb3_trustcomm.experiment.run_folder import RunFolderError
 from sb3_trustcomm.experiment.run_resolve import model_method, resolve_run
 from sb3_trustcomm.experiment.training import (  # re-exported: the Python API behind the subcommands
@@ -95,49 +95,6 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         if action.default in (None, False, argparse.SUPPRESS) or "%(default)" in help_text or not action.option_strings:
             return help_text
         return f"{help_text} (default: %(default)s)"
-
-
-def _unique(parser: argparse.ArgumentParser, flag: str, values: Sequence[Any] | None) -> None:
-    """Refuse a repeated value (``--seeds 0 0`` replays the same episodes and understates the spread)."""
-    values = list(values or [])
-    repeated = sorted({str(v) for i, v in enumerate(values) if v in values[:i]})
-    if repeated:
-        parser.error(f"{flag} {' '.join(map(str, values))}: repeated value(s) {repeated}; give each value once")
-
-
-def _nearest_existing(path: Path) -> Path:
-    path = path.absolute()
-    while not path.exists() and path != path.parent:
-        path = path.parent
-    return path
-
-
-def _check_output_file(parser: argparse.ArgumentParser, flag: str, path: str | os.PathLike) -> Path:
-    """Fail now (not after the work) if ``path`` cannot be written as a file."""
-    path = Path(path)
-    if path.is_dir():
-        parser.error(f"{flag} {str(path)!r} is a directory; give a file path (e.g. {str(path / 'eval.json')!r})")
-    base = _nearest_existing(path.parent)
-    if not base.is_dir():
-        parser.error(f"{flag} {str(path)!r}: {str(base)!r} is a file, not a directory")
-    if not os.access(base, os.W_OK | os.X_OK):
-        parser.error(f"{flag} {str(path)!r}: {str(base)!r} is not writable")
-    if path.exists() and not os.access(path, os.W_OK):
-        parser.error(f"{flag} {str(path)!r} is not writable")
-    return path
-
-
-def _check_output_dir(parser: argparse.ArgumentParser, flag: str, path: str | os.PathLike) -> Path:
-    """Fail now (not after the work) if ``path`` cannot be used as an output folder."""
-    path = Path(path)
-    if path.exists() and not path.is_dir():
-        parser.error(f"{flag} {str(path)!r} is a file, not a folder")
-    base = _nearest_existing(path)
-    if not base.is_dir():
-        parser.error(f"{flag} {str(path)!r}: {str(base)!r} is a file, not a directory")
-    if not os.access(base, os.W_OK | os.X_OK):
-        parser.error(f"{flag} {str(path)!r}: {str(base)!r} is not writable")
-    return path
 
 
 def _read_meta(parser: argparse.ArgumentParser, path: Path, required: Sequence[str] = ()) -> dict[str, Any]:

@@ -130,7 +130,7 @@ def _positive_float(value: str) -> float:
 def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_trustcomm.experiment.campaign.manifest import ManifestError
     from sb3_trustcomm.experiment.campaign.reproduce import reproduce_full, reproduce_quick
-    from sb3_trustcomm.experiment.cli import _check_output_dir, _unique
+    from sb3_trustcomm.experiment.cli_checks import _check_output_dir, _unique
 
     _unique(parser, "--seeds", args.seeds)  # before the checkpoints are read: the checks cost nothing
     if args.out is not None:
