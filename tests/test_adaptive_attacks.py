@@ -168,7 +168,8 @@ def test_gate_modes_share_the_forward_value_and_differ_in_gradient():
 @pytest.mark.parametrize("name", WHITE_BOX)
 @pytest.mark.parametrize("epsilon", [0.0, -0.1, 2.01, 5, math.nan, math.inf, True])
 def test_epsilon_outside_zero_two_is_an_error(name, epsilon):
-    with pytest.raises(ValueError, match=r"epsilon must be in \(0, 2\]"):
+    # a bool is refused by type (make_attack's check), the others by range (the constructor's)
+    with pytest.raises(ValueError, match=r"epsilon must be (in \(0, 2\]|a float)"):
         make_attack(name, epsilon=epsilon)
 
 

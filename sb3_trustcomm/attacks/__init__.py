@@ -8,6 +8,8 @@ from sb3_trustcomm.attacks.base import (
     attacker_mask_from_obs,
     victim_mask,
 )
+from sb3_trustcomm.attacks.ensemble import PAPER_PGD, WorstCaseEnsemble
+from sb3_trustcomm.attacks.hybrid import HybridAttack
 from sb3_trustcomm.attacks.mimic import MimicAttack, SelectiveAttack
 from sb3_trustcomm.attacks.noise import (
     ConstantAttack,
@@ -30,12 +32,14 @@ from sb3_trustcomm.attacks.registry import (
 
 __all__ = [
     "ATTACK_REGISTRY",
+    "PAPER_PGD",
     "AdaptivePGDAttack",
     "AttackLike",
     "AttackStats",
     "ConstantAttack",
     "GaussianNoiseAttack",
     "HugeValueAttack",
+    "HybridAttack",
     "MessageAttack",
     "MimicAttack",
     "NonFiniteAttack",
@@ -46,6 +50,7 @@ __all__ = [
     "UniformNoiseAttack",
     "VictimLogitsFn",
     "WhiteBoxAttack",
+    "WorstCaseEnsemble",
     "attacker_mask_from_obs",
     "available_attacks",
     "check_epsilon",

@@ -7,6 +7,8 @@ Names (``available_attacks()``)::
                gate_temperature)                      white-box: needs TrustNet + ToM (TrustComm policies)
     mimic      MimicAttack(epsilon, rounds, candidates, jitter, threat_model, objective, gate, gate_temperature)
     selective  SelectiveAttack(epsilon, steps, alpha, restarts, penalty, margin, block_steps, threat_model, ...)
+    hybrid     HybridAttack(same parameters as selective)   block-or-steer per attacker, 40 steps x 4 restarts
+    worst_case WorstCaseEnsemble(epsilon)   per-episode worst case over a fixed list; played by the evaluation harness
     gaussian   GaussianNoiseAttack(sigma, clip)
     uniform    UniformNoiseAttack(epsilon, replace, clip)
     constant   ConstantAttack(value)
@@ -23,11 +25,18 @@ Every attack also takes ``track_flips`` and ``seed``. Aliases: ``none``/``clean`
 from __future__ import annotations
 
 import inspect
+import numbers
+import types
+import typing
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from sb3_trustcomm.attacks.adaptive import AdaptivePGDAttack
 from sb3_trustcomm.attacks.base import MessageAttack
+from sb3_trustcomm.attacks.ensemble import WorstCaseEnsemble
+from sb3_trustcomm.attacks.hybrid import HybridAttack
 from sb3_trustcomm.attacks.mimic import MimicAttack, SelectiveAttack
 from sb3_trustcomm.attacks.noise import (
     ConstantAttack,
@@ -45,6 +54,7 @@ __all__ = [
     "NO_ATTACK",
     "AttackLike",
     "available_attacks",
+    "check_param_types",
     "make_attack",
     "register_attack",
     "resolve_attack",
@@ -56,6 +66,8 @@ ATTACK_REGISTRY: dict[str, tuple[type[MessageAttack], dict[str, Any]]] = {
     "adaptive_pgd": (AdaptivePGDAttack, {}),
     "mimic": (MimicAttack, {}),
     "selective": (SelectiveAttack, {}),
+    "hybrid": (HybridAttack, {}),
+    "worst_case": (WorstCaseEnsemble, {}),
     "gaussian": (GaussianNoiseAttack, {}),
     "uniform": (UniformNoiseAttack, {}),
     "constant": (ConstantAttack, {}),
@@ -97,11 +109,61 @@ def _valid_params(cls: type[MessageAttack]) -> list[str]:
     return [p for p in sig.parameters if p != "self"]
 
 
+_TYPE_WORDS = {float: "a float (a real number)", int: "an int", bool: "a bool (true/false)", str: "a string"}
+
+
+def _accepts(kind: Any, value: Any) -> bool:
+    """Whether ``value`` has the constructor annotation's type (``float`` takes ints, no type takes a bool but
+    ``bool``; numpy scalars count as their Python type)."""
+    if kind is Any or kind is inspect.Parameter.empty:
+        return True
+    if typing.get_origin(kind) in (typing.Union, types.UnionType):
+        return any(_accepts(k, value) for k in typing.get_args(kind))
+    if kind is type(None):
+        return value is None
+    if kind is bool:
+        return isinstance(value, bool | np.bool_)
+    if isinstance(value, bool | np.bool_):
+        return False
+    if kind is float:
+        return isinstance(value, numbers.Real)
+    if kind is int:
+        return isinstance(value, numbers.Integral)
+    if isinstance(kind, type):
+        return isinstance(value, kind)
+    return True
+
+
+def _describe(kind: Any) -> str:
+    if typing.get_origin(kind) in (typing.Union, types.UnionType):
+        return " or ".join(_describe(k) for k in typing.get_args(kind))
+    if kind is type(None):
+        return "null"
+    return _TYPE_WORDS.get(kind, getattr(kind, "__name__", str(kind)))
+
+
+def check_param_types(name: str, cls: type[MessageAttack], params: Mapping[str, Any]) -> None:
+    """Check every parameter against the type annotation of ``cls.__init__`` (the class of all attacks: a string
+    ``epsilon`` is refused by name, never turned into a bare conversion error).
+
+    :raises ValueError: ``attack 'pgd': epsilon must be a float (a real number), got 'abc' (str)``.
+    """
+    try:
+        hints = typing.get_type_hints(cls.__init__)
+    except Exception:  # an annotation that cannot be resolved: leave the checks to the constructor
+        return
+    for key, value in params.items():
+        kind = hints.get(key, Any)
+        if not _accepts(kind, value):
+            raise ValueError(f"attack {name!r}: {key} must be {_describe(kind)}, got {key}={value!r} ({type(value).__name__})")
+
+
 def make_attack(name: str, **params: Any) -> MessageAttack:
     """Build a registered attack.
 
-    :raises ValueError: for an unknown name (listing the valid ones), or naming unknown parameters (listing the
-        valid ones); the constructors raise ``ValueError`` naming out-of-range values.
+    :raises ValueError: for an unknown name (listing the valid ones), naming unknown parameters (listing the
+        valid ones), naming a parameter of the wrong type (:func:`check_param_types`); the constructors raise
+        ``ValueError`` naming out-of-range values.
     """
     key = str(name).lower().replace("-", "_")
     if key not in ATTACK_REGISTRY:
@@ -111,6 +173,7 @@ def make_attack(name: str, **params: Any) -> MessageAttack:
     unknown = sorted(set(params) - set(valid))
     if unknown:
         raise ValueError(f"attack {key!r} got unknown parameter(s) {unknown}; valid parameters: {', '.join(valid)}")
+    check_param_types(key, cls, params)
     return cls(**{**defaults, **params})
 
 

@@ -1,4 +1,13 @@
-"""An attack as configured (registry name + parameters) and its parser/validator :func:`parse_attack_spec`."""
+"""An attack as configured (registry name + parameters) and its parser/validator :func:`parse_attack_spec`.
+
+One text syntax, two spellings, both read by :func:`split_attack_text`:
+
+* the command line's ``name:key=value,key=value`` (what :meth:`AttackSpec.cli` prints, and what reports print);
+* the label of result files and tables, ``name(key=value,key=value)`` (:meth:`AttackSpec.label`, kept as the key
+  of stored results), so a command copied from a table runs as written.
+
+Values are YAML scalars or flow lists (``0.5``, ``true``, ``null``, ``[1, 2]``).
+"""
 
 from __future__ import annotations
 
@@ -15,7 +24,9 @@ from sb3_trustcomm.config.checks import ATTACK_CHECKS, _check, _is_number
 from sb3_trustcomm.config.errors import ConfigError
 from sb3_trustcomm.config.registry import _attack_registry
 
-__all__ = ["AttackSpec", "parse_attack_spec"]
+__all__ = ["AttackSpec", "attack_cli_form", "parse_attack_spec", "split_attack_text"]
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 
 
 @dataclass
@@ -34,9 +45,15 @@ class AttackSpec:
         return make_attack(self.name, **self.params)
 
     def label(self) -> str:
-        """Short human label, e.g. ``pgd(epsilon=0.5,beta=0.3)``."""
+        """Short human label and the key of stored results, e.g. ``pgd(epsilon=0.5,beta=0.3)`` (parsed back by
+        :func:`parse_attack_spec`)."""
         inner = ",".join(f"{k}={v}" for k, v in self.params.items())
         return f"{self.name}({inner})" if inner else self.name
+
+    def cli(self) -> str:
+        """The ``--attack`` form, e.g. ``pgd:epsilon=0.5,beta=0.3`` (values written so that YAML reads them back)."""
+        inner = ",".join(f"{k}={_render_value(v)}" for k, v in self.params.items())
+        return f"{self.name}:{inner}" if inner else self.name
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, **self.params}
@@ -47,14 +64,11 @@ def parse_attack_spec(spec: Any, source: str = "<attack>", key: str = "attack") 
     if isinstance(spec, AttackSpec):
         return spec
     if isinstance(spec, str):
-        name, _, rest = spec.partition(":")
-        params: dict[str, Any] = {}
-        for item in filter(None, (s.strip() for s in _split_top_level(rest))):
-            k, sep, v = item.partition("=")
-            if not sep or not k:
-                raise ConfigError(source, key, spec, f"cannot parse {item!r}; write name:key=value,key=value")
-            params[k.strip()] = yaml.safe_load(v)
-        spec = {"name": name.strip(), **params}
+        try:
+            name, params = split_attack_text(spec)
+        except ValueError as exc:
+            raise ConfigError(source, key, spec, str(exc)) from None
+        spec = {"name": name, **params}
     if not isinstance(spec, Mapping) or "name" not in spec:
         raise ConfigError(source, key, spec, "expected an attack name or a mapping with 'name'")
     name = spec["name"]
@@ -74,6 +88,63 @@ def parse_attack_spec(spec: Any, source: str = "<attack>", key: str = "attack") 
     out = AttackSpec(str(name), dict(params))
     _try_build(out, source, key)
     return out
+
+
+def split_attack_text(text: str) -> tuple[str, dict[str, Any]]:
+    """``"pgd:epsilon=0.5,steps=10"`` or ``"pgd(epsilon=0.5,steps=10)"`` -> ``("pgd", {"epsilon": 0.5, "steps": 10})``.
+
+    Syntax only (names and values are checked by :func:`parse_attack_spec`).
+
+    :raises ValueError: naming the part that cannot be read (an item without ``=``, a repeated key, an unclosed
+        parenthesis, text after it, a value YAML cannot read).
+    """
+    text = text.strip()
+    head, colon, rest = text.partition(":")
+    paren = head.find("(")
+    if paren >= 0:  # the label form name(k=v,...); a ':' inside the parentheses belongs to a value
+        head, rest, colon = text[:paren], text[paren + 1 :].rstrip(), ""
+        if not rest.endswith(")"):
+            where = "text after ')'" if ")" in rest else "unclosed '('"
+            raise ValueError(f"{where} in {text!r}; write name(key=value,...) or name:key=value,...")
+        rest = rest[:-1]
+    name = head.strip()
+    if not _NAME.match(name):
+        raise ValueError(f"bad attack name {name!r} in {text!r}; write name:key=value,key=value")
+    params: dict[str, Any] = {}
+    for item in filter(None, (s.strip() for s in _split_top_level(rest))):
+        k, sep, v = item.partition("=")
+        k = k.strip()
+        if not sep or not k:
+            raise ValueError(f"cannot parse {item!r}; write name:key=value,key=value")
+        if k in params:
+            raise ValueError(f"parameter {k!r} given twice in {text!r}")
+        try:
+            params[k] = yaml.safe_load(v) if v.strip() else None
+        except yaml.YAMLError as exc:
+            raise ValueError(f"cannot read the value of {k!r} ({v.strip()!r}): {type(exc).__name__}") from None
+    if colon and not params and rest.strip():
+        raise ValueError(f"cannot parse {rest!r}; write name:key=value,key=value")
+    return name, params
+
+
+def attack_cli_form(label: str) -> str:
+    """A result label (``pgd(epsilon=0.5)``, ``pgd:epsilon=0.5`` or ``clean``) in the ``--attack`` form
+    (``pgd:epsilon=0.5``); a label that is not an attack spec (a custom row name) comes back unchanged."""
+    try:
+        name, params = split_attack_text(str(label))
+    except ValueError:
+        return str(label)
+    return AttackSpec(name, params).cli()
+
+
+def _render_value(value: Any) -> str:
+    """``value`` as YAML reads it back inside ``k=v`` (``true``, ``null``, ``1.0``, ``[1, 2]``)."""
+    if isinstance(value, bool) or value is None or isinstance(value, list | tuple | Mapping):
+        return yaml.safe_dump(value, default_flow_style=True, width=10**6).strip().removesuffix("...").strip()
+    if isinstance(value, str):
+        loaded = yaml.safe_load(value) if value else None
+        return value if loaded == value and "," not in value and "=" not in value else repr(value)
+    return str(value)
 
 
 def _split_top_level(text: str) -> list[str]:

@@ -29,7 +29,9 @@ def block_summary(
 ) -> dict[str, Any]:
     """Block means (success, return, collision, length, attackers as labelled in the observations), the per-step
     means of the policy's comm statistics (``comm_sums`` over ``n_steps`` decision steps: adjacency_density,
-    trust_mean, blocked_frac, ...) and, under an attack, its counters (``attack.stats``)."""
+    trust_mean, blocked_frac, ...), the per-episode outcomes in episode order (``episodes``: lists ``success``,
+    ``return``, ``collision``, ``length``; what a per-episode worst case over several attacks combines) and, under an
+    attack, its counters (``attack.stats``)."""
     block: dict[str, Any] = {
         "seed": int(seed),
         "success_rate": float(np.mean(successes)),
@@ -38,6 +40,12 @@ def block_summary(
         "episode_length": float(np.mean(lengths)),
         "n_attackers": float(np.mean(attackers)) if len(attackers) else math.nan,
         "comm_stats": {key: total / max(n_steps, 1) for key, total in sorted(comm_sums.items())},
+        "episodes": {
+            "success": [bool(x) for x in successes],
+            "return": [float(x) for x in returns],
+            "collision": [bool(x) for x in collisions],
+            "length": [int(x) for x in lengths],
+        },
     }
     if attack is not None:
         stats = attack.stats

@@ -53,6 +53,10 @@ class EvaluationResult:
     comm_stats: dict[str, float] = field(default_factory=dict)
     per_seed: list[dict[str, Any]] = field(default_factory=list)
     wall_time_s: float = field(default=0.0, compare=False)
+    #: an ensemble's per-episode worst case (``worst_case``): each member's own result, on the same episodes
+    members: list[EvaluationResult] = field(default_factory=list)
+    #: ensemble members the policy could not take, with the reason (checked before any episode was played)
+    skipped_members: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (non-finite floats become None in JSON)."""
@@ -71,6 +75,8 @@ class EvaluationResult:
             d["detection"] = DetectionResult(
                 **{k: (math.nan if v is None and k != "eta_trust" else v) for k, v in det.items()}
             )
+        d["members"] = [m if isinstance(m, EvaluationResult) else cls.from_dict(m) for m in d.get("members") or []]
+        d["skipped_members"] = dict(d.get("skipped_members") or {})
         for key in ("success_rate_mean", "success_rate_std", "return_mean", "return_std", "collision_rate_mean",
                     "collision_rate_std", "episode_length_mean", "episode_length_std"):  # fmt: skip
             if d.get(key) is None:

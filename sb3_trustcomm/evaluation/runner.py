@@ -17,6 +17,7 @@ import torch
 from sb3_trustcomm.attacks.base import MessageAttack
 from sb3_trustcomm.attacks.registry import AttackLike, resolve_attack
 from sb3_trustcomm.evaluation.blocks import block_summary
+from sb3_trustcomm.evaluation.ensemble import combine_worst_case, is_ensemble, runnable_members
 from sb3_trustcomm.evaluation.eval_env import EnvSpec, _env_name, make_eval_env
 from sb3_trustcomm.evaluation.metrics import _mean_std, precision_recall, roc_auc
 from sb3_trustcomm.evaluation.policy_access import (
@@ -95,6 +96,29 @@ def _attackers_seen(blocks: list[dict[str, Any]], requested: int) -> int:
     return round(float(np.mean(seen))) if seen else int(requested)
 
 
+def _evaluate_ensemble(
+    model: Any,
+    env_id: EnvSpec,
+    ensemble: Any,
+    label: str | None,
+    on_block: Callable[[list[dict[str, Any]]], None] | None,
+    kwargs: dict[str, Any],
+) -> EvaluationResult:
+    """Every member the policy can take (checked first, before any episode), on the same seeds; their worst case."""
+    members, skipped = runnable_members(_policy_of(model), ensemble)
+    results = []
+    for k, (member_label, member) in enumerate(members):
+
+        def member_block(blocks: list[dict[str, Any]], k: int = k) -> None:
+            assert on_block is not None
+            on_block([{**b, "member": members[k][0], "member_index": k, "n_members": len(members)} for b in blocks])
+
+        results.append(
+            evaluate(model, env_id, member, label=member_label, on_block=member_block if on_block else None, **kwargs)
+        )
+    return combine_worst_case(results, label or ensemble.name, ensemble.spec(), skipped)
+
+
 def evaluate(
     model: Any,
     env_id: EnvSpec,
@@ -114,7 +138,10 @@ def evaluate(
 
     :param model: an SB3 algorithm (``model.policy``) or a policy; must have ``predict``.
     :param env_id: gymnasium id or env constructor (called with ``config=...`` and ``env_kwargs``).
-    :param attack: None, a :class:`MessageAttack`, ``(name, params)``, a name or a ``{"name": ...}`` mapping.
+    :param attack: None, a :class:`MessageAttack`, ``(name, params)``, a name or a ``{"name": ...}`` mapping. An
+        ensemble (``"worst_case"``) plays each member the policy can take on the same episodes and returns their
+        per-episode worst case, the members' own results in ``members`` and the skipped ones in ``skipped_members``
+        (:mod:`~sb3_trustcomm.evaluation.ensemble`).
     :param n_episodes: episodes *per seed*.
     :param seeds: one block per seed.
     :param env_kwargs: constructor kwargs (``{"config": {...}}`` for our envs).
@@ -147,6 +174,12 @@ def evaluate(
         )
     attack_obj = resolve_attack(attack)
     policy = _policy_of(model)
+    if is_ensemble(attack_obj):
+        kwargs = {
+            "n_episodes": n_episodes, "seeds": seeds, "env_kwargs": env_kwargs, "deterministic": deterministic,
+            "n_attackers": n_attackers, "eta_trust": eta_trust, "normalize_obs": normalize_obs, "n_envs": n_envs,
+        }  # fmt: skip
+        return _evaluate_ensemble(model, env_id, attack_obj, label, on_block, kwargs)
     env = make_eval_env(env_id, env_kwargs, n_attackers)
     envs = [env, *(make_eval_env(env_id, env_kwargs, n_attackers) for _ in range(min(n_envs, int(n_episodes)) - 1))]
     n_agents = int(env.observation_space["attacker"].shape[0]) if "attacker" in env.observation_space.spaces else 0

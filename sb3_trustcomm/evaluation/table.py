@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
-from sb3_trustcomm.evaluation.results import Results, _as_list
+from sb3_trustcomm.evaluation.results import EvaluationResult, Results, _as_list
 
 __all__ = ["format_table"]
 
@@ -19,8 +20,18 @@ def _fmt(mean: float | None, std: float | None = None, pct: bool = False, digits
     return text + ("%" if pct else "")
 
 
+def _rows(results: Results) -> list[EvaluationResult]:
+    """Each result, an ensemble's members first (labelled ``<ensemble> / <member>``) and then its worst case."""
+    out = []
+    for r in _as_list(results):
+        out.extend(replace(m, label=f"{r.label} / {m.label}") for m in r.members)
+        out.append(replace(r, label=f"{r.label} (worst of {len(r.members)})") if r.members else r)
+    return out
+
+
 def format_table(results: Results) -> str:
-    """Markdown table of results: one row per :class:`EvaluationResult`. ``recall`` is the attacker's blocked share
+    """Markdown table of results: one row per :class:`EvaluationResult` (an ensemble: one per member, then its
+    per-episode worst case, and a line naming the members it skipped). ``recall`` is the attacker's blocked share
     (``eta < eta_trust``), ``attacker trust`` its mean ``eta``, ``AME radius`` the mean certified radius of an AME
     policy's vote (number of attackers it provably withstands)."""
     header = [
@@ -28,7 +39,7 @@ def format_table(results: Results) -> str:
         "trust AUC", "precision", "recall", "attacker trust", "AME radius",
     ]  # fmt: skip
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    for r in _as_list(results):
+    for r in _rows(results):
         det = r.detection
         row = [
             r.label,
@@ -48,6 +59,9 @@ def format_table(results: Results) -> str:
         lines.append("| " + " | ".join(row) + " |")
     seeds = sorted({len(r.seeds) for r in _as_list(results)})
     lines.append("")
+    for r in _as_list(results):
+        for member, reason in r.skipped_members.items():
+            lines.append(f"{r.label}: skipped member {member}: {reason}")
     lines.append(f"mean ± std over seed blocks ({', '.join(map(str, seeds))} seeds); episodes per seed: "
                  f"{', '.join(sorted({str(r.n_episodes) for r in _as_list(results)}))}")  # fmt: skip
     return "\n".join(lines)
