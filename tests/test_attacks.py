@@ -22,6 +22,7 @@ from sb3_trustcomm.attacks import (
     resolve_attack,
     victim_mask,
 )
+from sb3_trustcomm.evaluation.ensemble import is_ensemble
 
 N_AGENTS, MSG_DIM, N_ACTIONS = 4, 3, 7
 
@@ -186,7 +187,9 @@ def test_pgd_parameter_errors_name_the_value():
 
 
 # ---------------------------------------------------------------------------------------------- noise attacks
-@pytest.mark.parametrize("name", [n for n in available_attacks() if not make_attack(n).white_box])
+@pytest.mark.parametrize(
+    "name", [n for n in available_attacks() if not (make_attack(n).white_box or is_ensemble(make_attack(n)))]
+)
 def test_every_attack_only_touches_attacker_rows(name):
     # the white-box attacks need a CommView: the same property is tested in test_adaptive_attacks.py
     messages, att, comm = _batch(b=5, attackers=(1, 3))
@@ -309,11 +312,13 @@ NASTY = [
     ("nonfinite", {"value": "-inf"}),
     ("nonfinite", {"value": "mixed"}),
     ("huge", {"value": 1e30, "sign": "random"}),
+    ("constant", {"value": 5.0}),  # finite but outside the (-1, 1) message box
+    ("constant", {"value": -1.5}),
     ("pgd", {"epsilon": 0.5}),
 ]
 
 
-@pytest.mark.parametrize("policy_name", ["TrustCommPolicy", "MagicPolicy", "IC3NetPolicy"])
+@pytest.mark.parametrize("policy_name", ["TrustCommPolicy", "MagicPolicy", "IC3NetPolicy", "AMEPolicy"])
 def test_nasty_attackers_never_give_nan_actions_through_predict(policy_name):
     CommRelayEnv, policies = _real_policy()
     from sb3_trustcomm.evaluation import make_eval_env

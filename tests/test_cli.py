@@ -79,7 +79,7 @@ def test_train_evaluate_report(tmp_path: Path, tiny_config: Path, capsys: pytest
     report = tmp_path / "report"
     assert main(["report", str(run), str(out), "--out", str(report)]) == 0
     text = (report / "report.md").read_text()
-    assert "gaussian(sigma=0.3)" in text and "learning_curves_success.png" in text
+    assert "gaussian:sigma=0.3" in text and "learning_curves_success.png" in text  # the --attack form
     assert (report / "learning_curves_success.png").stat().st_size > 1000
 
 

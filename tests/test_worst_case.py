@@ -331,3 +331,78 @@ def test_pgd_epsilon_abc_is_named():
         make_attack("pgd", epsilon="abc")
     assert make_attack("pgd", epsilon=np.float32(0.5)).epsilon == 0.5 and make_attack("pgd", epsilon=1).epsilon == 1.0
     assert math.isclose(make_attack("hybrid", epsilon=np.float64(0.25)).epsilon, 0.25)
+
+
+# ---------------------------------------------------------------------------------------------------- the CLI
+TINY_ZOO = """
+TrustComm/CommRelay-v0:
+  policy: {policy}
+  n_timesteps: !!float 512
+  policy_kwargs: {{msg_dim: 4, hidden_dim: 16, latent_dim: 16, critic_dim: 16}}
+  env_kwargs:
+    config: {{n_agents: 3, horizon: 4, attackers: [0]}}
+"""
+
+
+def _saved(tmp_path, policy: str):
+    from sb3_trustcomm.policies import policies
+    from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
+
+    config = tmp_path / f"{policy}.yml"
+    config.write_text(TINY_ZOO.format(policy=policy))
+    env = CommRelayEnv({"n_agents": 3, "horizon": 4, "attackers": [0]})
+    model = TrustCommPPO(getattr(policies, policy), env, n_steps=16, batch_size=16, seed=0, device="cpu",
+                         policy_kwargs={"msg_dim": 4, "hidden_dim": 16, "latent_dim": 16, "critic_dim": 16})  # fmt: skip
+    model.save(tmp_path / f"{policy}.zip")
+    return tmp_path / f"{policy}.zip", config
+
+
+def _cli_eval(tmp_path, policy: str, *attacks: str, n_episodes: int = 2):
+    import json
+
+    from sb3_trustcomm.experiment.cli import main
+
+    model, config = _saved(tmp_path, policy)
+    out = tmp_path / "eval.json"
+    argv = ["evaluate", str(model), "--env", "TrustComm/CommRelay-v0", "-c", str(config), "--n-episodes",
+            str(n_episodes), "--seeds", "0", "--out", str(out)]  # fmt: skip
+    for attack in attacks:
+        argv += ["--attack", attack]
+    assert main(argv) == 0
+    return json.loads(out.read_text())["results"]
+
+
+def test_cli_takes_the_label_spelling_and_prints_the_cli_form(tmp_path, capsys):
+    rows = _cli_eval(tmp_path, "TrustCommPolicy", "pgd(epsilon=0.5,steps=2)")
+    assert [r["attack_label"] for r in rows] == ["clean", "pgd(epsilon=0.5,steps=2)"]  # stored key unchanged
+    assert "| pgd:epsilon=0.5,steps=2 |" in capsys.readouterr().out  # the table prints the --attack form
+
+
+@pytest.mark.slow
+def test_cli_worst_case_on_trustcomm_runs_every_member(tmp_path, capsys):
+    rows = _cli_eval(tmp_path, "TrustCommPolicy", "worst_case:epsilon=0.5", n_episodes=1)
+    worst = rows[1]
+    assert worst["attack_label"] == "worst_case(epsilon=0.5)"
+    assert len(worst["members"]) == 8 and worst["skipped_members"] == {}
+    assert worst["success_rate_mean"] <= min(m["success_rate_mean"] for m in worst["members"])
+    printed = capsys.readouterr().out
+    assert "| worst_case:epsilon=0.5 / hybrid:epsilon=0.5 |" in printed and "(worst of 8)" in printed
+
+
+def test_cli_refuses_an_attack_the_policy_cannot_take_before_any_episode(tmp_path, capsys):
+    from sb3_trustcomm.experiment.cli import main
+
+    model, config = _saved(tmp_path, "MagicPolicy")
+    out = tmp_path / "eval.json"
+    base = ["evaluate", str(model), "--env", "TrustComm/CommRelay-v0", "-c", str(config), "--n-episodes", "1",
+            "--seeds", "0", "--out", str(out)]  # fmt: skip
+    with pytest.raises(SystemExit) as info:
+        main([*base, "--attack", "adaptive_pgd(epsilon=0.5)"])
+    assert info.value.code == 2 and not out.exists()
+    err = capsys.readouterr().err
+    assert "adaptive_pgd:epsilon=0.5" in err and "MagicPolicy" in err and "[evaluate] 1/" not in err
+    assert main([*base, "--attack", "worst_case:epsilon=0.5"]) == 0
+    err = capsys.readouterr().err
+    first_episode = err.index("[evaluate] 1/")
+    for member in ("adaptive_pgd", "mimic", "selective", "hybrid"):
+        assert err.index(f"skipping member {member}:epsilon=0.5") < first_episode  # named before any episode

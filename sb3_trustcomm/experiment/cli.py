@@ -349,9 +349,10 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         "wall_s": time.perf_counter() - t0,
     }
     _json_write(out, payload)
+    from sb3_trustcomm.config.attack_spec import attack_cli_form
     from sb3_trustcomm.evaluation import EvaluationResult, format_table
 
-    print(format_table([EvaluationResult.from_dict(r) for r in results]))
+    print(format_table([EvaluationResult.from_dict({**r, "label": attack_cli_form(r["label"])}) for r in results]))
     print(f"results: {out}")
     return 0
 
@@ -531,7 +532,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", type=_registered_env, help="env id (default: from the run's run.json)")
     p.add_argument("-c", "--config", help="zoo YAML whose env_kwargs to use (default: the run's config.yml)")
     p.add_argument(
-        "--attack", type=_attack_arg, action="append", help="name[:k=v,...]; repeatable (default: the run's attack)"
+        "--attack",
+        type=_attack_arg,
+        action="append",
+        help="name[:k=v,...] or name(k=v,...); repeatable (default: the run's attack); worst_case:epsilon=E plays a "
+        "fixed ensemble on the same episodes and scores each episode by its worst member",
     )
     p.add_argument("--all-attacks", action="store_true", help=f"evaluate under {', '.join(DEFAULT_EVAL_ATTACKS)}")
     p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_trustcomm.config.attack_spec import attack_cli_form
 from sb3_trustcomm.evaluation.results import SUCCESS_KEYS, SUCCESS_STD_KEYS, metric
 from sb3_trustcomm.experiment.figures import plot_learning_curves, plot_optuna, plot_success_vs_attackers
 from sb3_trustcomm.experiment.logs import learning_curve, read_run_meta
@@ -25,17 +26,38 @@ def _fmt(v: float, pct: bool = False) -> str:
     return f"{100 * v:.1f}" if pct else f"{v:.3g}"
 
 
+def _label(r: Mapping[str, Any]) -> str:
+    """A row's attack in the ``--attack`` form the CLI takes (``pgd:epsilon=0.5``), whatever spelling it was stored in."""
+    label = r.get("attack_label") or r.get("label") or r.get("attack") or "clean"
+    return attack_cli_form(label) if isinstance(label, str) else str(label)
+
+
+def _expanded(results: Sequence[Mapping[str, Any]]) -> tuple[list[tuple[str, Mapping[str, Any]]], list[str]]:
+    """``(label, row)`` per table row, an ensemble's members (``<ensemble> / <member>``) before its per-episode worst
+    case; and one note per member an ensemble skipped."""
+    rows: list[tuple[str, Mapping[str, Any]]] = []
+    notes: list[str] = []
+    for r in results:
+        label, members = _label(r), r.get("members") or []
+        rows += [(f"{label} / {_label(m)}", m) for m in members]
+        rows.append((f"{label} (worst of {len(members)} per episode)" if members else label, r))
+        notes += [f"{label}: skipped {k}: {v}" for k, v in (r.get("skipped_members") or {}).items()]
+    return rows, notes
+
+
 def results_markdown_table(payload: Mapping[str, Any]) -> str:
-    """Markdown table of an ``evaluate`` JSON payload (``{"results": [...]}``) or a list of result dicts."""
+    """Markdown table of an ``evaluate`` JSON payload (``{"results": [...]}``) or a list of result dicts. Attacks are
+    written in the ``--attack`` form; an ensemble (``worst_case``) shows each member, then its worst case."""
     results = payload.get("results", []) if isinstance(payload, Mapping) else list(payload)
     head = "| attack | success % | +- | team return | collision % | steps attacked % | trust ROC AUC | precision | recall |"
     lines = [head, "|" + "---|" * 9]
-    for r in results:
+    rows, notes = _expanded(results)
+    for label, r in rows:
         lines.append(
             "| "
             + " | ".join(
                 [
-                    str(r.get("attack_label") or r.get("attack") or "clean"),
+                    label,
                     _fmt(metric(r, SUCCESS_KEYS), True),
                     _fmt(metric(r, SUCCESS_STD_KEYS), True),
                     _fmt(metric(r, ("team_return_mean", "return_mean", "team_return", "mean_return"))),
@@ -48,7 +70,7 @@ def results_markdown_table(payload: Mapping[str, Any]) -> str:
             )
             + " |"
         )
-    return "\n".join(lines)
+    return "\n".join(lines + (["", *notes] if notes else []))
 
 
 def _attack_count(payload: Mapping[str, Any]) -> int | None:
@@ -92,7 +114,7 @@ def _report_evals(evals: list[Path], out_dir: Path) -> list[str]:
         if n_att is None:
             continue
         for r in payload.get("results", []):
-            label = r.get("attack_label") or r.get("attack") or "clean"
+            label = _label(r)
             if label == "clean" and n_att > 0:
                 continue
             by_attackers.setdefault(f"{payload.get('method') or 'model'} / {label}", []).append(

@@ -373,6 +373,7 @@ def evaluate_model(
     duplicates = sorted({s for i, s in enumerate(seeds) if s in seeds[:i]})
     if duplicates:
         raise ValueError(f"seeds={seeds} repeats {duplicates}: a repeated seed replays the same episodes")
+    _check_attacks_apply(model, attacks, progress)
     results = []
     for k, spec in enumerate(attacks):
         label = spec.label() if spec is not None else "clean"
@@ -380,8 +381,10 @@ def evaluate_model(
 
         def on_block(blocks: list[dict[str, Any]], k: int = k, label: str = label, t0: float = t0) -> None:
             done = [b["success_rate"] for b in blocks]
+            last = blocks[-1]
+            member = f" member {last['member_index'] + 1}/{last['n_members']} {last['member']}" if "member" in last else ""
             progress(  # type: ignore[misc]
-                f"[evaluate] {k + 1}/{len(attacks)} {label}: seed {blocks[-1]['seed']} done ({len(blocks)}/{len(seeds)}"
+                f"[evaluate] {k + 1}/{len(attacks)} {label}{member}: seed {last['seed']} done ({len(blocks)}/{len(seeds)}"
                 f" blocks of {n_episodes} episodes), success {done[-1]:.2f}, mean so far {sum(done) / len(done):.2f}"
                 f" ({time.perf_counter() - t0:.0f}s)"
             )
@@ -400,6 +403,31 @@ def evaluate_model(
         )
         results.append({**result.to_dict(), "attack_label": label})
     return results
+
+
+def _check_attacks_apply(model: Any, attacks: Sequence[AttackSpec | None], progress: Callable[[str], None] | None) -> None:
+    """Before any episode: every attack must fit the model's policy (an ensemble names the members it will skip).
+
+    :raises ConfigError: naming the attack and what the policy lacks.
+    """
+    from sb3_trustcomm.comm.view import MissingModuleError
+    from sb3_trustcomm.evaluation.ensemble import check_attack_applies, is_ensemble, runnable_members
+
+    policy = getattr(model, "policy", model)
+    for spec in attacks:
+        if spec is None:
+            continue
+        attack = spec.build()
+        try:
+            if is_ensemble(attack):
+                _, skipped = runnable_members(policy, attack)
+                for member, reason in skipped.items():
+                    if progress is not None:
+                        progress(f"[evaluate] {spec.label()}: skipping member {member}: {reason}")
+            else:
+                check_attack_applies(policy, attack)
+        except (MissingModuleError, TypeError, ValueError) as exc:
+            raise ConfigError(f"--attack {spec.cli()}: {exc}") from None
 
 
 def read_vec_normalize(path: str | os.PathLike) -> Any:
