@@ -406,3 +406,30 @@ def test_cli_refuses_an_attack_the_policy_cannot_take_before_any_episode(tmp_pat
     first_episode = err.index("[evaluate] 1/")
     for member in ("adaptive_pgd", "mimic", "selective", "hybrid"):
         assert err.index(f"skipping member {member}:epsilon=0.5") < first_episode  # named before any episode
+
+
+def test_an_ensemble_cannot_be_trained_against_rendered_or_tuned(capsys):
+    from sb3_trustcomm.config import validate_entry
+    from sb3_trustcomm.experiment.cli import main
+
+    entry = {"policy": "TrustCommPolicy", "n_timesteps": 256, "env_kwargs": {"config": {"n_agents": 3}},
+             "callback": [{"sb3_trustcomm.callbacks.AttackCallback": {"attack": "worst_case:epsilon=0.5"}}]}  # fmt: skip
+    with pytest.raises(ConfigError, match="per episode") as info:
+        validate_entry(entry, "TrustComm/CommRelay-v0", "cfg.yml", "ppo")
+    assert info.value.key.endswith("attack.name")
+    for argv in (["render", "m.zip", "--attack", "worst_case"], ["tune", "--attack", "worst_case:epsilon=0.5"]):
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        assert exit_info.value.code == 2 and "per episode" in capsys.readouterr().err
+
+
+def test_the_margin_objective_stays_in_budget_and_flips_victims():
+    defence = ToyDefence(16, seed=1, sharp=8.0)
+    att = torch.zeros(16, N, dtype=torch.bool)
+    att[:, 0] = True
+    attack = make_attack("adaptive_pgd", epsilon=1.0, objective="margin", restarts=2)
+    sent = defence.run(attack, att)
+    assert ((sent - defence.clean).abs().amax(dim=-1) <= 1.0 + 1e-6).all() and sent.abs().max() <= 1.0
+    assert attack.stats.victims_flipped > 0
+    moved = (sent != defence.clean).any(dim=-1)[:, 0]
+    assert (defence.trust(sent)[moved, 0] >= defence.eta).all()  # still only trusted iterates

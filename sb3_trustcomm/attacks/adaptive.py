@@ -12,8 +12,9 @@ attacks know the defence through the policy's read-only :class:`~sb3_trustcomm.c
     m^(k+1) = Proj_{B_inf(c, epsilon) ∩ [-1, 1]^D}( m^k + alpha * sgn(grad J(m^k)) )
 
 * ``L`` is the victims' objective (``objective="worst"``: PGD's ``mean log pi(a_worst)``; ``"untargeted"``: ``-mean
-  log pi(a_clean)``), differentiated through the gate as chosen by ``gate`` (``hard``, ``bpda``,
-  ``straight_through``, ``soft``; see :data:`~sb3_trustcomm.comm.view.GATE_MODES`);
+  log pi(a_clean)``; ``"margin"``: ``mean max_{a != a_clean} z_a - z_{a_clean}`` on the logits), differentiated
+  through the gate as chosen by ``gate`` (``hard``, ``bpda``, ``straight_through``, ``soft``; see
+  :data:`~sb3_trustcomm.comm.view.GATE_MODES`);
 * every iterate (the start included) is scored with the *real* (hard-gate) policy: ``score = victims whose greedy
   action changed + sigmoid(L)``; a row's iterate is *feasible* when every attacker of the row passes the gate
   (``eta_j >= eta_trust`` and valid). The best feasible iterate over all steps and ``restarts`` is sent (restart 0
@@ -51,7 +52,7 @@ from sb3_trustcomm.comm.view import GATE_MODES
 __all__ = ["OBJECTIVES", "THREAT_MODELS", "AdaptivePGDAttack", "WhiteBoxAttack", "check_epsilon"]
 
 THREAT_MODELS = ("message", "tom")
-OBJECTIVES = ("worst", "untargeted")
+OBJECTIVES = ("worst", "untargeted", "margin")
 
 
 def check_epsilon(epsilon: Any) -> float:
@@ -96,6 +97,7 @@ class _Context:
         self.clean_actions = self.clean_logits.argmax(dim=-1)
         self.targets = self.clean_logits.argmin(dim=-1) if attack.objective == "worst" else self.clean_actions
         self.sign = 1.0 if attack.objective == "worst" else -1.0
+        self.kind = attack.objective
         self.eta = view.eta_trust
 
     def project(self, x: Tensor) -> Tensor:
@@ -108,6 +110,12 @@ class _Context:
 
     def objective(self, logits: Tensor) -> Tensor:
         """``(B,)`` victims' objective ``L`` (ascended)."""
+        if self.kind == "margin":  # Carlini-Wagner margin: best other logit minus the clean greedy action's
+            clean = logits.gather(-1, self.clean_actions[..., None]).squeeze(-1)
+            mine = torch.nn.functional.one_hot(self.clean_actions, logits.shape[-1]).bool()
+            other = logits.masked_fill(mine, -torch.inf).amax(dim=-1)
+            w = self.victims.to(logits.dtype)
+            return ((other - clean) * w).sum(dim=1) / w.sum(dim=1).clamp(min=1.0)
         return self.sign * pgd_objective(logits, self.targets, self.victims)
 
     def score(self, logits: Tensor) -> Tensor:
@@ -135,8 +143,9 @@ class WhiteBoxAttack(MessageAttack):
 
     :param epsilon: l_inf budget in ``(0, 2]``.
     :param threat_model: ``"message"`` (ball around the clean message) or ``"tom"`` (ball around the ToM prediction).
-    :param objective: ``"worst"`` (raise the victims' worst clean action) or ``"untargeted"`` (lower their clean
-        greedy action).
+    :param objective: ``"worst"`` (raise the victims' worst clean action), ``"untargeted"`` (lower their clean
+        greedy action) or ``"margin"`` (Carlini-Wagner: raise the best other action's logit above the clean greedy
+        one's, which is what flips a greedy victim).
     :param gate: how gradients cross the trust gate (:data:`GATE_MODES`).
     :param gate_temperature: ``T`` of the soft gate (``straight_through`` / ``soft``), > 0.
     """

@@ -59,8 +59,13 @@ class AttackSpec:
         return {"name": self.name, **self.params}
 
 
-def parse_attack_spec(spec: Any, source: str = "<attack>", key: str = "attack") -> AttackSpec:
-    """Validate an attack given as ``"pgd"``, ``{name: pgd, epsilon: 0.5}`` or ``"pgd:epsilon=0.5,steps=10"``."""
+def parse_attack_spec(spec: Any, source: str = "<attack>", key: str = "attack", per_step: bool = False) -> AttackSpec:
+    """Validate an attack given as ``"pgd"``, ``{name: pgd, epsilon: 0.5}``, ``"pgd:epsilon=0.5,steps=10"`` or
+    ``"pgd(epsilon=0.5,steps=10)"``.
+
+    :param per_step: the attack will be attached to a policy (training, rendering, tuning): an ensemble scored per
+        episode (``worst_case``) is refused, naming the key.
+    """
     if isinstance(spec, AttackSpec):
         return spec
     if isinstance(spec, str):
@@ -87,6 +92,10 @@ def parse_attack_spec(spec: Any, source: str = "<attack>", key: str = "attack") 
         raise ConfigError(source, f"{key}.alpha", params["alpha"], "step size alpha larger than the ball diameter 2*epsilon")
     out = AttackSpec(str(name), dict(params))
     _try_build(out, source, key)
+    if per_step and getattr(out.build(), "per_episode_ensemble", False):
+        raise ConfigError(
+            source, f"{key}.name", name, "an ensemble scored per episode: only `evaluate` takes it; pick one of its members"
+        )
     return out
 
 

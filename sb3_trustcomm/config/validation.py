@@ -272,7 +272,7 @@ def _validate_callbacks(
             raise ConfigError(source, f"{where}.start_timestep", start, "expected an integer >= 0")
         if "attack" not in kwargs:
             raise ConfigError(source, f"{where}.attack", None, "the attack callback needs an attack: {name: pgd, ...}")
-        attack = parse_attack_spec(kwargs["attack"], source, f"{where}.attack")
+        attack = parse_attack_spec(kwargs["attack"], source, f"{where}.attack", per_step=True)
         attack_start = start
     return callbacks, attack, attack_start
 

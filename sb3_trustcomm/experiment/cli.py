@@ -160,12 +160,17 @@ def _registered_env(value: str) -> str:
     return value
 
 
-def _attack_arg(value: str) -> AttackSpec:
-    """argparse type: ``name`` or ``name:key=value,key=value``."""
+def _attack_arg(value: str, per_step: bool = False) -> AttackSpec:
+    """argparse type: ``name``, ``name:key=value,key=value`` or ``name(key=value,...)``."""
     try:
-        return parse_attack_spec(value, "--attack", "attack")
+        return parse_attack_spec(value, "--attack", "attack", per_step=per_step)
     except ConfigError as e:
         raise argparse.ArgumentTypeError(f"bad attack {value!r}: {e.key}={e.value!r}: {e.reason}") from e
+
+
+def _step_attack_arg(value: str) -> AttackSpec:
+    """argparse type of an attack attached to the policy (tune, render): no per-episode ensemble."""
+    return _attack_arg(value, per_step=True)
 
 
 def _positive_int(value: str) -> int:
@@ -570,7 +575,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--storage", help="sqlite file/URL (default <out>/study.db), an RDB URL, or a .log journal file")
     p.add_argument("--worker-id", type=_nonneg_int, help="sampler seed = seed + worker id (default: the process id)")
     p.add_argument("--seed", type=_nonneg_int, help="base sampler seed (default: the study config's)")
-    p.add_argument("--attack", type=_attack_arg, help="attack of the objective (default: the study config's)")
+    p.add_argument("--attack", type=_step_attack_arg, help="attack of the objective (default: the study config's)")
     p.add_argument("--n-eval-episodes", type=_positive_int, help="episodes per evaluation (default: the study config's)")
     p.add_argument("--n-evaluations", type=_positive_int, help="intermediate evaluations (pruning points) per trial")
     p.add_argument("--min-clean-success", type=float, help="guard: trials below this clean success are penalised")
@@ -587,7 +592,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="an episode as GIF/PNG frames with comm links and trust drawn")
     p.add_argument("model", help="model .zip or a run folder")
     p.add_argument("--env", type=_registered_env, help="env id (default: from the run's run.json)")
-    p.add_argument("--attack", type=_attack_arg, help="name[:k=v,...] (default: no attack)")
+    p.add_argument("--attack", type=_step_attack_arg, help="name[:k=v,...] (default: no attack)")
     p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")
     p.add_argument("--seed", type=_nonneg_int, default=0, help="episode seed")
     p.add_argument("--max-steps", type=_positive_int, default=200, help="episode step limit")
