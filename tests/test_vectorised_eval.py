@@ -107,7 +107,7 @@ def test_vectorised_episodes_and_metrics_equal_the_sequential_ones(trustcomm, at
 @pytest.mark.parametrize(
     "attack",
     [
-        ("adaptive_pgd", {"steps": 3}),
+        ("adaptive_pgd", {"steps": 3, "restarts": 2}),  # restarts > 2 draw random starts per batch
         ("selective", {"steps": 2, "block_steps": 2}),
         ("mimic", {"rounds": 2, "candidates": 3}),
         ("pgd", {"epsilon": 0.5, "steps": 10, "beta": 0.0}),

@@ -28,13 +28,17 @@ the issue's budget): ``|sent - clean|_inf <= epsilon``; ``"tom"``: ``|sent - m_T
 what the receivers expect; a different, not a weaker or stronger, threat model). Both intersect the message box
 ``[-1, 1]^D``. ``epsilon`` must lie in ``(0, 2]`` (the box's diameter).
 
-Defaults (``objective="untargeted"``, ``gate="straight_through"``, 20 steps, 2 restarts) were picked on a partly
-trained LaneMerge TrustComm checkpoint (72 states): the untargeted objective flipped about twice as many victim
-actions as ``"worst"``; the gate mode made little difference there, because the best iterates stay trusted anyway.
+Defaults (``objective="untargeted"``, ``gate="straight_through"``, 20 steps, 4 restarts: the clean message, the ToM
+prediction and two random points). The objective and gate were picked on a partly trained LaneMerge TrustComm
+checkpoint (72 states): the untargeted objective flipped about twice as many victim actions as ``"worst"``; the gate
+mode made little difference there, because the best iterates stay trusted anyway. The two random restarts were added
+against the worst-case ensemble (:mod:`sb3_trustcomm.attacks.ensemble`, ``docs/notes/worst_case_ensemble.md``): on
+the shipped LaneMerge-v2 TrustComm s0 cell (epsilon 1.0) they take success from 100 % to 97.1 %, against 94.1 % for
+the ``hybrid``; the earlier behaviour is ``restarts=2``.
 
 Cost: ``restarts * (steps + 1)`` forward+backward passes of the communication step and as many TrustNet calls per
-policy forward (measured in ``benchmarks/attack_cost.py``). Deterministic for a seed (``restarts == 1`` uses no
-randomness at all). Meant for evaluation; like PGD they work inside ``no_grad`` but not ``inference_mode``.
+policy forward (measured in ``benchmarks/attack_cost.py``). Deterministic for a seed; ``restarts <= 2`` uses no
+randomness at all, so only then does a vectorised evaluation (``n_envs > 1``) send the sequential run's messages. Meant for evaluation; like PGD they work inside ``no_grad`` but not ``inference_mode``.
 """
 
 from __future__ import annotations
@@ -240,8 +244,8 @@ class AdaptivePGDAttack(WhiteBoxAttack):
 
     :param steps: sign steps per restart (>= 1).
     :param alpha: step size; default ``2.5 * epsilon / steps``.
-    :param restarts: >= 1; restart 0 starts at the centre, restart 1 at the projected ToM prediction (trusted by
-        design), the others at a uniform point of the ball (seeded).
+    :param restarts: >= 1 (default 4); restart 0 starts at the centre, restart 1 at the projected ToM prediction
+        (trusted by design), the others at a uniform point of the ball (seeded); 2 is the earlier default.
     :param penalty: ``lambda`` >= 0 on the trust-logit shortfall.
     :param margin: the penalty aims at ``eta_trust + margin`` (feasibility itself is the exact gate), in [0, 1).
     :param epsilon, threat_model, objective, gate, gate_temperature: see :class:`WhiteBoxAttack`.
@@ -254,7 +258,7 @@ class AdaptivePGDAttack(WhiteBoxAttack):
         epsilon: float = 0.5,
         steps: int = 20,
         alpha: float | None = None,
-        restarts: int = 2,
+        restarts: int = 4,
         penalty: float = 10.0,
         margin: float = 0.05,
         threat_model: str = "message",
