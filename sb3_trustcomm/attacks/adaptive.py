@@ -28,13 +28,14 @@ the issue's budget): ``|sent - clean|_inf <= epsilon``; ``"tom"``: ``|sent - m_T
 what the receivers expect; a different, not a weaker or stronger, threat model). Both intersect the message box
 ``[-1, 1]^D``. ``epsilon`` must lie in ``(0, 2]`` (the box's diameter).
 
-Defaults (``objective="untargeted"``, ``gate="straight_through"``, 20 steps, 4 restarts: the clean message, the ToM
-prediction and two random points). The objective and gate were picked on a partly trained LaneMerge TrustComm
-checkpoint (72 states): the untargeted objective flipped about twice as many victim actions as ``"worst"``; the gate
-mode made little difference there, because the best iterates stay trusted anyway. The two random restarts were added
-against the worst-case ensemble (:mod:`sb3_trustcomm.attacks.ensemble`, ``docs/notes/worst_case_ensemble.md``): on
-the shipped LaneMerge-v2 TrustComm s0 cell (epsilon 1.0) they take success from 100 % to 97.1 %, against 94.1 % for
-the ``hybrid``; the earlier behaviour is ``restarts=2``.
+Defaults (``objective="margin"``, ``gate="straight_through"``, 20 steps, 4 restarts: the clean message, the ToM
+prediction and two random points) were chosen against the worst-case ensemble (:mod:`sb3_trustcomm.attacks.ensemble`;
+measurements in ``docs/notes/worst_case_ensemble.md``): on the shipped TrustComm cells at epsilon 1.0 the random
+restarts take LaneMerge-v2 s0 from 100 % to 97.1 % and the margin objective takes Intersection-v1 s1 from 41.2 % to
+29.4 %, below the ``hybrid``'s 41.2 %. The earlier defaults (``objective="untargeted"``, 2 restarts, picked on a partly
+trained LaneMerge checkpoint, where untargeted flipped about twice as many victim actions as ``"worst"``) are
+``restarts=2,objective=untargeted``. The gate mode made little difference there, because the best iterates stay
+trusted anyway.
 
 Cost: ``restarts * (steps + 1)`` forward+backward passes of the communication step and as many TrustNet calls per
 policy forward (measured in ``benchmarks/attack_cost.py``). Deterministic for a seed; ``restarts <= 2`` uses no
@@ -262,7 +263,7 @@ class AdaptivePGDAttack(WhiteBoxAttack):
         penalty: float = 10.0,
         margin: float = 0.05,
         threat_model: str = "message",
-        objective: str = "untargeted",
+        objective: str = "margin",
         gate: str = "straight_through",
         gate_temperature: float = 0.05,
         track_flips: bool = True,
