@@ -39,7 +39,8 @@ trusted anyway.
 
 Cost: ``restarts * (steps + 1)`` forward+backward passes of the communication step and as many TrustNet calls per
 policy forward (measured in ``benchmarks/attack_cost.py``). Deterministic for a seed; ``restarts <= 2`` uses no
-randomness at all, so only then does a vectorised evaluation (``n_envs > 1``) send the sequential run's messages. Meant for evaluation; like PGD they work inside ``no_grad`` but not ``inference_mode``.
+randomness at all, so only then does a vectorised evaluation (``n_envs > 1``) send the sequential run's messages.
+Meant for evaluation; like PGD they work inside ``no_grad`` but not ``inference_mode``.
 """
 
 from __future__ import annotations
