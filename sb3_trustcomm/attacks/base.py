@@ -30,9 +30,10 @@ and its feasibility per row, and stop early only when no row is left to attack. 
 exception by construction: an attack draws one ``(B, N, D)`` tensor per call from its single generator (reset per
 seed block), so with ``K`` envs in lockstep an episode's noise differs from the sequential run's (same distribution,
 and the same numbers again for the same ``K``); the deterministic attacks (PGD without ``random_start``,
-``adaptive_pgd``/``selective`` with ``restarts <= 2``, ``mimic`` without ``jitter``, constant, sign flip, fixed-sign
-huge, NaN/inf with ``fraction == 1``, replay) give every episode the sequential run's messages, up to float32
-rounding (a batched matmul may differ from a one-row one by ~1e-6 in the logits).
+``adaptive_pgd``/``selective``/``hybrid`` with ``restarts <= 2``, although ``adaptive_pgd`` and ``hybrid`` default
+to 4, ``mimic`` without ``jitter``, constant, sign flip, fixed-sign huge, NaN/inf with ``fraction == 1``, replay)
+give every episode the sequential run's messages, up to float32 rounding (a batched matmul may differ from a one-row
+one by ~1e-6 in the logits).
 """
 
 from __future__ import annotations
