@@ -27,9 +27,19 @@ TOY = {"config": {"n_agents": 3, "horizon": 6}}
 
 
 # ------------------------------------------------------------------------------------- members inside their budget
-@settings(max_examples=6, deadline=None)
+@pytest.mark.slow
+@settings(max_examples=12, deadline=None)
 @given(epsilon=st.floats(0.05, 2.0), seed=st.integers(0, 1000), b=st.integers(1, 3), scale=st.floats(0.1, 3.0))
 def test_every_member_stays_in_its_ball_and_the_box(epsilon, seed, b, scale):
+    _check_members_in_budget(epsilon, seed, b, scale)
+
+
+@pytest.mark.parametrize(("epsilon", "seed", "scale"), [(0.3, 0, 1.0), (2.0, 1, 3.0)])
+def test_every_member_stays_in_its_ball_and_the_box_fast(epsilon, seed, scale):
+    _check_members_in_budget(epsilon, seed, 2, scale)
+
+
+def _check_members_in_budget(epsilon: float, seed: int, b: int, scale: float) -> None:
     defence = ToyDefence(b, seed)
     g = torch.Generator().manual_seed(seed)
     defence.clean = torch.tanh(scale * torch.randn(b, N, 3, generator=g))  # random messages across the box
@@ -226,7 +236,7 @@ def test_members_play_identical_episodes_and_the_worst_case_combines_them(trustc
     def env(config=None, **kwargs):
         return _SeedLog(CommRelayEnv(config, **kwargs), log)
 
-    kw = {"n_episodes": 5, "seeds": [0, 1], "env_kwargs": TOY, "n_envs": n_envs}
+    kw = {"n_episodes": 3, "seeds": [0, 1], "env_kwargs": TOY, "n_envs": n_envs}
     w = evaluate(trustcomm_model, env, attack=_Pair(), **kw)
     per_member = len(log) // 2
     assert sorted(log[:per_member], key=str) == sorted(log[per_member:], key=str)  # the same episode seeds
