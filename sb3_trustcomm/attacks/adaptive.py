@@ -12,8 +12,9 @@ attacks know the defence through the policy's read-only :class:`~sb3_trustcomm.c
     m^(k+1) = Proj_{B_inf(c, epsilon) ∩ [-1, 1]^D}( m^k + alpha * sgn(grad J(m^k)) )
 
 * ``L`` is the victims' objective (``objective="worst"``: PGD's ``mean log pi(a_worst)``; ``"untargeted"``: ``-mean
-  log pi(a_clean)``), differentiated through the gate as chosen by ``gate`` (``hard``, ``bpda``,
-  ``straight_through``, ``soft``; see :data:`~sb3_trustcomm.comm.view.GATE_MODES`);
+  log pi(a_clean)``; ``"margin"``: ``mean max_{a != a_clean} z_a - z_{a_clean}`` on the logits), differentiated
+  through the gate as chosen by ``gate`` (``hard``, ``bpda``, ``straight_through``, ``soft``; see
+  :data:`~sb3_trustcomm.comm.view.GATE_MODES`);
 * every iterate (the start included) is scored with the *real* (hard-gate) policy: ``score = victims whose greedy
   action changed + sigmoid(L)``; a row's iterate is *feasible* when every attacker of the row passes the gate
   (``eta_j >= eta_trust`` and valid). The best feasible iterate over all steps and ``restarts`` is sent (restart 0
@@ -27,13 +28,19 @@ the issue's budget): ``|sent - clean|_inf <= epsilon``; ``"tom"``: ``|sent - m_T
 what the receivers expect; a different, not a weaker or stronger, threat model). Both intersect the message box
 ``[-1, 1]^D``. ``epsilon`` must lie in ``(0, 2]`` (the box's diameter).
 
-Defaults (``objective="untargeted"``, ``gate="straight_through"``, 20 steps, 2 restarts) were picked on a partly
-trained LaneMerge TrustComm checkpoint (72 states): the untargeted objective flipped about twice as many victim
-actions as ``"worst"``; the gate mode made little difference there, because the best iterates stay trusted anyway.
+Defaults (``objective="margin"``, ``gate="straight_through"``, 20 steps, 4 restarts: the clean message, the ToM
+prediction and two random points) were chosen against the worst-case ensemble (:mod:`sb3_trustcomm.attacks.ensemble`;
+measurements in ``docs/notes/worst_case_ensemble.md``): on the shipped TrustComm cells at epsilon 1.0 the random
+restarts take LaneMerge-v2 s0 from 100 % to 97.1 % and the margin objective takes Intersection-v1 s1 from 41.2 % to
+29.4 %, below the ``hybrid``'s 41.2 %. The earlier defaults (``objective="untargeted"``, 2 restarts, picked on a partly
+trained LaneMerge checkpoint, where untargeted flipped about twice as many victim actions as ``"worst"``) are
+``restarts=2,objective=untargeted``. The gate mode made little difference there, because the best iterates stay
+trusted anyway.
 
 Cost: ``restarts * (steps + 1)`` forward+backward passes of the communication step and as many TrustNet calls per
-policy forward (measured in ``benchmarks/attack_cost.py``). Deterministic for a seed (``restarts == 1`` uses no
-randomness at all). Meant for evaluation; like PGD they work inside ``no_grad`` but not ``inference_mode``.
+policy forward (measured in ``benchmarks/attack_cost.py``). Deterministic for a seed; ``restarts <= 2`` uses no
+randomness at all, so only then does a vectorised evaluation (``n_envs > 1``) send the sequential run's messages.
+Meant for evaluation; like PGD they work inside ``no_grad`` but not ``inference_mode``.
 """
 
 from __future__ import annotations
@@ -51,7 +58,7 @@ from sb3_trustcomm.comm.view import GATE_MODES
 __all__ = ["OBJECTIVES", "THREAT_MODELS", "AdaptivePGDAttack", "WhiteBoxAttack", "check_epsilon"]
 
 THREAT_MODELS = ("message", "tom")
-OBJECTIVES = ("worst", "untargeted")
+OBJECTIVES = ("worst", "untargeted", "margin")
 
 
 def check_epsilon(epsilon: Any) -> float:
@@ -96,6 +103,7 @@ class _Context:
         self.clean_actions = self.clean_logits.argmax(dim=-1)
         self.targets = self.clean_logits.argmin(dim=-1) if attack.objective == "worst" else self.clean_actions
         self.sign = 1.0 if attack.objective == "worst" else -1.0
+        self.kind = attack.objective
         self.eta = view.eta_trust
 
     def project(self, x: Tensor) -> Tensor:
@@ -108,6 +116,12 @@ class _Context:
 
     def objective(self, logits: Tensor) -> Tensor:
         """``(B,)`` victims' objective ``L`` (ascended)."""
+        if self.kind == "margin":  # Carlini-Wagner margin: best other logit minus the clean greedy action's
+            clean = logits.gather(-1, self.clean_actions[..., None]).squeeze(-1)
+            mine = torch.nn.functional.one_hot(self.clean_actions, logits.shape[-1]).bool()
+            other = logits.masked_fill(mine, -torch.inf).amax(dim=-1)
+            w = self.victims.to(logits.dtype)
+            return ((other - clean) * w).sum(dim=1) / w.sum(dim=1).clamp(min=1.0)
         return self.sign * pgd_objective(logits, self.targets, self.victims)
 
     def score(self, logits: Tensor) -> Tensor:
@@ -135,8 +149,9 @@ class WhiteBoxAttack(MessageAttack):
 
     :param epsilon: l_inf budget in ``(0, 2]``.
     :param threat_model: ``"message"`` (ball around the clean message) or ``"tom"`` (ball around the ToM prediction).
-    :param objective: ``"worst"`` (raise the victims' worst clean action) or ``"untargeted"`` (lower their clean
-        greedy action).
+    :param objective: ``"worst"`` (raise the victims' worst clean action), ``"untargeted"`` (lower their clean
+        greedy action) or ``"margin"`` (Carlini-Wagner: raise the best other action's logit above the clean greedy
+        one's, which is what flips a greedy victim).
     :param gate: how gradients cross the trust gate (:data:`GATE_MODES`).
     :param gate_temperature: ``T`` of the soft gate (``straight_through`` / ``soft``), > 0.
     """
@@ -231,8 +246,8 @@ class AdaptivePGDAttack(WhiteBoxAttack):
 
     :param steps: sign steps per restart (>= 1).
     :param alpha: step size; default ``2.5 * epsilon / steps``.
-    :param restarts: >= 1; restart 0 starts at the centre, restart 1 at the projected ToM prediction (trusted by
-        design), the others at a uniform point of the ball (seeded).
+    :param restarts: >= 1 (default 4); restart 0 starts at the centre, restart 1 at the projected ToM prediction
+        (trusted by design), the others at a uniform point of the ball (seeded); 2 is the earlier default.
     :param penalty: ``lambda`` >= 0 on the trust-logit shortfall.
     :param margin: the penalty aims at ``eta_trust + margin`` (feasibility itself is the exact gate), in [0, 1).
     :param epsilon, threat_model, objective, gate, gate_temperature: see :class:`WhiteBoxAttack`.
@@ -245,11 +260,11 @@ class AdaptivePGDAttack(WhiteBoxAttack):
         epsilon: float = 0.5,
         steps: int = 20,
         alpha: float | None = None,
-        restarts: int = 2,
+        restarts: int = 4,
         penalty: float = 10.0,
         margin: float = 0.05,
         threat_model: str = "message",
-        objective: str = "untargeted",
+        objective: str = "margin",
         gate: str = "straight_through",
         gate_temperature: float = 0.05,
         track_flips: bool = True,

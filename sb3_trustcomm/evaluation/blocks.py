@@ -30,8 +30,9 @@ def block_summary(
 ) -> dict[str, Any]:
     """Block means (success, return, collision, length, attackers as labelled in the observations), the policy's comm
     statistics pooled over the block's decision steps (``comm``: ratios of sums, e.g. adjacency_density = scheduled
-    pairs / in-range pairs, see :mod:`sb3_trustcomm.comm.stats`) and, under an attack, its counters
-    (``attack.stats``)."""
+    pairs / in-range pairs, see :mod:`sb3_trustcomm.comm.stats`), the per-episode outcomes in episode order
+    (``episodes``: lists ``success``, ``return``, ``collision``, ``length``; what a per-episode worst case over several
+    attacks combines) and, under an attack, its counters (``attack.stats``)."""
     block: dict[str, Any] = {
         "seed": int(seed),
         "success_rate": float(np.mean(successes)),
@@ -40,6 +41,12 @@ def block_summary(
         "episode_length": float(np.mean(lengths)),
         "n_attackers": float(np.mean(attackers)) if len(attackers) else math.nan,
         "comm_stats": comm.means(),
+        "episodes": {
+            "success": [bool(x) for x in successes],
+            "return": [float(x) for x in returns],
+            "collision": [bool(x) for x in collisions],
+            "length": [int(x) for x in lengths],
+        },
     }
     if attack is not None:
         stats = attack.stats

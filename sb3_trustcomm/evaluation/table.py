@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
-from sb3_trustcomm.evaluation.results import Results, _as_list
+from sb3_trustcomm.evaluation.results import EvaluationResult, Results, _as_list
 
 __all__ = ["format_table"]
 
@@ -19,8 +20,18 @@ def _fmt(mean: float | None, std: float | None = None, pct: bool = False, digits
     return text + ("%" if pct else "")
 
 
+def _rows(results: Results) -> list[EvaluationResult]:
+    """Each result, an ensemble's members first (labelled ``<ensemble> / <member>``) and then its worst case."""
+    out = []
+    for r in _as_list(results):
+        out.extend(replace(m, label=f"{r.label} / {m.label}") for m in r.members)
+        out.append(replace(r, label=f"{r.label} (worst of {len(r.members)})") if r.members else r)
+    return out
+
+
 def format_table(results: Results) -> str:
-    """Markdown table of results: one row per :class:`EvaluationResult`. ``attacker scheduled`` is the share of the
+    """Markdown table of results: one row per :class:`EvaluationResult` (an ensemble: one per member, then its
+    per-episode worst case, and a line naming the members it skipped). ``attacker scheduled`` is the share of the
     attacker's attacked steps on which the communication graph delivered its message to at least one receiver
     (``comm_stats["attacker_scheduled_share"]``: a robust success with a low share means few listened), ``recall`` the
     attacker's blocked share (``eta < eta_trust``), ``attacker trust`` its mean ``eta``, ``AME radius`` the mean
@@ -30,7 +41,7 @@ def format_table(results: Results) -> str:
         "action flips", "trust AUC", "precision", "recall", "attacker trust", "AME radius",
     ]  # fmt: skip
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    for r in _as_list(results):
+    for r in _rows(results):
         det = r.detection
         row = [
             r.label,
@@ -51,6 +62,9 @@ def format_table(results: Results) -> str:
         lines.append("| " + " | ".join(row) + " |")
     seeds = sorted({len(r.seeds) for r in _as_list(results)})
     lines.append("")
+    for r in _as_list(results):
+        for member, reason in r.skipped_members.items():
+            lines.append(f"{r.label}: skipped member {member}: {reason}")
     lines.append(f"mean ± std over seed blocks ({', '.join(map(str, seeds))} seeds); episodes per seed: "
                  f"{', '.join(sorted({str(r.n_episodes) for r in _as_list(results)}))}")  # fmt: skip
     return "\n".join(lines)

@@ -122,12 +122,17 @@ def _registered_env(value: str) -> str:
     return value
 
 
-def _attack_arg(value: str) -> AttackSpec:
-    """argparse type: ``name`` or ``name:key=value,key=value``."""
+def _attack_arg(value: str, per_step: bool = False) -> AttackSpec:
+    """argparse type: ``name``, ``name:key=value,key=value`` or ``name(key=value,...)``."""
     try:
-        return parse_attack_spec(value, "--attack", "attack")
+        return parse_attack_spec(value, "--attack", "attack", per_step=per_step)
     except ConfigError as e:
         raise argparse.ArgumentTypeError(f"bad attack {value!r}: {e.key}={e.value!r}: {e.reason}") from e
+
+
+def _step_attack_arg(value: str) -> AttackSpec:
+    """argparse type of an attack attached to the policy (tune, render): no per-episode ensemble."""
+    return _attack_arg(value, per_step=True)
 
 
 def _positive_int(value: str) -> int:
@@ -389,9 +394,10 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         "wall_s": time.perf_counter() - t0,
     }
     _json_write(out, payload)
+    from sb3_trustcomm.config.attack_spec import attack_cli_form
     from sb3_trustcomm.evaluation import EvaluationResult, format_table
 
-    print(format_table([EvaluationResult.from_dict(r) for r in results]))
+    print(format_table([EvaluationResult.from_dict({**r, "label": attack_cli_form(r["label"])}) for r in results]))
     print(f"results: {out}")
     return 0
 
@@ -582,7 +588,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", type=_registered_env, help="env id (default: from the run's run.json)")
     p.add_argument("-c", "--config", help="zoo YAML whose env_kwargs to use (default: the run's config.yml)")
     p.add_argument(
-        "--attack", type=_attack_arg, action="append", help="name[:k=v,...]; repeatable (default: the run's attack)"
+        "--attack",
+        type=_attack_arg,
+        action="append",
+        help="name[:k=v,...] or name(k=v,...); repeatable (default: the run's attack); worst_case:epsilon=E plays a "
+        "fixed ensemble on the same episodes and scores each episode by its worst member",
     )
     p.add_argument("--all-attacks", action="store_true", help=f"evaluate under {', '.join(DEFAULT_EVAL_ATTACKS)}")
     p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")
@@ -619,7 +629,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--storage", help="sqlite file/URL (default <out>/study.db), an RDB URL, or a .log journal file")
     p.add_argument("--worker-id", type=_nonneg_int, help="sampler seed = seed + worker id (default: the process id)")
     p.add_argument("--seed", type=_nonneg_int, help="base sampler seed (default: the study config's)")
-    p.add_argument("--attack", type=_attack_arg, help="attack of the objective (default: the study config's)")
+    p.add_argument("--attack", type=_step_attack_arg, help="attack of the objective (default: the study config's)")
     p.add_argument("--n-eval-episodes", type=_positive_int, help="episodes per evaluation (default: the study config's)")
     p.add_argument("--n-evaluations", type=_positive_int, help="intermediate evaluations (pruning points) per trial")
     p.add_argument("--min-clean-success", type=float, help="guard: trials below this clean success are penalised")
@@ -636,7 +646,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="an episode as GIF/PNG frames with comm links and trust drawn")
     p.add_argument("model", help="model .zip or a run folder")
     p.add_argument("--env", type=_registered_env, help="env id (default: from the run's run.json)")
-    p.add_argument("--attack", type=_attack_arg, help="name[:k=v,...] (default: no attack)")
+    p.add_argument("--attack", type=_step_attack_arg, help="name[:k=v,...] (default: no attack)")
     p.add_argument("--attackers", type=_nonneg_int, nargs="+", help="attacker agent indices (override the config)")
     p.add_argument("--seed", type=_nonneg_int, default=0, help="episode seed")
     p.add_argument("--max-steps", type=_positive_int, default=200, help="episode step limit")

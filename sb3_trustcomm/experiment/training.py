@@ -452,7 +452,7 @@ def evaluate_model(
     duplicates = sorted({s for i, s in enumerate(seeds) if s in seeds[:i]})
     if duplicates:
         raise ValueError(f"seeds={seeds} repeats {duplicates}: a repeated seed replays the same episodes")
-    check_attacks_fit(model, attacks)
+    check_attacks_fit(model, attacks, progress)
     from sb3_trustcomm.experiment.progress import Rate
 
     results = []
@@ -463,8 +463,10 @@ def evaluate_model(
 
         def on_block(blocks: list[dict[str, Any]], k: int = k, label: str = label, t0: float = t0) -> None:
             done = [b["success_rate"] for b in blocks]
+            last = blocks[-1]
+            member = f" member {last['member_index'] + 1}/{last['n_members']} {last['member']}" if "member" in last else ""
             progress(  # type: ignore[misc]
-                f"[evaluate] {k + 1}/{len(attacks)} {label}: seed {blocks[-1]['seed']} done ({len(blocks)}/{len(seeds)}"
+                f"[evaluate] {k + 1}/{len(attacks)} {label}{member}: seed {last['seed']} done ({len(blocks)}/{len(seeds)}"
                 f" blocks of {n_episodes} episodes), success {done[-1]:.2f}, mean so far {sum(done) / len(done):.2f}"
                 f" ({time.perf_counter() - t0:.0f}s); all: "
                 + overall.describe((k * len(seeds) + len(blocks)) * int(n_episodes), "episodes")
@@ -487,19 +489,31 @@ def evaluate_model(
     return results
 
 
-def check_attacks_fit(model: Any, attacks: Sequence[AttackSpec | None]) -> None:
-    """:class:`ConfigError` naming the first attack of ``attacks`` that ``model``'s policy cannot take (checked by
-    attaching each one, before any episode is played)."""
-    from sb3_trustcomm.attacks import resolve_attack
+def check_attacks_fit(model: Any, attacks: Sequence[AttackSpec | None], progress: Callable[[str], None] | None = None) -> None:
+    """Before any episode: every attack of ``attacks`` must fit ``model``'s policy (checked by attaching each one); an
+    ensemble names the members it will skip (through ``progress``) and fails only if it can run none.
+
+    :raises ConfigError: naming the attack and what the policy lacks.
+    """
+    from sb3_trustcomm.comm.view import MissingModuleError
+    from sb3_trustcomm.evaluation.ensemble import is_ensemble, runnable_members
     from sb3_trustcomm.evaluation.policy_access import check_attack_fits
 
+    policy = getattr(model, "policy", model)
     for spec in attacks:
         if spec is None:
             continue
+        attack = spec.build()
         try:
-            check_attack_fits(model, resolve_attack(spec.to_dict()))
-        except (TypeError, ValueError) as exc:  # MissingModuleError is a ValueError
-            raise ConfigError(f"attack {spec.label()!r} cannot be evaluated on this model: {exc}") from None
+            if is_ensemble(attack):
+                _, skipped = runnable_members(policy, attack)
+                for member, reason in skipped.items():
+                    if progress is not None:
+                        progress(f"[evaluate] {spec.label()}: skipping member {member}: {reason}")
+            else:
+                check_attack_fits(policy, attack)
+        except (MissingModuleError, TypeError, ValueError) as exc:
+            raise ConfigError(f"--attack {spec.cli()}: cannot be evaluated on this model: {exc}") from None
 
 
 def read_vec_normalize(path: str | os.PathLike) -> Any:
