@@ -226,7 +226,11 @@ def test_an_unscheduled_attacker_reaches_no_one_under_every_attack(policy_name):
     obs, _ = policy.obs_to_tensor(_batch(cfg))
     clean_logits, _, clean_graph = _outputs(policy, obs, None)
     changed_open, tried = [], []
+    from sb3_trustcomm.evaluation.ensemble import is_ensemble
+
     for name in available_attacks():
+        if is_ensemble(_attack(name)):
+            continue  # worst_case: scored per episode by the harness, never attached; its members are registered attacks
         try:
             logits, _, graph = _outputs(policy, obs, _attack(name))
         except MissingModuleError:

@@ -30,7 +30,7 @@ what the receivers expect; a different, not a weaker or stronger, threat model).
 
 Defaults (``objective="margin"``, ``gate="straight_through"``, 20 steps, 4 restarts: the clean message, the ToM
 prediction and two random points) were chosen against the worst-case ensemble (:mod:`sb3_trustcomm.attacks.ensemble`;
-measurements in ``docs/notes/worst_case_ensemble.md``): on the shipped TrustComm cells at epsilon 1.0 the random
+measurements in ``docs/notes/worst-case-ensemble.md``): on the shipped TrustComm cells at epsilon 1.0 the random
 restarts take LaneMerge-v2 s0 from 100 % to 97.1 % and the margin objective takes Intersection-v1 s1 from 41.2 % to
 29.4 %, below the ``hybrid``'s 41.2 %. The earlier defaults (``objective="untargeted"``, 2 restarts, picked on a partly
 trained LaneMerge checkpoint, where untargeted flipped about twice as many victim actions as ``"worst"``) are

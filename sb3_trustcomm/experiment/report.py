@@ -28,7 +28,12 @@ def _fmt(v: float, pct: bool = False) -> str:
 
 def _label(r: Mapping[str, Any]) -> str:
     """A row's attack in the ``--attack`` form the CLI takes (``pgd:epsilon=0.5``), whatever spelling it was stored in."""
-    label = r.get("attack_label") or r.get("label") or r.get("attack") or "clean"
+    attack = r.get("attack")
+    if not r.get("attack_label") and isinstance(attack, Mapping) and attack.get("name"):  # an attack dict, flat or
+        params = attack["params"] if isinstance(attack.get("params"), Mapping) else attack  # {"name", "params": {...}}
+        inner = ",".join(f"{k}={v}" for k, v in params.items() if k not in ("name", "params"))
+        return attack_cli_form(f"{attack['name']}({inner})" if inner else str(attack["name"]))
+    label = r.get("attack_label") or r.get("label") or attack or "clean"
     return attack_cli_form(label) if isinstance(label, str) else str(label)
 
 
