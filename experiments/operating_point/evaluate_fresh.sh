@@ -2,11 +2,11 @@
 # Greedy clean success of each recipe-comparison run on 500 fresh episodes (eval seeds 20-29 x 50, disjoint from the
 # stopping / selection episodes 1000-1003), and under the paper's PGD on 100 of them (seeds 20-21), on the batched
 # backend the runs trained on. The model is each run's best_model.zip (chosen on the stopping episodes only).
-#   bash experiments/operating_point/evaluate_fresh.sh            # writes experiments/operating_point/results/*.json
+#   bash experiments/operating_point/evaluate_fresh.sh            # writes experiments/operating_point/eval/*.json
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 PY=${PY:-.venv/bin/python}
-out=experiments/operating_point/results
+out=experiments/operating_point/eval
 mkdir -p "$out"
 for run in baseline op op-complete; do
   dir=${RUNS:-runs}/operating_point/recipe-$run/TrustComm-Intersection-v1/magic/s0/pretrain
