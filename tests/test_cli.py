@@ -76,6 +76,10 @@ def test_train_evaluate_report(tmp_path: Path, tiny_config: Path, capsys: pytest
     loaded = load_results(str(out))  # the library reads what the CLI wrote
     assert [r.label for r in loaded] == labels and loaded[1].attack["name"] == "gaussian"
 
+    only_clean = tmp_path / "clean.json"  # clean always runs first: `--attack none` does not play it a second time
+    assert main(["evaluate", str(run), "--n-episodes", "1", "--seeds", "0", "--attack", "none", "--out", str(only_clean)]) == 0
+    assert [r["attack_label"] for r in json.loads(only_clean.read_text())["results"]] == ["clean"]
+
     report = tmp_path / "report"
     assert main(["report", str(run), str(out), "--out", str(report)]) == 0
     text = (report / "report.md").read_text()

@@ -345,7 +345,9 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     if args.all_attacks:
         attacks: list[AttackSpec | None] = [None, *(parse_attack_spec(a) for a in DEFAULT_EVAL_ATTACKS)]
     else:
-        attacks = [None, *(args.attack or _default_attacks(meta))]
+        # clean always runs first: `--attack none` / `--attack clean` asks for nothing more (not for clean twice)
+        chosen = args.attack or _default_attacks(meta)
+        attacks = [None, *(a for a in chosen if a is not None and a.name not in ("none", "clean"))]
     env_spec: Any = env_id
     if args.backend == "batched":
         from sb3_trustcomm.batched import make_single_world_env
