@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 
 from sb3_trustcomm.comm.stats import StatsPool
+from sb3_trustcomm.evaluation.metrics import _mean_std
 
-__all__ = ["block_summary"]
+__all__ = ["block_outcome_means", "block_summary"]
 
 
 def block_summary(
@@ -55,3 +56,12 @@ def block_summary(
         block["action_flip_rate"] = stats.action_flip_rate
         block["attack_stats"] = stats.as_dict()
     return block
+
+
+def block_outcome_means(blocks: Sequence[dict[str, Any]]) -> dict[str, float]:
+    """Mean and std over seed blocks of the four episode outcomes, as :class:`EvaluationResult` keyword arguments
+    (``success_rate_mean``, ``success_rate_std``, ``return_mean``, ... ``episode_length_std``)."""
+    out: dict[str, float] = {}
+    for key in ("success_rate", "return", "collision_rate", "episode_length"):
+        out[f"{key}_mean"], out[f"{key}_std"] = _mean_std([b[key] for b in blocks])
+    return out

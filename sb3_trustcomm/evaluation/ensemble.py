@@ -23,8 +23,7 @@ import numpy as np
 from sb3_trustcomm.attacks.base import MessageAttack
 from sb3_trustcomm.comm.stats import StatsPool
 from sb3_trustcomm.comm.view import MissingModuleError
-from sb3_trustcomm.evaluation.blocks import block_summary
-from sb3_trustcomm.evaluation.metrics import _mean_std
+from sb3_trustcomm.evaluation.blocks import block_outcome_means, block_summary
 from sb3_trustcomm.evaluation.policy_access import check_attack_fits
 from sb3_trustcomm.evaluation.results import EvaluationResult
 
@@ -101,9 +100,6 @@ def combine_worst_case(
     labels = [m.label for m in members]
     blocks = [_worst_block([m.per_seed[i] for m in members], labels) for i in range(len(first.seeds))]
 
-    def ms(key: str) -> tuple[float, float]:
-        return _mean_std([b[key] for b in blocks])
-
     return EvaluationResult(
         label=label,
         env_id=first.env_id,
@@ -112,14 +108,7 @@ def combine_worst_case(
         seeds=list(first.seeds),
         deterministic=first.deterministic,
         n_attackers=first.n_attackers,
-        success_rate_mean=ms("success_rate")[0],
-        success_rate_std=ms("success_rate")[1],
-        return_mean=ms("return")[0],
-        return_std=ms("return")[1],
-        collision_rate_mean=ms("collision_rate")[0],
-        collision_rate_std=ms("collision_rate")[1],
-        episode_length_mean=ms("episode_length")[0],
-        episode_length_std=ms("episode_length")[1],
+        **block_outcome_means(blocks),
         per_seed=blocks,
         members=list(members),
         skipped_members=dict(skipped),

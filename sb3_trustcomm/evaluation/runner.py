@@ -17,7 +17,7 @@ import torch
 from sb3_trustcomm.attacks.base import MessageAttack
 from sb3_trustcomm.attacks.registry import AttackLike, resolve_attack
 from sb3_trustcomm.comm.stats import StatsPool
-from sb3_trustcomm.evaluation.blocks import block_summary
+from sb3_trustcomm.evaluation.blocks import block_outcome_means, block_summary
 from sb3_trustcomm.evaluation.ensemble import combine_worst_case, is_ensemble, runnable_members
 from sb3_trustcomm.evaluation.eval_env import EnvSpec, _env_name, make_eval_env
 from sb3_trustcomm.evaluation.metrics import _mean_std, precision_recall, roc_auc
@@ -246,14 +246,7 @@ def evaluate(
         seeds=seeds,
         deterministic=bool(deterministic),
         n_attackers=_attackers_seen(blocks, n_attackers),
-        success_rate_mean=ms("success_rate")[0],
-        success_rate_std=ms("success_rate")[1],
-        return_mean=ms("return")[0],
-        return_std=ms("return")[1],
-        collision_rate_mean=ms("collision_rate")[0],
-        collision_rate_std=ms("collision_rate")[1],
-        episode_length_mean=ms("episode_length")[0],
-        episode_length_std=ms("episode_length")[1],
+        **block_outcome_means(blocks),
         detection=detection,
         comm_stats=_block_means([b["comm_stats"] for b in blocks]),
         per_seed=blocks,
