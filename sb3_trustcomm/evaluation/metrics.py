@@ -1,13 +1,15 @@
-"""Detection statistics: ROC AUC (Mann-Whitney, ties averaged), precision / recall, and mean ± std over blocks."""
+"""Evaluation statistics: ROC AUC (Mann-Whitney, ties averaged), precision / recall, mean ± std over blocks, the Wilson
+interval of a success rate and the disruption of a training curve under attack (Fig. 5)."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["precision_recall", "roc_auc", "wilson_interval"]
+__all__ = ["Disruption", "disruption", "precision_recall", "roc_auc", "wilson_interval"]
 
 
 def roc_auc(labels: np.ndarray, scores: np.ndarray) -> float:
@@ -66,3 +68,68 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
     return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class Disruption:
+    """How much an attack switched on during training disrupts it (the paper's Fig. 5 "disruption", as numbers).
+
+    All levels are success rates in [0, 1]; multiply by 100 for points.
+
+    :ivar pre_level: mean success of the rollouts collected before the attack was switched on
+    :ivar area: area of the success curve below ``pre_level`` over the attacked window, divided by the window's
+        length: the mean shortfall, ``(1/T) sum_k max(0, pre_level - s_k) dt_k``; 0 when the curve never dips
+    :ivar mean_change: the signed mean of ``s_k - pre_level`` over the window (recovery above the pre-attack level
+        counts here, not in ``area``)
+    :ivar lowest: the lowest rollout success in the window
+    :ivar window: attacked timesteps covered (sum of ``dt_k``)
+    :ivar n_pre: rollouts that gave ``pre_level``
+    """
+
+    pre_level: float
+    area: float
+    mean_change: float
+    lowest: float
+    window: int
+    n_pre: int
+
+
+def disruption(steps: Sequence[float], success: Sequence[float], attacked: Sequence[bool]) -> Disruption:
+    """The disruption of one training run from its per-rollout success curve.
+
+    Each row ``k`` is one rollout: ``steps[k]`` the timestep count at its end, ``success[k]`` the share of episodes
+    that succeeded in it (``attack/success_rate`` of :class:`~sb3_trustcomm.callbacks.AttackCallback`: never a window
+    that mixes clean and attacked episodes), ``attacked[k]`` whether it was collected under attack. A row covers the
+    steps since the previous row (``dt_k``), so the area is that of a step function, unaffected by the logging
+    interval. Rows with a non-finite success (no episode ended in that rollout) are dropped.
+
+    A rollout's success is itself a sample (about 200 episodes per rollout of 64 x 64 steps), so a curve with no
+    real dip still has ``area`` above 0; compare methods with it, and read ``mean_change`` for the direction.
+
+    :raises ValueError: lengths differ, or no rollout before or under the attack has a finite success
+    """
+    x = np.asarray(steps, dtype=np.float64)
+    y = np.asarray(success, dtype=np.float64)
+    on = np.asarray(attacked, dtype=bool)
+    if not x.shape == y.shape == on.shape or x.ndim != 1:
+        raise ValueError(f"disruption: steps, success and attacked must be 1-d of one length, got {x.shape}, {y.shape}, {on.shape}")
+    order = np.argsort(x, kind="stable")
+    x, y, on = x[order], y[order], on[order]
+    dt = np.diff(x, prepend=0.0)
+    ok = np.isfinite(y)
+    pre, post = ok & ~on, ok & on
+    if not pre.any():
+        raise ValueError("disruption: no rollout before the attack with a finite success (nothing to compare with)")
+    if not post.any():
+        raise ValueError("disruption: no rollout under attack with a finite success")
+    level = float(y[pre].mean())
+    window = float(dt[post].sum())
+    shortfall = np.clip(level - y[post], 0.0, None)
+    return Disruption(
+        pre_level=level,
+        area=float((shortfall * dt[post]).sum() / window),
+        mean_change=float(((y[post] - level) * dt[post]).sum() / window),
+        lowest=float(y[post].min()),
+        window=int(window),
+        n_pre=int(pre.sum()),
+    )

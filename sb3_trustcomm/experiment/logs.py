@@ -12,7 +12,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["learning_curve", "read_monitor", "read_progress", "read_run_meta", "training_wall_s"]
+from sb3_trustcomm.evaluation.metrics import Disruption, disruption
+
+__all__ = ["learning_curve", "read_monitor", "read_progress", "read_run_meta", "run_disruption", "training_wall_s"]
 
 
 # ---------------------------------------------------------------------------------------------------------- log files
@@ -103,6 +105,22 @@ def learning_curve(run_dir: str | os.PathLike, metric_name: str = "success") -> 
     y = mon["is_success"] if metric_name == "success" else mon["r"]
     ok = np.isfinite(y)
     return mon["timesteps"][ok], _smooth(y[ok], 20)
+
+
+def run_disruption(run_dir: str | os.PathLike) -> Disruption:
+    """The Fig. 5 disruption (:func:`~sb3_trustcomm.evaluation.metrics.disruption`) of a run trained with an
+    :class:`~sb3_trustcomm.callbacks.AttackCallback`, from its ``attack/enabled`` and ``attack/success_rate`` columns.
+
+    :raises ValueError: naming the folder, when the run has no progress log or was not trained with the callback
+    """
+    cols = read_progress(run_dir)
+    missing = [k for k in ("time/total_timesteps", "attack/enabled", "attack/success_rate") if k not in cols]
+    if missing:
+        raise ValueError(f"{run_dir}: no attack curve in its progress log (missing {', '.join(missing)})")
+    try:
+        return disruption(cols["time/total_timesteps"], cols["attack/success_rate"], cols["attack/enabled"] > 0.5)
+    except ValueError as exc:
+        raise ValueError(f"{run_dir}: {exc}") from None
 
 
 def training_wall_s(run_dir: str | Path) -> float:

@@ -13,6 +13,7 @@ The first word names the table, the second the campaign spec under ``experiments
 - ``table_ii SPEC``: Table II, success by number of attackers under the paper's PGD, the paper's figure beside each;
 - ``table_ii_diff SPEC``: TrustComm minus each baseline by number of attackers, under every attack of the spec;
 - ``fig5 SPEC``: before / after re-training under attack (the Fig. 5 protocol), paired by seed;
+- ``fig5_disruption SPEC``: the paper's "disruption" of re-training as numbers, from each re-trained cell's curve;
 - ``headline``: clean and paper's-PGD success of the three Table I scenarios and Table II at one attacker;
 - ``worst_case``: per Table I scenario and method, the attack that costs most and what it costs.
 
@@ -37,7 +38,8 @@ from typing import Any
 
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.report import shipped_records
-from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct, mean_std
+from sb3_trustcomm.experiment.logs import run_disruption
 
 __all__ = ["PAPER_ATTACK", "PAPER_TABLE_I", "PAPER_TABLE_II", "main", "render_block", "update_document"]
 
@@ -242,6 +244,41 @@ def fig5(spec_name: str, root: str | Path = "checkpoints") -> str:
     return "\n".join(lines)
 
 
+def fig5_disruption(spec_name: str, root: str | Path = "checkpoints") -> str:
+    """Per method, mean ± std over seeds of :func:`~sb3_trustcomm.evaluation.metrics.disruption` on each re-trained
+    cell's per-rollout success (``<cell>/retrain/progress.csv``, only where the manifest lists it): the pre-attack
+    level, the area below it over the attacked steps (the mean shortfall, points), the signed mean change and the
+    lowest rollout."""
+    from sb3_trustcomm.experiment.campaign.manifest import load_manifest
+
+    root = Path(root)
+    spec, records = _records(spec_name, root)
+    listed = {Path(f["path"]).as_posix() for e in load_manifest(root) for f in [e, *e.get("files", [])]}
+    per_method: dict[str, list[Any]] = {}
+    for rec in records:
+        run_dir = rec.get("run_dir")
+        if rec["stage"] != "retrain_eval" or run_dir is None:
+            continue
+        if (Path(run_dir) / "progress.csv").relative_to(root).as_posix() not in listed:
+            continue
+        per_method.setdefault(rec["method"], []).append(run_disruption(run_dir))
+    if not per_method:
+        raise ResultsDocError(f"no shipped re-training curve of experiments/paper/{spec_name}.yml under {root}/")
+
+    def points(values: Sequence[float], signed: bool = False) -> str:
+        m, sd = mean_std([100 * v for v in values])
+        return (f"{m:+.1f}" if signed else f"{m:.1f}") + (f" ± {sd:.1f}" if len(values) > 1 else "")
+
+    head = ["method", "seeds", "pre-attack level", "area below it (points)", "mean change (points)", "lowest rollout"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for m in _order(list(per_method)):
+        ds = per_method[m]
+        row = [_name(m), str(len(ds)), format_pct([d.pre_level for d in ds]), points([d.area for d in ds]),
+               points([d.mean_change for d in ds], signed=True), format_pct([d.lowest for d in ds])]  # fmt: skip
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
 def headline(root: str | Path = "checkpoints") -> str:
     """Clean and paper's-PGD success of TrustComm, MAGIC and IC3Net on each scenario, the paper's figure beside."""
     head = ["scenario", "method", "seeds", "clean", "PGD (paper)", "paper, zero-shot under its PGD"]
@@ -289,6 +326,7 @@ _RENDERERS: dict[str, Callable[..., str]] = {
     "table_ii": table_ii,
     "table_ii_diff": table_ii_diff,
     "fig5": fig5,
+    "fig5_disruption": fig5_disruption,
 }
 
 
