@@ -90,3 +90,23 @@ def test_run_folder_without_the_attack_columns_is_refused_by_name(tmp_path):
 def test_shipped_retraining_curves_give_finite_figures():
     d = run_disruption("checkpoints/TrustComm-Intersection-v1/magic/s0/retrain")
     assert 0.0 <= d.area <= d.pre_level and d.window == 196608
+
+
+def test_campaign_report_has_the_disruption_table(tmp_path):
+    from sb3_trustcomm.experiment.campaign.report import disruption_table, markdown_report
+
+    rows = [
+        {"time/total_timesteps": 100, "attack/enabled": 0.0, "attack/success_rate": 1.0},
+        {"time/total_timesteps": 200, "attack/enabled": 1.0, "attack/success_rate": 0.5},
+    ]
+    records = []
+    for seed in (0, 1):
+        folder = tmp_path / f"s{seed}"
+        folder.mkdir()
+        _write_progress(folder, rows)
+        records.append({"env": "TrustComm/Intersection-v1", "method": "magic", "seed": seed, "stage": "retrain_eval",
+                        "results": [], "run_dir": folder, "pretrain": None})  # fmt: skip
+    table = disruption_table(records)
+    assert "| TrustComm/Intersection-v1 | magic | 2 | 100.0 ± 0.0 | 50.0 ± 0.0 | -50.0 ± 0.0 | 50.0 ± 0.0 |" in table
+    assert "## Fig. 5: disruption" in markdown_report(records)
+    assert disruption_table(records, include=lambda p: False) == ""

@@ -112,7 +112,8 @@ def disruption(steps: Sequence[float], success: Sequence[float], attacked: Seque
     y = np.asarray(success, dtype=np.float64)
     on = np.asarray(attacked, dtype=bool)
     if not x.shape == y.shape == on.shape or x.ndim != 1:
-        raise ValueError(f"disruption: steps, success and attacked must be 1-d of one length, got {x.shape}, {y.shape}, {on.shape}")
+        shapes = f"{x.shape}, {y.shape}, {on.shape}"
+        raise ValueError(f"disruption: steps, success and attacked must be 1-d of one length, got {shapes}")
     order = np.argsort(x, kind="stable")
     x, y, on = x[order], y[order], on[order]
     dt = np.diff(x, prepend=0.0)

@@ -37,9 +37,8 @@ from pathlib import Path
 from typing import Any
 
 from sb3_trustcomm.experiment.campaign import load_spec
-from sb3_trustcomm.experiment.campaign.report import shipped_records
-from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct, mean_std
-from sb3_trustcomm.experiment.logs import run_disruption
+from sb3_trustcomm.experiment.campaign.report import disruption_table, shipped_records
+from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct
 
 __all__ = ["PAPER_ATTACK", "PAPER_TABLE_I", "PAPER_TABLE_II", "main", "render_block", "update_document"]
 
@@ -245,38 +244,17 @@ def fig5(spec_name: str, root: str | Path = "checkpoints") -> str:
 
 
 def fig5_disruption(spec_name: str, root: str | Path = "checkpoints") -> str:
-    """Per method, mean ± std over seeds of :func:`~sb3_trustcomm.evaluation.metrics.disruption` on each re-trained
-    cell's per-rollout success (``<cell>/retrain/progress.csv``, only where the manifest lists it): the pre-attack
-    level, the area below it over the attacked steps (the mean shortfall, points), the signed mean change and the
-    lowest rollout."""
+    """Per method, :func:`~sb3_trustcomm.experiment.campaign.report.disruption_table` of the spec's re-trained cells,
+    reading only the curves (``<cell>/retrain/progress.csv``) the manifest lists."""
     from sb3_trustcomm.experiment.campaign.manifest import load_manifest
 
     root = Path(root)
-    spec, records = _records(spec_name, root)
+    _, records = _records(spec_name, root)
     listed = {Path(f["path"]).as_posix() for e in load_manifest(root) for f in [e, *e.get("files", [])]}
-    per_method: dict[str, list[Any]] = {}
-    for rec in records:
-        run_dir = rec.get("run_dir")
-        if rec["stage"] != "retrain_eval" or run_dir is None:
-            continue
-        if (Path(run_dir) / "progress.csv").relative_to(root).as_posix() not in listed:
-            continue
-        per_method.setdefault(rec["method"], []).append(run_disruption(run_dir))
-    if not per_method:
-        raise ResultsDocError(f"no shipped re-training curve of experiments/paper/{spec_name}.yml under {root}/")
-
-    def points(values: Sequence[float], signed: bool = False) -> str:
-        m, sd = mean_std([100 * v for v in values])
-        return (f"{m:+.1f}" if signed else f"{m:.1f}") + (f" ± {sd:.1f}" if len(values) > 1 else "")
-
-    head = ["method", "seeds", "pre-attack level", "area below it (points)", "mean change (points)", "lowest rollout"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for m in _order(list(per_method)):
-        ds = per_method[m]
-        row = [_name(m), str(len(ds)), format_pct([d.pre_level for d in ds]), points([d.area for d in ds]),
-               points([d.mean_change for d in ds], signed=True), format_pct([d.lowest for d in ds])]  # fmt: skip
-        lines.append("| " + " | ".join(row) + " |")
-    return "\n".join(lines)
+    table = disruption_table(records, include=lambda p: Path(p).relative_to(root).as_posix() in listed)
+    if not table:
+        raise ResultsDocError(f"no shipped re-training curve of {SPEC_DIR}/{spec_name}.yml under {root}/")
+    return table
 
 
 def headline(root: str | Path = "checkpoints") -> str:

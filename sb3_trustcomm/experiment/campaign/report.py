@@ -26,6 +26,7 @@ from sb3_trustcomm.io import atomic_write_json, atomic_write_text
 __all__ = [
     "ROBUSTNESS_METRICS",
     "collect_cells",
+    "disruption_table",
     "markdown_report",
     "pretrain_summary",
     "pretrain_summary_table",
@@ -276,6 +277,40 @@ def pretrain_summary_table(records: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def disruption_table(records: Sequence[Mapping[str, Any]], include: Any = None) -> str:
+    """Fig. 5 as numbers: per scenario and method, mean ± std over seeds of each re-trained cell's
+    :func:`~sb3_trustcomm.experiment.logs.run_disruption` (pre-attack level, area below it over the attacked steps,
+    signed mean change, lowest rollout; points). ``include(progress_csv_path) -> bool`` filters the curves read (the
+    shipped tables read only files their manifest lists); "" when no re-trained cell has a curve."""
+    from sb3_trustcomm.experiment.logs import run_disruption
+
+    cells: dict[tuple[str, str], list[Any]] = defaultdict(list)
+    for r in records:
+        run_dir = r.get("run_dir")
+        if r["stage"] != "retrain_eval" or run_dir is None or not (Path(run_dir) / "progress.csv").is_file():
+            continue
+        if include is not None and not include(Path(run_dir) / "progress.csv"):
+            continue
+        cells[(r["env"], r["method"])].append(run_disruption(run_dir))
+    if not cells:
+        return ""
+
+    def points(values: Sequence[float], signed: bool = False) -> str:
+        m, sd = mean_std([100 * v for v in values])
+        return (f"{m:+.1f}" if signed else f"{m:.1f}") + (f" ± {sd:.1f}" if len(values) > 1 else "")
+
+    head = ["scenario", "method", "seeds", "pre-attack level", "area below it (points)", "mean change (points)",
+            "lowest rollout"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for env in sorted({e for e, _ in cells}):
+        for method in _method_order([m for e, m in cells if e == env]):
+            ds = cells[(env, method)]
+            row = [env, method, str(len(ds)), format_pct([d.pre_level for d in ds]), points([d.area for d in ds]),
+                   points([d.mean_change for d in ds], signed=True), format_pct([d.lowest for d in ds])]  # fmt: skip
+            lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
 def markdown_report(records: Sequence[Mapping[str, Any]], note: str = "") -> str:
     """All tables as one markdown document."""
     parts = ["# Campaign report", ""] + ([note, ""] if note else [])
@@ -290,6 +325,9 @@ def markdown_report(records: Sequence[Mapping[str, Any]], note: str = "") -> str
             parts += [f"### Robustness, {title}: what each attack did (mean ± std over training seeds)", "", table, ""]
         if table := attackers_table(records, stage):
             parts += [f"## Table II, {title}: success % by number of attackers", "", table]
+    if table := disruption_table(records):
+        parts += ["", "## Fig. 5: disruption of re-training under attack (the success curve below its pre-attack level)",
+                  "", table]  # fmt: skip
     return "\n".join(parts) + "\n"
 
 
