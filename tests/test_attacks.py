@@ -259,6 +259,47 @@ def test_flip_rate_counts_argmax_changes_of_victims():
     assert attack.stats.action_flip_rate == pytest.approx(int(flips.sum()) / 24)
 
 
+def test_flip_pairs_count_each_victim_decision_by_its_clean_and_sent_action():
+    messages, att, comm = _batch(b=8)
+    victim = FixedVictim()
+    attack = make_attack("huge", value=5.0)
+    with torch.no_grad():
+        sent = attack.perturb(messages, att, victim, comm)
+        clean_a, sent_a = victim(messages).argmax(-1), victim(sent).argmax(-1)
+    victims = victim_mask(att, comm)
+    expected: dict[tuple[int, int], int] = {}
+    for a, b in zip(clean_a[victims].tolist(), sent_a[victims].tolist(), strict=True):
+        expected[(a, b)] = expected.get((a, b), 0) + 1
+    assert attack.stats.flip_pairs == expected
+    off_diagonal = sum(n for (a, b), n in attack.stats.flip_pairs.items() if a != b)
+    assert off_diagonal == attack.stats.victims_flipped
+    as_json = attack.stats.as_dict()["flip_pairs"]
+    assert sum(as_json.values()) == 24 and all("->" in k for k in as_json)
+    attack.reset()
+    assert attack.stats.flip_pairs == {}
+
+
+def test_targeted_pgd_raises_the_target_action_and_checks_it():
+    messages, att, comm = _batch(b=16)
+    victim = FixedVictim()
+    victims = victim_mask(att, comm)
+    target = 1
+    with torch.no_grad():
+        clean_p = torch.softmax(victim(messages), -1)[..., target][victims].mean()
+        sent = PGDAttack(epsilon=0.5, steps=10, target_action=target).perturb(messages, att, victim, comm)
+        sent_p = torch.softmax(victim(sent), -1)[..., target][victims].mean()
+        untargeted = PGDAttack(epsilon=0.5, steps=10).perturb(messages, att, victim, comm)
+    assert sent_p > clean_p
+    assert not torch.equal(sent, untargeted)  # a different objective
+    assert PGDAttack(target_action=3).params()["target_action"] == 3
+    assert "target_action" not in PGDAttack().params()  # the paper's attack keeps its spec
+    with pytest.raises(ValueError, match="target_action"):
+        PGDAttack(target_action=-1)
+    with pytest.raises(ValueError, match="target_action=9 is not an action"):
+        with torch.no_grad():
+            PGDAttack(target_action=9).perturb(messages, att, victim, comm)
+
+
 def test_recording_off_means_no_stats_but_still_attacks():
     messages, att, comm = _batch()
     attack = make_attack("constant", value=0.0)

@@ -39,7 +39,7 @@ one by ~1e-6 in the logits).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -78,7 +78,9 @@ class AttackStats:
     * ``victims_seen``: victim slots (receivers of an attacker) in seen rows;
     * ``victims_in_attacked_rows``: victim slots in attacked rows;
     * ``victims_flipped``: victims whose greedy (argmax) action with the sent messages differs from the one with the
-      clean messages.
+      clean messages;
+    * ``flip_pairs``: ``{(clean action, sent action): count}`` over the victims of attacked rows (unchanged decisions
+      included, on the diagonal): which way the attack turned the decisions it changed.
 
     White-box attacks (:mod:`sb3_trustcomm.attacks.adaptive`) also count ``rows_feasible`` (attacked rows in which an
     iterate that every receiver trusts was found and sent) and ``rows_blocked_on_purpose`` (rows where the selective
@@ -100,6 +102,7 @@ class AttackStats:
     last_rows_seen: int = 0
     last_rows_attacked: int = 0
     flips_tracked: bool = False
+    flip_pairs: dict[tuple[int, int], int] = field(default_factory=dict)
 
     def reset(self) -> None:
         """Zero every counter."""
@@ -132,9 +135,11 @@ class AttackStats:
             return float("nan")
         return self.victims_flipped / self.victims_in_attacked_rows
 
-    def as_dict(self) -> dict[str, float]:
-        """Counters plus the derived rates, as plain numbers (for loggers and JSON)."""
-        out: dict[str, float] = {k: float(v) for k, v in asdict(self).items()}
+    def as_dict(self) -> dict[str, Any]:
+        """Counters plus the derived rates, as plain numbers (for loggers and JSON); ``flip_pairs`` as
+        ``{"clean->sent": count}``."""
+        out: dict[str, Any] = {k: float(v) for k, v in asdict(self).items() if k != "flip_pairs"}
+        out["flip_pairs"] = {f"{a}->{b}": n for (a, b), n in sorted(self.flip_pairs.items())}
         out["fraction_attacked"] = self.fraction_attacked
         out["fraction_attacked_with_victims"] = self.fraction_attacked_with_victims
         out["action_flip_rate"] = self.action_flip_rate
@@ -149,6 +154,8 @@ class AttackStats:
         ):  # fmt: skip
             setattr(self, name, getattr(self, name) + getattr(other, name))
         self.victims_flipped += other.victims_flipped
+        for pair, count in other.flip_pairs.items():
+            self.flip_pairs[pair] = self.flip_pairs.get(pair, 0) + count
         self.last_rows_seen, self.last_rows_attacked = other.last_rows_seen, other.last_rows_attacked
         self.flips_tracked = self.flips_tracked or other.flips_tracked
 
@@ -347,7 +354,12 @@ class MessageAttack:
                 clean_logits = victim_logits_fn(clean)
             if sent_logits is None:
                 sent_logits = victim_logits_fn(sent) if bool(attacked_rows.any()) else clean_logits
-            flipped = (clean_logits.argmax(-1) != sent_logits.argmax(-1)) & victims & attacked_rows[:, None]
+            clean_actions, sent_actions = clean_logits.argmax(-1), sent_logits.argmax(-1)
+            flipped = (clean_actions != sent_actions) & victims & attacked_rows[:, None]
+            counted = victims & attacked_rows[:, None]
+            pairs = torch.stack([clean_actions[counted], sent_actions[counted]], dim=1).tolist()
+        for a, b in pairs:
+            self.stats.flip_pairs[(a, b)] = self.stats.flip_pairs.get((a, b), 0) + 1
         self.stats.flips_tracked = True
         self.stats.victims_seen += int(victims.sum())
         self.stats.victims_in_attacked_rows += int((victims & attacked_rows[:, None]).sum())

@@ -106,6 +106,9 @@ class PGDAttack(MessageAttack):
         default, see module docstring).
     :param track_flips: measure the victims' argmax-action flip rate (one extra forward per call).
     :param seed: seed of the random start's generator.
+    :param target_action: ``None`` (the paper's rule: each victim's least likely clean action) or one action index
+        that every victim is pushed towards (a targeted attack, e.g. the fastest speed step; for measuring which of
+        the victims' decisions an attacker can make harmful, not part of the paper's protocol).
     :raises ValueError: naming any out-of-range parameter.
     """
 
@@ -121,8 +124,13 @@ class PGDAttack(MessageAttack):
         random_start: bool = False,
         track_flips: bool = True,
         seed: int | None = None,
+        target_action: int | None = None,
     ) -> None:
         super().__init__(track_flips=track_flips, seed=seed)
+        if target_action is not None and (
+            isinstance(target_action, bool) or not isinstance(target_action, int) or target_action < 0
+        ):
+            raise ValueError(f"target_action must be None or an action index >= 0, got target_action={target_action!r}")
         if not (float(epsilon) >= 0.0):
             raise ValueError(f"epsilon must be >= 0, got epsilon={epsilon!r}")
         if isinstance(steps, bool) or int(steps) != steps or int(steps) < 1:
@@ -142,6 +150,7 @@ class PGDAttack(MessageAttack):
         self.beta_reduce = beta_reduce
         self.random_start = bool(random_start)
         self.stochastic = self.random_start
+        self.target_action = target_action
         #: (B,) row statistic c of the last call (NaN for rows without victims); for inspection and tests
         self.last_c: Tensor | None = None
         #: (B,) bool rows attacked in the last call
@@ -156,6 +165,7 @@ class PGDAttack(MessageAttack):
             "beta_reduce": self.beta_reduce,
             "random_start": self.random_start,
             **super().params(),
+            **({} if self.target_action is None else {"target_action": self.target_action}),
         }
 
     def row_disparity(self, clean_logits: Tensor, victims: Tensor) -> Tensor:
@@ -218,7 +228,14 @@ class PGDAttack(MessageAttack):
     def _gate(self, clean_logits: Tensor, victims: Tensor, slots: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Apply eq. 2: returns worst actions (B, N), victims of attacked rows (B, N), attacked rows (B,), and the
         (B, N, 1) mask of message slots allowed to move (attackers of attacked rows)."""
-        worst = clean_logits.argmin(dim=-1)
+        if self.target_action is None:
+            worst = clean_logits.argmin(dim=-1)
+        elif self.target_action >= clean_logits.shape[-1]:
+            raise ValueError(
+                f"target_action={self.target_action} is not an action of this policy ({clean_logits.shape[-1]} actions)"
+            )
+        else:
+            worst = torch.full(clean_logits.shape[:-1], self.target_action, dtype=torch.long, device=clean_logits.device)
         row_c = self.row_disparity(clean_logits, victims)
         attacked_rows = victims.any(dim=1) & (torch.nan_to_num(row_c, nan=-1.0) > self.beta)
         victims_t = victims & attacked_rows[:, None]
