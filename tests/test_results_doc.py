@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -84,3 +85,38 @@ def test_a_bad_block_is_refused_by_name_and_no_document_is_written(in_repo, tmp_
 def test_a_missing_document_is_refused(in_repo, tmp_path):
     with pytest.raises(SystemExit):
         results_doc.main([str(tmp_path / "nope.md")])
+
+
+def _fresh_file(folder, scenario, method, clean_wins, pgd_wins, ceiling):
+    from sb3_trustcomm.experiment.results_doc import PAPER_ATTACK
+
+    def result(label, wins):
+        return {"label": label, "per_seed": [{"episodes": {"success": wins[:2]}}, {"episodes": {"success": wins[2:]}}]}
+
+    payload = {"results": [result("clean", clean_wins), result(PAPER_ATTACK, pgd_wins)]}
+    (folder / f"{scenario}.{method}.s0.fresh500.json").write_text(json.dumps(payload))
+    (folder / f"{scenario}.{method}.s0.ceiling.json").write_text(json.dumps(ceiling))
+
+
+def test_operating_point_rows_count_episodes_and_mark_the_target(tmp_path):
+    from sb3_trustcomm.evaluation.metrics import wilson_interval
+    from sb3_trustcomm.experiment.results_doc import operating_point
+
+    stopped = {"stopped_by": "ceiling", "stopped_at": 1200128, "best": {"timesteps": 1200128, "success": 0.995}}
+    _fresh_file(tmp_path, "Intersection-v1", "magic", [True] * 4, [True, False, True, False], stopped)
+    _fresh_file(tmp_path, "Intersection8-v1", "ic3net", [True, True, True, False], [False] * 4,
+                {"evals": [{"timesteps": 400000, "success": 0.9}]})  # fmt: skip
+    table = operating_point(tmp_path)
+    low, high = wilson_interval(4, 4)
+    assert f"| Intersection-v1 | MAGIC | 0 | 1.20e6 (ceiling) | 99.5 % at 1.20e6 | 100.0 % (4/4) | {100 * low:.1f}-" in table
+    assert "| 50.0 % (2/4) |" in table and "99 %: reached" in table
+    # a cell still running, below the 8-agent target of 97 %
+    assert "| Intersection8-v1 | IC3Net | 0 | 0.40e6 (running) | - | 75.0 % (3/4) |" in table
+    assert "97 %: not reached" in table
+
+
+def test_operating_point_without_files_names_the_folder(tmp_path):
+    from sb3_trustcomm.experiment.results_doc import ResultsDocError, operating_point
+
+    with pytest.raises(ResultsDocError, match=str(tmp_path)):
+        operating_point(tmp_path)

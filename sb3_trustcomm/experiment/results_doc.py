@@ -14,6 +14,9 @@ The first word names the table, the second the campaign spec under ``experiments
 - ``table_ii_diff SPEC``: TrustComm minus each baseline by number of attackers, under every attack of the spec;
 - ``fig5 SPEC``: before / after re-training under attack (the Fig. 5 protocol), paired by seed;
 - ``fig5_disruption SPEC``: the paper's "disruption" of re-training as numbers, from each re-trained cell's curve;
+- ``operating_point``: the operating-point cells of ``experiments/operating_point/eval/`` (``evaluate_cells.sh``):
+  where each stopped, its success on the stopping episodes, and on 500 fresh ones clean and under the paper's PGD,
+  with Wilson intervals and the issue's target;
 - ``headline``: clean and paper's-PGD success of the three Table I scenarios and Table II at one attacker;
 - ``worst_case``: per Table I scenario and method, the attack that costs most and what it costs.
 
@@ -30,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import json
 import re
 import sys
 from collections.abc import Callable, Sequence
@@ -257,6 +261,62 @@ def fig5_disruption(spec_name: str, root: str | Path = "checkpoints") -> str:
     return table
 
 
+OPERATING_POINT_DIR = Path("experiments/operating_point/eval")
+#: greedy clean success on fresh episodes a cell must reach (the paper's "> 99 %"; 97 % on the 8-agent intersection)
+OPERATING_POINT_TARGET = {"Intersection8-v1": 0.97}
+
+
+def _episode_successes(result: dict[str, Any]) -> list[bool]:
+    return [bool(x) for block in result.get("per_seed") or [] for x in (block.get("episodes") or {}).get("success", [])]
+
+
+def operating_point(root: str | Path = OPERATING_POINT_DIR) -> str:
+    """One row per ``<scenario>.<method>.s<seed>.fresh500.json`` under ``root`` with its ``ceiling.json``: steps at
+    the stop and what stopped it, the kept model's success on the stopping episodes, and its fresh clean and
+    paper's-PGD success with the Wilson 95 % interval (episode counts from the per-episode records)."""
+    from sb3_trustcomm.evaluation.metrics import wilson_interval
+
+    root = Path(root)
+    files = sorted(root.glob("*.fresh500.json"))
+    if not files:
+        raise ResultsDocError(f"no *.fresh500.json under {root}/ (experiments/operating_point/evaluate_cells.sh writes them)")
+
+    def cell(result: dict[str, Any] | None) -> tuple[str, str]:
+        wins = _episode_successes(result) if result else []
+        if not wins:
+            return "-", "-"
+        low, high = wilson_interval(sum(wins), len(wins))
+        return f"{100 * sum(wins) / len(wins):.1f} % ({sum(wins)}/{len(wins)})", f"{100 * low:.1f}-{100 * high:.1f}"
+
+    head = ["scenario", "method", "seed", "steps (stopped by)", "stopping episodes (best)", "fresh, clean", "Wilson 95 %",
+            "fresh, paper's PGD", "Wilson 95 %", "target"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    rows = []
+    for path in files:
+        scenario, method, seed = path.name.removesuffix(".fresh500.json").split(".")
+        payload = json.loads(path.read_text())
+        by_label = {r["label"]: r for r in payload["results"]}
+        ceiling_path = path.with_name(path.name.replace(".fresh500.json", ".ceiling.json"))
+        ceiling = json.loads(ceiling_path.read_text()) if ceiling_path.is_file() else {}
+        evals = ceiling.get("evals") or []
+        last = max((e["timesteps"] for e in evals), default=None)
+        stopped = ceiling.get("stopped_at") or last
+        steps = f"{stopped / 1e6:.2f}e6 ({ceiling.get('stopped_by') or 'running'})" if stopped else "-"
+        best = ceiling.get("best") or {}
+        best_txt = f"{100 * best['success']:.1f} % at {best['timesteps'] / 1e6:.2f}e6" if best else "-"
+        clean, clean_ci = cell(by_label.get("clean"))
+        pgd, pgd_ci = cell(by_label.get(PAPER_ATTACK))
+        target = OPERATING_POINT_TARGET.get(scenario, 0.99)
+        wins = _episode_successes(by_label.get("clean") or {})
+        reached = "-" if not wins else ("reached" if sum(wins) / len(wins) >= target else "not reached")
+        rows.append((METHOD_ORDER.index(method) if method in METHOD_ORDER else 99, scenario, seed, [
+            scenario, _name(method), seed.lstrip("s"), steps, best_txt, clean, clean_ci, pgd, pgd_ci,
+            f"{100 * target:.0f} %: {reached}"]))  # fmt: skip
+    for *_, row in sorted(rows, key=lambda r: (r[1], r[0], r[2])):
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
 def headline(root: str | Path = "checkpoints") -> str:
     """Clean and paper's-PGD success of TrustComm, MAGIC and IC3Net on each scenario, the paper's figure beside."""
     head = ["scenario", "method", "seeds", "clean", "PGD (paper)", "paper, zero-shot under its PGD"]
@@ -315,8 +375,10 @@ def render_block(name: str, root: str | Path = "checkpoints") -> str:
         return headline(root) + "\n"
     if words == ["worst_case"]:
         return worst_case(root) + "\n"
+    if words == ["operating_point"]:  # its own folder, not the checkpoints
+        return operating_point() + "\n"
     if len(words) != 2 or words[0] not in _RENDERERS:
-        known = ", ".join([*(f"{k} SPEC" for k in _RENDERERS), "headline", "worst_case"])
+        known = ", ".join([*(f"{k} SPEC" for k in _RENDERERS), "headline", "worst_case", "operating_point"])
         raise ResultsDocError(f"unknown generated block {name!r} (known: {known})")
     kind, spec_name = words
     return _RENDERERS[kind](spec_name, root) + "\n"
