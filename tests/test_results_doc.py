@@ -107,7 +107,7 @@ def test_operating_point_rows_count_episodes_and_mark_the_target(tmp_path):
     _fresh_file(tmp_path, "Intersection8-v1", "ic3net", [True, True, True, False], [False] * 4,
                 {"evals": [{"timesteps": 400000, "success": 0.9}]})  # fmt: skip
     table = operating_point(tmp_path)
-    low, high = wilson_interval(4, 4)
+    low, _ = wilson_interval(4, 4)
     assert f"| Intersection-v1 | MAGIC | 0 | 1.20e6 (ceiling) | 99.5 % at 1.20e6 | 100.0 % (4/4) | {100 * low:.1f}-" in table
     assert "| 50.0 % (2/4) |" in table and "99 %: reached" in table
     # a cell still running, below the 8-agent target of 97 %
