@@ -1,12 +1,12 @@
 """Summarise which victim decisions the paper's PGD changes, and which way (the JSONs of pgd_decisions.sh).
 
 Per scenario and method, means over the cells given (one per training seed): greedy success clean, under the paper's
-PGD and under the same PGD targeted at FASTER_MAJOR; the share of attacked sender-steps on which anyone listened to
-the attacker (``attacker_scheduled_share``: IC3Net's gate, MAGIC's / TrustComm's graph); and, over the victim
-decisions of attacked steps (``flip_pairs`` of the attack's statistics), how many the attack changed and which way in
-speed: *up* (to a larger speed step: SLOWER_MAJOR -2 < SLOWER_MINOR -1 < IDLE, LANE_* 0 < FASTER_MINOR +1 <
-FASTER_MAJOR +2), *down*, or *lateral* (same step, a lane change or back). For the targeted attack, the share of
-victim decisions it sent to FASTER_MAJOR.
+PGD and under the same PGD targeted at FASTER_MAJOR, the collision rate under each and the episode length; the share
+of attacked sender-steps on which anyone listened to the attacker (``attacker_scheduled_share``: IC3Net's gate,
+MAGIC's / TrustComm's graph); and, over the victim decisions of attacked steps (``flip_pairs`` of the attack's
+statistics), how many the attack changed and which way in speed: *up* (to a larger speed step: SLOWER_MAJOR -2 <
+SLOWER_MINOR -1 < IDLE, LANE_* 0 < FASTER_MINOR +1 < FASTER_MAJOR +2), *down*, or *lateral* (same step, a lane change
+or back). For the targeted attack, the share of victim decisions it sent to FASTER_MAJOR.
 
     python experiments/analysis/pgd_decisions.py results/pgd_decisions/*.json
 """
@@ -69,6 +69,11 @@ def main(argv: list[str] | None = None) -> int:
         t_pairs = _pairs(targeted)
         decided = sum(t_pairs.values()) or float("nan")
         row = {
+            "crash_clean": by_label["clean"]["collision_rate_mean"],
+            "crash_pgd": paper["collision_rate_mean"],
+            "crash_targeted": targeted["collision_rate_mean"],
+            "len_clean": by_label["clean"]["episode_length_mean"] / 100,  # printed x 100 like the rates
+            "len_pgd": paper["episode_length_mean"] / 100,
             "clean": by_label["clean"]["success_rate_mean"],
             "pgd": paper["success_rate_mean"],
             "targeted": targeted["success_rate_mean"],
@@ -80,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
         env = payload["env_id"].split("/")[-1].replace("[batched]", "")
         rows[(env, payload.get("method") or "?")].append(row)
     cols = [("clean", "clean"), ("pgd", "paper's PGD"), ("targeted", "PGD to FASTER_MAJOR"),
+            ("crash_clean", "collisions clean"), ("crash_pgd", "paper's PGD"), ("crash_targeted", "to FASTER_MAJOR"),
+            ("len_clean", "episode steps clean"), ("len_pgd", "paper's PGD"),
             ("listened", "attacker listened to"), ("flipped", "decisions flipped"), ("up", "flipped to faster"),
             ("down", "to slower"), ("lateral", "lateral"), ("to_target", "targeted: sent to FASTER_MAJOR"),
             ("clean_fast", "clean decision a speed-up")]  # fmt: skip
@@ -88,7 +95,10 @@ def main(argv: list[str] | None = None) -> int:
     for (env, method), cells in sorted(rows.items()):
         vals = [f"{100 * np.nanmean([c[k] for c in cells]):.1f}" for k, _ in cols]
         print(f"| {env} | {method} | {len(cells)} | " + " | ".join(vals) + " |")
-    print("\nall figures in %; flips and directions over the victim decisions of attacked steps (paper's PGD)")
+    print(
+        "\nsuccess and collisions in % of episodes, episode steps in decisions; flips and directions in % of the victim "
+        "decisions of attacked steps (paper's PGD); means over the cells"
+    )
     return 0
 
 
