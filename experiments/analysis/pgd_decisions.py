@@ -8,7 +8,7 @@ statistics), how many the attack changed and which way in speed: *up* (to a larg
 SLOWER_MINOR -1 < IDLE, LANE_* 0 < FASTER_MINOR +1 < FASTER_MAJOR +2), *down*, or *lateral* (same step, a lane change
 or back). For the targeted attack, the share of victim decisions it sent to FASTER_MAJOR.
 
-    python experiments/analysis/pgd_decisions.py results/pgd_decisions/*.json
+    python experiments/analysis/pgd_decisions.py experiments/analysis/pgd_decisions/*.json
 """
 
 from __future__ import annotations

@@ -3,12 +3,12 @@
 # and IC3Net on Intersection-v1 and Highway-v2, on 100 fresh episodes (eval seeds 20-21 x 50, one random attacker per
 # episode as in the shipped tables, batched backend), clean, under the paper's PGD (epsilon 0.5, beta 0.3) and under
 # the same PGD targeted at FASTER_MAJOR (action 1: the largest speed-up). Then the summary of pgd_decisions.py.
-#   bash experiments/analysis/pgd_decisions.sh                 # writes ${OUT:-results/pgd_decisions}/*.json
-#   python experiments/analysis/pgd_decisions.py results/pgd_decisions/*.json
+#   bash experiments/analysis/pgd_decisions.sh                 # writes ${OUT:-experiments/analysis/pgd_decisions}/*.json
+#   python experiments/analysis/pgd_decisions.py experiments/analysis/pgd_decisions/*.json
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 PY=${PY:-.venv/bin/python}
-out=${OUT:-results/pgd_decisions}
+out=${OUT:-experiments/analysis/pgd_decisions}
 mkdir -p "$out"
 for env in Intersection-v1 Highway-v2; do
   for method in ${METHODS:-ic3net magic trustcomm}; do
