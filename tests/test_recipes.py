@@ -116,7 +116,8 @@ def test_campaign_spec_refuses_test_episodes_shared_with_stopping(tmp_path):
 def test_shipped_specs_have_disjoint_test_episodes():
     import glob
 
-    for path in glob.glob("experiments/paper/*.yml") + glob.glob("experiments/operating_point/recipe_*.yml"):
+    paths = glob.glob("experiments/paper/*.yml") + glob.glob("experiments/paper_op/*.yml")
+    for path in paths + glob.glob("experiments/operating_point/recipe_*.yml") + glob.glob("experiments/operating_point/op_*.yml"):
         spec = load_spec(path)
         assert not overlapping_episodes(
             spec.evaluation["seeds"],
@@ -124,6 +125,22 @@ def test_shipped_specs_have_disjoint_test_episodes():
             spec.pretrain["eval_seeds"],
             spec.pretrain["eval_episodes"],
         ), path
+
+
+@pytest.mark.parametrize("name", ["intersection_v1", "lanemerge_v2", "highway_v2", "table2_intersection8_v1"])
+def test_operating_point_paper_specs_check_and_use_the_recipe(name):
+    """The paper grid at the operating point: every method's entry exists and trains with the operating-point recipe,
+    and every condition is evaluated on at least 500 episodes."""
+    from sb3_trustcomm.config.loading import load_config
+    from sb3_trustcomm.experiment.campaign import check_spec
+
+    spec = load_spec(f"experiments/paper_op/{name}.yml")
+    check_spec(spec)
+    assert spec.evaluation["n_episodes"] * len(spec.evaluation["seeds"]) >= 500
+    for method, path in spec.methods.items():
+        for scenario in spec.scenarios:
+            entry = load_config(path, scenario.env_id).to_entry()
+            assert entry.get("recipe") == "operating_point" and entry["n_epochs"] == 10, (method, scenario.env_id)
 
 
 # ------------------------------------------------------------------------------------------------ intervals
