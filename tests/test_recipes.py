@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+from pathlib import Path
 
 import pytest
 import yaml
@@ -116,8 +117,8 @@ def test_campaign_spec_refuses_test_episodes_shared_with_stopping(tmp_path):
 def test_shipped_specs_have_disjoint_test_episodes():
     import glob
 
-    paths = glob.glob("experiments/paper/*.yml") + glob.glob("experiments/paper_op/*.yml")
-    for path in paths + glob.glob("experiments/operating_point/recipe_*.yml") + glob.glob("experiments/operating_point/op_*.yml"):
+    patterns = ["experiments/paper/*.yml", "experiments/paper_op/*.yml", "experiments/operating_point/*_*.yml"]
+    for path in [p for pattern in patterns for p in glob.glob(pattern) if "name:" in Path(p).read_text()]:
         spec = load_spec(path)
         assert not overlapping_episodes(
             spec.evaluation["seeds"],
