@@ -111,7 +111,7 @@ def test_operating_point_rows_count_episodes_and_mark_the_target(tmp_path):
     assert f"| Intersection-v1 | MAGIC | 0 | 1.20e6 (ceiling) | 99.5 % at 1.20e6 | 100.0 % (4/4) | {100 * low:.1f}-" in table
     assert "| 50.0 % (2/4) |" in table and "99 %: reached" in table
     # a cell still running, below the 8-agent target of 97 %
-    assert "| Intersection8-v1 | IC3Net | 0 | 0.40e6 (running) | - | 75.0 % (3/4) |" in table
+    assert "| Intersection8-v1 | IC3Net | 0 | 0.40e6 (unfinished) | - | 75.0 % (3/4) |" in table
     assert "97 %: not reached" in table
 
 

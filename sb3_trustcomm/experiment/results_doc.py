@@ -273,7 +273,8 @@ def _episode_successes(result: dict[str, Any]) -> list[bool]:
 def operating_point(root: str | Path = OPERATING_POINT_DIR) -> str:
     """One row per ``<scenario>.<method>.s<seed>.fresh500.json`` under ``root`` with its ``ceiling.json``: steps at
     the stop and what stopped it, the kept model's success on the stopping episodes, and its fresh clean and
-    paper's-PGD success with the Wilson 95 % interval (episode counts from the per-episode records)."""
+    paper's-PGD success with the Wilson 95 % interval (episode counts from the per-episode records). A cell whose
+    pretraining has not stopped (still running, or stopped by hand) reads "unfinished" at its last evaluation."""
     from sb3_trustcomm.evaluation.metrics import wilson_interval
 
     root = Path(root)
@@ -301,7 +302,7 @@ def operating_point(root: str | Path = OPERATING_POINT_DIR) -> str:
         evals = ceiling.get("evals") or []
         last = max((e["timesteps"] for e in evals), default=None)
         stopped = ceiling.get("stopped_at") or last
-        steps = f"{stopped / 1e6:.2f}e6 ({ceiling.get('stopped_by') or 'running'})" if stopped else "-"
+        steps = f"{stopped / 1e6:.2f}e6 ({ceiling.get('stopped_by') or 'unfinished'})" if stopped else "-"
         best = ceiling.get("best") or {}
         best_txt = f"{100 * best['success']:.1f} % at {best['timesteps'] / 1e6:.2f}e6" if best else "-"
         clean, clean_ci = cell(by_label.get("clean"))
