@@ -144,8 +144,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.runs:
         dirs = sorted({Path(d) for pattern in args.runs for d in glob.glob(pattern)})
         missing = [d for d in dirs if not (d / "ceiling.json").is_file()]
-        if not dirs or missing:
+        if not dirs or len(missing) == len(dirs):
             p.error(f"no ceiling.json in {[str(d) for d in missing] or args.runs}")
+        for d in missing:  # a cell not evaluated yet (its first evaluation writes ceiling.json)
+            print(f"skipped {d}: no evaluation yet (no ceiling.json)", file=sys.stderr)
+        dirs = [d for d in dirs if d not in missing]
         rows = [summarise(str(d), d) for d in dirs]
     else:
         from sb3_trustcomm.config.recipes import RECIPES
