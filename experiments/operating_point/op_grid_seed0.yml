@@ -1,9 +1,9 @@
-# The operating-point recipe (sb3_trustcomm/config/recipes.py) on LaneMerge-v2, seed 0, IC3Net and MAGIC (complete
-# graph). The campaign takes open cells in no fixed order, so the grid grows a scenario at a time (a grown grid keeps
-# its done cells): Highway-v2 and Intersection8-v1 next, grid_trustcomm.yml / grid_nocomm.yml for the other two
-# methods; experiments/paper_op/ holds the full paper grid with the recipe. Pretraining only: greedy
-# clean success every 2e5 steps on 200 stopping episodes (eval seeds 1000-1003), stop at 99 %, keep the best evaluated
-# model; then bash experiments/operating_point/evaluate_cells.sh on the chosen models (fresh seeds 20-29, disjoint).
+# The operating-point recipe (sb3_trustcomm/config/recipes.py) on LaneMerge-v2, seed 0, IC3Net, MAGIC and TrustComm
+# (complete graph). The campaign takes open cells in no fixed order, so the grid grows a scenario at a time (a grown
+# grid keeps its done cells): Highway-v2 and Intersection8-v1 next, grid_nocomm.yml for NoComm; experiments/paper_op/
+# holds the full paper grid with the recipe. Pretraining only: greedy clean success every 2e5 steps on 200 stopping
+# episodes (eval seeds 1000-1003), stop at 99 %, keep the best evaluated model; then bash
+# experiments/operating_point/evaluate_cells.sh on the chosen models (fresh seeds 20-29, disjoint).
 #   trustcomm campaign run --spec experiments/operating_point/op_grid_seed0.yml     # one worker per core
 name: op-grid-seed0
 out: runs/operating_point/op-grid-seed0
@@ -13,6 +13,7 @@ seeds: [0]
 methods:
   ic3net: {config: experiments/operating_point/grid_ic3net.yml}
   magic: {config: experiments/operating_point/grid_magic.yml}
+  trustcomm: {config: experiments/operating_point/grid_trustcomm.yml}
 scenarios:
   TrustComm/LaneMerge-v2: {ceiling: 1.0, stages: [pretrain]}
 pretrain:
