@@ -15,7 +15,14 @@ from sb3_trustcomm.callbacks import AttackCallback
 from sb3_trustcomm.envs import CentralisedEnv, ConfigError, ParallelView
 from sb3_trustcomm.envs.toy import CommRelayEnv, register_toy
 from sb3_trustcomm.evaluation import evaluate
-from sb3_trustcomm.policies import AMEPolicy, IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
+from sb3_trustcomm.policies import (
+    AMEPolicy,
+    IC3NetPolicy,
+    MagicPolicy,
+    NoCommPolicy,
+    TrustCommPolicy,
+    TrustCommRobustPolicy,
+)
 from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
 
 register_toy()
@@ -39,6 +46,7 @@ __all__ = [
     "TrustCommA2C",
     "TrustCommPPO",
     "TrustCommPolicy",
+    "TrustCommRobustPolicy",
     "__version__",
     "evaluate",
     "make_attack",

@@ -1,4 +1,10 @@
 from sb3_trustcomm.a2c_trustcomm.a2c_trustcomm import TrustCommA2C
-from sb3_trustcomm.a2c_trustcomm.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
+from sb3_trustcomm.a2c_trustcomm.policies import (
+    IC3NetPolicy,
+    MagicPolicy,
+    NoCommPolicy,
+    TrustCommPolicy,
+    TrustCommRobustPolicy,
+)
 
-__all__ = ["IC3NetPolicy", "MagicPolicy", "NoCommPolicy", "TrustCommA2C", "TrustCommPolicy"]
+__all__ = ["IC3NetPolicy", "MagicPolicy", "NoCommPolicy", "TrustCommA2C", "TrustCommPolicy", "TrustCommRobustPolicy"]

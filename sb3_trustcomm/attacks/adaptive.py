@@ -98,6 +98,7 @@ class _Context:
         else:
             self.center = self.clean
         self.epsilon = attack.epsilon
+        self.band = self._consistency_band(view) if view.tom_radius is not None else None
         with torch.no_grad():
             self.clean_logits = view.victim_logits(self.clean).detach()
         self.clean_actions = self.clean_logits.argmax(dim=-1)
@@ -106,9 +107,26 @@ class _Context:
         self.kind = attack.objective
         self.eta = view.eta_trust
 
+    def _consistency_band(self, view) -> tuple[Tensor, Tensor]:
+        """Per entry ``[lo, hi]``: the budget box's part that a ToM consistency bound (``view.tom_radius``, the
+        receiver projects every message onto ``m_ToM +- r``) passes unchanged, or, where the two boxes are disjoint,
+        the budget box's point nearest the band (every budget message is received as the same band edge there). Any
+        budget message and its clamp into ``[lo, hi]`` are received identically, so searching the band loses nothing
+        and keeps the gradient (outside the band the projection's gradient is 0)."""
+        assert view.predicted is not None and view.tom_radius is not None
+        lo_ball = (self.center - self.epsilon).clamp(min=-1.0)
+        hi_ball = (self.center + self.epsilon).clamp(max=1.0)
+        m_tom = view.predicted.to(self.clean.dtype)
+        lo = torch.minimum(torch.maximum(lo_ball, m_tom - view.tom_radius), hi_ball)
+        hi = torch.maximum(torch.minimum(hi_ball, m_tom + view.tom_radius), lo_ball)
+        return lo, hi
+
     def project(self, x: Tensor) -> Tensor:
-        """Into the budget set (attacker slots of attackable rows only; everything else stays clean)."""
+        """Into the budget set (attacker slots of attackable rows only; everything else stays clean); against a
+        ToM consistency bound, into the band of :meth:`_consistency_band`."""
         inside = project_linf(x, self.center, self.epsilon)
+        if self.band is not None:
+            inside = torch.minimum(torch.maximum(inside, self.band[0]), self.band[1])
         return torch.where(self.slots.bool(), inside, self.clean)
 
     def start(self) -> Tensor:

@@ -19,6 +19,7 @@ Fields (``None`` when the policy has no such module, see :attr:`CommView.availab
 * ``trust_logits(messages)``: ``(B, N)`` TrustNet's pre-sigmoid output (better conditioned for penalties);
 * ``eta_trust``: the gate threshold (a sender is blocked when ``eta_j < eta_trust`` or its message is invalid);
 * ``gate_modes``: the ``gate`` values ``victim_logits`` accepts.
+* ``tom_radius``: the radius of the ToM consistency bound (``TrustCommRobustNetwork``; None elsewhere).
 
 The view is built by ``CommNetwork.view`` inside the forward pass and passed to
 ``attack.perturb(..., view=view)``; users get one with ``policy.comm_view(obs)``.
@@ -60,6 +61,9 @@ class CommView:
     trust_logits: Callable[[Tensor], Tensor] | None = None
     eta_trust: float | None = None
     gate_modes: tuple[str, ...] = ("hard",)
+    #: TrustCommRobust only: every received message is projected onto ``[m_ToM - r, m_ToM + r]`` (l_inf radius
+    #: ``r``) before anything reads it; the white-box attacks search the image of their budget under that projection
+    tom_radius: float | None = None
 
     @property
     def available(self) -> frozenset[str]:

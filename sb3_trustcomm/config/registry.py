@@ -38,6 +38,7 @@ METHODS: dict[str, str] = {
     "ic3net": "IC3NetPolicy",
     "nocomm": "NoCommPolicy",
     "ame": "AMEPolicy",
+    "trustcomm_robust": "TrustCommRobustPolicy",
 }
 POLICY_TO_METHOD = {v: k for k, v in METHODS.items()}
 LEARNERS = ("ppo", "a2c")

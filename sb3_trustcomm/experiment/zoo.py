@@ -46,6 +46,7 @@ METHOD_POLICY_KWARGS: dict[str, dict[str, Any]] = {
     "ic3net": {"msg_dim": 16},
     "nocomm": {},
     "ame": {"msg_dim": 16},
+    "trustcomm_robust": {"msg_dim": 16},
 }
 
 

@@ -1,7 +1,7 @@
-"""SB3 policies over the communication networks (TrustComm, MAGIC, IC3Net, no-comm, AME)."""
+"""SB3 policies over the communication networks (TrustComm, TrustCommRobust, MAGIC, IC3Net, no-comm, AME)."""
 
 from sb3_trustcomm.policies.ame import AMEConfig, AMENetwork, certified_radius
-from sb3_trustcomm.policies.configs import CommNetConfig, MagicConfig, TrustCommConfig
+from sb3_trustcomm.policies.configs import CommNetConfig, MagicConfig, TrustCommConfig, TrustCommRobustConfig
 from sb3_trustcomm.policies.networks import (
     CommNetwork,
     CommObs,
@@ -20,7 +20,9 @@ from sb3_trustcomm.policies.policies import (
     MagicPolicy,
     NoCommPolicy,
     TrustCommPolicy,
+    TrustCommRobustPolicy,
 )
+from sb3_trustcomm.policies.robust import TrustCommRobustNetwork
 
 __all__ = [
     "POLICY_ALIASES",
@@ -43,5 +45,8 @@ __all__ = [
     "TrustCommConfig",
     "TrustCommNetwork",
     "TrustCommPolicy",
+    "TrustCommRobustConfig",
+    "TrustCommRobustNetwork",
+    "TrustCommRobustPolicy",
     "certified_radius",
 ]

@@ -24,7 +24,14 @@ from typing import Any, TypeVar
 from sb3_trustcomm.comm.encoder import ACTIVATIONS
 from sb3_trustcomm.comm.scheduler import GUMBEL_NOISE
 
-__all__ = ["SB3_POLICY_KWARGS", "CommNetConfig", "MagicConfig", "TrustCommConfig", "from_sb3_kwargs"]
+__all__ = [
+    "SB3_POLICY_KWARGS",
+    "CommNetConfig",
+    "MagicConfig",
+    "TrustCommConfig",
+    "TrustCommRobustConfig",
+    "from_sb3_kwargs",
+]
 
 _C = TypeVar("_C", bound="CommNetConfig")
 _TYPES = {"int": int, "float": float, "str": str}
@@ -104,6 +111,19 @@ class TrustCommConfig(MagicConfig):
     init_trust: float = field(default=0.9, metadata=_check(lambda v: 0.0 < v < 1.0, "a float in (0, 1)"))
     # share of messages corrupted in TrustNet's self-supervised side pass
     p_corrupt: float = field(default=0.3, metadata=_check(lambda v: 0.0 <= v <= 1.0, "a probability in [0, 1]"))
+
+
+@dataclass(frozen=True)
+class TrustCommRobustConfig(TrustCommConfig):
+    """TrustComm with a bound on what a trusted sender can make a receiver believe, and message dropout in training
+    (:mod:`sb3_trustcomm.policies.robust`)."""
+
+    # l_inf radius around the ToM prediction m_ToM_j (from j's observed pose history) onto which every received
+    # message is projected before TrustNet and the GAT read it; 2.0 (the box's diameter) bounds nothing
+    tom_radius: float = field(default=0.5, metadata=_check(lambda v: 0.0 < v <= 2.0, "a float in (0, 2]"))
+    # share of senders blocked at random (hashed per observation) in the training passes (rollout forward and
+    # train()), never when acting (predict) or under evaluation
+    message_dropout: float = field(default=0.0, metadata=_check(lambda v: 0.0 <= v < 1.0, "a probability in [0, 1)"))
 
 
 #: SB3's ``policy_kwargs`` that :func:`from_sb3_kwargs` maps onto the fields of :class:`CommNetConfig`

@@ -49,6 +49,7 @@ from sb3_trustcomm.policies.networks import (
     TrustCommNetwork,
     comm_stats,
 )
+from sb3_trustcomm.policies.robust import TrustCommRobustNetwork
 
 __all__ = [
     "REQUIRED_OBS_KEYS",
@@ -59,6 +60,7 @@ __all__ = [
     "NoCommPolicy",
     "PerAgentActionHead",
     "TrustCommPolicy",
+    "TrustCommRobustPolicy",
 ]
 
 REQUIRED_OBS_KEYS = ("obs", "pose", "pose_history", "comm_mask", "alive", "attacker")
@@ -354,6 +356,41 @@ class TrustCommPolicy(CommActorCriticPolicy):
         self.mlp_extractor.eta_trust = value
 
 
+class TrustCommRobustPolicy(TrustCommPolicy):
+    """TrustComm with the ToM consistency bound and message dropout (:mod:`sb3_trustcomm.policies.robust`, threat
+    model there). Extra options: ``tom_radius``, ``message_dropout``. The dropout is on in the training passes only
+    (SB3's rollout :meth:`forward` and ``train()``'s :meth:`evaluate_actions_with_aux`), never in :meth:`predict`.
+    Loads the weights of a TrustComm model (``--init-from``): the modules are TrustComm's."""
+
+    network_class = TrustCommRobustNetwork
+    mlp_extractor: TrustCommRobustNetwork
+
+    @property
+    def tom_radius(self) -> float:
+        """Radius of the consistency bound; settable (e.g. for a sweep at evaluation)."""
+        return self.mlp_extractor.tom_radius
+
+    @tom_radius.setter
+    def tom_radius(self, value: float) -> None:
+        self.mlp_extractor.tom_radius = value
+
+    def _with_dropout(self, fn: Any, *args: Any) -> Any:
+        net = self.mlp_extractor
+        net.dropout_active = True
+        try:
+            return fn(*args)
+        finally:
+            net.dropout_active = False
+
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[Tensor, Tensor, Tensor]:
+        return self._with_dropout(super().forward, obs, deterministic)
+
+    def evaluate_actions_with_aux(
+        self, obs: PyTorchObs, actions: Tensor, aux_terms: Iterable[str]
+    ) -> tuple[Tensor, Tensor, Tensor, dict[str, Tensor]]:
+        return self._with_dropout(super().evaluate_actions_with_aux, obs, actions, aux_terms)
+
+
 class MagicPolicy(CommActorCriticPolicy):
     """MAGIC: scheduler + 2-round GAT, no trust."""
 
@@ -415,6 +452,7 @@ def _ame_stats(out: CommOutput, radius: Tensor, hears: Tensor) -> dict[str, floa
 
 POLICY_ALIASES: dict[str, type[CommActorCriticPolicy]] = {
     "TrustCommPolicy": TrustCommPolicy,
+    "TrustCommRobustPolicy": TrustCommRobustPolicy,
     "MagicPolicy": MagicPolicy,
     "IC3NetPolicy": IC3NetPolicy,
     "NoCommPolicy": NoCommPolicy,
