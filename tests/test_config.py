@@ -43,7 +43,9 @@ def write(tmp_path: Path, text: str, name: str = "trustcomm_ppo.yml") -> Path:
     return path
 
 
-@pytest.mark.parametrize("name", ["trustcomm_ppo", "magic_ppo", "ic3net_ppo", "nocomm_ppo", "ame_ppo", "trustcomm_a2c"])
+@pytest.mark.parametrize(
+    "name", ["trustcomm_ppo", "magic_ppo", "ic3net_ppo", "nocomm_ppo", "ame_ppo", "trustcomm_robust_ppo", "trustcomm_a2c"]
+)
 def test_shipped_zoo_files_validate(name: str) -> None:
     entries = validate_file(ZOO / f"{name}.yml")
     env_ids = {e.env_id for e in entries}
@@ -61,7 +63,7 @@ def test_shipped_zoo_files_validate(name: str) -> None:
 
 
 def test_every_scenario_times_method_has_an_entry() -> None:
-    for method in ("trustcomm", "magic", "ic3net", "nocomm", "ame"):
+    for method in ("trustcomm", "magic", "ic3net", "nocomm", "ame", "trustcomm_robust"):
         data = load_zoo_file(ZOO / f"{method}_ppo.yml")
         for env in ("Intersection-v0", "Intersection8-v0", "Highway-v0", "LaneMerge-v0"):
             assert f"TrustComm/{env}" in data

@@ -3,6 +3,8 @@ load, training, and the white-box attacks and the worst-case ensemble against it
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -17,6 +19,7 @@ from sb3_trustcomm.policies import TrustCommRobustConfig, TrustCommRobustNetwork
 from sb3_trustcomm.policies.robust import consistency_bound, dropout_mask
 
 TOY = {"n_agents": 4, "horizon": 6, "attackers": [0]}
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _policy(**kwargs) -> TrustCommRobustPolicy:
@@ -103,7 +106,7 @@ def test_inside_the_band_it_is_trustcomm():
 def test_trustnet_scores_the_bounded_message():
     policy = _policy(tom_radius=0.1)
     net = policy.mlp_extractor
-    _, _, cobs, enc = _batch(policy)
+    _, _, _cobs, enc = _batch(policy)
     sent = enc.messages.clone()
     sent[:, 1] = 1.0
     received, valid = sanitize_messages(sent)
@@ -246,7 +249,7 @@ def test_trains_a_few_steps_from_a_trustcomm_checkpoint_with_the_cli(tmp_path):
 # --------------------------------------------------------------------------------- the attacks know the bound
 def test_the_view_exposes_the_bound_and_trustnet_as_the_policy_applies_it():
     policy = _policy(tom_radius=0.2)
-    obs, obs_t, _, enc = _batch(policy)
+    _obs, obs_t, _, enc = _batch(policy)
     view = policy.comm_view(obs_t)
     assert view.tom_radius == 0.2
     far = enc.messages.clone()
@@ -283,7 +286,7 @@ def test_white_box_attacks_search_the_band_and_lose_nothing_by_it():
 
 def test_adaptive_pgd_differentiates_through_the_bound_and_stays_in_budget():
     policy = _policy(tom_radius=0.3)
-    obs, obs_t, _, enc = _batch(policy, seed=6)
+    _obs, obs_t, _, enc = _batch(policy, seed=6)
     view = policy.comm_view(obs_t)
     m = enc.messages.detach().clone().requires_grad_(True)
     view.victim_logits(m, gate="straight_through").sum().backward()
@@ -303,3 +306,27 @@ def test_the_worst_case_ensemble_runs_every_member_against_it():
     assert w.skipped_members == {} and len(w.members) == 8
     assert w.success_rate_mean <= min(m.success_rate_mean for m in w.members)
     assert model.policy.attack is None
+
+
+def test_a_campaign_spec_can_name_the_method(tmp_path):
+    import yaml
+
+    from sb3_trustcomm.experiment.campaign import load_spec
+    from sb3_trustcomm.experiment.campaign.spec import check_spec
+
+    spec = {
+        "name": "robust",
+        "out": str(tmp_path / "out"),
+        "scenarios": {"TrustComm/Intersection-v1": {"ceiling": None}},
+        "methods": {"trustcomm_robust": {"config": str(ROOT / "zoo_configs" / "trustcomm_robust_ppo.yml")}},
+        "seeds": [0],
+        "pretrain": {"budget": 384, "eval_freq": 128, "eval_episodes": 2, "eval_seeds": [100]},
+        "evaluation": {"n_episodes": 2, "seeds": [0], "attacks": ["worst_case:epsilon=0.5"]},
+    }
+    path = tmp_path / "spec.yml"
+    path.write_text(yaml.safe_dump(spec))
+    loaded = load_spec(path)
+    check_spec(loaded)
+    (cell,) = loaded.cells()
+    assert cell.method == "trustcomm_robust"
+    assert loaded.entry(cell, "pretrain")["policy"] == "TrustCommRobustPolicy"

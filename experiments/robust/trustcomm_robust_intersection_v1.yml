@@ -1,16 +1,18 @@
 # Fine-tune of the shipped TrustComm Intersection-v1 s0 cell into TrustCommRobust (docs/notes/trustcomm-robust.md):
-# the learner keys of checkpoints/TrustComm-Intersection-v1/trustcomm/s0/pretrain/config.yml, the batched backend,
-# the ToM consistency band and message dropout. Commands (from the repository root):
+# the PPO constants and loss weights of checkpoints/TrustComm-Intersection-v1/trustcomm/s0/pretrain/config.yml with the
+# batched learner's rollout (64 worlds x 64 steps, minibatch 2048, 4 epochs, as experiments/batched_pretrain/: the
+# shipped 4 x 256 / 256 / 10 epochs runs at about 80 steps/s on the 2-core machine), the ToM consistency band and
+# message dropout. Commands (from the repository root):
 #   trustcomm train -c experiments/robust/trustcomm_robust_intersection_v1.yml --env TrustComm/Intersection-v1 --seed 0 --init-from checkpoints/TrustComm-Intersection-v1/trustcomm/s0/pretrain/model.zip --out runs/robust/robust_s0
 #   trustcomm evaluate runs/robust/robust_s0 --attack worst_case:epsilon=0.5 --attack worst_case:epsilon=1.0 --n-episodes 17 --seeds 20 21 --n-envs 17 --backend batched --out runs/robust/robust_s0_eval.json
 TrustComm/Intersection-v1:
   policy: TrustCommRobustPolicy
   backend: batched
   n_timesteps: !!float 2e5
-  n_envs: 4
-  n_steps: 256
-  batch_size: 256
-  n_epochs: 10
+  n_envs: 64
+  n_steps: 64
+  batch_size: 2048
+  n_epochs: 4
   learning_rate: !!float 3e-4
   gamma: 0.97
   gae_lambda: 0.95
@@ -21,6 +23,6 @@ TrustComm/Intersection-v1:
   tom_coef: 0.1
   trust_coef: 0.1
   recon_coef: 0.1
-  policy_kwargs: {graph: complete, msg_dim: 16, eta_trust: 0.5, tom_radius: 0.3, message_dropout: 0.2}
+  policy_kwargs: {graph: complete, msg_dim: 16, eta_trust: 0.5, tom_radius: 0.2, message_dropout: 0.2}
   env_kwargs:
     config: {n_agents: 4, attackers: [0]}

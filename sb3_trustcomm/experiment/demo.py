@@ -41,8 +41,14 @@ DEMO_EPISODES = 10
 #: beta = 0: every step of the attacker is attacked (the campaign also reports the paper's beta = 0.3)
 DEMO_PGD: dict[str, Any] = {"name": "pgd", "epsilon": 0.5, "alpha": 0.1, "steps": 10, "beta": 0.0}
 DEMO_ADAPTIVE: dict[str, Any] = {"name": "adaptive_pgd", "epsilon": 0.5}
-_LABELS = {"trustcomm": "TrustComm", "magic": "MAGIC", "ic3net": "IC3Net", "nocomm": "NoComm", "ame": "AME",
-           "trustcomm_robust": "TrustCommRobust"}
+_LABELS = {
+    "trustcomm": "TrustComm",
+    "magic": "MAGIC",
+    "ic3net": "IC3Net",
+    "nocomm": "NoComm",
+    "ame": "AME",
+    "trustcomm_robust": "TrustCommRobust",
+}
 
 
 def checkpoint_root(checkpoints: str | Path | None = None) -> Path:

@@ -62,8 +62,14 @@ HEADLINE_SPECS = ("highway_v2", "intersection_v1", "lanemerge_v2")
 HEADLINE_TABLE_II = "table2_intersection8_v1"
 
 METHOD_ORDER = ("trustcomm", "magic", "ic3net", "nocomm", "ame", "trustcomm_robust")
-METHOD_NAMES = {"trustcomm": "TrustComm", "magic": "MAGIC", "ic3net": "IC3Net", "nocomm": "NoComm", "ame": "AME",
-                "trustcomm_robust": "TrustCommRobust"}
+METHOD_NAMES = {
+    "trustcomm": "TrustComm",
+    "magic": "MAGIC",
+    "ic3net": "IC3Net",
+    "nocomm": "NoComm",
+    "ame": "AME",
+    "trustcomm_robust": "TrustCommRobust",
+}
 SPEC_DIR = Path("experiments/paper")
 #: a marker stands alone on its line (so a document can quote one inline)
 _BLOCK = re.compile(r"^<!-- generated: (?P<name>[^>]*?) -->\n(?P<body>.*?)^<!-- end generated -->$", re.S | re.M)

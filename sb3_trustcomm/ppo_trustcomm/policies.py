@@ -10,4 +10,12 @@ from sb3_trustcomm.policies.policies import (
     TrustCommRobustPolicy,
 )
 
-__all__ = ["POLICY_ALIASES", "AMEPolicy", "IC3NetPolicy", "MagicPolicy", "NoCommPolicy", "TrustCommPolicy", "TrustCommRobustPolicy"]
+__all__ = [
+    "POLICY_ALIASES",
+    "AMEPolicy",
+    "IC3NetPolicy",
+    "MagicPolicy",
+    "NoCommPolicy",
+    "TrustCommPolicy",
+    "TrustCommRobustPolicy",
+]
