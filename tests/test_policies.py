@@ -13,11 +13,11 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 
 from sb3_trustcomm.envs.toy import CommRelayEnv
-from sb3_trustcomm.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy
+from sb3_trustcomm.policies import IC3NetPolicy, MagicPolicy, NoCommPolicy, TrustCommPolicy, TrustCommRobustPolicy
 
 N, OBS, HIST, A = 4, 40, 8, 7
-ALL = [TrustCommPolicy, MagicPolicy, IC3NetPolicy, NoCommPolicy]
-COMM = [TrustCommPolicy, MagicPolicy, IC3NetPolicy]
+ALL = [TrustCommPolicy, MagicPolicy, IC3NetPolicy, NoCommPolicy, TrustCommRobustPolicy]
+COMM = [TrustCommPolicy, MagicPolicy, IC3NetPolicy, TrustCommRobustPolicy]
 SMALL = {"hidden_dim": 16, "msg_dim": 4, "latent_dim": 16, "critic_dim": 16}
 
 
@@ -146,7 +146,7 @@ def test_trust_scores_and_eta_trust_accessors(cls: type) -> None:
     assert policy.trust_scores is None  # no forward yet
     policy.set_attack(ConstantAttack("nan") if cls is not NoCommPolicy else None)
     policy(random_obs())
-    if cls is TrustCommPolicy:
+    if issubclass(cls, TrustCommPolicy):
         out = policy.comm_forward(random_obs())
         assert policy.trust_scores.shape == (6, N) and torch.equal(policy.trust_scores, out.trust)
         assert not policy.trust_scores.requires_grad and (policy.trust_scores[:, 1] == 0).all()  # nan -> trust 0

@@ -298,6 +298,15 @@ def test_adaptive_pgd_differentiates_through_the_bound_and_stays_in_budget():
     assert torch.isfinite(out.latent_pi).all()
 
 
+def test_every_member_of_the_ensemble_fits_it():
+    from sb3_trustcomm.attacks import WorstCaseEnsemble
+    from sb3_trustcomm.evaluation.ensemble import runnable_members
+
+    members, skipped = runnable_members(_policy(tom_radius=0.3), WorstCaseEnsemble(epsilon=1.0))
+    assert skipped == {} and len(members) == 8
+
+
+@pytest.mark.slow
 def test_the_worst_case_ensemble_runs_every_member_against_it():
     model = TrustCommPPO("TrustCommRobustPolicy", CommRelayEnv({**TOY, "n_agents": 3}), n_steps=16, batch_size=16,
                          seed=0, device="cpu", policy_kwargs={"tom_radius": 0.3})  # fmt: skip
