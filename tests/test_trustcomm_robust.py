@@ -339,3 +339,20 @@ def test_a_campaign_spec_can_name_the_method(tmp_path):
     (cell,) = loaded.cells()
     assert cell.method == "trustcomm_robust"
     assert loaded.entry(cell, "pretrain")["policy"] == "TrustCommRobustPolicy"
+
+
+def test_with_every_sender_blocked_no_message_reaches_an_action():
+    """``eta_trust = 1.0`` (TrustNet's sigmoid is below 1): the team reads no message, only the ToM reconstruction,
+    so nothing an attacker sends changes a latent (the all-blocked row of ``benchmarks/all_blocked.py``)."""
+    policy = _policy(tom_radius=0.3)
+    policy.eta_trust = 1.0
+    net = policy.mlp_extractor
+    _, _, cobs, enc = _batch(policy, seed=7)
+    g = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        reference = net.communicate(cobs, enc, enc.messages)
+        assert reference.blocked[cobs.alive > 0.5].all()
+        for value in (None, float("nan"), 1e9):
+            sent = enc.messages.clone()
+            sent[:, 0] = torch.rand(sent[:, 0].shape, generator=g) * 2 - 1 if value is None else value
+            torch.testing.assert_close(net.communicate(cobs, enc, sent).latent_pi, reference.latent_pi)
