@@ -306,6 +306,144 @@ def test_gat_passes_straight_through_gradient_to_adjacency() -> None:
     assert logits.grad is not None and logits.grad.abs().sum() > 0
 
 
+def _marginal_pair(seed: int = 0) -> tuple[GraphAttention, GraphAttention]:
+    """Two GAT layers with the same weights, ``adj_gradient="masked"`` and ``"marginal"`` (MAGIC's round 1)."""
+    torch.manual_seed(seed)
+    masked = GraphAttention(H, 8, n_heads=3, concat=True, self_loop=True, sender_dim=D)
+    marginal = GraphAttention(H, 8, n_heads=3, concat=True, self_loop=True, sender_dim=D, adj_gradient="marginal")
+    marginal.load_state_dict(masked.state_dict())
+    return masked, marginal
+
+
+def _st_adjacency(seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+    """(leaf logits, straight-through adjacency within comm_mask)."""
+    logits = torch.randn(B, N, N, 2, generator=torch.Generator().manual_seed(seed), requires_grad=True)
+    return logits, straight_through_gumbel(logits)[..., 1] * comm_mask(p=0.8, seed=seed)
+
+
+@pytest.mark.parametrize("pair_level", [False, True])
+def test_gat_marginal_gradient_has_the_masked_forward_and_the_same_gradients_but_on_the_adjacency(pair_level) -> None:
+    """Forward values are bit-identical; every gradient except the adjacency's is the masked one (same scores path);
+    in eval mode the gradients are the masked ones."""
+    masked, marginal = _marginal_pair()
+    x = torch.randn(B, N, H, requires_grad=True)
+    senders = torch.randn(*((B, N, N, D) if pair_level else (B, N, D)), requires_grad=True)
+    own = torch.randn(B, N, D, requires_grad=True)
+    logits, adj = _st_adjacency()
+    w = torch.randn(B, N, 24)
+    outs, grads = [], []
+    for gat in (masked, marginal):
+        out, att = gat(x, adj, senders=senders, self_sender=own, return_attention=True)
+        outs.append((out, att))
+        grads.append(torch.autograd.grad((out * w).sum(), (x, senders, own, logits, *gat.parameters()), retain_graph=True))
+    assert torch.equal(outs[0][0], outs[1][0]) and torch.equal(outs[0][1], outs[1][1])
+    for i, (a, b) in enumerate(zip(*grads, strict=True)):
+        if i == 3:  # the scheduler's logits: the only gradient that differs
+            assert not torch.allclose(a, b, atol=1e-4)
+        else:
+            assert torch.allclose(a, b, atol=1e-6), i
+    marginal.eval()
+    out = marginal(x, adj, senders=senders, self_sender=own)
+    assert torch.equal(torch.autograd.grad((out * w).sum(), logits)[0], grads[0][3])
+
+
+def test_gat_marginal_gradient_reaches_closed_edges_with_the_effect_of_opening_them() -> None:
+    """On a closed in-range edge ``d (w . out) / d G_ij`` is 0 with the masked gradient and, with the marginal one,
+    exactly the change of ``w . out`` when the edge is opened (the secant); on an open edge it is the derivative of the
+    renormalised attention ``G p / sum G p``."""
+    import torch.nn.functional as F
+
+    masked, marginal = _marginal_pair(seed=1)
+    x, senders, own = torch.randn(B, N, H), torch.randn(B, N, D), torch.randn(B, N, D)
+    mask = comm_mask(p=1.0)
+    hard = (torch.rand(B, N, N, generator=torch.Generator().manual_seed(2)) < 0.5).float() * mask
+    w = torch.randn(B, N, 24)
+    grad = {}
+    for name, gat in (("masked", masked), ("marginal", marginal)):
+        adj = hard.clone().requires_grad_(True)
+        (gat(x, adj, senders=senders, self_sender=own) * w).sum().backward()
+        grad[name] = adj.grad
+    closed = (hard == 0) & (mask > 0)
+    assert closed.sum() > 5 and (hard > 0).sum() > 5
+    assert torch.equal(grad["masked"][closed], torch.zeros(int(closed.sum())))
+    assert (grad["marginal"][closed].abs() > 1e-6).float().mean() > 0.9  # closed edges receive gradient
+    with torch.no_grad():
+        base = (marginal(x, hard, senders=senders, self_sender=own) * w).sum()
+        for b, i, j in closed.nonzero().tolist():
+            opened = hard.clone()
+            opened[b, i, j] = 1.0
+            secant = (marginal(x, opened, senders=senders, self_sender=own) * w).sum() - base
+            assert grad["marginal"][b, i, j].item() == pytest.approx(secant.item(), rel=1e-4, abs=1e-5)
+
+    # open edges: the tangent of the renormalised attention, by autograd on an explicit reference
+    gat = marginal
+    adj = hard.clone().requires_grad_(True)
+    q, v = gat._project(gat.w_recv, x), gat._project(gat.w_send, senders)
+    v_self = gat._project(gat.w_send, own)
+    recv = (q * gat.a_recv).sum(-1)
+    scores = torch.cat([recv[:, :, None] + (v * gat.a_send).sum(-1)[:, None], (recv + (v_self * gat.a_send).sum(-1))[:, :, None]], 2)
+    p = F.softmax(F.leaky_relu(scores, gat.negative_slope), dim=2)  # over every sender
+    weights = torch.cat([adj, torch.ones(B, N, 1)], dim=2)[..., None]
+    alpha = weights * p / (weights * p).sum(2, keepdim=True)
+    ref = ((alpha[:, :, :N, :, None] * v[:, None]).sum(2) + alpha[:, :, N, :, None] * v_self).reshape(B, N, -1) + gat.bias
+    (ref * w).sum().backward()
+    is_open = hard > 0
+    assert torch.allclose(grad["marginal"][is_open], adj.grad[is_open], atol=1e-5)
+
+
+def test_gat_marginal_gradient_is_finite_and_silent_for_a_closed_extreme_sender() -> None:
+    """A closed sender with an extreme message (an attacker's): outputs equal the masked ones, it moves nothing, and
+    every gradient stays finite."""
+    masked, marginal = _marginal_pair(seed=3)
+    x, own = torch.randn(B, N, H), torch.randn(B, N, D)
+    senders = torch.randn(B, N, N, D)
+    senders[:, :, 0] = 1e30  # what every receiver gets from sender 0
+    _, adj = _st_adjacency(seed=4)
+    adj = adj * (1.0 - torch.eye(N)[0]).view(1, 1, N)  # nobody schedules sender 0
+    out = marginal(x, adj, senders=senders, self_sender=own)
+    assert torch.equal(out, masked(x, adj.detach(), senders=senders, self_sender=own)) and torch.isfinite(out).all()
+    senders2 = senders.clone()
+    senders2[:, :, 0] = -7.0
+    assert torch.equal(out, marginal(x, adj, senders=senders2, self_sender=own))
+    params = list(marginal.parameters())
+    grads = torch.autograd.grad(out.sum(), params, allow_unused=True)
+    assert all(g is None or torch.isfinite(g).all() for g in grads)
+
+
+def test_gat_validates_adj_gradient() -> None:
+    with pytest.raises(ValueError, match="adj_gradient.*'renorm'"):
+        GraphAttention(H, 8, adj_gradient="renorm")
+
+
+def test_edge_price_adds_the_gradient_of_a_softplus_prior_in_training_only() -> None:
+    """``sched_cost``: forward unchanged; the logits get ``cost * mean_mask softplus(on - off)``'s gradient in training
+    mode only (attacks differentiate through the scheduler in eval mode and must not see it)."""
+    from sb3_trustcomm.comm.scheduler import edge_price
+
+    h, m, mask, obs = _sched_inputs()
+    key = observation_key([obs])
+    plain, priced = HardAttentionScheduler(H, D, 16), HardAttentionScheduler(H, D, 16, cost=0.2)
+    priced.load_state_dict(plain.state_dict())
+    w = torch.randn(mask.shape)
+    for training in (True, False):
+        plain.train(training), priced.train(training)
+        g_plain = torch.autograd.grad((plain(h, m, mask, key) * w).sum(), list(plain.parameters()))
+        out = priced(h, m, mask, key)
+        assert torch.equal(out, plain(h, m, mask, key))
+        g_priced = torch.autograd.grad((out * w).sum(), list(priced.parameters()))
+        logits = priced.logits(h, m)
+        prior = 0.2 * (torch.nn.functional.softplus(logits[..., 1] - logits[..., 0]) * mask).sum() / mask.sum()
+        g_prior = torch.autograd.grad(prior, list(priced.parameters()))
+        for a, b, c in zip(g_plain, g_priced, g_prior, strict=True):
+            assert torch.allclose(b, a + c if training else a, atol=1e-6)
+    edges = torch.ones(2, 3, 3, requires_grad=True)
+    log_odds = torch.zeros(2, 3, 3, requires_grad=True)
+    edge_price(edges, log_odds, torch.ones(2, 3, 3), 0.5).sum().backward()
+    assert torch.equal(edges.grad, torch.ones(2, 3, 3)) and torch.allclose(log_odds.grad, torch.full((2, 3, 3), 0.25 / 18))
+    with pytest.raises(ValueError, match="cost"):
+        HardAttentionScheduler(H, D, cost=-0.1)
+
+
 # -- IC3Net ----------------------------------------------------------------------------------------------------------
 def test_ic3net_gated_mean() -> None:
     comm = GatedMeanComm(H, D)

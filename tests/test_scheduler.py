@@ -251,10 +251,15 @@ def test_an_unscheduled_attacker_reaches_no_one_under_every_attack(policy_name):
 
 # --------------------------------------------------------------------------- the gate learns who is needed
 N_SYMBOL = 4
+GATE_STEPS = 300  # one training budget for every assertion on the trained gate
+GATE_PRICE = 0.03  # sched_cost of the trained gate
 
 
 def _relay_batch(size: int, gen: torch.Generator):
-    """Receiver 0 must output the symbol only sender 1 sees; sender 2 sees an independent symbol (useless to 0)."""
+    """Receiver 0 must output the symbol only sender 1 sees; sender 2 sees an independent symbol (useless to 0).
+
+    Sender 2 does not hear sender 1 (``comm_mask[2, 1] = 0``): otherwise the second GAT round relays sender 1's symbol
+    to receiver 0 through sender 2, and the edge 0 <- 2 would be redundant rather than useless."""
     from sb3_trustcomm.policies.networks import CommObs
 
     n = 3
@@ -266,21 +271,22 @@ def _relay_batch(size: int, gen: torch.Generator):
     obs[:, 0] = 0.1 * torch.rand(size, 2 * N_SYMBOL, generator=gen)  # the receiver sees nothing useful
     pose = torch.rand(size, n, 4, generator=gen)
     comm = (1.0 - torch.eye(n)).expand(size, n, n).clone()
+    comm[:, 2, 1] = 0.0
     cobs = CommObs(obs, pose, pose.unsqueeze(2).repeat(1, 1, 2, 1), comm, torch.ones(size, n), torch.zeros(size, n))
     return cobs, needed
 
 
-@pytest.fixture(scope="module")
-def trained_gate():
-    """The real MAGIC network (hashed-Gumbel scheduler + 2 GAT rounds) trained by supervision of receiver 0 only:
-    the scheduler learns through its straight-through gradient alone. Returns the gate and accuracy before/after."""
+def _train_gate(**scheduler: object) -> tuple[dict[str, float], dict[str, float]]:
+    """The real MAGIC network (hashed-Gumbel scheduler + 2 GAT rounds) trained by supervision of receiver 0 only,
+    ``GATE_STEPS`` Adam steps: the scheduler learns through its straight-through gradient alone. Returns the gates
+    (mean hard sample of 0 <- 1 and 0 <- 2 on a held-out batch) and the accuracy before and after."""
     from torch import nn
 
     from sb3_trustcomm.policies.networks import MagicNetwork
 
     torch.manual_seed(0)
     net = MagicNetwork(3, 2 * N_SYMBOL, 4, hidden_dim=32, msg_dim=8, latent_dim=32, critic_dim=4, sched_hidden=16,
-                       gat_hidden=8, gat_heads=2)  # fmt: skip
+                       gat_hidden=8, gat_heads=2, **scheduler)  # fmt: skip
     head = nn.Linear(32, N_SYMBOL)
     opt = torch.optim.Adam([*net.parameters(), *head.parameters()], lr=3e-3)
     test_obs, test_target = _relay_batch(512, torch.Generator().manual_seed(1))
@@ -294,7 +300,7 @@ def trained_gate():
 
     before = measure()
     gen = torch.Generator().manual_seed(0)
-    for _ in range(150):
+    for _ in range(GATE_STEPS):
         cobs, target = _relay_batch(64, gen)
         loss = torch.nn.functional.cross_entropy(head(net(cobs).latent_pi[:, 0]), target)
         opt.zero_grad()
@@ -303,22 +309,43 @@ def trained_gate():
     return before, measure()
 
 
+@pytest.fixture(scope="module")
+def trained_gate():  # ~20-50 s under load: the tests using it are slow
+    """The marginal gradient of the learned graph and a price on open gates (docs/notes/learned-scheduler.md)."""
+    return _train_gate(sched_gradient="marginal", sched_cost=GATE_PRICE)
+
+
+@pytest.mark.slow
 def test_trained_scheduler_opens_the_gate_of_the_needed_sender(trained_gate):
     before, after = trained_gate
     assert before["needed"] < 0.7 and before["accuracy"] < 0.5  # starts about half open, at chance
     assert after["accuracy"] > 0.95  # solved: only possible by hearing sender 1
-    assert after["needed"] > 0.95  # the gate of the needed sender opened (hard Gumbel samples, held-out batch)
+    # the gate of the needed sender opened (hard Gumbel samples, held-out batch); under the price it may stay closed
+    # on one of the 4 symbols, which the receiver then reads from the silence (at most 1/4 closed)
+    assert after["needed"] > 0.7
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured limitation (issue 28): the straight-through gradient reaches only open edges (a closed edge is "
-    "masked before the GAT softmax) and acts on an open edge as a gain, so the scheduler opens every useful-looking "
-    "edge and never learns to close a useless one; a density cost closes all of them (the needed one too)",
-)
+@pytest.mark.slow
 def test_trained_scheduler_closes_the_gate_of_the_useless_sender(trained_gate):
-    _, after = trained_gate
-    assert after["useless"] < after["needed"] - 0.3
+    before, after = trained_gate
+    assert before["useless"] > 0.3  # it was open on a third of the samples or more
+    assert after["useless"] < 0.1 and after["useless"] < after["needed"] - 0.3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("scheduler", "closed"),
+    [({"sched_gradient": "masked", "sched_cost": 0.0}, False), ({"sched_gradient": "masked", "sched_cost": GATE_PRICE}, True)],
+    ids=["masked-no-price", "masked-same-price"],
+)
+def test_masked_gradient_cannot_tell_the_senders_apart(scheduler, closed):
+    """MAGIC's masked gradient with the same budget: without a price both gates open; with the same price both close
+    (a closed gate gets no gradient, so the needed one never reopens)."""
+    _, after = _train_gate(**scheduler)
+    if closed:
+        assert after["needed"] < 0.3 and after["accuracy"] < 0.6
+    else:
+        assert after["needed"] > 0.95 and after["useless"] > 0.95
 
 
 # --------------------------------------------------------------------------- configs with either graph

@@ -12,6 +12,20 @@ Details that matter:
 * non-neighbours get exactly zero attention;
 * the attention is multiplied by the (straight-through) adjacency after the softmax, so gradients reach the
   scheduler's logits (MAGIC does the same); in the forward pass this multiplies by 1 on edges;
+* ``adj_gradient`` picks what that gradient is (the forward pass is the same for both):
+
+  - ``"masked"`` (MAGIC's reference): ``d out_i / d G_ij = alpha_ij v_j``. It reaches only open edges (a closed
+    edge has ``alpha_ij = 0``) and acts there as a gain: the output's norm, not the edge's worth against the
+    other senders. A closed edge never learns to reopen.
+  - ``"marginal"``: the gradient of the renormalised attention ``G_ij p_ij / sum_k G_ik p_ik`` (``p`` the
+    softmax over every sender), ``r_ij (v_j - out_i)``, with ``r_ij = alpha_ij`` on an open edge (the tangent)
+    and, on a closed one, ``r_ij = exp(e_ij) / (exp(e_ij) + sum_open exp(e_ik))``, the attention ``j`` would get
+    if opened (the secant: exactly ``out_i`` opened minus ``out_i`` closed, bounded in ``[0, 1]``). The
+    attention still sums to 1 under the perturbation, so there is no common gain; every edge is pushed by how
+    much better its sender is than what the receiver already hears. Built as zero-valued terms
+    ``(G - sg(G)) * ...`` added to the masked softmax, so the forward values are bit-identical to ``"masked"``
+    and a closed sender's message still has no effect on any output. Training mode only: in eval mode (rollouts,
+    evaluation, the attacks' gradients) the layer is the masked one;
 * ``self_loop=True`` adds the receiver itself as one more, always present, sender.
 """
 
@@ -21,7 +35,10 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-__all__ = ["GraphAttention"]
+__all__ = ["ADJ_GRADIENTS", "GraphAttention"]
+
+#: how the attention is differentiated with respect to the adjacency (see the module docstring)
+ADJ_GRADIENTS = ("masked", "marginal")
 
 
 class GraphAttention(nn.Module):
@@ -35,6 +52,7 @@ class GraphAttention(nn.Module):
     :param sender_dim: sender feature size; ``None`` means senders are the receivers' own features (standard
         GAT, one shared projection)
     :param negative_slope: LeakyReLU slope of the attention scores
+    :param adj_gradient: ``"masked"`` or ``"marginal"``: the gradient with respect to ``adj`` (module docstring)
     """
 
     def __init__(
@@ -46,8 +64,12 @@ class GraphAttention(nn.Module):
         self_loop: bool = False,
         sender_dim: int | None = None,
         negative_slope: float = 0.2,
+        adj_gradient: str = "masked",
     ) -> None:
         super().__init__()
+        if adj_gradient not in ADJ_GRADIENTS:
+            raise ValueError(f"adj_gradient must be one of {ADJ_GRADIENTS}, got {adj_gradient!r}")
+        self.adj_gradient = adj_gradient
         self.out_dim, self.n_heads, self.concat, self.self_loop = out_dim, n_heads, concat, self_loop
         self.negative_slope = negative_slope
         self.w_recv = nn.Linear(in_dim, n_heads * out_dim, bias=False)
@@ -85,6 +107,24 @@ class GraphAttention(nn.Module):
         features first (a batched matmul in the S-dim space), then one projection per head (linearity of ``W_s``)."""
         mixed = attention.transpose(2, 3) @ senders  # (B, N, h, N) @ (B, N, N, S) -> (B, N, h, S)
         return torch.einsum("bihs,hos->biho", mixed, self._send_weight())
+
+    @staticmethod
+    def _marginal(softmax: Tensor, scores: Tensor, edge: Tensor, weights: Tensor) -> Tensor:
+        """The attention ``softmax * weights`` (same forward values) with the ``"marginal"`` gradient w.r.t. ``weights``.
+
+        :param softmax: ``(B, N, M, h)`` softmax over the open senders (rows without any: over all, zeroed by
+            ``weights``); :param scores: ``(B, N, M, h)`` scores of every sender; :param edge: ``(B, N, M)`` open
+            edges; :param weights: ``(B, N, M)`` adjacency (straight-through), self-loop column included
+        """
+        attention = softmax * weights.detach().unsqueeze(-1)  # no gain gradient on G
+        alpha = attention.detach()
+        # the attention a closed sender would get if opened: sigmoid(e_ij - logsumexp over the open senders); 1 in a
+        # row without any open sender (opening the edge makes it the only one)
+        open_lse = torch.logsumexp(scores.masked_fill(~edge.unsqueeze(-1), float("-inf")), dim=2, keepdim=True)
+        would_be = torch.sigmoid(scores.detach() - open_lse.detach()).nan_to_num(nan=0.0)
+        rate = torch.where(edge.unsqueeze(-1), alpha, would_be)
+        delta = (weights - weights.detach()).unsqueeze(-1) * rate  # exactly 0 forward, d delta_ij / d G_ij = r_ij
+        return attention + delta - alpha * delta.sum(dim=2, keepdim=True)
 
     def forward(
         self,
@@ -126,8 +166,11 @@ class GraphAttention(nn.Module):
         edge = weights > 0  # (B, N, N[+1])
         # rows without any neighbour: softmax over all (finite) entries, then zeroed below -> no NaN anywhere
         safe = edge | ~edge.any(dim=2, keepdim=True)
-        scores = scores.masked_fill(~safe.unsqueeze(-1), float("-inf"))
-        attention = F.softmax(scores, dim=2) * weights.unsqueeze(-1)  # exact zeros off-graph, ST gradient on G
+        softmax = F.softmax(scores.masked_fill(~safe.unsqueeze(-1), float("-inf")), dim=2)
+        if self.adj_gradient == "marginal" and self.training and weights.requires_grad:
+            attention = self._marginal(softmax, scores, edge, weights)
+        else:
+            attention = softmax * weights.unsqueeze(-1)  # exact zeros off-graph, ST gradient (a gain) on G
 
         if pair_level:
             out = self._pair_aggregate(attention[:, :, :n], senders)

@@ -25,7 +25,14 @@ from torch import Tensor, nn
 
 from sb3_trustcomm.comm.encoder import make_activation
 
-__all__ = ["GUMBEL_NOISE", "HardAttentionScheduler", "hashed_gumbel", "observation_key", "straight_through_gumbel"]
+__all__ = [
+    "GUMBEL_NOISE",
+    "HardAttentionScheduler",
+    "edge_price",
+    "hashed_gumbel",
+    "observation_key",
+    "straight_through_gumbel",
+]
 
 GUMBEL_NOISE = ("obs_hash", "none")
 _MASK32 = 0xFFFFFFFF
@@ -94,6 +101,39 @@ def straight_through_gumbel(logits: Tensor, tau: float = 1.0, noise: Tensor | No
     return hard + (soft - soft.detach())  # exactly `hard` forward, d soft backward
 
 
+class _EdgePrice(torch.autograd.Function):
+    """Identity on ``edges``; the backward pass adds ``cost * sigmoid(d) * mask / sum(mask)`` to the gradient of the
+    log-odds ``d`` (the gradient of ``cost * mean over mask of softplus(d)``)."""
+
+    @staticmethod
+    def forward(ctx, edges: Tensor, log_odds: Tensor, mask: Tensor, cost: float) -> Tensor:  # type: ignore[override]
+        ctx.save_for_backward(log_odds.detach(), mask)
+        ctx.cost = cost
+        return edges.view_as(edges)
+
+    @staticmethod
+    def backward(ctx, grad: Tensor) -> tuple[Tensor, Tensor, None, None]:  # type: ignore[override]
+        log_odds, mask = ctx.saved_tensors
+        return grad, ctx.cost * torch.sigmoid(log_odds) * mask / mask.sum().clamp(min=1.0), None, None
+
+
+def edge_price(edges: Tensor, log_odds: Tensor, mask: Tensor, cost: float) -> Tensor:
+    """``edges`` unchanged; the backward pass adds the gradient of ``cost * mean_{mask} softplus(log_odds)`` to the
+    gates' log-odds of opening (``-log P(closed)``, a prior toward closed gates, averaged over the in-range pairs).
+
+    Not the gradient of the expected density (``cost * sigmoid(d)``, whose gradient ``p (1 - p)`` vanishes once a gate
+    saturates open): this one stays ``cost * p`` on an open gate, so a gate is held open only while the task's
+    gradient pays for it, and it fades on a closed gate (no drift to ``-inf``). Only what is upstream of
+    ``log_odds`` (the scheduler) sees it; nothing is added to the loss value.
+
+    :param edges: ``(B, N, N)`` the scheduled graph (carries the task's gradient)
+    :param log_odds: ``(B, N, N)`` ``logit_on - logit_off``
+    :param mask: ``(B, N, N)`` in-range pairs
+    :param cost: the price (>= 0)
+    """
+    return _EdgePrice.apply(edges, log_odds, mask.detach(), float(cost))
+
+
 class HardAttentionScheduler(nn.Module):
     """Pair MLP -> 2 logits -> hard Gumbel-softmax (straight-through) -> adjacency ``G`` ⊆ ``comm_mask``.
 
@@ -103,6 +143,7 @@ class HardAttentionScheduler(nn.Module):
     :param tau: Gumbel-softmax temperature
     :param gumbel_noise: ``"obs_hash"`` (deterministic, observation-keyed noise) or ``"none"``
     :param activation: activation name
+    :param cost: price on open gates in training mode (:func:`edge_price`; gradient only, 0: none)
     """
 
     def __init__(
@@ -113,8 +154,12 @@ class HardAttentionScheduler(nn.Module):
         tau: float = 1.0,
         gumbel_noise: str = "obs_hash",
         activation: str = "relu",
+        cost: float = 0.0,
     ) -> None:
         super().__init__()
+        if not cost >= 0:
+            raise ValueError(f"cost must be >= 0, got {cost!r}")
+        self.cost = float(cost)
         if gumbel_noise not in GUMBEL_NOISE:
             raise ValueError(f"gumbel_noise must be one of {GUMBEL_NOISE}, got {gumbel_noise!r}")
         if not tau > 0:
@@ -153,5 +198,7 @@ class HardAttentionScheduler(nn.Module):
             if key is None:
                 raise ValueError("gumbel_noise='obs_hash' needs the observation key (observation_key(...))")
             noise = hashed_gumbel(key, logits.shape[1:]).to(logits.dtype)
-        edges = straight_through_gumbel(logits, self.tau, noise)[..., 1]
-        return edges * comm_mask
+        edges = straight_through_gumbel(logits, self.tau, noise)[..., 1] * comm_mask
+        if self.cost > 0 and self.training and edges.requires_grad:
+            edges = edge_price(edges, logits[..., 1] - logits[..., 0], comm_mask, self.cost)
+        return edges

@@ -331,11 +331,16 @@ class MagicNetwork(CommNetwork):
         self.tom: ToMPredictor | None = None
         self.trust_net: TrustNet | None = None
         self.reconstructor: Reconstructor | None = None
-        self.scheduler = HardAttentionScheduler(hid, d, cfg.sched_hidden, cfg.gumbel_tau, cfg.gumbel_noise, cfg.activation)
+        self.scheduler = HardAttentionScheduler(
+            hid, d, cfg.sched_hidden, cfg.gumbel_tau, cfg.gumbel_noise, cfg.activation, cfg.sched_cost
+        )
         # round 1: receivers query with h_i, senders are the (received) messages, self-loop = own message
-        self.gat1 = GraphAttention(hid, cfg.gat_hidden, cfg.gat_heads, concat=True, self_loop=True, sender_dim=d)
+        grad = cfg.sched_gradient
+        self.gat1 = GraphAttention(
+            hid, cfg.gat_hidden, cfg.gat_heads, concat=True, self_loop=True, sender_dim=d, adj_gradient=grad
+        )
         # round 2: the round-1 outputs propagate once more over the graph
-        self.gat2 = GraphAttention(self.gat1.output_dim, hid, 1, concat=False, self_loop=True)
+        self.gat2 = GraphAttention(self.gat1.output_dim, hid, 1, concat=False, self_loop=True, adj_gradient=grad)
         self._build_heads(2 * hid)
 
     def encode(self, obs: CommObs) -> Encoded:
