@@ -381,7 +381,9 @@ def test_gat_marginal_gradient_reaches_closed_edges_with_the_effect_of_opening_t
     q, v = gat._project(gat.w_recv, x), gat._project(gat.w_send, senders)
     v_self = gat._project(gat.w_send, own)
     recv = (q * gat.a_recv).sum(-1)
-    scores = torch.cat([recv[:, :, None] + (v * gat.a_send).sum(-1)[:, None], (recv + (v_self * gat.a_send).sum(-1))[:, :, None]], 2)
+    scores = torch.cat(
+        [recv[:, :, None] + (v * gat.a_send).sum(-1)[:, None], (recv + (v_self * gat.a_send).sum(-1))[:, :, None]], 2
+    )
     p = F.softmax(F.leaky_relu(scores, gat.negative_slope), dim=2)  # over every sender
     weights = torch.cat([adj, torch.ones(B, N, 1)], dim=2)[..., None]
     alpha = weights * p / (weights * p).sum(2, keepdim=True)
@@ -411,7 +413,7 @@ def test_gat_marginal_gradient_is_finite_and_silent_for_a_closed_extreme_sender(
 
 
 def test_gat_validates_adj_gradient() -> None:
-    with pytest.raises(ValueError, match="adj_gradient.*'renorm'"):
+    with pytest.raises(ValueError, match=r"adj_gradient.*'renorm'"):
         GraphAttention(H, 8, adj_gradient="renorm")
 
 

@@ -93,6 +93,8 @@ def test_load_base_entry(tmp_path: Path) -> None:
         ("msg_dim: 8", "msg_dmi: 8", "policy_kwargs.msg_dmi", "8"),
         ("msg_dim: 8", "msg_dim: 8, gumbel_noise: gauss", "policy_kwargs.gumbel_noise", "'gauss'"),  # dataclass check
         ("msg_dim: 8", "msg_dim: 8, gumbel_tau: 0", "policy_kwargs.gumbel_tau", "0"),
+        ("msg_dim: 8", "msg_dim: 8, sched_gradient: renorm", "policy_kwargs.sched_gradient", "'renorm'"),
+        ("msg_dim: 8", "msg_dim: 8, sched_cost: -0.5", "policy_kwargs.sched_cost", "-0.5"),
         ("policy: TrustCommPolicy", "policy: GreatPolicy", "policy", "'GreatPolicy'"),
         ("name: pgd", "name: pgdd", "attack.name", "'pgdd'"),
         ("start_timestep: 128", "start_timestep: -1", "start_timestep", "-1"),
