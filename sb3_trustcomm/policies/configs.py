@@ -92,10 +92,11 @@ class MagicConfig(CommNetConfig):
     # "learned": the Gumbel scheduler picks G within comm_mask; "complete": G = comm_mask (every agent in range is
     # heard; MAGIC's own setting on Traffic Junction, where its scheduler is disabled)
     graph: str = field(default="learned", metadata=_choice("learned", "complete"))
-    # how the GAT rounds differentiate the learned G (same forward pass; sb3_trustcomm/comm/gat.py): "masked" (MAGIC's
-    # reference: a gain on open edges, nothing on closed ones) or "marginal" (every in-range edge gets the effect of
-    # opening / closing it, renormalised; docs/notes/learned-scheduler.md)
-    sched_gradient: str = field(default="masked", metadata=_choice(*ADJ_GRADIENTS))
+    # how the GAT rounds differentiate the learned G in training (same forward pass; sb3_trustcomm/comm/gat.py):
+    # "marginal" (every in-range edge gets the effect of opening / closing it, renormalised) or "masked" (MAGIC's
+    # reference: a gain on open edges, nothing on closed ones, which let the graph close for good:
+    # docs/notes/learned-scheduler.md, the default by that measurement)
+    sched_gradient: str = field(default="marginal", metadata=_choice(*ADJ_GRADIENTS))
     # price on the learned graph's density in training (gradient only, sb3_trustcomm/comm/scheduler.py edge_price)
     sched_cost: float = field(default=0.0, metadata=_check(lambda v: v >= 0, "a float >= 0"))
 

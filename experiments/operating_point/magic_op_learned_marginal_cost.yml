@@ -1,0 +1,20 @@
+# magic_op_learned_marginal.yml with a price on open gates (sched_cost 0.01: the gradient of 0.01 x mean softplus
+# of the gates' log-odds over the in-range pairs, scheduler only). docs/notes/learned-scheduler.md
+TrustComm/Intersection-v1:
+  policy: MagicPolicy
+  backend: batched
+  n_timesteps: !!float 4e6
+  n_envs: 64
+  n_steps: 64
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: !!float 3e-4
+  gamma: 0.97
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  policy_kwargs: {graph: learned, sched_gradient: marginal, sched_cost: 0.01, msg_dim: 16, hidden_dim: 128, latent_dim: 128, critic_dim: 128}
+  env_kwargs:
+    config: {n_agents: 4, attackers: [0]}
