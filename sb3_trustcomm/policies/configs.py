@@ -97,7 +97,7 @@ class MagicConfig(CommNetConfig):
     # reference: a gain on open edges, nothing on closed ones, which let the graph close for good:
     # docs/notes/learned-scheduler.md, the default by that measurement)
     sched_gradient: str = field(default="marginal", metadata=_choice(*ADJ_GRADIENTS))
-    # price on the learned graph's density in training (gradient only, sb3_trustcomm/comm/scheduler.py edge_price)
+    # price on open gates in training: a softplus prior toward closed gates, gradient only (scheduler.py edge_price)
     sched_cost: float = field(default=0.0, metadata=_check(lambda v: v >= 0, "a float >= 0"))
 
 
