@@ -70,6 +70,10 @@ class GraphAttention(nn.Module):
         if adj_gradient not in ADJ_GRADIENTS:
             raise ValueError(f"adj_gradient must be one of {ADJ_GRADIENTS}, got {adj_gradient!r}")
         self.adj_gradient = adj_gradient
+        #: False inside an attack's forward passes (:meth:`~sb3_trustcomm.policies.networks.CommNetwork.attack_pass`):
+        #: the marginal gradient is a training surrogate for the scheduler, and an attack must differentiate the same
+        #: function in a rollout (eval mode) and in train()'s recomputation (train mode)
+        self.surrogate_gradients = True
         self.out_dim, self.n_heads, self.concat, self.self_loop = out_dim, n_heads, concat, self_loop
         self.negative_slope = negative_slope
         self.w_recv = nn.Linear(in_dim, n_heads * out_dim, bias=False)
@@ -167,7 +171,7 @@ class GraphAttention(nn.Module):
         # rows without any neighbour: softmax over all (finite) entries, then zeroed below -> no NaN anywhere
         safe = edge | ~edge.any(dim=2, keepdim=True)
         softmax = F.softmax(scores.masked_fill(~safe.unsqueeze(-1), float("-inf")), dim=2)
-        if self.adj_gradient == "marginal" and self.training and weights.requires_grad:
+        if self.adj_gradient == "marginal" and self.training and self.surrogate_gradients and weights.requires_grad:
             attention = self._marginal(softmax, scores, edge, weights)
         else:
             attention = softmax * weights.unsqueeze(-1)  # exact zeros off-graph, ST gradient (a gain) on G

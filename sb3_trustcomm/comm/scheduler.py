@@ -160,6 +160,8 @@ class HardAttentionScheduler(nn.Module):
         if not cost >= 0:
             raise ValueError(f"cost must be >= 0, got {cost!r}")
         self.cost = float(cost)
+        #: False inside an attack's forward passes (the price is a training surrogate, see ``GraphAttention``)
+        self.surrogate_gradients = True
         if gumbel_noise not in GUMBEL_NOISE:
             raise ValueError(f"gumbel_noise must be one of {GUMBEL_NOISE}, got {gumbel_noise!r}")
         if not tau > 0:
@@ -199,6 +201,6 @@ class HardAttentionScheduler(nn.Module):
                 raise ValueError("gumbel_noise='obs_hash' needs the observation key (observation_key(...))")
             noise = hashed_gumbel(key, logits.shape[1:]).to(logits.dtype)
         edges = straight_through_gumbel(logits, self.tau, noise)[..., 1] * comm_mask
-        if self.cost > 0 and self.training and edges.requires_grad:
+        if self.cost > 0 and self.training and self.surrogate_gradients and edges.requires_grad:
             edges = edge_price(edges, logits[..., 1] - logits[..., 0], comm_mask, self.cost)
         return edges

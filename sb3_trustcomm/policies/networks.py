@@ -29,9 +29,10 @@ module does not import ``sb3_trustcomm.attacks``). Hyper-parameters: one frozen 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
@@ -224,12 +225,29 @@ class CommNetwork(nn.Module):
             raise ValueError(f"{type(self).__name__} has no trust gate: gate must be one of {self.gate_modes}, got {gate!r}")
         return action_logits(self.communicate(obs, enc, messages, gate=gate, temperature=temperature).latent_pi)
 
+    @contextlib.contextmanager
+    def attack_pass(self) -> Iterator[None]:
+        """Inside: the learned graph's training-only surrogate gradients (``GraphAttention``'s marginal gradient, the
+        scheduler's price) are off, so an attack differentiates the same function in a rollout (eval mode) and in
+        ``train()``'s recomputation (train mode), and a deterministic attack sends the same messages in both (PPO's
+        first ratio stays 1). The forward values are the same either way."""
+        layers = [m for m in self.modules() if hasattr(m, "surrogate_gradients")]
+        saved = [m.surrogate_gradients for m in layers]
+        for m in layers:
+            m.surrogate_gradients = False
+        try:
+            yield
+        finally:
+            for m, value in zip(layers, saved, strict=True):
+                m.surrogate_gradients = value
+
     def view(self, obs: CommObs, enc: Encoded, action_logits: LogitsFn) -> CommView:
         """The read-only :class:`CommView` of this forward pass (``enc.messages`` must exist)."""
         assert enc.messages is not None
 
         def victim_logits(messages: Tensor, gate: str = "hard", temperature: float = 0.05) -> Tensor:
-            return self.victim_logits(obs, enc, messages, action_logits, gate, temperature)
+            with self.attack_pass():
+                return self.victim_logits(obs, enc, messages, action_logits, gate, temperature)
 
         return CommView(type(self).__name__, enc.messages.detach(), obs.comm_mask, victim_logits, gate_modes=self.gate_modes)
 
@@ -256,7 +274,8 @@ class CommNetwork(nn.Module):
             raise ValueError("an attached attack needs the policy's action_logits callable")
 
         def victim_logits_fn(messages: Tensor) -> Tensor:
-            return self.victim_logits(obs, enc, messages, action_logits)
+            with self.attack_pass():
+                return self.victim_logits(obs, enc, messages, action_logits)
 
         attacker_mask = obs.attacker > 0.5
         assert self.attack is not None
