@@ -213,4 +213,5 @@ def test_import_leaves_plain_sb3_algorithms_alone():
             "IC3NetPolicy",
             "NoCommPolicy",
             "AMEPolicy",
+            "TrustCommRobustPolicy",
         }
