@@ -22,6 +22,7 @@ __all__ = [
     "ATTACK_CALLBACK_NAMES",
     "LEARNERS",
     "METHODS",
+    "METHOD_LABELS",
     "POLICY_TO_METHOD",
     "RESERVED_ALGO_KEYS",
     "UNSUPPORTED_ZOO_KEYS",
@@ -41,6 +42,15 @@ METHODS: dict[str, str] = {
     "trustcomm_robust": "TrustCommRobustPolicy",
 }
 POLICY_TO_METHOD = {v: k for k, v in METHODS.items()}
+#: method name -> the name tables and figures print
+METHOD_LABELS: dict[str, str] = {
+    "trustcomm": "TrustComm",
+    "magic": "MAGIC",
+    "ic3net": "IC3Net",
+    "nocomm": "NoComm",
+    "ame": "AME",
+    "trustcomm_robust": "TrustCommRobust",
+}
 LEARNERS = ("ppo", "a2c")
 
 #: dotted names under which the attack callback may appear in ``callback``

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_trustcomm.config import ConfigError
+from sb3_trustcomm.config.registry import METHOD_LABELS
 
 __all__ = [
     "DEMO_ADAPTIVE",
@@ -41,14 +42,6 @@ DEMO_EPISODES = 10
 #: beta = 0: every step of the attacker is attacked (the campaign also reports the paper's beta = 0.3)
 DEMO_PGD: dict[str, Any] = {"name": "pgd", "epsilon": 0.5, "alpha": 0.1, "steps": 10, "beta": 0.0}
 DEMO_ADAPTIVE: dict[str, Any] = {"name": "adaptive_pgd", "epsilon": 0.5}
-_LABELS = {
-    "trustcomm": "TrustComm",
-    "magic": "MAGIC",
-    "ic3net": "IC3Net",
-    "nocomm": "NoComm",
-    "ame": "AME",
-    "trustcomm_robust": "TrustCommRobust",
-}
 
 
 def checkpoint_root(checkpoints: str | Path | None = None) -> Path:
@@ -137,7 +130,7 @@ def run_demo(
         model = models[method] = load_model(path)
         rows = []
         for name, attack in (("clean", None), ("PGD", DEMO_PGD), ("adaptive PGD", DEMO_ADAPTIVE)):
-            label = f"{_LABELS.get(method, method)} {name}"
+            label = f"{METHOD_LABELS.get(method, method)} {name}"
             try:
                 result = evaluate(model, env_id, attack=attack, n_episodes=episodes, seeds=[seed],
                                   env_kwargs=env_kwargs, label=label)  # fmt: skip
@@ -156,7 +149,7 @@ def run_demo(
     stage_done("evaluate", timings, t0)
 
     t0 = time.perf_counter()
-    folders = {_LABELS.get(e["method"], e["method"]): p.parent for e, p in picked}
+    folders = {METHOD_LABELS.get(e["method"], e["method"]): p.parent for e, p in picked}
     curve = plot_learning_curves(folders, out / "learning_curve.png", "success", title=f"Shipped pretraining: {env_id}")
     tc_entry = picked[0][0]
     gif = render_episode(models[tc_entry["method"]], env_id, out / "render", attack=DEMO_PGD, seed=seed + 2000,

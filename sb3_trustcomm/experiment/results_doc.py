@@ -40,6 +40,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from sb3_trustcomm.config.registry import METHOD_LABELS
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.report import disruption_table, shipped_records
 from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct
@@ -67,14 +68,7 @@ HEADLINE_SPECS = ("highway_v2", "intersection_v1", "lanemerge_v2")
 HEADLINE_TABLE_II = "table2_intersection8_v1"
 
 METHOD_ORDER = ("trustcomm", "magic", "ic3net", "nocomm", "ame", "trustcomm_robust")
-METHOD_NAMES = {
-    "trustcomm": "TrustComm",
-    "magic": "MAGIC",
-    "ic3net": "IC3Net",
-    "nocomm": "NoComm",
-    "ame": "AME",
-    "trustcomm_robust": "TrustCommRobust",
-}
+METHOD_NAMES = METHOD_LABELS
 SPEC_DIR = Path("experiments/paper")
 #: a marker stands alone on its line (so a document can quote one inline)
 _BLOCK = re.compile(r"^<!-- generated: (?P<name>[^>]*?) -->\n(?P<body>.*?)^<!-- end generated -->$", re.S | re.M)
