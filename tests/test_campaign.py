@@ -522,6 +522,52 @@ def test_retrain_from_shipped_checkpoints_without_a_pretrain_stage(shipped, tmp_
         load_spec(tiny_spec(tmp_path / "d", retrain={**retrain, "init_from": str(tmp_path / "nowhere")}))
 
 
+def test_pretrain_warm_start_from_a_model_template(toy_campaign, tmp_path):
+    """``pretrain.init_from``: each cell's pretraining starts from the model the template names for it (weights and
+    optimizer state, its own step counter); a bad template or a missing model is refused before any cell runs."""
+    from sb3_trustcomm.experiment.campaign import check_spec
+    from sb3_trustcomm.experiment.training import load_model
+
+    first, _ = toy_campaign
+    template = str(Path(first.out) / "{env_slug}" / "{method}" / "s{seed}" / "retrain" / "model.zip")
+    pretrain = {"budget": 128, "eval_freq": 128, "eval_episodes": 2, "eval_seeds": [100], "init_from": template}
+    stages = {TOY: {"ceiling": None, "stages": ["pretrain"]}}
+    # a learning rate of 1e-12: the trained weights stay where they started, so they show where that was
+    frozen = {"n_envs": 2, "n_steps": 32, "batch_size": 64, "n_epochs": 1, "learning_rate": 1e-12}
+    spec = load_spec(tiny_spec(tmp_path, seeds=[0], scenarios=stages, pretrain=pretrain, hyperparams=frozen))
+    cell = spec.cells()[0]
+    source = first.cell_dir(cell) / "retrain" / "model.zip"
+    assert spec.pretrain_init(cell) == source
+    check_spec(spec)
+    run_worker(spec, wait=False, log=lambda *_: None)
+    run_dir = spec.cell_dir(cell) / "pretrain"
+    assert json.loads((run_dir / "run.json").read_text())["init_from"] == str(source)
+    assert _model_steps(run_dir / "model.zip") == 128  # its own step counter
+
+    def distance(a, b):
+        pa, pb = a.policy.state_dict(), b.policy.state_dict()
+        return sum(float((pa[k].float() - pb[k].float()).abs().sum()) for k in pa)
+
+    start = load_model(source)
+    (tmp_path / "cold").mkdir()
+    cold_spec = load_spec(
+        tiny_spec(tmp_path / "cold", seeds=[0], scenarios=stages, pretrain={**pretrain, "init_from": None}, hyperparams=frozen)
+    )
+    run_worker(cold_spec, wait=False, log=lambda *_: None)
+    warm, cold = load_model(run_dir / "model.zip"), load_model(cold_spec.cell_dir(cell) / "pretrain" / "model.zip")
+    assert distance(warm, start) < 1e-3 < 1.0 < distance(cold, start)
+
+    for sub, bad, named in (("b", "{scenario}/{seeed}.zip", "seeed"), ("c", 3, "pretrain.init_from"), ("d", "{", "template")):
+        (tmp_path / sub).mkdir()
+        with pytest.raises(ConfigError, match=named):
+            load_spec(tiny_spec(tmp_path / sub, seeds=[0], scenarios=stages, pretrain={**pretrain, "init_from": bad}))
+    (tmp_path / "e").mkdir()
+    two = load_spec(tiny_spec(tmp_path / "e", seeds=[0, 1], scenarios=stages, pretrain=pretrain))
+    with pytest.raises(ConfigError, match=r"pretrain\.init_from.*s1/retrain/model\.zip.*\|1"):
+        check_spec(two)  # seed 1 has no first-stage model
+    assert not Path(two.out).exists()
+
+
 def test_report_from_the_shipped_checkpoints_matches_the_campaigns(toy_campaign, shipped, tmp_path, capsys):
     """``campaign report --shipped``: the same records as the campaign folders give, for the cells that ship (both
     stages); a shipped eval JSON that fails its sha256 is refused by name."""

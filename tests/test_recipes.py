@@ -181,3 +181,15 @@ def test_operating_point_recipe_beats_baseline_at_a_small_budget(tmp_path):
         model = train(cfg, tmp_path / recipe, seed=0)
         results[recipe] = success_under(model, cfg, None, 50, (1000, 1001), n_envs=50)
     assert results["operating_point"] > results["baseline"] + 0.05, results
+
+
+def test_anneal_recipe_decays_the_learning_rate_to_zero_over_the_run():
+    """``operating_point_anneal``: operating_point's learner with rl-zoo's ``lin_1e-4`` (1e-4 at the start, 0 at the end)."""
+    cfg = validate_entry({**BASE, "recipe": "operating_point_anneal"}, ENV, "x_ppo.yml")
+    op = validate_entry({**BASE, "recipe": "operating_point"}, ENV, "x_ppo.yml")
+    assert {k: v for k, v in cfg.algo_kwargs.items() if k != "learning_rate"} == {
+        k: v for k, v in op.algo_kwargs.items() if k != "learning_rate"
+    }
+    assert cfg.policy_kwargs == op.policy_kwargs
+    lr = cfg.algo_kwargs_resolved()["learning_rate"]
+    assert math.isclose(lr(1.0), 1e-4) and math.isclose(lr(0.5), 5e-5) and lr(0.0) == 0.0

@@ -13,6 +13,10 @@ Recipes (the measurements behind them: ``benchmarks/time_to_target.py`` and ``do
   4 epochs: 8 gradient steps per 4096-sample rollout, widths 64).
 * ``operating_point`` -- the same rollout with 5x the gradient steps (minibatch 1024, 10 epochs: 40 per rollout) and
   twice the width (encoder, actor and critic latents 128).
+* ``operating_point_anneal`` -- ``operating_point`` with the learning rate decaying linearly from 1e-4 to 0 over the
+  run (rl-zoo's ``lin_1e-4``). Meant as a warm-started second stage (a campaign's ``pretrain.init_from``, or
+  ``trustcomm train --init-from``) for cells that reach 96-98 % with ``operating_point`` and then swing by a few points
+  between evaluations at its fixed rate of 3e-4; the decay runs over the stage's own budget.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ class Recipe:
     n_steps: int = 64
     batch_size: int = 2048
     n_epochs: int = 4
-    learning_rate: float = 3e-4
+    learning_rate: float | str = 3e-4  # a float or rl-zoo's 'lin_<x>' schedule
     gamma: float = 0.97
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -62,6 +66,14 @@ RECIPES: dict[str, Recipe] = {
             n_epochs=10,
             policy_kwargs={"hidden_dim": 128, "latent_dim": 128, "critic_dim": 128},
             summary="64 x 64 rollout, minibatch 1024, 10 epochs, widths 128",
+        ),
+        Recipe(
+            "operating_point_anneal",
+            batch_size=1024,
+            n_epochs=10,
+            learning_rate="lin_1e-4",
+            policy_kwargs={"hidden_dim": 128, "latent_dim": 128, "critic_dim": 128},
+            summary="operating_point with the learning rate decaying linearly 1e-4 -> 0 (a warm-started second stage)",
         ),
     )
 }

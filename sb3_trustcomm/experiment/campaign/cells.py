@@ -275,7 +275,7 @@ def run_cell(spec: CampaignSpec, cell: Cell, command: str | None = None, log: An
         log(f"[{cell.key}] {stage}")
         if stage in ("pretrain", "retrain"):
             run_dir = cell_dir / stage
-            init = spec.init_model(cell) if stage == "retrain" else None
+            init = spec.init_model(cell) if stage == "retrain" else spec.pretrain_init(cell)
             info = _train_stage(spec, cell, stage, run_dir, init)
             info["wall_s"] = training_wall_s(run_dir)
             atomic_write_json(run_dir / "done.json", info)

@@ -22,6 +22,13 @@ With ``retrain.init_from: checkpoints`` a scenario may leave ``pretrain`` out: `
 ``retrain`` starts from, the shipped checkpoint of the same cell, ``<init_from>/<cell slug>/pretrain/model.zip``,
 verified against ``<init_from>/manifest.json`` before anything runs (Table II or Fig. 5 from the shipped models).
 
+With ``pretrain.init_from: <path template>`` pretraining is a warm-started second stage: each cell starts from the
+weights (and optimizer state) of the model the template names, formatted with ``{scenario}`` (``Intersection-v1``),
+``{env_slug}`` (``TrustComm-Intersection-v1``), ``{method}`` and ``{seed}``; for example
+``experiments/operating_point/eval/{scenario}.{method}.s{seed}.model.zip`` fine-tunes the evaluated first-stage
+models with the ``operating_point_anneal`` recipe. Every cell's file is checked before the first cell runs; a resumed
+cell continues from its own checkpoint.
+
 Env ids, zoo entries and attack names are checked by :func:`check_spec` (``campaign run`` calls it before the first
 cell; ``load_spec`` checks the rest). An unknown method, scenario or attack is a :class:`ConfigError` naming it.
 """
@@ -172,6 +179,14 @@ class CampaignSpec:
             entry.pop("callback", None)
         return entry
 
+    def pretrain_init(self, cell: Cell) -> Path | None:
+        """The model a cell's pretraining starts from (``pretrain.init_from`` formatted for it), or None (from scratch)."""
+        template = self.pretrain.get("init_from")
+        if template is None:
+            return None
+        scenario = cell.env_id.split("/", 1)[1]
+        return Path(template.format(scenario=scenario, env_slug=cell.env_id.replace("/", "-"), method=cell.method, seed=cell.seed))
+
     def init_model(self, cell: Cell) -> Path:
         """The pretrained weights of a cell (what ``zero_shot`` evaluates and ``retrain`` starts from): its own
         ``pretrain/model.zip``, or, for a scenario without ``pretrain``, the shipped checkpoint of the same cell under
@@ -203,7 +218,16 @@ def _is_attack_callback(cb: Any) -> bool:
 
 # ---------------------------------------------------------------------------------------------------------- loading
 _TOP = {f.name for f in dataclasses.fields(CampaignSpec)} - {"source"}
-_PRETRAIN = {"budget": None, "margin": 0.03, "eval_freq": 20_000, "eval_episodes": 50, "eval_seeds": [1000], "keep": "last"}
+_PRETRAIN = {
+    "budget": None,
+    "margin": 0.03,
+    "eval_freq": 20_000,
+    "eval_episodes": 50,
+    "eval_seeds": [1000],
+    "keep": "last",
+    "init_from": None,
+}
+_INIT_FIELDS = {"scenario", "env_slug", "method", "seed"}
 _EVAL = {"n_episodes": 100, "seeds": [0], "attacks": ["pgd"], "n_envs": 1}
 _RETRAIN = {"n_timesteps": 200_000, "attack_start": 4000, "attack": "pgd", "init_from": None}
 _SCENARIO = {f.name for f in dataclasses.fields(ScenarioSpec)}
@@ -300,6 +324,7 @@ def _load_stage_blocks(source: str, data: Mapping[str, Any]) -> tuple[dict, dict
         raise ConfigError(
             source, "pretrain.keep", pretrain["keep"], "expected 'last' (the final model) or 'best' (best evaluated)"
         )
+    _check_init_template(source, pretrain["init_from"])
     if not isinstance(pretrain["margin"], (int, float)) or not 0 <= pretrain["margin"] < 1:
         raise ConfigError(source, "pretrain.margin", pretrain["margin"], "expected a success-rate margin in [0, 1)")
     evaluation = _block(source, data, "evaluation", _EVAL)
@@ -322,6 +347,23 @@ def _load_stage_blocks(source: str, data: Mapping[str, Any]) -> tuple[dict, dict
             raise ConfigError(source, "retrain.init_from", init, "expected a checkpoint folder with a manifest.json")
         retrain["init_from"] = str(init)
     return pretrain, evaluation, retrain
+
+
+def _check_init_template(source: str, template: Any) -> None:
+    """``pretrain.init_from``: None or a path template using only ``{scenario}``, ``{env_slug}``, ``{method}``, ``{seed}``."""
+    if template is None:
+        return
+    import string
+
+    if not isinstance(template, str) or not template.strip():
+        raise ConfigError(source, "pretrain.init_from", template, "expected a model path template (a string)")
+    try:
+        fields = {f for _, f, _, _ in string.Formatter().parse(template) if f is not None}
+    except ValueError as e:
+        raise ConfigError(source, "pretrain.init_from", template, f"not a valid path template ({e})") from e
+    unknown = sorted(fields - _INIT_FIELDS)
+    if unknown:
+        raise ConfigError(source, "pretrain.init_from", template, f"unknown field(s) {unknown}; known: {sorted(_INIT_FIELDS)}")
 
 
 def _need_init_from(source: str, scenarios: Sequence[ScenarioSpec], retrain: Mapping[str, Any]) -> None:
@@ -470,7 +512,12 @@ def _check_attacker_counts(spec: CampaignSpec) -> None:
 
 def _check_init_models(spec: CampaignSpec) -> None:
     """Every cell that starts from ``retrain.init_from`` has its checkpoint there, listed in the manifest with a
-    matching sha256 (:func:`~sb3_trustcomm.experiment.campaign.manifest.load_manifest` refuses a corrupt file)."""
+    matching sha256 (:func:`~sb3_trustcomm.experiment.campaign.manifest.load_manifest` refuses a corrupt file); every
+    cell warm-started by ``pretrain.init_from`` has its model file."""
+    for cell in spec.cells():
+        path = spec.pretrain_init(cell)
+        if path is not None and "pretrain" in spec.scenario(cell.env_id).stages and not path.is_file():
+            raise ConfigError(spec.source, "pretrain.init_from", spec.pretrain["init_from"], f"no model {path} for cell {cell.key}")
     cells = [c for c in spec.cells() if "pretrain" not in spec.scenario(c.env_id).stages]
     if not cells:
         return

@@ -1,0 +1,10 @@
+# ic3net, second stage: the operating_point_anneal recipe (operating_point with the learning rate decaying 1e-4 -> 0),
+# warm-started by a campaign spec's pretrain.init_from from the first-stage model; widths 128, one `default` entry, IC3Net's own gate decides who talks.
+default:
+  policy: IC3NetPolicy
+  recipe: operating_point_anneal
+  backend: batched
+  n_timesteps: !!float 4e6
+  policy_kwargs: {msg_dim: 16}
+  env_kwargs:
+    config: {attackers: [0]}
