@@ -87,15 +87,18 @@ def test_a_missing_document_is_refused(in_repo, tmp_path):
         results_doc.main([str(tmp_path / "nope.md")])
 
 
-def _fresh_file(folder, scenario, method, clean_wins, pgd_wins, ceiling):
+def _fresh_file(folder, scenario, method, clean_wins, pgd_wins, ceiling, variant="", comm=None):
     from sb3_trustcomm.experiment.results_doc import PAPER_ATTACK
 
     def result(label, wins):
-        return {"label": label, "per_seed": [{"episodes": {"success": wins[:2]}}, {"episodes": {"success": wins[2:]}}]}
+        return {"label": label, "per_seed": [{"episodes": {"success": wins[:2]}}, {"episodes": {"success": wins[2:]}}],
+                "comm_stats": comm}  # fmt: skip
 
     payload = {"results": [result("clean", clean_wins), result(PAPER_ATTACK, pgd_wins)]}
-    (folder / f"{scenario}.{method}.s0.fresh500.json").write_text(json.dumps(payload))
-    (folder / f"{scenario}.{method}.s0.ceiling.json").write_text(json.dumps(ceiling))
+    tag = f"{scenario}.{method}.s0{variant}"
+    (folder / f"{tag}.fresh500.json").write_text(json.dumps(payload))
+    (folder / f"{tag}.ceiling.json").write_text(json.dumps(ceiling))
+    return folder / tag
 
 
 def test_operating_point_rows_count_episodes_and_mark_the_target(tmp_path):
@@ -108,11 +111,35 @@ def test_operating_point_rows_count_episodes_and_mark_the_target(tmp_path):
                 {"evals": [{"timesteps": 400000, "success": 0.9}]})  # fmt: skip
     table = operating_point(tmp_path)
     low, _ = wilson_interval(4, 4)
-    assert f"| Intersection-v1 | MAGIC | 0 | 1.20e6 (ceiling) | 99.5 % at 1.20e6 | 100.0 % (4/4) | {100 * low:.1f}-" in table
+    row = f"| Intersection-v1 | MAGIC | 0 | -, - | 1.20e6 (ceiling) | 99.5 % at 1.20e6 | 100.0 % (4/4) | {100 * low:.1f}-"
+    assert row in table
     assert "| 50.0 % (2/4) |" in table and "99 %: reached" in table
     # a cell still running, below the 8-agent target of 97 %
-    assert "| Intersection8-v1 | IC3Net | 0 | 0.40e6 (unfinished) | - | 75.0 % (3/4) |" in table
+    assert "| Intersection8-v1 | IC3Net | 0 | -, - | 0.40e6 (unfinished) | - | 75.0 % (3/4) |" in table
     assert "97 %: not reached" in table
+
+
+def test_operating_point_second_stage_row_names_both_recipes_and_adds_the_steps(tmp_path):
+    """A warm-started stage (``<cell>.<variant>`` files, ``run.json`` naming the first stage's model) reads
+    ``first -> second`` recipes and ``first + second`` steps; its first stage keeps its own row; comm stats shown."""
+    import yaml
+
+    from sb3_trustcomm.experiment.results_doc import operating_point
+
+    entry = {"policy": "TrustCommPolicy", "recipe": "operating_point", "policy_kwargs": {"graph": "complete"}}
+    first = _fresh_file(tmp_path, "Intersection-v1", "trustcomm", [True] * 4, [True] * 4,
+                        {"evals": [{"timesteps": 800000, "success": 0.98}], "best": {"timesteps": 800000, "success": 0.98}})  # fmt: skip
+    Path(f"{first}.config.yml").write_text(yaml.safe_dump({"TrustComm/Intersection-v1": entry}))
+    stopped = {"stopped_by": "ceiling", "stopped_at": 100000, "best": {"timesteps": 100000, "success": 0.99}}
+    second = _fresh_file(tmp_path, "Intersection-v1", "trustcomm", [True] * 4, [True, True, True, False], stopped,
+                         variant=".anneal", comm={"adjacency_density": 0.5, "attacker_scheduled_share": 0.25})  # fmt: skip
+    anneal = {**entry, "recipe": "operating_point_anneal"}
+    Path(f"{second}.config.yml").write_text(yaml.safe_dump({"TrustComm/Intersection-v1": anneal}))
+    Path(f"{second}.run.json").write_text(json.dumps({"init_from": f"{first}.model.zip"}))
+    table = operating_point(tmp_path)
+    assert "| TrustComm | 0 | operating_point, complete | 0.80e6 (unfinished) | 98.0 % at 0.80e6 |" in table
+    row = "| TrustComm | 0 | operating_point -> operating_point_anneal, complete | 0.80e6 + 0.10e6 (ceiling) | 99.0 % at 0.10e6 |"
+    assert row in table and "| 75.0 % (3/4) |" in table and "| 0.50 | 0.25 |" in table
 
 
 def test_operating_point_without_files_names_the_folder(tmp_path):

@@ -40,6 +40,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from sb3_trustcomm.config.registry import METHOD_LABELS
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.report import disruption_table, shipped_records
@@ -271,11 +273,55 @@ def _episode_successes(result: dict[str, Any]) -> list[bool]:
     return [bool(x) for block in result.get("per_seed") or [] for x in (block.get("episodes") or {}).get("success", [])]
 
 
+def _op_setting(tag: Path) -> tuple[str, float | None]:
+    """What a cell trained with, from the files ``evaluate_cells.sh`` copies beside its eval JSON: the recipe (a
+    warm-started stage as ``first -> second``, the first stage read from ``run.json``'s ``init_from``) and the graph,
+    plus the steps of the first stage's kept model (None without one)."""
+    def config(path: Path) -> dict[str, Any]:
+        if not path.is_file():
+            return {}
+        data = yaml.safe_load(path.read_text()) or {}
+        return next(iter(data.values()), {}) if isinstance(data, dict) and len(data) == 1 else {}
+
+    def recipe_of(cfg: dict[str, Any]) -> str:
+        """The entry's ``recipe``, or the recipe whose keys it sets by hand (``<name> (keys)``), else ``-``."""
+        from sb3_trustcomm.config.recipes import RECIPES
+
+        if cfg.get("recipe"):
+            return str(cfg["recipe"])
+        for name, r in RECIPES.items():
+            want = r.entry()
+            kwargs = want.pop("policy_kwargs")
+            if cfg and all(cfg.get(k) == v for k, v in want.items()) and all(
+                (cfg.get("policy_kwargs") or {}).get(k, 64) == v for k, v in kwargs.items()
+            ):
+                return f"{name} (keys)"
+        return "-"
+
+    cfg = config(tag.with_name(tag.name + ".config.yml"))
+    recipe = recipe_of(cfg)
+    kwargs = cfg.get("policy_kwargs") or {}
+    graph = str(kwargs.get("graph") or ("gate" if cfg.get("policy") == "IC3NetPolicy" else "-"))
+    first_steps = None
+    run = tag.with_name(tag.name + ".run.json")
+    init = json.loads(run.read_text()).get("init_from") if run.is_file() else None
+    if init:
+        first = Path(str(init).removesuffix(".model.zip"))
+        recipe = f"{recipe_of(config(first.with_name(first.name + '.config.yml')))} -> {recipe}"
+        ceiling = first.with_name(first.name + ".ceiling.json")
+        best = (json.loads(ceiling.read_text()).get("best") or {}) if ceiling.is_file() else {}
+        first_steps = best.get("timesteps")
+    return f"{recipe}, {graph}", first_steps
+
+
 def operating_point(root: str | Path = OPERATING_POINT_DIR) -> str:
-    """One row per ``<scenario>.<method>.s<seed>.fresh500.json`` under ``root`` with its ``ceiling.json``: steps at
-    the stop and what stopped it, the kept model's success on the stopping episodes, and its fresh clean and
-    paper's-PGD success with the Wilson 95 % interval (episode counts from the per-episode records). A cell whose
-    pretraining has not stopped (still running, or stopped by hand) reads "unfinished" at its last evaluation."""
+    """One row per ``<scenario>.<method>.s<seed>[.<variant>].fresh500.json`` under ``root`` with its
+    ``ceiling.json``: the recipe and graph it trained with (a second, warm-started stage as ``first -> second``), steps
+    at the stop and what stopped it (a second stage's as ``first + second``), the kept model's success on the stopping
+    episodes, its fresh clean and paper's-PGD success with the Wilson 95 % interval (episode counts from the
+    per-episode records), the adjacency density on the clean episodes (scheduled pairs / in-range pairs) and the share
+    of attacked decision steps on which the attacker was scheduled to anyone. A cell whose pretraining has not stopped
+    (still running, or stopped by hand) reads "unfinished" at its last evaluation."""
     from sb3_trustcomm.evaluation.metrics import wilson_interval
 
     root = Path(root)
@@ -290,20 +336,33 @@ def operating_point(root: str | Path = OPERATING_POINT_DIR) -> str:
         low, high = wilson_interval(sum(wins), len(wins))
         return f"{100 * sum(wins) / len(wins):.1f} % ({sum(wins)}/{len(wins)})", f"{100 * low:.1f}-{100 * high:.1f}"
 
-    head = ["scenario", "method", "seed", "steps (stopped by)", "stopping episodes (best)", "fresh, clean", "Wilson 95 %",
-            "fresh, paper's PGD", "Wilson 95 %", "target"]  # fmt: skip
+    def comm(result: dict[str, Any] | None, key: str) -> str:
+        value = ((result or {}).get("comm_stats") or {}).get(key)
+        return "-" if value is None else f"{value:.2f}"
+
+    head = ["scenario", "method", "seed", "recipe, graph", "steps (stopped by)", "stopping episodes (best)",
+            "fresh, clean", "Wilson 95 %", "fresh, paper's PGD", "Wilson 95 %", "density", "attacker scheduled",
+            "target"]  # fmt: skip
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     rows = []
     for path in files:
-        scenario, method, seed = path.name.removesuffix(".fresh500.json").split(".")
+        scenario, method, seed, *variant = path.name.removesuffix(".fresh500.json").split(".")
         payload = json.loads(path.read_text())
         by_label = {r["label"]: r for r in payload["results"]}
-        ceiling_path = path.with_name(path.name.replace(".fresh500.json", ".ceiling.json"))
+        tag = path.with_name(path.name.removesuffix(".fresh500.json"))
+        setting, first_steps = _op_setting(tag)
+        ceiling_path = tag.with_name(tag.name + ".ceiling.json")
         ceiling = json.loads(ceiling_path.read_text()) if ceiling_path.is_file() else {}
         evals = ceiling.get("evals") or []
         last = max((e["timesteps"] for e in evals), default=None)
         stopped = ceiling.get("stopped_at") or last
-        steps = f"{stopped / 1e6:.2f}e6 ({ceiling.get('stopped_by') or 'unfinished'})" if stopped else "-"
+        why = ceiling.get("stopped_by") or "unfinished"
+        if not stopped:
+            steps = "-"
+        elif first_steps is not None:
+            steps = f"{first_steps / 1e6:.2f}e6 + {stopped / 1e6:.2f}e6 ({why})"
+        else:
+            steps = f"{stopped / 1e6:.2f}e6 ({why})"
         best = ceiling.get("best") or {}
         best_txt = f"{100 * best['success']:.1f} % at {best['timesteps'] / 1e6:.2f}e6" if best else "-"
         clean, clean_ci = cell(by_label.get("clean"))
@@ -311,10 +370,13 @@ def operating_point(root: str | Path = OPERATING_POINT_DIR) -> str:
         target = OPERATING_POINT_TARGET.get(scenario, 0.99)
         wins = _episode_successes(by_label.get("clean") or {})
         reached = "-" if not wins else ("reached" if sum(wins) / len(wins) >= target else "not reached")
-        rows.append((METHOD_ORDER.index(method) if method in METHOD_ORDER else 99, scenario, seed, [
-            scenario, _name(method), seed.lstrip("s"), steps, best_txt, clean, clean_ci, pgd, pgd_ci,
-            f"{100 * target:.0f} %: {reached}"]))  # fmt: skip
-    for *_, row in sorted(rows, key=lambda r: (r[1], r[0], r[2])):
+        density = comm(by_label.get("clean"), "adjacency_density")
+        scheduled = comm(by_label.get(PAPER_ATTACK), "attacker_scheduled_share")
+        order = METHOD_ORDER.index(method) if method in METHOD_ORDER else 99
+        rows.append((scenario, order, seed, variant, [
+            scenario, _name(method), seed.lstrip("s"), setting, steps, best_txt, clean, clean_ci, pgd, pgd_ci,
+            density, scheduled, f"{100 * target:.0f} %: {reached}"]))  # fmt: skip
+    for *_, row in sorted(rows, key=lambda r: r[:4]):
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines)
 
