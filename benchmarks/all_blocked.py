@@ -20,7 +20,7 @@ import time
 import torch
 
 import sb3_trustcomm  # noqa: F401
-from sb3_trustcomm.batched import make_single_world_env
+from sb3_trustcomm.batched import batched_env_spec
 from sb3_trustcomm.evaluation import evaluate
 from sb3_trustcomm.experiment.training import load_model
 
@@ -37,10 +37,7 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(1)
     env_id = args.env
 
-    def env_spec(config=None, **kwargs):
-        return make_single_world_env(env_id, config=config, mirror_resets=True)
-
-    env_spec.__name__ = f"{env_id}[batched]"
+    env_spec = batched_env_spec(env_id)
     env_kwargs = {"config": {"n_agents": args.n_agents, "attackers": [0]}}
     kw = {"n_episodes": args.n_episodes, "seeds": args.seeds, "env_kwargs": env_kwargs, "n_envs": args.n_episodes}
     print(f"{env_id}, {args.n_episodes} episodes x seeds {args.seeds}\n")

@@ -74,3 +74,18 @@ def test_cli_evaluate_batched_rejects_an_id_it_does_not_simulate(capsys: pytest.
     assert info.value.code == 2
     err = capsys.readouterr().err
     assert "'TrustComm/CommRelay-v0' is not simulated by the batched backend" in err and "Traceback" not in err
+
+
+def test_batched_env_spec_names_itself_and_refuses_other_env_kwargs():
+    """``batched_env_spec``: the env constructor ``evaluate`` takes for the batched backend (what ``trustcomm evaluate
+    --backend batched`` uses): named ``<id>[batched]``, highway-env's episodes, config only."""
+    from sb3_trustcomm.batched import batched_env_spec
+    from sb3_trustcomm.envs.config import ConfigError
+
+    env_id, config = "TrustComm/Intersection-v1", {"attackers": 1}
+    spec = batched_env_spec(env_id)
+    assert spec.__name__ == f"{env_id}[batched]"
+    hw = gym.make(env_id, config=config)
+    np.testing.assert_allclose(spec(config=config).reset(seed=4)[0]["obs"], hw.reset(seed=4)[0]["obs"], atol=1e-6)
+    with pytest.raises(ConfigError, match="render_mode"):
+        spec(config=config, render_mode="rgb_array")

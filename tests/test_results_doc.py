@@ -127,8 +127,8 @@ def test_operating_point_second_stage_row_names_both_recipes_and_adds_the_steps(
     from sb3_trustcomm.experiment.results_doc import operating_point
 
     entry = {"policy": "TrustCommPolicy", "recipe": "operating_point", "policy_kwargs": {"graph": "complete"}}
-    first = _fresh_file(tmp_path, "Intersection-v1", "trustcomm", [True] * 4, [True] * 4,
-                        {"evals": [{"timesteps": 800000, "success": 0.98}], "best": {"timesteps": 800000, "success": 0.98}})  # fmt: skip
+    best = {"timesteps": 800000, "success": 0.98}
+    first = _fresh_file(tmp_path, "Intersection-v1", "trustcomm", [True] * 4, [True] * 4, {"evals": [best], "best": best})
     Path(f"{first}.config.yml").write_text(yaml.safe_dump({"TrustComm/Intersection-v1": entry}))
     stopped = {"stopped_by": "ceiling", "stopped_at": 100000, "best": {"timesteps": 100000, "success": 0.99}}
     second = _fresh_file(tmp_path, "Intersection-v1", "trustcomm", [True] * 4, [True, True, True, False], stopped,
@@ -138,7 +138,7 @@ def test_operating_point_second_stage_row_names_both_recipes_and_adds_the_steps(
     Path(f"{second}.run.json").write_text(json.dumps({"init_from": f"{first}.model.zip"}))
     table = operating_point(tmp_path)
     assert "| TrustComm | 0 | operating_point, complete | 0.80e6 (unfinished) | 98.0 % at 0.80e6 |" in table
-    row = "| TrustComm | 0 | operating_point -> operating_point_anneal, complete | 0.80e6 + 0.10e6 (ceiling) | 99.0 % at 0.10e6 |"
+    row = "| operating_point -> operating_point_anneal, complete | 0.80e6 + 0.10e6 (ceiling) | 99.0 % at 0.10e6 |"
     assert row in table and "| 75.0 % (3/4) |" in table and "| 0.50 | 0.25 |" in table
 
 

@@ -20,7 +20,7 @@ validated by its env, and ``tests/test_batched_*.py`` compare the two backends s
 """
 
 from sb3_trustcomm.batched.factory import BATCHED_ENV_IDS, HIGHWAY_ENV_ONLY_KEYS, make_batched_vec_env
-from sb3_trustcomm.batched.single import SingleWorldEnv, make_single_world_env
+from sb3_trustcomm.batched.single import SingleWorldEnv, batched_env_spec, make_single_world_env
 from sb3_trustcomm.batched.vec_env import BatchedVecEnv
 
 __all__ = [
@@ -28,6 +28,7 @@ __all__ = [
     "HIGHWAY_ENV_ONLY_KEYS",
     "BatchedVecEnv",
     "SingleWorldEnv",
+    "batched_env_spec",
     "make_batched_vec_env",
     "make_single_world_env",
 ]

@@ -16,6 +16,7 @@ step from each backend's own generator, so there the episodes share their start 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -78,3 +79,18 @@ def make_single_world_env(env_id: str, config: dict[str, Any] | None = None, mir
     from sb3_trustcomm.batched.factory import make_batched_vec_env
 
     return SingleWorldEnv(make_batched_vec_env(env_id, n_envs=1, seed=0, config=config, render=True), mirror_resets)
+
+
+def batched_env_spec(env_id: str) -> Callable[..., SingleWorldEnv]:
+    """An env constructor for :func:`~sb3_trustcomm.evaluation.evaluate` (``env_id=``) that plays ``env_id`` on the
+    batched backend with highway-env's episodes (``mirror_resets``); named ``<env_id>[batched]`` in results. It takes
+    ``config`` only: any other env kwarg is a :class:`~sb3_trustcomm.envs.config.ConfigError` naming it."""
+    from sb3_trustcomm.envs.config import ConfigError
+
+    def env_spec(config: dict[str, Any] | None = None, **kwargs: Any) -> SingleWorldEnv:
+        if kwargs:
+            raise ConfigError(f"the batched backend takes env_kwargs 'config' only, got {sorted(kwargs)}")
+        return make_single_world_env(env_id, config=config, mirror_resets=True)
+
+    env_spec.__name__ = env_spec.__qualname__ = f"{env_id}[batched]"
+    return env_spec

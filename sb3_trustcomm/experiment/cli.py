@@ -350,16 +350,10 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         attacks = [None, *(a for a in chosen if a is not None and a.name not in ("none", "clean"))]
     env_spec: Any = env_id
     if args.backend == "batched":
-        from sb3_trustcomm.batched import make_single_world_env
+        from sb3_trustcomm.batched import batched_env_spec
 
         _check_batched_id(parser, env_id)
-
-        def env_spec(config: dict[str, Any] | None = None, **kwargs: Any) -> Any:  # same episodes as highway-env's
-            if kwargs:
-                raise ConfigError(f"--backend batched takes env_kwargs 'config' only, got {sorted(kwargs)}")
-            return make_single_world_env(env_id, config=config, mirror_resets=True)
-
-        env_spec.__name__ = f"{env_id}[batched]"
+        env_spec = batched_env_spec(env_id)  # same episodes as highway-env's
     model = load_model(model_path, learner=run.learner)
     method = model_method(model)
     if meta and meta.get("method") and method and meta["method"] != method:

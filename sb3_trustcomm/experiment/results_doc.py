@@ -277,6 +277,7 @@ def _op_setting(tag: Path) -> tuple[str, float | None]:
     """What a cell trained with, from the files ``evaluate_cells.sh`` copies beside its eval JSON: the recipe (a
     warm-started stage as ``first -> second``, the first stage read from ``run.json``'s ``init_from``) and the graph,
     plus the steps of the first stage's kept model (None without one)."""
+
     def config(path: Path) -> dict[str, Any]:
         if not path.is_file():
             return {}
@@ -292,8 +293,10 @@ def _op_setting(tag: Path) -> tuple[str, float | None]:
         for name, r in RECIPES.items():
             want = r.entry()
             kwargs = want.pop("policy_kwargs")
-            if cfg and all(cfg.get(k) == v for k, v in want.items()) and all(
-                (cfg.get("policy_kwargs") or {}).get(k, 64) == v for k, v in kwargs.items()
+            if (
+                cfg
+                and all(cfg.get(k) == v for k, v in want.items())
+                and all((cfg.get("policy_kwargs") or {}).get(k, 64) == v for k, v in kwargs.items())
             ):
                 return f"{name} (keys)"
         return "-"

@@ -184,8 +184,8 @@ class CampaignSpec:
         template = self.pretrain.get("init_from")
         if template is None:
             return None
-        scenario = cell.env_id.split("/", 1)[1]
-        return Path(template.format(scenario=scenario, env_slug=cell.env_id.replace("/", "-"), method=cell.method, seed=cell.seed))
+        fields = {"scenario": cell.env_id.split("/", 1)[1], "env_slug": cell.env_id.replace("/", "-")}
+        return Path(template.format(**fields, method=cell.method, seed=cell.seed))
 
     def init_model(self, cell: Cell) -> Path:
         """The pretrained weights of a cell (what ``zero_shot`` evaluates and ``retrain`` starts from): its own
@@ -517,7 +517,8 @@ def _check_init_models(spec: CampaignSpec) -> None:
     for cell in spec.cells():
         path = spec.pretrain_init(cell)
         if path is not None and "pretrain" in spec.scenario(cell.env_id).stages and not path.is_file():
-            raise ConfigError(spec.source, "pretrain.init_from", spec.pretrain["init_from"], f"no model {path} for cell {cell.key}")
+            template = spec.pretrain["init_from"]
+            raise ConfigError(spec.source, "pretrain.init_from", template, f"no model {path} for cell {cell.key}")
     cells = [c for c in spec.cells() if "pretrain" not in spec.scenario(c.env_id).stages]
     if not cells:
         return
