@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         model = load_model(path)
         env_kwargs = copy.deepcopy(entry.get("env_kwargs") or {})
         (env_kwargs.get("config") or {}).pop("attackers", None)
-        eta = float(model.policy.comm_net.eta_trust)
+        eta = float(model.policy.mlp_extractor.eta_trust)
         runs = {}
         for name, value in (("own", None), ("zero", 0.0)):
             result = evaluate(model, batched_env_spec(env_id), n_episodes=args.episodes,
