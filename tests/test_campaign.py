@@ -271,6 +271,35 @@ def test_keep_best_ships_the_best_evaluated_model_and_keeps_the_last(tmp_path):
         load_spec(tiny_spec(tmp_path, pretrain={**pretrain, "keep": "newest"}))
 
 
+def test_every_new_best_is_checkpointed_so_a_resume_keeps_it(tmp_path, monkeypatch):
+    """``keep: best`` writes a checkpoint at each new best, and only then: a resume starts from the latest checkpoint and
+    forgets only what came after it, so the best evaluated model is never forgotten by a kill between checkpoints."""
+    from sb3_trustcomm.experiment.campaign.cells import CeilingStopCallback
+    from sb3_trustcomm.experiment.training import read_latest_checkpoint
+
+    spec = load_spec(tiny_spec(tmp_path, seeds=[0]))
+    cfg = spec.run_config(spec.cells()[0], "pretrain")
+    model = cfg.build_model(cfg.make_env(seed=0), seed=0)
+    from stable_baselines3.common.logger import configure
+
+    model.set_logger(configure(None, []))
+    successes = {128: 0.5, 256: 0.4, 384: 0.9}
+    monkeypatch.setattr("sb3_trustcomm.experiment.tuning.success_under", lambda m, *a, **k: successes[m.num_timesteps])
+    run = tmp_path / "run"
+    run.mkdir()
+    stopper = CeilingStopCallback(cfg, None, 128, 2, [100], run / "ceiling.json", keep_best=True)
+    stopper.init_callback(model)
+    stopper.on_training_start({}, {})
+    latest = []
+    for n in successes:
+        model.num_timesteps = n
+        stopper.on_rollout_start()
+        latest.append(read_latest_checkpoint(run / "checkpoints")["num_timesteps"])
+    assert latest == [128, 128, 384]  # 256 was no better: no checkpoint
+    state = json.loads((run / "ceiling.json").read_text())
+    assert state["best"] == {"timesteps": 384, "success": 0.9} and _model_steps(run / "best_model.zip") == 384
+
+
 def test_ceiling_evaluation_in_lockstep_gives_the_sequential_success(toy_campaign):
     """The stop callback's test evaluation with ``evaluation.n_envs`` > 1 plays the same episodes with the same
     outcomes as one at a time, so the ceiling decision does not depend on it."""

@@ -94,14 +94,13 @@ class CeilingStopCallback(BaseCallback):
         if self.keep_best and (best is None or success > best["success"]):
             from sb3_trustcomm.io import atomic_save_model
 
+            # a checkpoint first: a resume after a kill restarts from this step and keeps this best (a resume forgets
+            # every evaluation after its checkpoint, and the best with it); then the model, then the record
+            self._checkpoint()
             atomic_save_model(self.model, self.state_path.parent / BEST_MODEL)
             self.state["best"] = {"timesteps": n, "success": success}
         if self.target is not None and success >= self.target:
-            from sb3_trustcomm.experiment.training import AtomicCheckpointCallback
-
-            saver = AtomicCheckpointCallback(1, self.state_path.parent / "checkpoints")
-            saver.model = self.model
-            saver.save_now()  # a resume after a kill restarts from exactly the model that reached the target
+            self._checkpoint()  # a resume after a kill restarts from exactly the model that reached the target
             self.state.update(stopped_by="ceiling", stopped_at=n)
             self._stop = True
         atomic_write_json(self.state_path, self.state)
@@ -110,6 +109,16 @@ class CeilingStopCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         return not self._stop
+
+    def _checkpoint(self) -> None:
+        """A checkpoint of the model now, like the run's own (``checkpoints/``, monitor positions recorded)."""
+        from sb3_trustcomm.experiment.training import AtomicCheckpointCallback
+
+        run_dir = self.state_path.parent
+        monitor = run_dir / "monitor"
+        saver = AtomicCheckpointCallback(1, run_dir / "checkpoints", monitor_dir=monitor if monitor.is_dir() else None)
+        saver.model = self.model
+        saver.save_now()
 
 
 def _train_stage(spec: CampaignSpec, cell: Cell, stage: str, run_dir: Path, init_from: Path | None) -> dict[str, Any]:
