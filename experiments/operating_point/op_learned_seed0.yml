@@ -1,5 +1,5 @@
 # Issue 28: TrustComm and MAGIC with the paper's learned scheduler (graph: learned) and the operating_point recipe on
-# Intersection-v1, seed 0, beside the complete-graph cells of op_grid_seed0.yml / op_intersection_v1_trustcomm_ic3net.yml.
+# Intersection-v1 (and TrustComm on LaneMerge-v2), seed 0, beside the complete-graph cells of op_grid_seed0.yml / op_intersection_v1_trustcomm_ic3net.yml.
 # Same stopping rule and episodes (eval seeds 1000-1003, stop at 99 %, keep the best evaluated model); then
 # bash experiments/operating_point/evaluate_cells.sh on the chosen models (fresh seeds 20-29, disjoint), and
 # python -m sb3_trustcomm.experiment.results_doc for the density and success tables.
@@ -14,6 +14,7 @@ methods:
   trustcomm: {config: experiments/operating_point/grid_trustcomm_learned.yml}
 scenarios:
   TrustComm/Intersection-v1: {ceiling: 1.0, stages: [pretrain]}
+  TrustComm/LaneMerge-v2: {ceiling: 1.0, stages: [pretrain], methods: [trustcomm]}
 pretrain:
   budget: 4000000
   margin: 0.01
