@@ -357,9 +357,11 @@ class MessageAttack:
             clean_actions, sent_actions = clean_logits.argmax(-1), sent_logits.argmax(-1)
             flipped = (clean_actions != sent_actions) & victims & attacked_rows[:, None]
             counted = victims & attacked_rows[:, None]
-            pairs = torch.stack([clean_actions[counted], sent_actions[counted]], dim=1).tolist()
-        for a, b in pairs:
-            self.stats.flip_pairs[(a, b)] = self.stats.flip_pairs.get((a, b), 0) + 1
+            n_actions = clean_logits.shape[-1]
+            codes, counts = torch.unique(clean_actions[counted] * n_actions + sent_actions[counted], return_counts=True)
+        for code, count in zip(codes.tolist(), counts.tolist(), strict=True):  # one entry per distinct pair
+            pair = divmod(code, n_actions)
+            self.stats.flip_pairs[pair] = self.stats.flip_pairs.get(pair, 0) + count
         self.stats.flips_tracked = True
         self.stats.victims_seen += int(victims.sum())
         self.stats.victims_in_attacked_rows += int((victims & attacked_rows[:, None]).sum())

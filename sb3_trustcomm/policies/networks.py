@@ -231,7 +231,10 @@ class CommNetwork(nn.Module):
         scheduler's price) are off, so an attack differentiates the same function in a rollout (eval mode) and in
         ``train()``'s recomputation (train mode), and a deterministic attack sends the same messages in both (PPO's
         first ratio stays 1). The forward values are the same either way."""
-        layers = [m for m in self.modules() if hasattr(m, "surrogate_gradients")]
+        layers = self.__dict__.get("_surrogate_layers")
+        if layers is None:  # the module tree is fixed after construction: walk it once, not on every attack step
+            layers = [m for m in self.modules() if hasattr(m, "surrogate_gradients")]
+            self.__dict__["_surrogate_layers"] = layers
         saved = [m.surrogate_gradients for m in layers]
         for m in layers:
             m.surrogate_gradients = False
