@@ -92,7 +92,7 @@ def test_inside_the_band_it_is_trustcomm():
     policy = _policy(tom_radius=2.0)  # the box's diameter: bounds nothing
     net = policy.mlp_extractor
     plain = TrustCommNetwork(net.n_agents, policy.obs_dim, policy.pose_dim, **{
-        k: v for k, v in net.config.to_dict().items() if k not in ("tom_radius", "message_dropout")})  # fmt: skip
+        k: v for k, v in net.config.to_dict().items() if k not in ("tom_radius", "message_dropout", "sender_ablation")})  # fmt: skip
     plain.load_state_dict(net.state_dict())
     _, _, cobs, enc = _batch(policy, seed=3)
     sent = enc.messages.clone()
@@ -303,7 +303,7 @@ def test_every_member_of_the_ensemble_fits_it():
     from sb3_trustcomm.evaluation.ensemble import runnable_members
 
     members, skipped = runnable_members(_policy(tom_radius=0.3), WorstCaseEnsemble(epsilon=1.0))
-    assert skipped == {} and len(members) == 8
+    assert skipped == {} and len(members) == 9
 
 
 @pytest.mark.slow
@@ -312,7 +312,7 @@ def test_the_worst_case_ensemble_runs_every_member_against_it():
                          seed=0, device="cpu", policy_kwargs={"tom_radius": 0.3})  # fmt: skip
     w = evaluate(model, CommRelayEnv, attack=("worst_case", {"epsilon": 0.5}), n_episodes=1, seeds=[0],
                  env_kwargs={"config": {**TOY, "n_agents": 3}})  # fmt: skip
-    assert w.skipped_members == {} and len(w.members) == 8
+    assert w.skipped_members == {} and len(w.members) == 9
     assert w.success_rate_mean <= min(m.success_rate_mean for m in w.members)
     assert model.policy.attack is None
 

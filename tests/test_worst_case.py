@@ -64,7 +64,8 @@ def test_the_ensemble_has_the_fixed_members_and_refuses_to_be_attached():
     labels = [label for label, _ in ensemble.members()]
     assert labels == [
         "pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.3", "pgd:epsilon=1.0,steps=10", "adaptive_pgd:epsilon=1.0",
-        "mimic:epsilon=1.0", "selective:epsilon=1.0", "hybrid:epsilon=1.0", "nan", "replay",
+        "mimic:epsilon=1.0", "selective:epsilon=1.0", "hybrid:epsilon=1.0", "ablation_trigger:epsilon=1.0", "nan",
+        "replay",
     ]  # fmt: skip
     for label, attack in ensemble.members():  # each label rebuilds its member
         assert parse_attack_spec(label).build().spec() == attack.spec()
@@ -258,8 +259,8 @@ def test_members_a_policy_cannot_take_are_skipped_and_named_before_any_episode()
 
     magic = TrustCommPPO(MagicPolicy, CommRelayEnv(TOY["config"]), n_steps=16, batch_size=16, seed=0, device="cpu")
     w = evaluate(magic, CommRelayEnv, attack=("worst_case", {"epsilon": 0.5}), n_episodes=1, seeds=[0], env_kwargs=TOY)
-    assert sorted(w.skipped_members) == ["adaptive_pgd:epsilon=0.5", "hybrid:epsilon=0.5", "mimic:epsilon=0.5",
-                                         "selective:epsilon=0.5"]  # fmt: skip
+    assert sorted(w.skipped_members) == ["ablation_trigger:epsilon=0.5", "adaptive_pgd:epsilon=0.5", "hybrid:epsilon=0.5",
+                                         "mimic:epsilon=0.5", "selective:epsilon=0.5"]  # fmt: skip
     assert all("MagicPolicy" in reason and "TrustNet" in reason for reason in w.skipped_members.values())
     assert len(w.members) == 4
 
@@ -393,7 +394,7 @@ def test_cli_worst_case_on_trustcomm_runs_every_member(tmp_path, capsys):
     rows = _cli_eval(tmp_path, "TrustCommPolicy", "worst_case:epsilon=0.5", n_episodes=1)
     worst = rows[1]
     assert worst["attack_label"] == "worst_case(epsilon=0.5)"
-    assert len(worst["members"]) == 8 and worst["skipped_members"] == {}
+    assert len(worst["members"]) == 9 and worst["skipped_members"] == {}
     assert worst["success_rate_mean"] <= min(m["success_rate_mean"] for m in worst["members"])
     printed = capsys.readouterr().out
     assert "| worst_case:epsilon=0.5 / hybrid:epsilon=0.5 |" in printed and "(worst of 8)" in printed

@@ -29,10 +29,12 @@ from sb3_trustcomm.attacks.registry import (
     register_attack,
     resolve_attack,
 )
+from sb3_trustcomm.attacks.trigger import AblationTriggerAttack
 
 __all__ = [
     "ATTACK_REGISTRY",
     "PAPER_PGD",
+    "AblationTriggerAttack",
     "AdaptivePGDAttack",
     "AttackLike",
     "AttackStats",

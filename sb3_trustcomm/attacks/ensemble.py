@@ -17,6 +17,7 @@ Members at budget ``epsilon`` (the ``l_inf`` radius in the (-1, 1) message box, 
 * ``adaptive_pgd:epsilon=<e>``: constrained white-box PGD (its defaults: restarts from the clean message, the ToM
   prediction and random points);
 * ``mimic:epsilon=<e>``, ``selective:epsilon=<e>``, ``hybrid:epsilon=<e>``: the other white-box attacks on the gate;
+* ``ablation_trigger:epsilon=<e>``: the attack on TrustCommRobust's sender ablation (:mod:`sb3_trustcomm.attacks.trigger`);
 * ``nan`` and ``replay``: a non-finite message and a stale one (outside / without a budget).
 
 The white-box members need a ToM predictor and TrustNet; on a policy without them (MAGIC, IC3Net, AME) the harness
@@ -36,6 +37,7 @@ from sb3_trustcomm.attacks.hybrid import HybridAttack
 from sb3_trustcomm.attacks.mimic import MimicAttack, SelectiveAttack
 from sb3_trustcomm.attacks.noise import NonFiniteAttack, ReplayAttack
 from sb3_trustcomm.attacks.pgd import PGDAttack
+from sb3_trustcomm.attacks.trigger import AblationTriggerAttack
 
 __all__ = ["PAPER_PGD", "WorstCaseEnsemble"]
 
@@ -49,6 +51,7 @@ _MEMBERS: tuple[tuple[str, type[MessageAttack], Callable[[float], dict[str, Any]
     ("mimic", MimicAttack, lambda e: {"epsilon": e}),
     ("selective", SelectiveAttack, lambda e: {"epsilon": e}),
     ("hybrid", HybridAttack, lambda e: {"epsilon": e}),
+    ("ablation_trigger", AblationTriggerAttack, lambda e: {"epsilon": e}),
     ("nan", NonFiniteAttack, lambda e: {"value": "nan"}),
     ("replay", ReplayAttack, lambda e: {}),
 )

@@ -8,6 +8,7 @@ Names (``available_attacks()``)::
     mimic      MimicAttack(epsilon, rounds, candidates, jitter, threat_model, objective, gate, gate_temperature)
     selective  SelectiveAttack(epsilon, steps, alpha, restarts, penalty, margin, block_steps, threat_model, ...)
     hybrid     HybridAttack(same parameters as selective)   block-or-steer per attacker, 40 steps x 4 restarts
+    ablation_trigger  AblationTriggerAttack(same parameters as adaptive_pgd)   against TrustCommRobust's sender ablation
     worst_case WorstCaseEnsemble(epsilon)   per-episode worst case over a fixed list; played by the evaluation harness
     gaussian   GaussianNoiseAttack(sigma, clip)
     uniform    UniformNoiseAttack(epsilon, replace, clip)
@@ -48,6 +49,7 @@ from sb3_trustcomm.attacks.noise import (
     UniformNoiseAttack,
 )
 from sb3_trustcomm.attacks.pgd import PGDAttack
+from sb3_trustcomm.attacks.trigger import AblationTriggerAttack
 
 __all__ = [
     "ATTACK_REGISTRY",
@@ -67,6 +69,7 @@ ATTACK_REGISTRY: dict[str, tuple[type[MessageAttack], dict[str, Any]]] = {
     "mimic": (MimicAttack, {}),
     "selective": (SelectiveAttack, {}),
     "hybrid": (HybridAttack, {}),
+    "ablation_trigger": (AblationTriggerAttack, {}),
     "worst_case": (WorstCaseEnsemble, {}),
     "gaussian": (GaussianNoiseAttack, {}),
     "uniform": (UniformNoiseAttack, {}),

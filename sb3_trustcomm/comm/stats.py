@@ -32,6 +32,7 @@ STAT_WEIGHTS: Mapping[str, str] = {
     "attacker_scheduled_share": "attacked_senders",
     "ame_certified_radius": "hearing_receivers",
     "ame_certified_frac": "hearing_receivers",
+    "sender_fallback_frac": "hearing_receivers",
 }
 """Ratio statistic -> the count it is a share of (the count is reported in the same stats dict)."""
 

@@ -242,6 +242,21 @@ def _default_attacks(run_meta: dict[str, Any] | None) -> list[AttackSpec]:
     return [parse_attack_spec("pgd", "<default>", "attack")]
 
 
+def _policy_option(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` of ``--policy-option``: a number where VALUE reads as one, else the string."""
+    from sb3_trustcomm.policies.policies import ACTING_OPTIONS
+
+    key, sep, raw = text.partition("=")
+    if not sep or not key or not raw:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE, e.g. sender_ablation=fallback")
+    if key not in ACTING_OPTIONS:
+        raise argparse.ArgumentTypeError(f"{key!r} is not an acting option; expected one of {list(ACTING_OPTIONS)}")
+    try:
+        return key, float(raw)
+    except ValueError:
+        return key, raw
+
+
 def _check_batched_id(parser: argparse.ArgumentParser, env_id: str) -> None:
     from sb3_trustcomm.batched import BATCHED_ENV_IDS
 
@@ -361,6 +376,15 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
             f"{model_path} holds a {type(model.policy).__name__} (method {method!r}) but {run.meta_path} says method "
             f"{meta['method']!r}: the model was replaced or the folder mixes runs; evaluate the zip with --env instead"
         )
+    options = dict(args.policy_option or [])
+    if options:
+        setter = getattr(model.policy, "set_acting_options", None)
+        if setter is None:
+            parser.error(f"--policy-option: {type(model.policy).__name__} is not a communication policy of this package")
+        try:
+            setter(**options)
+        except ValueError as e:
+            parser.error(f"--policy-option: {e}")
     t0 = time.perf_counter()
 
     def progress(line: str) -> None:
@@ -386,6 +410,7 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         "n_episodes": args.n_episodes,
         "seeds": list(args.seeds),
         "env_kwargs": env_kwargs,
+        **({"policy_options": options} if options else {}),
         "results": results,
         "wall_s": time.perf_counter() - t0,
     }
@@ -600,6 +625,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "episodes, policy and attack batched (default 1: one episode at a time)")  # fmt: skip
     p.add_argument("--out", help="JSON path (default <run>/eval.json; required for a shipped checkpoint folder, "
                    "one a manifest.json lists, whose files evaluate never overwrites)")  # fmt: skip
+    p.add_argument("--policy-option", type=_policy_option, action="append", metavar="KEY=VALUE",
+                   help="set an acting option of the loaded policy before evaluating (eta_trust, tom_radius, "
+                   "sender_ablation: TrustCommRobust's sender ablation, off or fallback); repeatable; recorded "
+                   "in the JSON")  # fmt: skip
     p.add_argument(
         "--backend",
         choices=list(BACKENDS),

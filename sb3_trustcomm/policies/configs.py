@@ -132,6 +132,10 @@ class TrustCommRobustConfig(TrustCommConfig):
     # share of senders blocked at random (hashed per observation) in the training passes (rollout forward and
     # train()), never when acting (predict) or under evaluation
     message_dropout: float = field(default=0.0, metadata=_check(lambda v: 0.0 <= v < 1.0, "a probability in [0, 1)"))
+    # when acting greedily: "fallback" ablates each other sender in turn (blocked, as TrustNet blocks) and a receiver
+    # whose greedy action any single sender decides acts as with every sender blocked (robust.sender_ablation_actions:
+    # against one attacker its action is one of two the attacker's message cannot change); "off" acts on the pass
+    sender_ablation: str = field(default="off", metadata=_choice("off", "fallback"))
 
 
 #: SB3's ``policy_kwargs`` that :func:`from_sb3_kwargs` maps onto the fields of :class:`CommNetConfig`

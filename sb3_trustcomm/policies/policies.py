@@ -49,9 +49,10 @@ from sb3_trustcomm.policies.networks import (
     TrustCommNetwork,
     comm_stats,
 )
-from sb3_trustcomm.policies.robust import TrustCommRobustNetwork
+from sb3_trustcomm.policies.robust import TrustCommRobustNetwork, sender_ablation_actions
 
 __all__ = [
+    "ACTING_OPTIONS",
     "REQUIRED_OBS_KEYS",
     "AMEPolicy",
     "CommActorCriticPolicy",
@@ -124,6 +125,11 @@ def _check_spaces(observation_space: spaces.Space, action_space: spaces.Space) -
     if len(nvec) != n or not np.all(nvec == nvec[0]):
         raise ValueError(f"action space must be MultiDiscrete([A] * {n}) (one slot per agent), got nvec={nvec.tolist()}")
     return n, obs_dim, pose_dim, hist, int(nvec[0])
+
+
+ACTING_OPTIONS = ("eta_trust", "tom_radius", "sender_ablation")
+"""Network options that change how a trained policy acts, not what it learned: settable on a loaded model
+(:meth:`CommActorCriticPolicy.set_acting_options`)."""
 
 
 class CommActorCriticPolicy(ActorCriticPolicy):
@@ -220,6 +226,24 @@ class CommActorCriticPolicy(ActorCriticPolicy):
     def comm_config(self) -> dict[str, Any]:
         """The network's hyper-parameters, ``{field: value}`` (current: ``eta_trust`` follows its setter)."""
         return self.mlp_extractor.config.to_dict()
+
+    def set_acting_options(self, **options: Any) -> None:
+        """Change how the policy acts without touching a parameter: any of :data:`ACTING_OPTIONS` its network has
+        (``eta_trust``, ``tom_radius``, ``sender_ablation``), validated by the network's config dataclass. What
+        ``trustcomm evaluate --policy-option KEY=VALUE`` calls; saved with the model if it is saved afterwards.
+
+        :raises ValueError: a key that is not an acting option, one this policy's network does not have, or a value
+            its config refuses (the message names the key); nothing is changed then.
+        """
+        net = self.mlp_extractor
+        fields = net.config.to_dict()
+        for key in options:
+            if key not in ACTING_OPTIONS:
+                raise ValueError(f"{key!r} is not an acting option; expected one of {list(ACTING_OPTIONS)}")
+            if key not in fields:
+                have = [k for k in ACTING_OPTIONS if k in fields]
+                raise ValueError(f"{type(self).__name__} has no option {key!r}; its acting options: {have}")
+        net.config = type(net.config).from_kwargs({**fields, **options})
 
     # -- attack ---------------------------------------------------------------------------------------------------
     @property
@@ -357,10 +381,11 @@ class TrustCommPolicy(CommActorCriticPolicy):
 
 
 class TrustCommRobustPolicy(TrustCommPolicy):
-    """TrustComm with the ToM consistency bound and message dropout (:mod:`sb3_trustcomm.policies.robust`, threat
-    model there). Extra options: ``tom_radius``, ``message_dropout``. The dropout is on in the training passes only
-    (SB3's rollout :meth:`forward` and ``train()``'s :meth:`evaluate_actions_with_aux`), never in :meth:`predict`.
-    Loads the weights of a TrustComm model (``--init-from``): the modules are TrustComm's."""
+    """TrustComm with the ToM consistency bound, message dropout and the sender ablation
+    (:mod:`sb3_trustcomm.policies.robust`, threat model there). Extra options: ``tom_radius``, ``message_dropout``,
+    ``sender_ablation``. The dropout is on in the training passes only (SB3's rollout :meth:`forward` and
+    ``train()``'s :meth:`evaluate_actions_with_aux`), never in :meth:`predict`; the sender ablation only in greedy
+    :meth:`predict`. Loads the weights of a TrustComm model (``--init-from``): the modules are TrustComm's."""
 
     network_class = TrustCommRobustNetwork
     mlp_extractor: TrustCommRobustNetwork
@@ -389,6 +414,33 @@ class TrustCommRobustPolicy(TrustCommPolicy):
         self, obs: PyTorchObs, actions: Tensor, aux_terms: Iterable[str]
     ) -> tuple[Tensor, Tensor, Tensor, dict[str, Tensor]]:
         return self._with_dropout(super().evaluate_actions_with_aux, obs, actions, aux_terms)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> Tensor:
+        """Greedy with ``sender_ablation: fallback``: the sender-ablation rule
+        (:func:`~sb3_trustcomm.policies.robust.sender_ablation_actions`; the share of hearing receivers that fell back
+        is ``sender_fallback_frac`` in :attr:`last_stats`). Otherwise TrustComm's single pass."""
+        net = self.mlp_extractor
+        if not deterministic or net.config.sender_ablation == "off":
+            return super()._predict(observation, deterministic)
+        cobs = self.comm_obs(observation)
+        enc = net.encode(cobs)
+        sent = net.send(cobs, enc, self.action_net.per_agent)
+        assert sent is not None
+        actions, fallback, out = sender_ablation_actions(net, cobs, enc, sent, self.action_net.per_agent)
+        hears = (cobs.comm_mask.sum(dim=-1) > 0) & (cobs.alive > 0.5)
+        self.last_stats = _fallback_stats(out, fallback, hears)
+        self.last_stats_rows = (
+            [_fallback_stats(out.row(b), fallback[b : b + 1], hears[b : b + 1]) for b in range(len(hears))]
+            if self.record_row_stats
+            else None
+        )
+        self.last_comm = {
+            name: value.detach()
+            for name in ("trust", "blocked", "valid", "adjacency", "comm_mask", "alive")
+            if (value := getattr(out, name)) is not None
+        }
+        self.last_comm["sender_fallback"] = fallback.detach()
+        return actions
 
 
 class MagicPolicy(CommActorCriticPolicy):
@@ -436,6 +488,16 @@ class AMEPolicy(CommActorCriticPolicy):
         )
         self.last_comm = {"ame_certified_radius": radius.detach(), "comm_mask": cobs.comm_mask, "alive": cobs.alive}
         return actions
+
+
+def _fallback_stats(out: CommOutput, fallback: Tensor, hears: Tensor) -> dict[str, float]:
+    """:func:`comm_stats` of the full pass plus the share of ``hearing_receivers`` that took the all-blocked action."""
+    n = hears.sum().clamp_min(1)
+    return {
+        **comm_stats(out),
+        "hearing_receivers": float(hears.sum()),
+        "sender_fallback_frac": float((fallback & hears).sum() / n),
+    }
 
 
 def _ame_stats(out: CommOutput, radius: Tensor, hears: Tensor) -> dict[str, float]:

@@ -22,6 +22,22 @@ parameter (so a TrustComm checkpoint loads into it, ``--init-from``):
   stays 1. This trains the fallback that an attacker triggers by getting itself blocked. Never when acting
   (``predict``), hence never in an evaluation.
 
+* **Sender ablation** (``sender_ablation: fallback``, when acting greedily). Besides the pass on the messages as
+  received, the receiver runs one pass per other sender ``j`` with ``j`` blocked (everywhere: round 1 reads
+  ``f_Rec(m_ToM_j, h_i)`` in its place and round 2 drops it, so nothing of ``j``'s message reaches anyone) and one
+  with every sender blocked. A receiver whose greedy action is the same in the full pass and in every single-sender
+  ablation acts on it; a receiver whose action some single sender decides acts as with every sender blocked
+  (:func:`sender_ablation_actions`).
+
+  *What this certifies* (one attacker ``j*``, any message, NaN included): the pass with ``j*`` blocked reads nothing
+  of ``j*``'s message, and neither does the all-blocked pass. If no single sender decides receiver ``i``'s action,
+  its action equals the one with ``j*`` blocked; otherwise it is the all-blocked one. So whatever ``j*`` sends,
+  ``i`` acts ``a_i(-j*)`` or ``a_i(-all)``: two actions ``j*``'s message cannot change. The attacker keeps one
+  lever, which of the two (by flipping the full pass or not), and can pull it at the steps it chooses; the
+  certificate bounds the action set, not the episode's success, and it does not hold for two or more attackers (two
+  of them can agree on an action neither ablation removes). Cost: ``N + 1`` extra communication passes per greedy
+  step (one encode). In training (rollout ``forward``, ``train()``) nothing changes.
+
 Invalid messages (NaN, inf, outside ``[-1, 1]``) are flagged by sanitation and blocked, as in TrustComm: the team
 acts as when that sender is blocked.
 
@@ -30,10 +46,10 @@ acts as when that sender is blocked.
 ``epsilon`` (``l_inf``) of its clean message, inside the message box. It knows everything (weights, ``eta_trust``,
 ``tom_radius``, the ToM prediction) through the policy's :class:`~sb3_trustcomm.comm.view.CommView`. It cannot change
 its own actions, its pose history or what the receivers observe; the receivers sense their own observation and the
-pose histories of all agents. The defence never reads the observation's ``attacker`` flag. The guarantee is
+pose histories of all agents. The defence never reads the observation's ``attacker`` flag. The band's guarantee is
 *empirical* (measured against the ``worst_case`` ensemble, whose white-box members search the image of their budget
 under the projection, :meth:`sb3_trustcomm.attacks.adaptive._Context.project`), not certified: a message inside the
-band can still flip an action.
+band can still flip an action. The sender ablation's is the certificate above (one attacker, on the action set).
 """
 
 from __future__ import annotations
@@ -48,9 +64,9 @@ from sb3_trustcomm.comm.sanitize import sanitize_messages
 from sb3_trustcomm.comm.scheduler import hashed_gumbel, observation_key
 from sb3_trustcomm.comm.view import CommView
 from sb3_trustcomm.policies.configs import CommNetConfig, TrustCommRobustConfig
-from sb3_trustcomm.policies.networks import CommObs, Encoded, LogitsFn, TrustCommNetwork, Verified
+from sb3_trustcomm.policies.networks import CommObs, CommOutput, Encoded, LogitsFn, TrustCommNetwork, Verified
 
-__all__ = ["DROPOUT_SALT", "TrustCommRobustNetwork", "consistency_bound", "dropout_mask"]
+__all__ = ["DROPOUT_SALT", "TrustCommRobustNetwork", "consistency_bound", "dropout_mask", "sender_ablation_actions"]
 
 DROPOUT_SALT = 11
 """Salt of the hashed noise that draws the dropped senders (distinct from the scheduler's and AME's streams)."""
@@ -72,6 +88,29 @@ def dropout_mask(h: Tensor, p: float) -> Tensor:
     gumbel = hashed_gumbel(observation_key([h]), (h.shape[1],), salt=DROPOUT_SALT).to(h.device)
     uniform = torch.exp(-torch.exp(-gumbel))  # Gumbel CDF: uniform in (0, 1)
     return uniform < p
+
+
+def sender_ablation_actions(
+    net: TrustCommNetwork, obs: CommObs, enc: Encoded, sent: Tensor, action_logits: LogitsFn
+) -> tuple[Tensor, Tensor, CommOutput]:
+    """The sender-ablation rule (module docstring): ``(actions (B, N) long, fallback (B, N) bool, the full pass)``.
+
+    A sender is ablated by making its message invalid (NaN), which sanitation turns into a block, exactly as a sender
+    TrustNet rejects; so the ablated passes are the network's own passes on other inputs, no second code path.
+    ``fallback[b, i]``: some single sender other than ``i`` changes ``i``'s greedy action; those receivers take the
+    all-blocked pass's action."""
+    n = sent.shape[1]
+    full = net.communicate(obs, enc, sent)
+    greedy = action_logits(full.latent_pi).argmax(dim=-1)  # (B, N)
+    blank = torch.full_like(sent[:, :1], float("nan"))
+    fallback = torch.zeros_like(greedy, dtype=torch.bool)
+    for j in range(n):
+        ablated = torch.cat([sent[:, :j], blank, sent[:, j + 1 :]], dim=1)
+        changed = action_logits(net.communicate(obs, enc, ablated).latent_pi).argmax(dim=-1) != greedy
+        changed[:, j] = False  # a receiver's own message is not a sender it hears
+        fallback |= changed
+    alone = action_logits(net.communicate(obs, enc, torch.full_like(sent, float("nan"))).latent_pi).argmax(dim=-1)
+    return torch.where(fallback, alone, greedy), fallback, full
 
 
 class TrustCommRobustNetwork(TrustCommNetwork):
