@@ -59,15 +59,44 @@ def attach_wall(evals: list[dict[str, Any]], progress_csv: Path) -> list[dict[st
     return out
 
 
+def first_stage(run_dir: Path) -> tuple[int, float] | None:
+    """``(env steps, learner wall s)`` of the whole first stage a warm-started run (``run.json``'s ``init_from``)
+    started from, read from the files ``evaluate_cells.sh`` copies beside its model (``<tag>.model.zip`` ->
+    ``<tag>.progress.csv``, ``<tag>.ceiling.json``); None for a run that was not warm-started.
+
+    :raises FileNotFoundError: warm-started, but the first stage's curve is not beside its model
+    """
+    meta = run_dir / "run.json"
+    init = json.loads(meta.read_text()).get("init_from") if meta.is_file() else None
+    if not init:
+        return None
+    tag = str(init).removesuffix(".zip").removesuffix(".model")
+    progress, ceiling = Path(f"{tag}.progress.csv"), Path(f"{tag}.ceiling.json")
+    if not progress.is_file():
+        raise FileNotFoundError(f"{run_dir} starts from {init}, but its first stage's curve {progress} is missing")
+    with open(progress) as f:
+        rows = [r for r in csv.DictReader(f) if r.get("time/total_timesteps") and r.get("time/time_elapsed")]
+    steps = max(int(float(r["time/total_timesteps"])) for r in rows)
+    evals = json.loads(ceiling.read_text()).get("evals") or [] if ceiling.is_file() else []
+    wall = max(float(r["time/time_elapsed"]) for r in rows) - sum(float(e.get("wall_s", 0.0)) for e in evals)
+    return steps, wall
+
+
 def summarise(label: str, run_dir: Path) -> dict[str, Any]:
+    """One row: the first evaluation at each target. A warm-started run counts its first stage's whole budget too
+    (steps and wall), since that is what it took to get there; the row says ``first + second``."""
     state = json.loads((run_dir / "ceiling.json").read_text())
     evals = attach_wall(state.get("evals") or [], run_dir / "progress.csv")
+    base = first_stage(run_dir)
+    steps0, wall0 = base if base is not None else (0, 0.0)
     row: dict[str, Any] = {"run": label, "evals": len(evals), "best": max((e["success"] for e in evals), default=None)}
-    row["last_timesteps"] = evals[-1]["timesteps"] if evals else 0
+    if base is not None:
+        row["run"] = f"{label} (first stage {steps0:,} steps + second)"
+    row["last_timesteps"] = steps0 + (evals[-1]["timesteps"] if evals else 0)
     for target in TARGETS:
         hit = first_reaching(evals, target)
-        row[f"steps_{target:.2f}"] = hit["timesteps"] if hit else None
-        row[f"wall_{target:.2f}"] = hit["train_wall_s"] if hit else None
+        row[f"steps_{target:.2f}"] = steps0 + hit["timesteps"] if hit else None
+        row[f"wall_{target:.2f}"] = wall0 + hit["train_wall_s"] if hit else None
     return row
 
 
@@ -149,7 +178,10 @@ def main(argv: list[str] | None = None) -> int:
         for d in missing:  # a cell not evaluated yet (its first evaluation writes ceiling.json)
             print(f"skipped {d}: no evaluation yet (no ceiling.json)", file=sys.stderr)
         dirs = [d for d in dirs if d not in missing]
-        rows = [summarise(str(d), d) for d in dirs]
+        try:
+            rows = [summarise(str(d), d) for d in dirs]
+        except FileNotFoundError as e:
+            p.error(str(e))
     else:
         from sb3_trustcomm.config.recipes import RECIPES
 

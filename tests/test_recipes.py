@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 import math
 from pathlib import Path
 
@@ -193,3 +194,45 @@ def test_anneal_recipe_decays_the_learning_rate_to_zero_over_the_run():
     assert cfg.policy_kwargs == op.policy_kwargs
     lr = cfg.algo_kwargs_resolved()["learning_rate"]
     assert math.isclose(lr(1.0), 1e-4) and math.isclose(lr(0.5), 5e-5) and lr(0.0) == 0.0
+
+
+# ------------------------------------------------------------------------------------------------ time to target
+def _time_to_target():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("time_to_target", Path("benchmarks/time_to_target.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _stage(folder: Path, evals, rows, init_from=None) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "ceiling.json").write_text(json.dumps({"evals": evals}))
+    (folder / "progress.csv").write_text(
+        "time/total_timesteps,time/time_elapsed\n" + "".join(f"{n},{t}\n" for n, t in rows)
+    )
+    (folder / "run.json").write_text(json.dumps({"init_from": init_from}))
+
+
+def test_time_to_target_counts_a_warm_started_runs_first_stage(tmp_path):
+    """A second stage reaching 99 % after 1e5 of its own steps, from a first stage that trained 8e5 steps in 400 s
+    (10 s of which were its evaluations): 9e5 steps and 400 - 10 + 60 s to the target; without the first stage's
+    curve beside its model the command refuses, naming the file, instead of printing the second stage alone."""
+    ttt = _time_to_target()
+    first = tmp_path / "eval"
+    _stage(first, [{"timesteps": 800_000, "success": 0.96, "wall_s": 10.0}], [(400_000, 200.0), (800_000, 400.0)])
+    for suffix in ("ceiling.json", "progress.csv"):
+        (first / suffix).rename(tmp_path / f"cell.{suffix}")
+    second = tmp_path / "second"
+    evals = [{"timesteps": 100_000, "success": 0.99, "wall_s": 5.0}]
+    _stage(second, evals, [(100_000, 60.0)], init_from=str(tmp_path / "cell.model.zip"))
+    row = ttt.summarise("second", second)
+    assert row["steps_0.99"] == 900_000 and row["wall_0.99"] == pytest.approx(450.0)
+    assert "first stage 800,000 steps" in row["run"]
+    alone = tmp_path / "alone"
+    _stage(alone, evals, [(100_000, 60.0)])
+    assert ttt.summarise("alone", alone)["steps_0.99"] == 100_000
+    (tmp_path / "cell.progress.csv").unlink()
+    with pytest.raises(SystemExit):
+        ttt.main(["--runs", str(second)])

@@ -195,7 +195,7 @@ def test_evaluate_sets_acting_options_records_them_and_refuses_bad_ones_before_a
     assert main([*base, "--policy-option", "sender_ablation=fallback", "--attack", "ablation_trigger", "--out", str(out)]) == 0
     payload = json.loads(out.read_text())
     assert payload["policy_options"] == {"sender_ablation": "fallback"}
-    attacked = [r for r in payload["results"] if r["label"] != "clean"][0]
+    attacked = next(r for r in payload["results"] if r["label"] != "clean")
     assert "sender_fallback_frac" in attacked["comm_stats"]
     for bad, says in [
         ("sender_ablation=on", "sender_ablation"),  # the config refuses the value

@@ -91,8 +91,9 @@ def test_inside_the_band_it_is_trustcomm():
 
     policy = _policy(tom_radius=2.0)  # the box's diameter: bounds nothing
     net = policy.mlp_extractor
+    robust_only = ("tom_radius", "message_dropout", "sender_ablation")
     plain = TrustCommNetwork(net.n_agents, policy.obs_dim, policy.pose_dim, **{
-        k: v for k, v in net.config.to_dict().items() if k not in ("tom_radius", "message_dropout", "sender_ablation")})  # fmt: skip
+        k: v for k, v in net.config.to_dict().items() if k not in robust_only})  # fmt: skip
     plain.load_state_dict(net.state_dict())
     _, _, cobs, enc = _batch(policy, seed=3)
     sent = enc.messages.clone()
