@@ -209,9 +209,7 @@ def _time_to_target():
 def _stage(folder: Path, evals, rows, init_from=None) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "ceiling.json").write_text(json.dumps({"evals": evals}))
-    (folder / "progress.csv").write_text(
-        "time/total_timesteps,time/time_elapsed\n" + "".join(f"{n},{t}\n" for n, t in rows)
-    )
+    (folder / "progress.csv").write_text("time/total_timesteps,time/time_elapsed\n" + "".join(f"{n},{t}\n" for n, t in rows))
     (folder / "run.json").write_text(json.dumps({"init_from": init_from}))
 
 
