@@ -212,3 +212,27 @@ def test_evaluate_sets_acting_options_records_them_and_refuses_bad_ones_before_a
         main([*base[:1], str(tmp_path / "magic.zip"), *base[2:], "--policy-option", "sender_ablation=fallback",
               "--out", str(tmp_path / "refused.json")])  # fmt: skip
     assert "MagicPolicy has no option 'sender_ablation'" in capsys.readouterr().err
+
+
+def test_an_aimed_trigger_pulls_the_lever_only_towards_its_action():
+    policy = _policy(eta_trust=0.5, tom_radius=0.5)
+    net, logits = policy.mlp_extractor, policy.action_net.per_agent
+    _, cobs, enc = _batch(policy, seeds=range(16))
+    clean, n = enc.messages, enc.messages.shape[1]
+    with torch.no_grad():
+        a_minus = _greedy(policy, cobs, enc, _without(clean, [0]))
+        a_all = _greedy(policy, cobs, enc, _without(clean, list(range(n))))
+    lever = (a_minus != a_all)[:, 1:]
+    counts = torch.bincount(a_all[:, 1:][lever], minlength=7)
+    aim = int(counts.argmax())
+    for action, expect_any in [(aim, True), (int((counts == 0).nonzero()[0]), False)]:
+        policy.set_attack(make_attack("ablation_trigger", epsilon=1.0, fallback_action=action, seed=0))
+        with torch.no_grad():
+            sent = net.send(cobs, enc, logits)
+        policy.set_attack(None)
+        attacked = (sent != clean).flatten(1).any(dim=1)
+        aimed_rows = (lever & (a_all[:, 1:] == action)).any(dim=1)
+        assert not attacked[~aimed_rows].any(), action
+        assert bool(attacked.any()) == expect_any, action
+    with pytest.raises(ValueError, match="fallback_action"):
+        make_attack("ablation_trigger", fallback_action=-1)

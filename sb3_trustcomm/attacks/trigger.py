@@ -14,11 +14,15 @@ by changing the full pass's greedy action (which sets the fallback off) or not. 
 
 It is the greedy strategy "take the fallback whenever it is a different action"; the attacker cannot compute which
 of the two actions hurts the episode more, so the ensemble also keeps the members that trigger indiscriminately
-(``adaptive_pgd``, ``hybrid``). Every message stays in the ``epsilon`` ball and the message box. On a policy without
+(``adaptive_pgd``, ``hybrid``). ``fallback_action=K`` aims the lever: trigger only where the fallback action is
+``K`` (e.g. 1, FASTER_MAJOR: make a receiver speed up exactly when the pass without the attacker would not).
+Every message stays in the ``epsilon`` ball and the message box. On a policy without
 the rule the attack is still valid (it moves victims off the attacker-ablated action), only not aimed at anything.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import torch
 from torch import Tensor
@@ -32,10 +36,43 @@ __all__ = ["AblationTriggerAttack"]
 class AblationTriggerAttack(AdaptivePGDAttack):
     """Sets the sender-ablation fallback off where it changes a receiver's action (see the module docstring).
 
-    Parameters as :class:`~sb3_trustcomm.attacks.adaptive.AdaptivePGDAttack` (the search is the same; its reference
-    action is the attacker-ablated one, not the clean one)."""
+    :param fallback_action: None (trigger wherever the two actions differ) or an action index: trigger only where
+        the all-blocked action is this one.
+    :param others: as :class:`~sb3_trustcomm.attacks.adaptive.AdaptivePGDAttack` (the search is the same; its
+        reference action is the attacker-ablated one, not the clean one).
+    """
 
     name = "ablation_trigger"
+
+    def __init__(
+        self,
+        epsilon: float = 0.5,
+        fallback_action: int | None = None,
+        steps: int = 20,
+        alpha: float | None = None,
+        restarts: int = 4,
+        penalty: float = 10.0,
+        margin: float = 0.05,
+        threat_model: str = "message",
+        objective: str = "margin",
+        gate: str = "straight_through",
+        gate_temperature: float = 0.05,
+        track_flips: bool = True,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__(
+            epsilon, steps, alpha, restarts, penalty, margin, threat_model, objective, gate, gate_temperature,
+            track_flips, seed,
+        )  # fmt: skip
+        if fallback_action is not None and (
+            isinstance(fallback_action, bool) or not isinstance(fallback_action, int) or fallback_action < 0
+        ):
+            raise ValueError(f"fallback_action must be None or an action index >= 0, got {fallback_action!r}")
+        self.fallback_action = fallback_action
+
+    def params(self) -> dict[str, Any]:
+        extra = {} if self.fallback_action is None else {"fallback_action": self.fallback_action}
+        return {**extra, **super().params()}
 
     def _attack(
         self, messages: Tensor, attacker_mask: Tensor, victim_logits_fn: VictimLogitsFn, comm_mask: Tensor
@@ -49,6 +86,8 @@ class AblationTriggerAttack(AdaptivePGDAttack):
         # the receivers on which the lever changes the action; 2-hop receivers count (the rule blocks a sender in
         # both GAT rounds), the attackers themselves do not
         ctx.victims = (ablated != alone) & ~att
+        if self.fallback_action is not None:
+            ctx.victims &= alone == self.fallback_action
         ctx.rows = ctx.victims.any(dim=1)
         ctx.slots = (att & ctx.rows[:, None])[..., None].to(ctx.clean.dtype)
         ctx.clean_actions = ablated
