@@ -117,6 +117,10 @@ def test_operating_point_rows_count_episodes_and_mark_the_target(tmp_path):
     # a cell still running, below the 8-agent target of 97 %
     assert "| Intersection8-v1 | IC3Net | 0 | -, - | 0.40e6 (unfinished) | - | 75.0 % (3/4) |" in table
     assert "97 %: not reached" in table
+    # NoComm is trained alike and reported at whatever it reaches: no target, even at 100 %
+    _fresh_file(tmp_path, "LaneMerge-v2", "nocomm", [True] * 4, [True] * 4, stopped)
+    nocomm = next(line for line in operating_point(tmp_path).splitlines() if "| NoComm |" in line)
+    assert nocomm.endswith("| none (trained alike) |") and "reached" not in nocomm
 
 
 def test_operating_point_second_stage_row_names_both_recipes_and_adds_the_steps(tmp_path):

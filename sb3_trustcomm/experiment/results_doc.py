@@ -267,6 +267,9 @@ def fig5_disruption(spec_name: str, root: str | Path = "checkpoints") -> str:
 OPERATING_POINT_DIR = Path("experiments/operating_point/eval")
 #: greedy clean success on fresh episodes a cell must reach (the paper's "> 99 %"; 97 % on the 8-agent intersection)
 OPERATING_POINT_TARGET = {"Intersection8-v1": 0.97}
+#: the methods the operating-point target is set for (issue 24); NoComm and AME are trained alike and reported at
+#: whatever they reach
+TARGET_METHODS = ("trustcomm", "magic", "ic3net")
 
 
 def _episode_successes(result: dict[str, Any]) -> list[bool]:
@@ -304,7 +307,8 @@ def _op_setting(tag: Path) -> tuple[str, float | None]:
     cfg = config(tag.with_name(tag.name + ".config.yml"))
     recipe = recipe_of(cfg)
     kwargs = cfg.get("policy_kwargs") or {}
-    graph = str(kwargs.get("graph") or ("gate" if cfg.get("policy") == "IC3NetPolicy" else "-"))
+    own = {"IC3NetPolicy": "gate", "NoCommPolicy": "no messages"}
+    graph = str(kwargs.get("graph") or own.get(str(cfg.get("policy")), "-"))
     first_steps = None
     run = tag.with_name(tag.name + ".run.json")
     init = json.loads(run.read_text()).get("init_from") if run.is_file() else None
@@ -373,12 +377,13 @@ def operating_point(root: str | Path = OPERATING_POINT_DIR) -> str:
         target = OPERATING_POINT_TARGET.get(scenario, 0.99)
         wins = _episode_successes(by_label.get("clean") or {})
         reached = "-" if not wins else ("reached" if sum(wins) / len(wins) >= target else "not reached")
+        goal = f"{100 * target:.0f} %: {reached}" if method in TARGET_METHODS else "none (trained alike)"
         density = comm(by_label.get("clean"), "adjacency_density")
         scheduled = comm(by_label.get(PAPER_ATTACK), "attacker_scheduled_share")
         order = METHOD_ORDER.index(method) if method in METHOD_ORDER else 99
         rows.append((scenario, order, seed, variant, [
             scenario, _name(method), seed.lstrip("s"), setting, steps, best_txt, clean, clean_ci, pgd, pgd_ci,
-            density, scheduled, f"{100 * target:.0f} %: {reached}"]))  # fmt: skip
+            density, scheduled, goal]))  # fmt: skip
     for *_, row in sorted(rows, key=lambda r: r[:4]):
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines)
