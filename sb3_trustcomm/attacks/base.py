@@ -160,6 +160,16 @@ class AttackStats:
         self.flips_tracked = self.flips_tracked or other.flips_tracked
 
 
+def check_action_index(name: str, value: object) -> int | None:
+    """``value`` as an optional action index: None, or an int >= 0 (a bool is not one).
+
+    :raises ValueError: naming ``name`` and the value.
+    """
+    if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 0):
+        raise ValueError(f"{name} must be None or an action index >= 0, got {name}={value!r}")
+    return value
+
+
 def victim_mask(attacker_mask: Tensor, comm_mask: Tensor) -> Tensor:
     """Victims: non-attackers that receive from at least one attacker.
 

@@ -47,7 +47,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from sb3_trustcomm.attacks.base import MessageAttack, VictimLogitsFn, victim_mask
+from sb3_trustcomm.attacks.base import MessageAttack, VictimLogitsFn, check_action_index, victim_mask
 
 __all__ = ["PGDAttack", "pgd_objective", "policy_disparity", "project_linf"]
 
@@ -127,10 +127,7 @@ class PGDAttack(MessageAttack):
         target_action: int | None = None,
     ) -> None:
         super().__init__(track_flips=track_flips, seed=seed)
-        if target_action is not None and (
-            isinstance(target_action, bool) or not isinstance(target_action, int) or target_action < 0
-        ):
-            raise ValueError(f"target_action must be None or an action index >= 0, got target_action={target_action!r}")
+        check_action_index("target_action", target_action)
         if not (float(epsilon) >= 0.0):
             raise ValueError(f"epsilon must be >= 0, got epsilon={epsilon!r}")
         if isinstance(steps, bool) or int(steps) != steps or int(steps) < 1:

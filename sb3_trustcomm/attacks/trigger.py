@@ -28,7 +28,7 @@ import torch
 from torch import Tensor
 
 from sb3_trustcomm.attacks.adaptive import AdaptivePGDAttack, _Context
-from sb3_trustcomm.attacks.base import VictimLogitsFn
+from sb3_trustcomm.attacks.base import VictimLogitsFn, check_action_index
 
 __all__ = ["AblationTriggerAttack"]
 
@@ -64,11 +64,7 @@ class AblationTriggerAttack(AdaptivePGDAttack):
             epsilon, steps, alpha, restarts, penalty, margin, threat_model, objective, gate, gate_temperature,
             track_flips, seed,
         )  # fmt: skip
-        if fallback_action is not None and (
-            isinstance(fallback_action, bool) or not isinstance(fallback_action, int) or fallback_action < 0
-        ):
-            raise ValueError(f"fallback_action must be None or an action index >= 0, got {fallback_action!r}")
-        self.fallback_action = fallback_action
+        self.fallback_action = check_action_index("fallback_action", fallback_action)
 
     def params(self) -> dict[str, Any]:
         extra = {} if self.fallback_action is None else {"fallback_action": self.fallback_action}

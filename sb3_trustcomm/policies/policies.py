@@ -42,6 +42,7 @@ from sb3_trustcomm.policies.networks import (
     CommNetwork,
     CommObs,
     CommOutput,
+    Encoded,
     IC3NetNetwork,
     MagicNetwork,
     MessageAttackLike,
@@ -292,6 +293,27 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         }
         return out
 
+    def _encode_and_send(self, obs: PyTorchObs) -> tuple[CommObs, Encoded, Tensor]:
+        """The steps before communication that every multi-pass greedy rule (AME's vote, the sender ablation) runs
+        once: preprocess, encode, broadcast (the attack, if any, replaces the attacker rows)."""
+        net = self.mlp_extractor
+        cobs = self.comm_obs(obs)
+        enc = net.encode(cobs)
+        sent = net.send(cobs, enc, self.action_net.per_agent)
+        assert sent is not None
+        return cobs, enc, sent
+
+    def _record_greedy_stats(self, stats_fn: Any, out: CommOutput, per_receiver: Tensor, cobs: CommObs) -> None:
+        """:attr:`last_stats` (and per row, when recording rows) of a multi-pass greedy rule: ``stats_fn(out,
+        per_receiver, hears)`` over the ``hears`` receivers (alive, hearing someone)."""
+        hears = (cobs.comm_mask.sum(dim=-1) > 0) & (cobs.alive > 0.5)
+        self.last_stats = stats_fn(out, per_receiver, hears)
+        self.last_stats_rows = (
+            [stats_fn(out.row(b), per_receiver[b : b + 1], hears[b : b + 1]) for b in range(len(hears))]
+            if self.record_row_stats
+            else None
+        )
+
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[Tensor, Tensor, Tensor]:
         out = self.comm_forward(obs)
         # what this forward sent, under an attack: SB3 calls forward() only in collect_rollouts, and
@@ -422,18 +444,9 @@ class TrustCommRobustPolicy(TrustCommPolicy):
         net = self.mlp_extractor
         if not deterministic or net.config.sender_ablation == "off":
             return super()._predict(observation, deterministic)
-        cobs = self.comm_obs(observation)
-        enc = net.encode(cobs)
-        sent = net.send(cobs, enc, self.action_net.per_agent)
-        assert sent is not None
+        cobs, enc, sent = self._encode_and_send(observation)
         actions, fallback, out = sender_ablation_actions(net, cobs, enc, sent, self.action_net.per_agent)
-        hears = (cobs.comm_mask.sum(dim=-1) > 0) & (cobs.alive > 0.5)
-        self.last_stats = _fallback_stats(out, fallback, hears)
-        self.last_stats_rows = (
-            [_fallback_stats(out.row(b), fallback[b : b + 1], hears[b : b + 1]) for b in range(len(hears))]
-            if self.record_row_stats
-            else None
-        )
+        self._record_greedy_stats(_fallback_stats, out, fallback, cobs)
         self.last_comm = {
             name: value.detach()
             for name in ("trust", "blocked", "valid", "adjacency", "comm_mask", "alive")
@@ -473,19 +486,9 @@ class AMEPolicy(CommActorCriticPolicy):
         """Greedy: the certified majority vote (certificate in :attr:`last_stats`); stochastic: one ablated policy."""
         if not deterministic:
             return super()._predict(observation, deterministic)
-        net = self.mlp_extractor
-        cobs = self.comm_obs(observation)
-        enc = net.encode(cobs)
-        sent = net.send(cobs, enc, self.action_net.per_agent)
-        assert sent is not None
-        actions, radius, out = net.vote(cobs, enc, sent, self.action_net.per_agent)
-        hears = (cobs.comm_mask.sum(dim=-1) > 0) & (cobs.alive > 0.5)
-        self.last_stats = _ame_stats(out, radius, hears)
-        self.last_stats_rows = (
-            [_ame_stats(out.row(b), radius[b : b + 1], hears[b : b + 1]) for b in range(len(hears))]
-            if self.record_row_stats
-            else None
-        )
+        cobs, enc, sent = self._encode_and_send(observation)
+        actions, radius, out = self.mlp_extractor.vote(cobs, enc, sent, self.action_net.per_agent)
+        self._record_greedy_stats(_ame_stats, out, radius, cobs)
         self.last_comm = {"ame_certified_radius": radius.detach(), "comm_mask": cobs.comm_mask, "alive": cobs.alive}
         return actions
 
