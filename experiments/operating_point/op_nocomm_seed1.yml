@@ -1,5 +1,6 @@
-# Seed 1 of op_nocomm_seed0.yml (Intersection-v1 only): NoComm with the operating_point recipe (grid_nocomm.yml), on the two scenarios where TrustComm reached or
-# neared the operating point: the team that does not communicate, trained like the others, is the floor of issue 25's
+# Seed 1 of op_nocomm_seed0.yml, Intersection-v1 only: NoComm with the operating_point recipe (grid_nocomm.yml). Seed 0
+# reached 99.0 % on 500 fresh episodes, level with the communicating teams (RESULTS 1.1); this checks it on a second
+# seed. The team that does not communicate, trained like the others, is the floor of issue 25's
 # targets and the "reported at whatever they reach" row of the operating-point table. Same stopping rule and episodes as
 # every operating-point cell (eval seeds 1000-1003, stop at 99 %, keep the best evaluated model); budget 2e6 steps, twice
 # what TrustComm with the learned graph needed on Intersection-v1. Then
