@@ -234,3 +234,55 @@ def test_time_to_target_counts_a_warm_started_runs_first_stage(tmp_path):
     (tmp_path / "cell.progress.csv").unlink()
     with pytest.raises(SystemExit):
         ttt.main(["--runs", str(second)])
+
+
+# ------------------------------------------------------------------------------------------- evaluate_cells.sh
+def _fake_python(tmp_path: Path, fail: bool) -> Path:
+    """A ``PY`` for evaluate_cells.sh: ``-m sb3_trustcomm evaluate ... --out X`` writes a stub result (or fails), and
+    meanwhile replaces the cell's best model, as a cell still training would; anything else runs the real Python."""
+    import sys
+
+    fake = tmp_path / "py.sh"
+    fake.write_text(f"""#!/usr/bin/env bash
+if [ "$1" = "-m" ]; then
+  out=""; model="$4"; prev=""
+  for a in "$@"; do [ "$prev" = "--out" ] && out="$a"; prev="$a"; done
+  echo newer > "$CELL/best_model.zip"; echo '{{"best": "newer"}}' > "$CELL/ceiling.json"
+  {"exit 3" if fail else ""}
+  printf '{{"model": "%s", "results": [], "evaluated": "%s"}}' "$model" "$(cat "$model")" > "$out"
+  exit 0
+fi
+exec {sys.executable} "$@"
+""")
+    fake.chmod(0o755)
+    return fake
+
+
+@pytest.mark.parametrize("fail", [False, True])
+def test_evaluate_cells_ships_the_snapshot_it_evaluated_and_nothing_on_failure(tmp_path, fail):
+    import os
+    import subprocess
+
+    cell = tmp_path / "runs" / "TrustComm-Intersection-v1" / "magic" / "s0" / "pretrain"
+    cell.mkdir(parents=True)
+    (cell / "best_model.zip").write_text("evaluated\n")
+    for name in ("ceiling.json", "progress.csv", "config.yml", "run.json"):
+        (cell / name).write_text('{"best": "evaluated"}\n' if name == "ceiling.json" else "x\n")
+    out = tmp_path / "eval"
+    out.mkdir()
+    (out / "Intersection-v1.magic.s0.model.zip").write_text("old\n")
+    env = {**os.environ, "PY": str(_fake_python(tmp_path, fail)), "OUT": str(out), "CELL": str(cell)}
+    run = subprocess.run(["bash", "experiments/operating_point/evaluate_cells.sh", str(cell)], env=env,
+                         capture_output=True, text=True)  # fmt: skip
+    tag = out / "Intersection-v1.magic.s0"
+    assert not [p for p in out.iterdir() if p.name.startswith(".stage")]
+    if fail:
+        assert run.returncode != 0
+        assert sorted(p.name for p in out.iterdir()) == ["Intersection-v1.magic.s0.model.zip"]
+        assert (out / "Intersection-v1.magic.s0.model.zip").read_text() == "old\n"
+        return
+    assert run.returncode == 0, run.stderr
+    result = json.loads(Path(f"{tag}.fresh500.json").read_text())
+    assert result["evaluated"] == "evaluated" and result["model"] == f"{tag}.model.zip"
+    assert Path(f"{tag}.model.zip").read_text() == "evaluated\n"  # not the best kept while it was evaluated
+    assert json.loads(Path(f"{tag}.ceiling.json").read_text()) == {"best": "evaluated"}
