@@ -40,16 +40,21 @@ def first_reaching(evals: list[dict[str, Any]], target: float) -> dict[str, Any]
     return None
 
 
+def read_curve(progress_csv: Path) -> list[tuple[int, float]]:
+    """``(timesteps, time_elapsed)`` of every logged row of a ``progress.csv`` ([] without the file)."""
+    if not progress_csv.is_file():
+        return []
+    with open(progress_csv) as f:
+        return [
+            (int(float(r["time/total_timesteps"])), float(r["time/time_elapsed"]))
+            for r in csv.DictReader(f)
+            if r.get("time/total_timesteps") and r.get("time/time_elapsed")
+        ]
+
+
 def attach_wall(evals: list[dict[str, Any]], progress_csv: Path) -> list[dict[str, Any]]:
     """Each evaluation with ``train_wall_s``: the logger's elapsed time at its timestep minus earlier evaluations."""
-    rows = []
-    if progress_csv.is_file():
-        with open(progress_csv) as f:
-            rows = [
-                (int(float(r["time/total_timesteps"])), float(r["time/time_elapsed"]))
-                for r in csv.DictReader(f)
-                if r.get("time/total_timesteps") and r.get("time/time_elapsed")
-            ]
+    rows = read_curve(progress_csv)
     out, spent = [], 0.0
     for e in sorted(evals, key=lambda e: e["timesteps"]):
         before = [t for n, t in rows if n <= e["timesteps"]]
@@ -74,12 +79,9 @@ def first_stage(run_dir: Path) -> tuple[int, float] | None:
     progress, ceiling = Path(f"{tag}.progress.csv"), Path(f"{tag}.ceiling.json")
     if not progress.is_file():
         raise FileNotFoundError(f"{run_dir} starts from {init}, but its first stage's curve {progress} is missing")
-    with open(progress) as f:
-        rows = [r for r in csv.DictReader(f) if r.get("time/total_timesteps") and r.get("time/time_elapsed")]
-    steps = max(int(float(r["time/total_timesteps"])) for r in rows)
+    rows = read_curve(progress)
     evals = json.loads(ceiling.read_text()).get("evals") or [] if ceiling.is_file() else []
-    wall = max(float(r["time/time_elapsed"]) for r in rows) - sum(float(e.get("wall_s", 0.0)) for e in evals)
-    return steps, wall
+    return max(n for n, _ in rows), max(t for _, t in rows) - sum(float(e.get("wall_s", 0.0)) for e in evals)
 
 
 def summarise(label: str, run_dir: Path) -> dict[str, Any]:

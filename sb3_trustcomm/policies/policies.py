@@ -286,11 +286,7 @@ class CommActorCriticPolicy(ActorCriticPolicy):
         out = self.mlp_extractor(self.comm_obs(obs), self.action_net.per_agent)
         self.last_stats = comm_stats(out)
         self.last_stats_rows = [comm_stats(out.row(b)) for b in range(len(out.alive))] if self.record_row_stats else None
-        self.last_comm = {
-            name: value.detach()
-            for name in ("trust", "blocked", "valid", "adjacency", "comm_mask", "alive")
-            if (value := getattr(out, name)) is not None
-        }
+        self.last_comm = _comm_tensors(out)
         return out
 
     def _encode_and_send(self, obs: PyTorchObs) -> tuple[CommObs, Encoded, Tensor]:
@@ -447,12 +443,7 @@ class TrustCommRobustPolicy(TrustCommPolicy):
         cobs, enc, sent = self._encode_and_send(observation)
         actions, fallback, out = sender_ablation_actions(net, cobs, enc, sent, self.action_net.per_agent)
         self._record_greedy_stats(_fallback_stats, out, fallback, cobs)
-        self.last_comm = {
-            name: value.detach()
-            for name in ("trust", "blocked", "valid", "adjacency", "comm_mask", "alive")
-            if (value := getattr(out, name)) is not None
-        }
-        self.last_comm["sender_fallback"] = fallback.detach()
+        self.last_comm = {**_comm_tensors(out), "sender_fallback": fallback.detach()}
         return actions
 
 
@@ -491,6 +482,15 @@ class AMEPolicy(CommActorCriticPolicy):
         self._record_greedy_stats(_ame_stats, out, radius, cobs)
         self.last_comm = {"ame_certified_radius": radius.detach(), "comm_mask": cobs.comm_mask, "alive": cobs.alive}
         return actions
+
+
+def _comm_tensors(out: CommOutput) -> dict[str, Tensor]:
+    """:attr:`CommActorCriticPolicy.last_comm` of a pass: its graph, trust and masks, detached."""
+    return {
+        name: value.detach()
+        for name in ("trust", "blocked", "valid", "adjacency", "comm_mask", "alive")
+        if (value := getattr(out, name)) is not None
+    }
 
 
 def _fallback_stats(out: CommOutput, fallback: Tensor, hears: Tensor) -> dict[str, float]:

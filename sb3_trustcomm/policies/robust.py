@@ -35,8 +35,8 @@ parameter (so a TrustComm checkpoint loads into it, ``--init-from``):
   ``i`` acts ``a_i(-j*)`` or ``a_i(-all)``: two actions ``j*``'s message cannot change. The attacker keeps one
   lever, which of the two (by flipping the full pass or not), and can pull it at the steps it chooses; the
   certificate bounds the action set, not the episode's success, and it does not hold for two or more attackers (two
-  of them can agree on an action neither ablation removes). Cost: ``N + 1`` extra communication passes per greedy
-  step (one encode). In training (rollout ``forward``, ``train()``) nothing changes.
+  of them can agree on an action neither ablation removes). Cost: one extra communication pass per greedy step, over
+  ``N + 1`` stacked copies of the batch (one encode). In training (rollout ``forward``, ``train()``) nothing changes.
 
 Invalid messages (NaN, inf, outside ``[-1, 1]``) are flagged by sanitation and blocked, as in TrustComm: the team
 acts as when that sender is blocked.
@@ -96,21 +96,26 @@ def sender_ablation_actions(
     """The sender-ablation rule (module docstring): ``(actions (B, N) long, fallback (B, N) bool, the full pass)``.
 
     A sender is ablated by making its message invalid (NaN), which sanitation turns into a block, exactly as a sender
-    TrustNet rejects; so the ablated passes are the network's own passes on other inputs, no second code path.
+    TrustNet rejects; so the ablated passes are the network's own passes on other inputs, no second code path. The
+    ``N`` single-sender ablations and the all-blocked pass run as one pass over ``N + 1`` stacked copies of the batch
+    (every stage of the pass is row-wise), so a greedy step costs two communication passes, not ``N + 2``.
     ``fallback[b, i]``: some single sender other than ``i`` changes ``i``'s greedy action; those receivers take the
     all-blocked pass's action."""
-    n = sent.shape[1]
+    b, n = sent.shape[:2]
     full = net.communicate(obs, enc, sent)
     greedy = action_logits(full.latent_pi).argmax(dim=-1)  # (B, N)
-    blank = torch.full_like(sent[:, :1], float("nan"))
-    fallback = torch.zeros_like(greedy, dtype=torch.bool)
-    for j in range(n):
-        ablated = torch.cat([sent[:, :j], blank, sent[:, j + 1 :]], dim=1)
-        changed = action_logits(net.communicate(obs, enc, ablated).latent_pi).argmax(dim=-1) != greedy
-        changed[:, j] = False  # a receiver's own message is not a sender it hears
-        fallback |= changed
-    alone = action_logits(net.communicate(obs, enc, torch.full_like(sent, float("nan"))).latent_pi).argmax(dim=-1)
-    return torch.where(fallback, alone, greedy), fallback, full
+    ablate = torch.eye(n, dtype=torch.bool, device=sent.device)  # variant j blocks sender j ...
+    ablate = torch.cat([ablate, torch.ones_like(ablate[:1])])  # ... and the last one every sender: (N + 1, N)
+    variants = torch.where(ablate[:, None, :, None], torch.full_like(sent, float("nan")), sent)  # (N + 1, B, N, D)
+
+    def tile(x: Tensor | None) -> Tensor | None:
+        return None if x is None else x.repeat(n + 1, *([1] * (x.dim() - 1)))
+
+    tiled = net.communicate(CommObs(*map(tile, obs)), Encoded(*map(tile, enc)), variants.flatten(0, 1))
+    acts = action_logits(tiled.latent_pi).argmax(dim=-1).view(n + 1, b, n)  # (N + 1, B, N)
+    changed = (acts[:n] != greedy) & ~torch.eye(n, dtype=torch.bool, device=sent.device)[:, None, :]  # not i's own
+    fallback = changed.any(dim=0)
+    return torch.where(fallback, acts[n], greedy), fallback, full
 
 
 class TrustCommRobustNetwork(TrustCommNetwork):
