@@ -151,3 +151,27 @@ def test_operating_point_without_files_names_the_folder(tmp_path):
 
     with pytest.raises(ResultsDocError, match=str(tmp_path)):
         operating_point(tmp_path)
+
+
+def test_paired_counts_the_episodes_one_cell_wins_and_refuses_different_episodes(tmp_path, capsys):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("paired", "experiments/operating_point/paired.py")
+    paired = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(paired)
+
+    def write(name, wins, seeds=(20, 21)):
+        half = len(wins) // 2
+        blocks = [{"episodes": {"success": wins[:half]}}, {"episodes": {"success": wins[half:]}}]
+        path = tmp_path / name
+        path.write_text(json.dumps({"seeds": list(seeds), "results": [{"label": "clean", "per_seed": blocks}]}))
+        return str(path)
+
+    a = write("a.json", [True, True, False, True])
+    b = write("b.json", [True, False, True, False])
+    assert paired.main([a, b]) == 0
+    assert "a 75.0 %, b 50.0 %; won by a only 2, by b only 1" in capsys.readouterr().out
+    for other, says in [(write("c.json", [True] * 4, seeds=(20, 22)), "same episodes"), (a, "no result labelled")]:
+        with pytest.raises(SystemExit):
+            paired.main([a, other, *(["--label", "pgd"] if other == a else [])])
+        assert says in capsys.readouterr().err

@@ -21,16 +21,12 @@ import torch
 import yaml
 
 from sb3_trustcomm.batched import batched_env_spec
-from sb3_trustcomm.evaluation import evaluate
+from sb3_trustcomm.evaluation import episode_successes, evaluate
 from sb3_trustcomm.evaluation.metrics import wilson_interval
 from sb3_trustcomm.experiment.training import load_model
 from sb3_trustcomm.io import atomic_write_json
 
 SEEDS = list(range(20, 30))
-
-
-def _wins(result: dict) -> list[bool]:
-    return [bool(x) for block in result.get("per_seed") or [] for x in (block.get("episodes") or {}).get("success", [])]
 
 
 def _pct(wins: list[bool]) -> str:
@@ -67,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
                               seeds=SEEDS, env_kwargs=env_kwargs, eta_trust=value, n_envs=args.episodes,
                               label=f"clean, eta {eta if value is None else value}")  # fmt: skip
             runs[name] = result.to_dict()
-        own, zero = _wins(runs["own"]), _wins(runs["zero"])
+        own, zero = episode_successes(runs["own"]), episode_successes(runs["zero"])
         won = sum(z and not o for o, z in zip(own, zero, strict=True))
         lost = sum(o and not z for o, z in zip(own, zero, strict=True))
         blocked = (runs["own"].get("comm_stats") or {}).get("blocked_frac")

@@ -65,6 +65,7 @@ from sb3_trustcomm.evaluation.policy_access import get_policy_attack, policy_eta
 from sb3_trustcomm.evaluation.results import SUCCESS_KEYS as SUCCESS_KEYS
 from sb3_trustcomm.evaluation.results import DetectionResult, EvaluationResult
 from sb3_trustcomm.evaluation.results import Results as Results
+from sb3_trustcomm.evaluation.results import episode_successes as episode_successes
 from sb3_trustcomm.evaluation.results import metric as metric
 from sb3_trustcomm.evaluation.runner import evaluate, evaluate_many
 from sb3_trustcomm.evaluation.seeding import ATTACK_STREAM, derive_seed

@@ -7,7 +7,15 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-__all__ = ["SUCCESS_KEYS", "SUCCESS_STD_KEYS", "DetectionResult", "EvaluationResult", "Results", "metric"]
+__all__ = [
+    "SUCCESS_KEYS",
+    "SUCCESS_STD_KEYS",
+    "DetectionResult",
+    "EvaluationResult",
+    "Results",
+    "episode_successes",
+    "metric",
+]
 
 
 @dataclass
@@ -113,3 +121,9 @@ def metric(d: Mapping[str, Any], names: Sequence[str], default: float = math.nan
             if isinstance(v, (int, float)) and not isinstance(v, bool):
                 return float(v)
     return default
+
+
+def episode_successes(result: Mapping[str, Any]) -> list[bool]:
+    """The per-episode success record of one result dict (one condition of an eval JSON), seed block by seed block in
+    play order: two results on the same seeds line up episode by episode (paired comparisons)."""
+    return [bool(x) for block in result.get("per_seed") or [] for x in (block.get("episodes") or {}).get("success", [])]

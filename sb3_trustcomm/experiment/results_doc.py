@@ -272,10 +272,6 @@ OPERATING_POINT_TARGET = {"Intersection8-v1": 0.97}
 TARGET_METHODS = ("trustcomm", "magic", "ic3net")
 
 
-def _episode_successes(result: dict[str, Any]) -> list[bool]:
-    return [bool(x) for block in result.get("per_seed") or [] for x in (block.get("episodes") or {}).get("success", [])]
-
-
 def _op_setting(tag: Path) -> tuple[str, float | None]:
     """What a cell trained with, from the files ``evaluate_cells.sh`` copies beside its eval JSON: the recipe (a
     warm-started stage as ``first -> second``, the first stage read from ``run.json``'s ``init_from``) and the graph,
@@ -330,6 +326,7 @@ def operating_point(root: str | Path = OPERATING_POINT_DIR) -> str:
     of attacked decision steps on which the attacker was scheduled to anyone. A cell whose pretraining has not stopped
     (still running, or stopped by hand) reads "unfinished" at its last evaluation."""
     from sb3_trustcomm.evaluation.metrics import wilson_interval
+    from sb3_trustcomm.evaluation.results import episode_successes
 
     root = Path(root)
     files = sorted(root.glob("*.fresh500.json"))
@@ -337,7 +334,7 @@ def operating_point(root: str | Path = OPERATING_POINT_DIR) -> str:
         raise ResultsDocError(f"no *.fresh500.json under {root}/ (experiments/operating_point/evaluate_cells.sh writes them)")
 
     def cell(result: dict[str, Any] | None) -> tuple[str, str]:
-        wins = _episode_successes(result) if result else []
+        wins = episode_successes(result) if result else []
         if not wins:
             return "-", "-"
         low, high = wilson_interval(sum(wins), len(wins))
@@ -375,7 +372,7 @@ def operating_point(root: str | Path = OPERATING_POINT_DIR) -> str:
         clean, clean_ci = cell(by_label.get("clean"))
         pgd, pgd_ci = cell(by_label.get(PAPER_ATTACK))
         target = OPERATING_POINT_TARGET.get(scenario, 0.99)
-        wins = _episode_successes(by_label.get("clean") or {})
+        wins = episode_successes(by_label.get("clean") or {})
         reached = "-" if not wins else ("reached" if sum(wins) / len(wins) >= target else "not reached")
         goal = f"{100 * target:.0f} %: {reached}" if method in TARGET_METHODS else "none (trained alike)"
         density = comm(by_label.get("clean"), "adjacency_density")
