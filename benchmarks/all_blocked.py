@@ -6,7 +6,7 @@ getting blocked on purpose is an attack. Each TrustComm-family model is evaluate
 (TrustNet's sigmoid is below 1, so every sender is blocked; the table's ``blocked`` column checks it), each NoComm
 model clean, all on the same episodes::
 
-    python benchmarks/all_blocked.py --models checkpoints/TrustComm-Intersection-v1/trustcomm/s0/pretrain/model.zip \\
+    python benchmarks/all_blocked.py --models checkpoints/TrustComm-Intersection-v1/trustcomm_complete/s0/pretrain/model.zip \\
         --nocomm checkpoints/TrustComm-Intersection-v1/nocomm/s0/pretrain/model.zip --n-episodes 17 --seeds 20 21
 
 Batched backend (the same episodes as highway-env's v1 ids), 17 envs in lockstep, one thread. Prints a Markdown table.

@@ -25,7 +25,7 @@ Usage::
     python benchmarks/batched_equivalence.py --episodes 1000 --policy model --model RUN/model.zip \
         --env TrustComm/Intersection-v1 --config '{"n_agents": 4, "attackers": [0]}'
     python benchmarks/batched_equivalence.py --episodes 2000 --policy model --env TrustComm/LaneMerge-v2 \
-        --model checkpoints/TrustComm-LaneMerge-v2/magic/s0/pretrain/model.zip \
+        --model checkpoints/TrustComm-LaneMerge-v2/magic_complete/s0/pretrain/model.zip \
         --config '{"n_agents": 4, "attackers": [0]}' --hw-time-limit 2400 --out lanemerge_v2_magic.json
 
 ``--hw-time-limit`` stops the highway-env side early (the count it reached is printed; the batched side plays

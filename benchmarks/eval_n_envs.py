@@ -25,7 +25,7 @@ from sb3_trustcomm.config import parse_attack_spec
 from sb3_trustcomm.evaluation import evaluate
 from sb3_trustcomm.experiment.training import load_model
 
-MODEL = "checkpoints/TrustComm-Intersection-v1/trustcomm/s0/pretrain/model.zip"
+MODEL = "checkpoints/TrustComm-Intersection-v1/trustcomm_complete/s0/pretrain/model.zip"
 ATTACKS = ["clean", "pgd:epsilon=0.5,alpha=0.1,steps=10,beta=0.3", "adaptive_pgd:epsilon=0.5"]
 
 

@@ -14,7 +14,7 @@ from sb3_trustcomm.batched import make_single_world_env
 from sb3_trustcomm.experiment.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
-MODEL = ROOT / "checkpoints/TrustComm-Intersection-v1/trustcomm/s0/intersectionv1_trustcomm_s0"
+MODEL = ROOT / "checkpoints/TrustComm-Intersection-v1/trustcomm_complete/s0/intersectionv1_trustcomm_s0"
 
 
 @pytest.mark.parametrize(

@@ -121,7 +121,7 @@ def test_session_specs_check_before_any_training(name, monkeypatch):
     monkeypatch.chdir(ROOT)  # the specs name repo-relative paths
     spec = load_spec(ROOT / "experiments" / "paper" / name)
     check_spec(spec)
-    paper = {"trustcomm", "magic", "ic3net"}
+    paper = {"trustcomm_complete", "magic_complete", "ic3net"}  # the shipped tables: complete-graph variants
     expected = {"table2_intersection8_v1.yml": paper | {"nocomm"}}.get(
         name, paper if name.startswith(("fig5", "table2")) else paper | {"nocomm", "ame"}
     )
@@ -149,7 +149,7 @@ def test_attacker_counts_and_hyperparams_are_checked_against_each_cell_before_tr
         tiny_spec(
             tmp_path,
             scenarios={"TrustComm/Intersection8-v1": sc},
-            methods={"magic": {"config": zoo}},
+            methods={"magic_complete": {"config": zoo}},
             hyperparams=change.get("hyperparams", {}),
         )
     )

@@ -89,7 +89,8 @@ def test_repository_ships_the_demo_checkpoints():
     from sb3_trustcomm.experiment.demo import DEMO_ENV, pick_checkpoints
 
     picked = pick_checkpoints(ROOT / "checkpoints", DEMO_ENV)
-    assert [e["method"] for e, _ in picked] == ["trustcomm", "magic"]
+    # the shipped Table I cells: the complete-graph variants (no learned-scheduler cell of the demo scenario is shipped)
+    assert [e["method"] for e, _ in picked] == ["trustcomm_complete", "magic_complete"]
     assert all(e["timesteps"] >= 100_000 for e, _ in picked)
 
 

@@ -88,7 +88,7 @@ def test_run_folder_without_the_attack_columns_is_refused_by_name(tmp_path):
 
 
 def test_shipped_retraining_curves_give_finite_figures():
-    d = run_disruption("checkpoints/TrustComm-Intersection-v1/magic/s0/retrain")
+    d = run_disruption("checkpoints/TrustComm-Intersection-v1/magic_complete/s0/retrain")
     assert 0.0 <= d.area <= d.pre_level and d.window == 196608
 
 

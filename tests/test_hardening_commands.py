@@ -33,7 +33,7 @@ SMALL = (
     "TrustComm-LaneMerge-v1/nocomm/s0/lanemergev1_nocomm_s0",
     "TrustComm-Intersection-v1/nocomm/s0/intersectionv1_nocomm_s0",
 )
-MAGIC = SHIPPED / "TrustComm-Intersection-v1/magic/s0/pretrain"
+MAGIC = SHIPPED / "TrustComm-Intersection-v1/magic_complete/s0/pretrain"
 AME = SHIPPED / "TrustComm-Intersection-v1/ame/s0/pretrain"
 TOY = "TrustComm/CommRelay-v0"
 ZOO = str(ROOT / "zoo_configs" / "trustcomm_ppo.yml")

@@ -30,16 +30,16 @@ def test_fig5_table_from_the_shipped_retrained_cells(spec_name, monkeypatch):
     fig5 = _load("fig5_table")
     [res] = [fig5.collect(spec_path, shipped=True)]
     assert res["missing"] == []
-    assert set(res["cells"]) == {"trustcomm", "magic", "ic3net"}
+    assert set(res["cells"]) == {"trustcomm_complete", "magic_complete", "ic3net"}
     assert all(len(seeds) == len(spec.seeds) for seeds in res["cells"].values())
     text = fig5.table(res)
     # every method has a clean row with a before, an after and a paired interval
-    for method in ("trustcomm", "magic", "ic3net"):
+    for method in ("trustcomm_complete", "magic_complete", "ic3net"):
         row = re.search(rf"^\| {method} \| {len(spec.seeds)} \| clean \| ([^|]+) \| ([^|]+) \| ([^|]+) \|", text, re.M)
         assert row and "±" in row.group(1) and "±" in row.group(2) and "[" in row.group(3)
     # adaptive PGD needs TrustNet: n/a for the baselines, a number for TrustComm
-    assert re.search(r"^\| magic \| \d \| adaptive_pgd\(epsilon=1.0\) \| n/a", text, re.M)
-    assert re.search(r"^\| trustcomm \| \d \| adaptive_pgd\(epsilon=1.0\) \| \d", text, re.M)
+    assert re.search(r"^\| magic_complete \| \d \| adaptive_pgd\(epsilon=1.0\) \| n/a", text, re.M)
+    assert re.search(r"^\| trustcomm_complete \| \d \| adaptive_pgd\(epsilon=1.0\) \| \d", text, re.M)
 
 
 def test_table_ii_from_the_shipped_intersection8_cells(monkeypatch, capsys):
@@ -51,7 +51,7 @@ def test_table_ii_from_the_shipped_intersection8_cells(monkeypatch, capsys):
 
     spec = load_spec(spec_path)
     shipped = [c for c in spec.cells() if (ROOT / "checkpoints" / c.slug / "pretrain" / "eval.json").is_file()]
-    if not {"trustcomm", "magic"} <= {c.method for c in shipped}:
+    if not {"trustcomm_complete", "magic_complete"} <= {c.method for c in shipped}:
         pytest.skip("the Intersection8-v1 cells are not shipped")
     table_ii = _load("table_ii")
     table_ii.main(["--spec", spec_path, "--shipped"])
@@ -66,5 +66,6 @@ def test_table_ii_from_the_shipped_intersection8_cells(monkeypatch, capsys):
         assert [int(x) for x in counts] == [sum(c.method == m for c in shipped) for m in methods], row  # every seed
     assert "99.2 ± 1.4" in text  # the paper's TrustComm figure for 1 attacker sits beside ours
     clean = re.search(r"^\| 0 \(clean\) \| (.+) \|$", text, re.M).group(1).split(" | ")
-    assert clean[1::2] == ["> 99" if m in table_ii.PAPER_TABLE_II[1] else "-" for m in methods]  # no paper NoComm
+    in_paper = table_ii.PAPER_TABLE_II[1]  # the complete-graph variants sit beside the paper's figure; no paper NoComm
+    assert clean[1::2] == ["> 99" if table_ii.base_method(m) in in_paper else "-" for m in methods]
     assert re.search(r"^\| 5 \| [+-]\d+\.\d \[", text, re.M)  # TrustComm - MAGIC at 5 attackers, with its interval

@@ -50,7 +50,7 @@ def test_a_figure_edited_by_hand_is_caught_and_rewritten(in_repo, tmp_path, caps
     doc = tmp_path / "RESULTS.md"
     text = (ROOT / "RESULTS.md").read_text(encoding="utf-8")
     block = re.search(r"<!-- generated: table_i lanemerge_v2 -->\n(.*?)<!-- end generated -->", text, re.S)
-    row = re.search(r"^\| TrustComm \| \d+ \| (\d+\.\d) ", block.group(1), re.M)
+    row = re.search(r"^\| TrustComm \(complete graph\) \| \d+ \| (\d+\.\d) ", block.group(1), re.M)
     edited = text[: block.start(1) + row.start(1)] + "99.9" + text[block.start(1) + row.end(1) :]
     doc.write_text(edited, encoding="utf-8")
     assert results_doc.main(["--check", str(doc)]) == 1

@@ -78,7 +78,7 @@ def _run(model, attack, n_envs: int, n_episodes: int = 4, seeds=(0,)):
 @pytest.fixture(scope="module")
 def trustcomm():
     torch.set_num_threads(1)
-    return load_model(CKPT / "trustcomm/s0/pretrain/model.zip")
+    return load_model(CKPT / "trustcomm_complete/s0/pretrain/model.zip")
 
 
 def _assert_same(model, attack, n_episodes=4, seeds=(0,)):
@@ -166,7 +166,7 @@ def test_campaign_spec_validates_evaluation_n_envs(tmp_path):
 
 
 def test_cli_evaluate_n_envs(tmp_path, capsys):
-    model = str(CKPT / "trustcomm/s0/pretrain/model.zip")
+    model = str(CKPT / "trustcomm_complete/s0/pretrain/model.zip")
     with pytest.raises(SystemExit):
         main(["evaluate", model, "--env", ENV, "--n-envs", "0"])
     assert "--n-envs" in capsys.readouterr().err

@@ -2,11 +2,11 @@
 # (docs/notes/training-cost.md: 64 worlds x 64 steps, minibatch 2048, 4 epochs), and a policy trained on one backend evaluated on
 # the other. Same network and PPO constants as experiments/intersection_zero_shot/magic_complete_ppo.yml.
 #
-#   trustcomm train --env TrustComm/Intersection-v1 --method magic -c experiments/batched_pretrain/magic_batched_ppo.yml --out runs/batched_magic
+#   trustcomm train --env TrustComm/Intersection-v1 --method magic_complete -c experiments/batched_pretrain/magic_batched_ppo.yml --out runs/batched_magic
 #   trustcomm evaluate runs/batched_magic --attackers 0 --n-episodes 50 --seeds 0 1          # on highway-env
 #
 # LaneMerge-v1 (the open question: its 20 s limit or the training budget?): the same learner for 1e6 steps,
-#   trustcomm train --env TrustComm/LaneMerge-v1 --method magic -c experiments/batched_pretrain/magic_batched_ppo.yml --out runs/batched_magic_lanemerge
+#   trustcomm train --env TrustComm/LaneMerge-v1 --method magic_complete -c experiments/batched_pretrain/magic_batched_ppo.yml --out runs/batched_magic_lanemerge
 TrustComm/Intersection-v1:
   policy: MagicPolicy
   backend: batched

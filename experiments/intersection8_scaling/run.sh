@@ -21,7 +21,7 @@ mkdir -p "$OUT"
 
 if [[ $STAGE == train || $STAGE == all ]]; then
   for method in "${METHODS[@]}"; do
-    $PY -m sb3_trustcomm train --env $ENV --method $method -c $HERE/${method}_ppo.yml \
+    $PY -m sb3_trustcomm train --env $ENV -c $HERE/${method}_ppo.yml \
       --seed $SEED --out $OUT/$method --no-progress-bar -v 0 > $OUT/$method.train.log 2>&1 &
   done
   wait

@@ -26,7 +26,7 @@ mkdir -p "$OUT"
 
 if [[ $STAGE == train || $STAGE == all ]]; then
   for method in trustcomm magic; do
-    $PY -m sb3_trustcomm train --env $ENV --method $method -c $HERE/${method}${V}_ppo.yml \
+    $PY -m sb3_trustcomm train --env $ENV -c $HERE/${method}${V}_ppo.yml \
       --seed $SEED --out $OUT/$method$V --no-progress-bar -v 0 > $OUT/$method$V.train.log 2>&1 &
   done
   wait
@@ -45,7 +45,7 @@ fi
 
 if [[ $STAGE == retrain || $STAGE == all ]]; then
   for method in trustcomm magic; do
-    $PY -m sb3_trustcomm train --env $ENV --method $method -c $HERE/${method}${V}_retrain_ppo.yml \
+    $PY -m sb3_trustcomm train --env $ENV -c $HERE/${method}${V}_retrain_ppo.yml \
       --init-from $OUT/$method$V --seed $SEED -n $RETRAIN_STEPS --out $OUT/${method}${V}_retrain --no-progress-bar -v 0 \
       > $OUT/${method}${V}_retrain.train.log 2>&1 &
   done

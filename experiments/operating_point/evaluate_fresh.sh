@@ -9,7 +9,8 @@ PY=${PY:-.venv/bin/python}
 out=experiments/operating_point/eval
 mkdir -p "$out"
 for run in baseline op op-complete; do
-  dir=${RUNS:-runs}/operating_point/recipe-$run/TrustComm-Intersection-v1/magic/s0/pretrain
+  method=magic; [ "$run" = op-complete ] && method=magic_complete   # the complete-graph run's method key
+  dir=${RUNS:-runs}/operating_point/recipe-$run/TrustComm-Intersection-v1/$method/s0/pretrain
   [ -f "$dir/best_model.zip" ] || { echo "skip $run: no $dir/best_model.zip"; continue; }
   $PY -m sb3_trustcomm evaluate "$dir/best_model.zip" --env TrustComm/Intersection-v1 -c "$dir/config.yml" \
     --attack none --attackers 0 --n-episodes 50 --seeds 20 21 22 23 24 25 26 27 28 29 --n-envs 50 --backend batched \

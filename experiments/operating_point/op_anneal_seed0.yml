@@ -12,7 +12,7 @@ learner: ppo
 seeds: [0]
 methods:
   ic3net: {config: experiments/operating_point/anneal_ic3net.yml}
-  trustcomm: {config: experiments/operating_point/anneal_trustcomm.yml}
+  trustcomm_complete: {config: experiments/operating_point/anneal_trustcomm.yml}
 scenarios:
   TrustComm/Intersection-v1: {ceiling: 1.0, stages: [pretrain]}
 pretrain:

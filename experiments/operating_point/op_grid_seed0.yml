@@ -12,8 +12,8 @@ learner: ppo
 seeds: [0]
 methods:
   ic3net: {config: experiments/operating_point/grid_ic3net.yml}
-  magic: {config: experiments/operating_point/grid_magic.yml}
-  trustcomm: {config: experiments/operating_point/grid_trustcomm.yml}
+  magic_complete: {config: experiments/operating_point/grid_magic.yml}
+  trustcomm_complete: {config: experiments/operating_point/grid_trustcomm.yml}
 scenarios:
   TrustComm/LaneMerge-v2: {ceiling: 1.0, stages: [pretrain]}
 pretrain:

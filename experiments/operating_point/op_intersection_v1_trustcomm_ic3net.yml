@@ -8,7 +8,7 @@ storage: null
 learner: ppo
 seeds: [0]
 methods:
-  trustcomm: {config: experiments/operating_point/trustcomm_op_complete.yml}
+  trustcomm_complete: {config: experiments/operating_point/trustcomm_op_complete.yml}
   ic3net: {config: experiments/operating_point/ic3net_op.yml}
 scenarios:
   TrustComm/Intersection-v1: {ceiling: 1.0, stages: [pretrain]}

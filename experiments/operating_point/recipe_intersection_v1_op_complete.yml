@@ -8,7 +8,7 @@ storage: null
 learner: ppo
 seeds: [0]
 methods:
-  magic: {config: experiments/operating_point/magic_op_complete.yml}
+  magic_complete: {config: experiments/operating_point/magic_op_complete.yml}
 scenarios:
   TrustComm/Intersection-v1: {ceiling: 1.0, stages: [pretrain]}
 pretrain:

@@ -24,8 +24,8 @@ hyperparams:
   n_epochs: 4
   reuse_attack_messages: true
 methods:
-  trustcomm: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
-  magic: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
+  trustcomm_complete: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
+  magic_complete: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
   ic3net: {config: experiments/intersection_zero_shot/ic3net_complete_ppo.yml}
 scenarios:
   TrustComm/Intersection-v1: {ceiling: 1.0, stages: [retrain, retrain_eval]}

@@ -28,6 +28,7 @@ import numpy as np
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct
 from sb3_trustcomm.experiment.logs import read_progress
+from sb3_trustcomm.experiment.results_doc import reference_method
 
 
 def _rows(path: Path) -> tuple[dict, dict[str, float]]:
@@ -102,7 +103,8 @@ def table(res: dict) -> str:
         "| after: method - TrustComm |",
         "|---|---|---|---|---|---|---|",
     ]
-    tc = res["cells"].get("trustcomm", {})
+    ref = reference_method(list(res["cells"]))
+    tc = res["cells"].get(ref, {})
     for method, seeds in res["cells"].items():
         for label in res["labels"]:
             pairs = [(c["before"].get(label), c["after"].get(label)) for c in seeds.values()]
@@ -112,7 +114,7 @@ def table(res: dict) -> str:
                 continue
             paired = bootstrap_difference([a - b for b, a in pairs], [0.0, 0.0])
             versus = ""
-            if method != "trustcomm" and tc:
+            if method != ref and tc:
                 tc_after = [c["after"][label] for c in tc.values() if label in c["after"]]
                 versus = _diff(bootstrap_difference([a for _, a in pairs], tc_after))
             before, after = format_pct([b for b, _ in pairs], "n/a"), format_pct([a for _, a in pairs], "n/a")

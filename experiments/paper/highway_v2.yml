@@ -21,8 +21,8 @@ hyperparams:
   batch_size: 2048
   n_epochs: 4
 methods:
-  trustcomm: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
-  magic: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
+  trustcomm_complete: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
+  magic_complete: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
   ic3net: {config: experiments/intersection_zero_shot/ic3net_complete_ppo.yml}
   nocomm: {config: experiments/intersection_zero_shot/nocomm_complete_ppo.yml}   # reference row: what messages buy
   ame: {config: experiments/intersection_zero_shot/ame_complete_ppo.yml}         # certified baseline

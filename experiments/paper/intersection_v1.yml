@@ -17,8 +17,8 @@ storage: null
 learner: ppo
 seeds: [0, 1, 2, 3, 4]   # a grown grid keeps its done cells (see worker.study_name)
 methods:
-  trustcomm: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
-  magic: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
+  trustcomm_complete: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
+  magic_complete: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
   ic3net: {config: experiments/intersection_zero_shot/ic3net_complete_ppo.yml}
   nocomm: {config: experiments/intersection_zero_shot/nocomm_complete_ppo.yml}   # reference row: what messages buy
   ame: {config: experiments/intersection_zero_shot/ame_complete_ppo.yml}         # certified baseline

@@ -11,8 +11,8 @@ storage: null
 learner: ppo
 seeds: [0, 1, 2, 3, 4]
 methods:
-  trustcomm: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
-  magic: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
+  trustcomm_complete: {config: experiments/intersection_zero_shot/trustcomm_complete_ppo.yml}
+  magic_complete: {config: experiments/intersection_zero_shot/magic_complete_ppo.yml}
   ic3net: {config: experiments/intersection_zero_shot/ic3net_complete_ppo.yml}
 scenarios:
   TrustComm/Intersection-v1: {ceiling: 1.0, attackers: [1, 2, 3], stages: [zero_shot]}

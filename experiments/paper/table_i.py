@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import argparse
 
+from sb3_trustcomm.config import base_method
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records
 from sb3_trustcomm.experiment.campaign.stats import format_pct
-from sb3_trustcomm.experiment.results_doc import PAPER_ATTACK, PAPER_TABLE_I
+from sb3_trustcomm.experiment.results_doc import METHOD_ORDER, PAPER_ATTACK, PAPER_TABLE_I
 
-ORDER = ("trustcomm", "magic", "ic3net", "nocomm")
+ORDER = METHOD_ORDER
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -47,7 +48,7 @@ def main(argv: list[str] | None = None) -> None:
     print("|---|---|---|---|---|---|---|")
     for (env, method), v in sorted(per.items(), key=lambda kv: (kv[0][0], ORDER.index(kv[0][1]) if kv[0][1] in ORDER else 9)):
         family = next((k for k in PAPER_TABLE_I if k in env), None)
-        paper = PAPER_TABLE_I.get(family or "", {}).get(method)
+        paper = PAPER_TABLE_I.get(family or "", {}).get(base_method(method))
         paper_txt = f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-"
         print(f"| {env} | {method} | {len(v['clean'])} | {format_pct(v['clean'])} | {format_pct(v['attack'])} | "
               f"{format_pct(v['cost'])} | {paper_txt} |")  # fmt: skip

@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import argparse
 
+from sb3_trustcomm.config import base_method
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.report import collect_cells, shipped_records
 from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct
-from sb3_trustcomm.experiment.results_doc import PAPER_ATTACK, PAPER_TABLE_II
+from sb3_trustcomm.experiment.results_doc import METHOD_ORDER, PAPER_ATTACK, PAPER_TABLE_II, reference_method
 
-ORDER = ("trustcomm", "magic", "ic3net", "nocomm")
+ORDER = METHOD_ORDER
 
 
 def collect(records: list[dict], attack: str) -> tuple[dict, dict]:
@@ -58,6 +59,7 @@ def main(argv: list[str] | None = None) -> None:
     print("| attackers | " + " | ".join(f"{m} (ours) | {m} (paper)" for m in methods) + " |")
     print("|---|" + "---|---|" * len(methods))
     in_paper = {m for row in PAPER_TABLE_II.values() for m in row}  # the paper has no NoComm row
+    in_paper |= {m for m in methods if base_method(m) in in_paper}  # the complete-graph variants: the paper's figure
     print("| 0 (clean) | " + " | ".join(
         f"{format_pct(list(clean.get(m, {}).values()))} | {'> 99' if m in in_paper else '-'}" for m in methods
     ) + " |")  # fmt: skip
@@ -65,17 +67,18 @@ def main(argv: list[str] | None = None) -> None:
         cells = []
         for m in methods:
             v = list(by.get((m, k), {}).values())
-            paper = PAPER_TABLE_II.get(k, {}).get(m)
+            paper = PAPER_TABLE_II.get(k, {}).get(base_method(m))
             cells += [f"{format_pct(v)} (n={len(v)})", f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-"]
         print(f"| {k} | " + " | ".join(cells) + " |")
-    if "trustcomm" not in methods or len(methods) < 2:
+    ref = reference_method(methods)
+    if ref not in methods or len(methods) < 2:
         return
     print("\nTrustComm minus each baseline, points (95 % bootstrap interval over seeds; * = excludes 0)")
-    others = [m for m in methods if m != "trustcomm"]
-    print("| attackers | " + " | ".join(f"trustcomm - {m}" for m in others) + " |")
+    others = [m for m in methods if m != ref]
+    print("| attackers | " + " | ".join(f"{ref} - {m}" for m in others) + " |")
     print("|---|" + "---|" * len(others))
     for k in counts:
-        a = list(by.get(("trustcomm", k), {}).values())
+        a = list(by.get((ref, k), {}).values())
         cells = []
         for m in others:
             b = list(by.get((m, k), {}).values())

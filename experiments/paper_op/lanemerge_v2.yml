@@ -14,7 +14,7 @@ hyperparams: {reuse_attack_messages: true}   # re-training: the rollout's PGD me
 seeds: [0, 1, 2, 3, 4]
 methods:
   trustcomm: {config: experiments/operating_point/grid_trustcomm_learned.yml}   # the paper's learned scheduler: 99.6 % against 96.4 % complete (RESULTS 1.1)
-  magic: {config: experiments/operating_point/grid_magic.yml}
+  magic: {config: experiments/operating_point/grid_magic_learned.yml}   # the paper's learned scheduler; magic_complete: grid_magic.yml
   ic3net: {config: experiments/operating_point/grid_ic3net.yml}
   nocomm: {config: experiments/operating_point/grid_nocomm.yml}
   ame: {config: experiments/operating_point/grid_ame.yml}

@@ -1,7 +1,7 @@
 # Control for trustcomm_robust_intersection_v1.yml: the shipped TrustComm Intersection-v1 s0 cell fine-tuned the same
 # number of steps with the same learner keys and backend (64 worlds x 64 steps, minibatch 2048, 4 epochs), without the defence (so that a gain is not just more
 # training). Commands (from the repository root):
-#   trustcomm train -c experiments/robust/trustcomm_finetune_intersection_v1.yml --env TrustComm/Intersection-v1 --seed 0 --init-from checkpoints/TrustComm-Intersection-v1/trustcomm/s0/pretrain/model.zip --out runs/robust/plain_s0
+#   trustcomm train -c experiments/robust/trustcomm_finetune_intersection_v1.yml --env TrustComm/Intersection-v1 --seed 0 --init-from checkpoints/TrustComm-Intersection-v1/trustcomm_complete/s0/pretrain/model.zip --out runs/robust/plain_s0
 #   trustcomm evaluate runs/robust/plain_s0 --attack worst_case:epsilon=0.5 --attack worst_case:epsilon=1.0 --n-episodes 17 --seeds 20 21 --n-envs 17 --backend batched --out runs/robust/plain_s0_eval.json
 TrustComm/Intersection-v1:
   policy: TrustCommPolicy

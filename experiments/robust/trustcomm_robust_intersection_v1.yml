@@ -1,9 +1,9 @@
 # Fine-tune of the shipped TrustComm Intersection-v1 s0 cell into TrustCommRobust (docs/notes/trustcomm-robust.md):
-# the PPO constants and loss weights of checkpoints/TrustComm-Intersection-v1/trustcomm/s0/pretrain/config.yml with the
+# the PPO constants and loss weights of checkpoints/TrustComm-Intersection-v1/trustcomm_complete/s0/pretrain/config.yml with the
 # batched learner's rollout (64 worlds x 64 steps, minibatch 2048, 4 epochs, as experiments/batched_pretrain/: the
 # shipped 4 x 256 / 256 / 10 epochs runs at about 80 steps/s on the 2-core machine), the ToM consistency band and
 # message dropout. Commands (from the repository root):
-#   trustcomm train -c experiments/robust/trustcomm_robust_intersection_v1.yml --env TrustComm/Intersection-v1 --seed 0 --init-from checkpoints/TrustComm-Intersection-v1/trustcomm/s0/pretrain/model.zip --out runs/robust/robust_s0
+#   trustcomm train -c experiments/robust/trustcomm_robust_intersection_v1.yml --env TrustComm/Intersection-v1 --seed 0 --init-from checkpoints/TrustComm-Intersection-v1/trustcomm_complete/s0/pretrain/model.zip --out runs/robust/robust_s0
 #   trustcomm evaluate runs/robust/robust_s0 --attack worst_case:epsilon=0.5 --attack worst_case:epsilon=1.0 --n-episodes 17 --seeds 20 21 --n-envs 17 --backend batched --out runs/robust/robust_s0_eval.json
 TrustComm/Intersection-v1:
   policy: TrustCommRobustPolicy

@@ -19,7 +19,7 @@ mkdir -p "$OUT"
 for m in "${METHODS[@]}"; do
   run=$OUT/${NAME}_${m}_s$SEED
   case $STAGE in
-    train)    $PY -m sb3_trustcomm train --env "$ENV" --method "$m" -c "$(config "$m")" --seed "$SEED" --out "$run" --no-progress-bar -v 0 > "$run.train.log" 2>&1 & ;;
+    train)    $PY -m sb3_trustcomm train --env "$ENV" -c "$(config "$m")" --seed "$SEED" --out "$run" --no-progress-bar -v 0 > "$run.train.log" 2>&1 & ;;
     resume)   $PY -m sb3_trustcomm train --resume --out "$run" --no-progress-bar -v 0 >> "$run.train.log" 2>&1 & ;;
     evaluate) $PY -m sb3_trustcomm evaluate "$run" --n-episodes 50 --seeds 0 1 --out "$run.eval.json" > "$run.eval.log" 2>&1 & ;;
     *) echo "unknown stage '$STAGE' (train|resume|evaluate)" >&2; exit 2 ;;

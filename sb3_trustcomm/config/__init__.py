@@ -41,6 +41,7 @@ from sb3_trustcomm.config.errors import ConfigError
 from sb3_trustcomm.config.loading import default_config_path, load_config, load_zoo_file, validate_file
 from sb3_trustcomm.config.registry import ATTACK_CALLBACK_NAMES, METHODS
 from sb3_trustcomm.config.registry import BACKENDS as BACKENDS
+from sb3_trustcomm.config.registry import GRAPH_VARIANTS as GRAPH_VARIANTS
 from sb3_trustcomm.config.registry import LEARNERS as LEARNERS
 from sb3_trustcomm.config.registry import POLICY_TO_METHOD as POLICY_TO_METHOD
 from sb3_trustcomm.config.registry import RESERVED_ALGO_KEYS as RESERVED_ALGO_KEYS
@@ -48,7 +49,9 @@ from sb3_trustcomm.config.registry import UNSUPPORTED_ZOO_KEYS as UNSUPPORTED_ZO
 from sb3_trustcomm.config.registry import ZOO_KEYS as ZOO_KEYS
 from sb3_trustcomm.config.registry import _ensure_envs_registered as _ensure_envs_registered
 from sb3_trustcomm.config.registry import algo_class as algo_class
+from sb3_trustcomm.config.registry import base_method as base_method
 from sb3_trustcomm.config.registry import env_default_config as env_default_config
+from sb3_trustcomm.config.registry import method_of as method_of
 from sb3_trustcomm.config.registry import policy_class as policy_class
 from sb3_trustcomm.config.run_config import RunConfig
 from sb3_trustcomm.config.schedules import LinearDecay as LinearDecay

@@ -20,6 +20,7 @@ from sb3_trustcomm.ppo_trustcomm import TrustCommPPO
 
 __all__ = [
     "ATTACK_CALLBACK_NAMES",
+    "GRAPH_VARIANTS",
     "LEARNERS",
     "METHODS",
     "METHOD_LABELS",
@@ -28,7 +29,9 @@ __all__ = [
     "UNSUPPORTED_ZOO_KEYS",
     "ZOO_KEYS",
     "algo_class",
+    "base_method",
     "env_default_config",
+    "method_of",
     "policy_class",
 ]
 
@@ -40,8 +43,20 @@ METHODS: dict[str, str] = {
     "nocomm": "NoCommPolicy",
     "ame": "AMEPolicy",
     "trustcomm_robust": "TrustCommRobustPolicy",
+    "trustcomm_complete": "TrustCommPolicy",
+    "magic_complete": "MagicPolicy",
 }
-POLICY_TO_METHOD = {v: k for k, v in METHODS.items()}
+#: method -> (the method it is a variant of, the ``policy_kwargs.graph`` it fixes). ``trustcomm`` and ``magic`` are the
+#: paper's architectures, the learned Gumbel scheduler (the config default, ``graph: learned``); their complete-graph
+#: variants (every pair in comm range talks) are ablations with method keys of their own, so that no table, record or
+#: checkpoint folder calls a complete-graph cell by the paper's name. The method of a config or a model follows from
+#: its policy and its graph (:func:`method_of`), and ``--method`` / a campaign's method key must agree with it.
+GRAPH_VARIANTS: dict[str, tuple[str, str]] = {
+    "trustcomm_complete": ("trustcomm", "complete"),
+    "magic_complete": ("magic", "complete"),
+}
+#: policy alias -> its method (the base method: the variants of :data:`GRAPH_VARIANTS` share their base's policy)
+POLICY_TO_METHOD = {v: k for k, v in METHODS.items() if k not in GRAPH_VARIANTS}
 #: method name -> the name tables and figures print
 METHOD_LABELS: dict[str, str] = {
     "trustcomm": "TrustComm",
@@ -50,6 +65,8 @@ METHOD_LABELS: dict[str, str] = {
     "nocomm": "NoComm",
     "ame": "AME",
     "trustcomm_robust": "TrustCommRobust",
+    "trustcomm_complete": "TrustComm (complete graph)",
+    "magic_complete": "MAGIC (complete graph)",
 }
 LEARNERS = ("ppo", "a2c")
 
@@ -85,6 +102,21 @@ def _init_params(cls: type) -> set[str] | None:
         if not any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values()):
             return names
     return None
+
+
+def method_of(policy: str, graph: str | None = None) -> str:
+    """The method of a policy alias (or a dotted path ending in one) and its ``graph``: ``("TrustCommPolicy",
+    "complete")`` -> ``"trustcomm_complete"``; ``graph=None`` means the config default (``learned``)."""
+    base = POLICY_TO_METHOD[policy.rpartition(".")[2]]
+    for variant, (of, fixed) in GRAPH_VARIANTS.items():
+        if of == base and graph == fixed:
+            return variant
+    return base
+
+
+def base_method(method: str) -> str:
+    """The method a graph variant belongs to (``magic_complete`` -> ``magic``); any other method is its own."""
+    return GRAPH_VARIANTS[method][0] if method in GRAPH_VARIANTS else method
 
 
 def algo_class(learner: str) -> type:

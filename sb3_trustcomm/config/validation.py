@@ -24,6 +24,7 @@ from sb3_trustcomm.config.registry import (
     _ensure_envs_registered,
     _policy_params,
     env_default_config,
+    method_of,
     policy_class,
 )
 from sb3_trustcomm.config.run_config import RunConfig
@@ -265,7 +266,8 @@ def _validate_policy(source: str, env_id: str, entry: Mapping[str, Any]) -> tupl
             except ValueError as e:
                 raise ConfigError(source, key, v, str(e)) from None
         _check(POLICY_KWARG_CHECKS, source, f"{env_id}.policy_kwargs.", k, v)
-    return policy, POLICY_TO_METHOD[short], dict(policy_kwargs)
+    graph = policy_kwargs.get("graph") if "graph" in fields else None
+    return policy, method_of(short, graph), dict(policy_kwargs)
 
 
 def _validate_callbacks(

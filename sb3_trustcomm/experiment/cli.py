@@ -40,6 +40,7 @@ from sb3_trustcomm.config import (
     METHODS,
     AttackSpec,
     ConfigError,
+    base_method,
     default_config_path,
     load_config,
     parse_attack_spec,
@@ -371,7 +372,8 @@ def _cmd_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         env_spec = batched_env_spec(env_id)  # same episodes as highway-env's
     model = load_model(model_path, learner=run.learner)
     method = model_method(model)
-    if meta and meta.get("method") and method and meta["method"] != method:
+    # bases compared: a record written before the complete-graph variants had keys of their own says "trustcomm"
+    if meta and meta.get("method") and method and base_method(meta["method"]) != base_method(method):
         parser.error(
             f"{model_path} holds a {type(model.policy).__name__} (method {method!r}) but {run.meta_path} says method "
             f"{meta['method']!r}: the model was replaced or the folder mixes runs; evaluate the zip with --env instead"

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_trustcomm.config import ConfigError
-from sb3_trustcomm.config.registry import METHOD_LABELS
+from sb3_trustcomm.config.registry import METHOD_LABELS, base_method
 
 __all__ = [
     "DEMO_ADAPTIVE",
@@ -61,7 +61,8 @@ def checkpoint_root(checkpoints: str | Path | None = None) -> Path:
 def pick_checkpoints(
     root: str | Path, env_id: str, methods: tuple[str, ...] = DEMO_METHODS
 ) -> list[tuple[dict[str, Any], Path]]:
-    """``(manifest entry, model path)`` of the lowest shipped seed per method for ``env_id``, every sha256 verified.
+    """``(manifest entry, model path)`` of the lowest shipped seed per method for ``env_id``, every sha256 verified: the
+    method itself where it is shipped, else its complete-graph variant (``trustcomm_complete``).
 
     :raises ConfigError: no manifest, or a method without a shipped checkpoint for ``env_id`` (names what is shipped)
     :raises ManifestError: a listed file is missing or fails its sha256 (names the file)
@@ -77,7 +78,11 @@ def pick_checkpoints(
     entries = load_manifest(root, verify=True)
     picked = []
     for method in methods:
-        mine = sorted((e for e in entries if e["env"] == env_id and e["method"] == method), key=lambda e: int(e["seed"]))
+        # the method itself where it is shipped, else its complete-graph variant (the shipped Table I cells)
+        mine = sorted(
+            (e for e in entries if e["env"] == env_id and base_method(e["method"]) == method),
+            key=lambda e: (e["method"] != method, int(e["seed"])),
+        )
         if not mine:
             shipped = sorted({f"{e['env']} {e['method']}" for e in entries})
             raise ConfigError(f"{root / 'manifest.json'}: no {method!r} checkpoint for {env_id!r}; shipped: {shipped}")

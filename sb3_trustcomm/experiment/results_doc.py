@@ -42,12 +42,15 @@ from typing import Any
 
 import yaml
 
-from sb3_trustcomm.config.registry import METHOD_LABELS
+from sb3_trustcomm.config.registry import METHOD_LABELS, base_method
 from sb3_trustcomm.experiment.campaign import load_spec
 from sb3_trustcomm.experiment.campaign.report import disruption_table, shipped_records
 from sb3_trustcomm.experiment.campaign.stats import bootstrap_difference, format_pct
 
-__all__ = ["PAPER_ATTACK", "PAPER_TABLE_I", "PAPER_TABLE_II", "main", "render_block", "update_document"]
+__all__ = [
+    "METHOD_ORDER", "PAPER_ATTACK", "PAPER_TABLE_I", "PAPER_TABLE_II", "main", "reference_method", "render_block",
+    "update_document",
+]  # fmt: skip
 
 #: the paper's Table I (zero-shot success %, mean ± std over 5 seeds, after pretraining to > 99 %)
 PAPER_TABLE_I: dict[str, dict[str, tuple[float, float]]] = {
@@ -69,7 +72,9 @@ PAPER_ATTACK = "pgd(epsilon=0.5,alpha=0.1,steps=10,beta=0.3)"
 HEADLINE_SPECS = ("highway_v2", "intersection_v1", "lanemerge_v2")
 HEADLINE_TABLE_II = "table2_intersection8_v1"
 
-METHOD_ORDER = ("trustcomm", "magic", "ic3net", "nocomm", "ame", "trustcomm_robust")
+METHOD_ORDER = (
+    "trustcomm", "trustcomm_complete", "magic", "magic_complete", "ic3net", "nocomm", "ame", "trustcomm_robust",
+)  # fmt: skip
 METHOD_NAMES = METHOD_LABELS
 SPEC_DIR = Path("experiments/paper")
 #: a marker stands alone on its line (so a document can quote one inline)
@@ -87,6 +92,12 @@ def _name(method: str) -> str:
 
 def _order(methods: Sequence[str]) -> list[str]:
     return sorted(set(methods), key=lambda m: METHOD_ORDER.index(m) if m in METHOD_ORDER else len(METHOD_ORDER))
+
+
+def reference_method(methods: Sequence[str]) -> str:
+    """The TrustComm row the differences are taken against: the paper's architecture (``trustcomm``, the learned
+    scheduler) where the table has it, else its complete-graph variant."""
+    return "trustcomm" if "trustcomm" in methods or "trustcomm_complete" not in methods else "trustcomm_complete"
 
 
 def _short(label: str) -> str:
@@ -142,7 +153,7 @@ def _success(records: Sequence[dict[str, Any]], stage: str) -> dict[tuple[str, s
 
 def _paper_i(env_id: str, method: str) -> str:
     family = next((k for k in PAPER_TABLE_I if k in env_id), "")
-    paper = PAPER_TABLE_I.get(family, {}).get(method)
+    paper = PAPER_TABLE_I.get(family, {}).get(base_method(method))
     return f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-"
 
 
@@ -177,7 +188,7 @@ def table_ii(spec_name: str, root: str | Path = "checkpoints") -> str:
     counts = sorted({k for _, lb, k in values if lb == PAPER_ATTACK})
     head = ["attackers"] + [f"{_name(m)} ({who})" for m in methods for who in ("ours", "paper")]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    in_paper = {m for row in PAPER_TABLE_II.values() for m in row}
+    in_paper = {m for m in methods if any(base_method(m) in row for row in PAPER_TABLE_II.values())}
     clean = [format_pct(list(values.get((m, "clean", 1), {}).values())) for m in methods]
     lines.append(
         "| 0 (clean) | "
@@ -187,7 +198,7 @@ def table_ii(spec_name: str, root: str | Path = "checkpoints") -> str:
     for k in counts:
         cells = []
         for m in methods:
-            paper = PAPER_TABLE_II.get(k, {}).get(m)
+            paper = PAPER_TABLE_II.get(k, {}).get(base_method(m))
             cells += [
                 format_pct(list(values.get((m, PAPER_ATTACK, k), {}).values())),
                 f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-",
@@ -200,15 +211,16 @@ def table_ii_diff(spec_name: str, root: str | Path = "checkpoints") -> str:
     """TrustComm minus each baseline by number of attackers, under every attack of the spec (95 % bootstrap, ``*``)."""
     spec, records = _records(spec_name, root)
     values = _success(records, "zero_shot")
-    methods = [m for m in _order([m for m, _, _ in values]) if m != "trustcomm"]
+    ref = reference_method([m for m, _, _ in values])
+    methods = [m for m in _order([m for m, _, _ in values]) if m != ref]
     counts = sorted({k for _, lb, k in values if lb != "clean"})
     white_box = {r["attack_label"] for rec in records for r in rec["results"] if r.get("not_applicable")}
     head, cols = ["attackers"], []
     for a in spec.attacks:
         lb = a.label()
         if lb in white_box:  # n/a for the methods without TrustNet: TrustComm's own success, then the differences
-            cols.append((lb, "trustcomm", "level"))
-            head.append(f"TrustComm, {_short(lb)}")
+            cols.append((lb, ref, "level"))
+            head.append(f"{_name(ref)}, {_short(lb)}")
         for m in methods:
             if any(values.get((m, lb, k)) for k in counts):
                 cols.append((lb, m, "diff"))
@@ -217,7 +229,7 @@ def table_ii_diff(spec_name: str, root: str | Path = "checkpoints") -> str:
     for k in counts:
         cells = []
         for lb, m, kind in cols:
-            tc = list(values.get(("trustcomm", lb, k), {}).values())
+            tc = list(values.get((ref, lb, k), {}).values())
             cells.append(format_pct(tc) if kind == "level" else _diff(tc, list(values.get((m, lb, k), {}).values())))
         lines.append(f"| {k} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -231,7 +243,8 @@ def fig5(spec_name: str, root: str | Path = "checkpoints") -> str:
     spec, records = _records(spec_name, root)
     before, after = _success(records, "zero_shot"), _success(records, "retrain_eval")
     labels = ["clean"] + [a.label() for a in spec.attacks]
-    head = ["method", "condition", "before (zero-shot)", "after re-training", "after - before", "after: - TrustComm"]
+    ref = reference_method([m for m, _, _ in after])
+    head = ["method", "condition", "before (zero-shot)", "after re-training", "after - before", f"after: - {_name(ref)}"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in _order([m for m, _, _ in after]):
         for lb in labels:
@@ -242,9 +255,7 @@ def fig5(spec_name: str, root: str | Path = "checkpoints") -> str:
                 continue
             d = bootstrap_difference([a[s] - b[s] for s in seeds], [0.0, 0.0])
             paired = f"{100 * d.diff:+.1f} [{100 * d.low:+.1f}, {100 * d.high:+.1f}]" + (" *" if d.called else "")
-            versus = (
-                "" if m == "trustcomm" else _diff([a[s] for s in seeds], list(after.get(("trustcomm", lb, 1), {}).values()))
-            )
+            versus = "" if m == ref else _diff([a[s] for s in seeds], list(after.get((ref, lb, 1), {}).values()))
             row = [_name(m), _short(lb), format_pct([b[s] for s in seeds]), format_pct([a[s] for s in seeds]), paired, versus]
             lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines)
@@ -269,7 +280,7 @@ OPERATING_POINT_DIR = Path("experiments/operating_point/eval")
 OPERATING_POINT_TARGET = {"Intersection8-v1": 0.97}
 #: the methods the operating-point target is set for (issue 24); NoComm and AME are trained alike and reported at
 #: whatever they reach
-TARGET_METHODS = ("trustcomm", "magic", "ic3net")
+TARGET_METHODS = ("trustcomm", "trustcomm_complete", "magic", "magic_complete", "ic3net")
 
 
 def _op_setting(tag: Path) -> tuple[str, float | None]:
@@ -394,12 +405,12 @@ def headline(root: str | Path = "checkpoints") -> str:
         spec, records = _records(name, root)
         values = _success(records, "zero_shot")
         env_id = spec.scenarios[0].env_id
-        for m in ("trustcomm", "magic", "ic3net", "nocomm"):
+        for m in ("trustcomm", "trustcomm_complete", "magic", "magic_complete", "ic3net", "nocomm"):
             clean = list(values.get((m, "clean", 1), {}).values())
             if not clean:
                 continue
             attacked = format_pct(list(values.get((m, PAPER_ATTACK, 1), {}).values()))
-            paper = PAPER_TABLE_II[1].get(m) if name == HEADLINE_TABLE_II else None
+            paper = PAPER_TABLE_II[1].get(base_method(m)) if name == HEADLINE_TABLE_II else None
             paper_txt = (
                 (f"{paper[0]:.1f} ± {paper[1]:.1f}" if paper else "-") if name == HEADLINE_TABLE_II else _paper_i(env_id, m)
             )

@@ -23,7 +23,7 @@ from typing import Any
 
 import yaml
 
-from sb3_trustcomm.config import LEARNERS, POLICY_TO_METHOD, ConfigError, load_config
+from sb3_trustcomm.config import LEARNERS, POLICY_TO_METHOD, ConfigError, load_config, method_of
 
 __all__ = ["RunInfo", "beside_eval_json", "model_method", "read_zoo_yaml", "resolve_run"]
 
@@ -56,10 +56,13 @@ def read_zoo_yaml(path: str | os.PathLike) -> dict[str, Any]:
 
 
 def model_method(model: Any) -> str | None:
-    """The communication method of a loaded model, from its policy class (None for a foreign policy)."""
-    for klass in type(getattr(model, "policy", None)).__mro__:
+    """The communication method of a loaded model, from its policy class and its graph (``trustcomm_complete`` for a
+    TrustComm policy with ``graph: complete``; :func:`~sb3_trustcomm.config.method_of`); None for a foreign policy."""
+    policy = getattr(model, "policy", None)
+    for klass in type(policy).__mro__:
         if klass.__name__ in POLICY_TO_METHOD:
-            return POLICY_TO_METHOD[klass.__name__]
+            config = getattr(policy, "_net_config", None)
+            return method_of(klass.__name__, getattr(config, "graph", None))
     return None
 
 

@@ -47,6 +47,8 @@ METHOD_POLICY_KWARGS: dict[str, dict[str, Any]] = {
     "nocomm": {},
     "ame": {"msg_dim": 16},
     "trustcomm_robust": {"msg_dim": 16},
+    "trustcomm_complete": {"msg_dim": 16, "graph": "complete"},
+    "magic_complete": {"msg_dim": 16, "graph": "complete"},
 }
 
 

@@ -207,7 +207,12 @@ class CampaignSpec:
                 raise ConfigError(self.source, f"hyperparams.{top}", e.value, e.reason) from e
             raise
         if cfg.method != cell.method:
-            raise ConfigError(self.methods[cell.method], f"{cell.env_id}.policy", cfg.policy, f"is not method {cell.method!r}")
+            raise ConfigError(
+                self.methods[cell.method],
+                f"{cell.env_id}.policy",
+                cfg.policy,
+                f"with its policy_kwargs.graph this is method {cfg.method!r}, not {cell.method!r}: key the spec by it",
+            )
         return cfg
 
 
