@@ -1,5 +1,6 @@
 # Second pretraining stage of the learned-scheduler cells that stopped short of 99 % (op_learned_seed0.yml: TrustComm
-# on LaneMerge-v2 at 97.0 % and MAGIC on Intersection-v1 at 98 % on the stopping episodes): each starts from its
+# on LaneMerge-v2 at 97.0 % and MAGIC on Intersection-v1 at 98 % on the stopping episodes; TrustComm on Highway-v2,
+# op_highway_seed0.yml, which stopped at 99 % there but scores 96.6 % on fresh episodes): each starts from its
 # evaluated first-stage model (experiments/operating_point/eval/<scenario>.<method>.s0.learned.model.zip, chosen on the
 # stopping episodes) and trains with operating_point_anneal (learning rate 1e-4 -> 0 over the 8e5-step budget). Same
 # stopping episodes (eval seeds 1000-1003), same rule (stop at 99 %, keep the best evaluated model), then
@@ -17,6 +18,7 @@ methods:
 scenarios:
   TrustComm/LaneMerge-v2: {ceiling: 1.0, stages: [pretrain], methods: [trustcomm]}
   TrustComm/Intersection-v1: {ceiling: 1.0, stages: [pretrain], methods: [magic]}
+  TrustComm/Highway-v2: {ceiling: 1.0, stages: [pretrain], methods: [trustcomm]}
 pretrain:
   budget: 800000
   margin: 0.01
